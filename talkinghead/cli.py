@@ -1,0 +1,85 @@
+"""The ``talkinghead`` command line.
+
+Each subcommand lives next to the code it drives: a module listed in
+:data:`COMMANDS` defines ``register(subparsers)``, which adds its parser and
+sets ``func`` (a callable taking the parsed ``args`` and returning an exit code).
+Benchmarks are subcommands of ``talkinghead bench``: each module in
+:data:`BENCHMARKS` defines ``add_arguments(parser)`` and ``run(args) -> int``.
+
+Errors of the library (:class:`talkinghead.errors.TalkingHeadError`) are printed
+as one readable line and exit with status 2; ``--debug`` shows the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+from talkinghead import __version__
+from talkinghead.errors import TalkingHeadError
+
+#: Modules that define ``register(subparsers)`` for one top-level subcommand each.
+COMMANDS: list[str] = [
+]
+
+#: ``talkinghead bench NAME`` -> module defining ``add_arguments(parser)`` and ``run(args)``.
+BENCHMARKS: dict[str, str] = {
+}
+
+
+def _add_bench(subparsers) -> None:
+    p = subparsers.add_parser(
+        "bench",
+        help="run a benchmark (timings are printed as ratios against a peer run in the same process)",
+        description="Benchmarks: each prints its timings and the ratio against a peer implementation "
+        "(torch, menpo, scikit-image) measured in the same process when that peer is installed.",
+    )
+    sub = p.add_subparsers(dest="bench", metavar="NAME", required=True)
+    for name, modname in BENCHMARKS.items():
+        mod = importlib.import_module(modname)
+        bp = sub.add_parser(name, help=(mod.__doc__ or "").strip().splitlines()[0] if mod.__doc__ else None)
+        mod.add_arguments(bp)
+        bp.set_defaults(func=mod.run)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full argument parser (exposed for tests and documentation)."""
+    parser = argparse.ArgumentParser(
+        prog="talkinghead",
+        description="Photo-real talking heads with deep bidirectional LSTMs (Fan et al., ICASSP 2015).",
+    )
+    parser.add_argument("--version", action="version", version=f"talkinghead {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
+    parser.add_argument("--debug", action="store_true", help="show full tracebacks for errors")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for modname in COMMANDS:
+        importlib.import_module(modname).register(subparsers)
+    if BENCHMARKS:
+        _add_bench(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = logging.WARNING - 10 * min(args.verbose, 2)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args.func(args) or 0)
+    except TalkingHeadError as exc:
+        if args.debug:
+            raise
+        print(f"talkinghead: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("talkinghead: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

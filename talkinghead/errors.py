@@ -1,0 +1,101 @@
+"""The exception hierarchy of talkinghead.
+
+Every error the library raises on purpose derives from :class:`TalkingHeadError`,
+so a caller can catch one type.  Each domain has its own subclass, and errors
+about a file say which file (and line, where there is one).
+
+    TalkingHeadError
+    ├── MissingDependencyError   an optional extra (torch, mediapipe, matplotlib, festival) is absent
+    ├── FileFormatError          a file cannot be read: names the path and, where known, the line
+    │   ├── ModelFileError       wrong / old / corrupt model or checkpoint file
+    │   ├── AlignmentError       malformed alignment or label file
+    │   ├── LandmarkError        malformed landmark file or landmark array
+    │   └── CorpusError          corpus directory or manifest is inconsistent
+    ├── NetworkError             bad topology, shapes or parameters in talkinghead.nn
+    ├── TrainingError            training cannot go on (e.g. NaN/Inf loss)
+    ├── PhoneSetError            unknown phone symbol or bad phone-set file
+    ├── AAMError                 appearance-model build / projection problems
+    ├── TTSError                 text-to-speech front end failed
+    └── RenderError              rendering or video/audio output failed
+        └── VideoError           video could not be read or written
+"""
+
+from __future__ import annotations
+
+
+class TalkingHeadError(Exception):
+    """Base class of every error raised by talkinghead on purpose."""
+
+
+class MissingDependencyError(TalkingHeadError, ImportError):
+    """An optional dependency is needed for this call but is not installed.
+
+    The message says which package (or Debian package) and how to install it.
+    """
+
+    def __init__(self, package: str, purpose: str, install: str | None = None):
+        self.package = package
+        self.purpose = purpose
+        self.install = install or f"pip install {package}"
+        super().__init__(
+            f"{package} is needed for {purpose} but is not installed; install it with: {self.install}"
+        )
+
+
+class FileFormatError(TalkingHeadError, ValueError):
+    """A file could not be parsed.  ``path`` and ``line`` (1-based) say where."""
+
+    def __init__(self, message: str, path=None, line: int | None = None):
+        self.path = None if path is None else str(path)
+        self.line = line
+        where = ""
+        if self.path is not None:
+            where = self.path + (f":{line}" if line is not None else "") + ": "
+        elif line is not None:
+            where = f"line {line}: "
+        self.reason = message
+        super().__init__(where + message)
+
+
+class ModelFileError(FileFormatError):
+    """A model or checkpoint file is of the wrong kind, an unknown version, or corrupt."""
+
+
+class AlignmentError(FileFormatError):
+    """An alignment / label file is malformed, or an alignment is invalid."""
+
+
+class LandmarkError(FileFormatError):
+    """A landmark file or landmark array is malformed (NaN, wrong count, outside the image...)."""
+
+
+class CorpusError(FileFormatError):
+    """A corpus directory or manifest is missing pieces or is inconsistent."""
+
+
+class NetworkError(TalkingHeadError, ValueError):
+    """Bad topology, shapes, dtypes or parameter names in :mod:`talkinghead.nn`."""
+
+
+class TrainingError(TalkingHeadError, RuntimeError):
+    """Training cannot continue (for example the loss became NaN or Inf)."""
+
+
+class PhoneSetError(TalkingHeadError, ValueError):
+    """A phone symbol is not in the phone set, or a phone-set file is malformed."""
+
+
+class AAMError(TalkingHeadError, ValueError):
+    """Building, projecting with or reconstructing from an appearance model failed."""
+
+
+class TTSError(TalkingHeadError, RuntimeError):
+    """The text-to-speech front end failed."""
+
+
+class RenderError(TalkingHeadError, RuntimeError):
+    """Rendering or writing the output failed."""
+
+
+class VideoError(RenderError):
+    """A video could not be read or written."""

@@ -1,0 +1,124 @@
+"""Small, shared file helpers: atomic writes and ``.npz`` + JSON metadata containers.
+
+Every file talkinghead writes goes through :func:`atomic_write` (write a
+temporary file in the same directory, ``fsync``, then ``os.replace``), so a
+crash or an interrupt never leaves a half-written file under the final name.
+
+Models, features and checkpoints are ``.npz`` archives read with
+``allow_pickle=False``; their metadata is a JSON document stored as a uint8
+array under the key ``__meta__`` with a ``format`` name and a ``version``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Iterator, Mapping
+
+import numpy as np
+
+from talkinghead.errors import ModelFileError
+
+META_KEY = "__meta__"
+
+
+@contextlib.contextmanager
+def atomic_write(path, mode: str = "wb") -> Iterator[io.IOBase]:
+    """Open a temporary file beside ``path``; on success rename it to ``path``.
+
+    On any exception (including ``KeyboardInterrupt``) the temporary file is
+    removed and ``path`` is left as it was.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, mode) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+@contextlib.contextmanager
+def atomic_path(path, suffix: str | None = None) -> Iterator[Path]:
+    """Yield a temporary *path* beside ``path`` for writers that need a filename
+    (ffmpeg, cv2); rename it to ``path`` on success, delete it on failure.
+
+    ``suffix`` defaults to the suffix of ``path`` so tools that infer the
+    format from the extension still work.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    suffix = path.suffix if suffix is None else suffix
+    fd, tmp = tempfile.mkstemp(prefix="." + path.stem + ".", suffix=".tmp" + suffix, dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+
+
+def save_npz(path, arrays: Mapping[str, np.ndarray], meta: Mapping, compress: bool = False) -> None:
+    """Write ``arrays`` and the JSON-serialisable ``meta`` (must hold ``format`` and
+    ``version``) to ``path`` atomically.  No object arrays: loading needs no pickle."""
+    if "format" not in meta or "version" not in meta:
+        raise ValueError("metadata must contain 'format' and 'version'")
+    if META_KEY in arrays:
+        raise ValueError(f"array name {META_KEY!r} is reserved")
+    payload = {k: np.asarray(v) for k, v in arrays.items()}
+    for k, v in payload.items():
+        if v.dtype == object:
+            raise ValueError(f"array {k!r} has dtype object, which would need pickle")
+    payload[META_KEY] = np.frombuffer(json.dumps(dict(meta), sort_keys=True).encode("utf-8"), dtype=np.uint8)
+    with atomic_write(path, "wb") as fh:
+        (np.savez_compressed if compress else np.savez)(fh, **payload)
+
+
+def load_npz(path, format: str, versions) -> tuple[dict[str, np.ndarray], dict]:
+    """Read a file written by :func:`save_npz`, checking its ``format`` name and
+    that its ``version`` is one of ``versions``.  Raises :class:`ModelFileError`
+    naming the file for a missing, foreign, corrupt or unknown-version file."""
+    path = Path(path)
+    if not path.exists():
+        raise ModelFileError("no such file", path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        raise ModelFileError(f"not a readable .npz archive ({exc})", path) from exc
+    if META_KEY not in arrays:
+        raise ModelFileError("no talkinghead metadata in this .npz (not written by talkinghead?)", path)
+    try:
+        meta = json.loads(arrays.pop(META_KEY).tobytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ModelFileError(f"corrupt metadata ({exc})", path) from exc
+    if meta.get("format") != format:
+        raise ModelFileError(f"expected a {format!r} file, found format {meta.get('format')!r}", path)
+    versions = tuple(versions) if not isinstance(versions, int) else (versions,)
+    if meta.get("version") not in versions:
+        raise ModelFileError(
+            f"{format} version {meta.get('version')!r} is not supported (this talkinghead reads {list(versions)})",
+            path,
+        )
+    return arrays, meta
+
+
+def write_json(path, obj) -> None:
+    """Write ``obj`` as pretty JSON to ``path`` atomically."""
+    with atomic_write(path, "w") as fh:
+        json.dump(obj, fh, indent=2, sort_keys=True)
+        fh.write("\n")

@@ -1,0 +1,36 @@
+import numpy as np
+import pytest
+
+from talkinghead.errors import ModelFileError
+from talkinghead.fileio import atomic_write, load_npz, save_npz
+
+
+def test_npz_round_trip(tmp_path):
+    p = tmp_path / "m.npz"
+    save_npz(p, {"a": np.arange(6.0).reshape(2, 3)}, {"format": "x", "version": 1, "k": [1, 2]})
+    arrays, meta = load_npz(p, "x", (1,))
+    np.testing.assert_array_equal(arrays["a"], np.arange(6.0).reshape(2, 3))
+    assert meta["k"] == [1, 2]
+
+
+def test_wrong_format_version_and_corrupt(tmp_path):
+    p = tmp_path / "m.npz"
+    save_npz(p, {"a": np.zeros(2)}, {"format": "x", "version": 3})
+    with pytest.raises(ModelFileError, match="version 3"):
+        load_npz(p, "x", (1, 2))
+    with pytest.raises(ModelFileError, match="expected a 'y' file"):
+        load_npz(p, "y", (3,))
+    p.write_bytes(p.read_bytes()[:40])
+    with pytest.raises(ModelFileError, match=str(p.name)):
+        load_npz(p, "x", (3,))
+
+
+def test_atomic_write_keeps_old_file_on_error(tmp_path):
+    p = tmp_path / "f.txt"
+    p.write_text("old")
+    with pytest.raises(RuntimeError):
+        with atomic_write(p, "w") as fh:
+            fh.write("new and half")
+            raise RuntimeError("crash")
+    assert p.read_text() == "old"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["f.txt"]
