@@ -9,14 +9,22 @@ Writing (mp4 with audio, GIF, PNG frames) lives here too (see ``write_video``).
 
 from __future__ import annotations
 
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
+from typing import Iterable, Iterator
 
 import cv2
 import numpy as np
 
 from talkinghead.errors import VideoError
+from talkinghead.fileio import atomic_path
+
+logger = logging.getLogger(__name__)
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".ppm", ".pgm", ".tif", ".tiff")
 
@@ -111,3 +119,313 @@ def read_frames(path, max_frames: int | None = None) -> np.ndarray:
     if not frames:
         raise VideoError(f"{path}: video has no decodable frames")
     return np.stack(frames)
+
+
+# ---------------------------------------------------------------------------
+# Audio: WAV files and the audio track of a video
+# ---------------------------------------------------------------------------
+
+def _as_float_audio(data: np.ndarray, where: str) -> np.ndarray:
+    """PCM samples of any WAV dtype -> float32 in [-1, 1], shape ``(N,)`` or ``(N, C)``."""
+    if data.dtype == np.uint8:
+        out = (data.astype(np.float32) - 128.0) / 128.0
+    elif data.dtype == np.int16:
+        out = data.astype(np.float32) / 32768.0
+    elif data.dtype == np.int32:
+        out = (data.astype(np.float64) / 2147483648.0).astype(np.float32)
+    elif data.dtype.kind == "f":
+        out = data.astype(np.float32)
+    else:
+        raise VideoError(f"{where}: unsupported WAV sample type {data.dtype}")
+    return out
+
+
+def read_wav(path) -> tuple[np.ndarray, int]:
+    """Read a WAV file as ``(wave, sr)``: float32 samples in [-1, 1], ``(N,)`` mono or ``(N, C)``."""
+    from scipy.io import wavfile
+
+    path = Path(path)
+    if not path.exists():
+        raise VideoError(f"{path}: no such audio file")
+    try:
+        sr, data = wavfile.read(str(path))
+    except (ValueError, OSError) as exc:
+        raise VideoError(f"{path}: not a readable WAV file ({exc})") from exc
+    return _as_float_audio(data, str(path)), int(sr)
+
+
+def _check_wave(wave, sr, where: str = "audio") -> tuple[np.ndarray, int]:
+    wave = np.asarray(wave)
+    if wave.ndim not in (1, 2) or wave.shape[0] == 0:
+        raise VideoError(f"{where}: expected samples of shape (N,) or (N, C) with N > 0, got {wave.shape}")
+    if wave.dtype.kind not in "fiu":
+        raise VideoError(f"{where}: samples must be numeric, got dtype {wave.dtype}")
+    wave = _as_float_audio(wave, where) if wave.dtype.kind in "iu" else wave.astype(np.float32)
+    if not np.all(np.isfinite(wave)):
+        raise VideoError(f"{where}: samples contain NaN or Inf")
+    sr = int(sr)
+    if sr <= 0:
+        raise VideoError(f"{where}: sample rate must be positive, got {sr}")
+    return wave, sr
+
+
+def write_wav(path, wave, sr: int) -> None:
+    """Write float samples in [-1, 1] (``(N,)`` or ``(N, C)``) as 16-bit PCM WAV, atomically.
+
+    Values outside [-1, 1] are clipped.  Integer input is taken as PCM of its own type.
+    """
+    from scipy.io import wavfile
+
+    wave, sr = _check_wave(wave, sr, str(path))
+    pcm = np.round(np.clip(wave, -1.0, 1.0) * 32767.0).astype(np.int16)
+    path = Path(path)
+    _check_writable(path)
+    with atomic_path(path, suffix=".wav") as tmp:
+        wavfile.write(str(tmp), sr, pcm)
+        _public_mode(tmp)
+
+
+def _ffmpeg_exe() -> str:
+    import imageio_ffmpeg
+
+    return imageio_ffmpeg.get_ffmpeg_exe()
+
+
+def _run_ffmpeg(args: list[str], what: str) -> None:
+    cmd = [_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-nostdin", "-y", *args]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise VideoError(f"{what}: ffmpeg failed ({proc.stderr.strip()[-500:] or 'no message'})")
+
+
+def read_audio(path, sr: int | None = None) -> tuple[np.ndarray, int]:
+    """The audio of a WAV file or the audio track of a video, as ``(wave float32, sr)``.
+
+    Non-WAV files are decoded by the ffmpeg binary of imageio-ffmpeg; ``sr`` resamples
+    (``None`` keeps the file's rate).  Raises :class:`VideoError` if there is no audio.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise VideoError(f"{path}: no such file")
+    if path.suffix.lower() == ".wav" and sr is None:
+        return read_wav(path)
+    with tempfile.TemporaryDirectory(prefix="talkinghead-audio-") as tmp:
+        out = Path(tmp) / "audio.wav"
+        args = ["-i", str(path), "-vn", "-map", "0:a:0", "-acodec", "pcm_s16le"]
+        if sr is not None:
+            args += ["-ar", str(int(sr))]
+        _run_ffmpeg(args + [str(out)], f"{path}: reading the audio track (does it have one?)")
+        return read_wav(out)
+
+
+def fit_audio_length(wave: np.ndarray, n_samples: int) -> np.ndarray:
+    """Cut or zero-pad ``wave`` ``(N, ...)`` to exactly ``n_samples`` samples (silence at the end)."""
+    if wave.shape[0] >= n_samples:
+        return wave[:n_samples]
+    pad = np.zeros((n_samples - wave.shape[0],) + wave.shape[1:], wave.dtype)
+    return np.concatenate([wave, pad])
+
+
+def _load_audio_arg(audio) -> tuple[np.ndarray, int]:
+    if isinstance(audio, (str, Path)):
+        return read_audio(audio)
+    try:
+        wave, sr = audio
+    except (TypeError, ValueError) as exc:
+        raise VideoError("audio must be None, a (wave, sample_rate) pair or a path to an audio file") from exc
+    return _check_wave(wave, sr)
+
+
+# ---------------------------------------------------------------------------
+# Writing: mp4 (H.264 + AAC), GIF, PNG frames — always atomically
+# ---------------------------------------------------------------------------
+
+def _check_frame(frame, index: int, size: tuple[int, int] | None) -> np.ndarray:
+    f = np.asarray(frame)
+    if f.ndim != 3 or f.shape[2] != 3 or f.dtype != np.uint8:
+        raise VideoError(f"frame {index}: expected RGB uint8 (H, W, 3), got {f.dtype} {f.shape}")
+    if size is not None and f.shape[:2] != size:
+        raise VideoError(f"frame {index}: size {f.shape[:2]} differs from the first frame's {size}")
+    return np.ascontiguousarray(f)
+
+
+def _even(frame: np.ndarray) -> np.ndarray:
+    """Replicate the last row / column so both sizes are even (yuv420p needs it)."""
+    h, w = frame.shape[:2]
+    if h % 2 or w % 2:
+        frame = np.pad(frame, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
+    return frame
+
+
+def _encode_h264(path: Path, frames: Iterable, fps: float, crf: int, preset: str) -> int:
+    """Encode ``frames`` to ``path`` (H.264, yuv420p, constant ``fps``); return the frame count."""
+    import imageio_ffmpeg
+
+    writer = None
+    size = None
+    n = 0
+    try:
+        for i, frame in enumerate(frames):
+            f = _check_frame(frame, i, size)
+            if writer is None:
+                size = f.shape[:2]
+                if size[0] % 2 or size[1] % 2:
+                    logger.warning("frame size %s is odd: padding by one pixel for yuv420p", size)
+                h, w = _even(f).shape[:2]
+                writer = imageio_ffmpeg.write_frames(
+                    str(path), (w, h), fps=fps, codec="libx264", quality=None, macro_block_size=1,
+                    pix_fmt_out="yuv420p", ffmpeg_log_level="error",
+                    output_params=["-crf", str(int(crf)), "-preset", preset, "-movflags", "+faststart",
+                                   "-an"],
+                )
+                writer.send(None)
+            writer.send(_even(f))
+            n += 1
+    except BaseException:
+        if writer is not None:
+            writer.close()
+        raise
+    if writer is None:
+        raise VideoError(f"{path}: no frames to write")
+    writer.close()
+    return n
+
+
+def write_video(path, frames: Iterable, fps: float = 25.0, audio=None, crf: int = 18,
+                preset: str = "medium", audio_bitrate: str = "128k") -> int:
+    """Write RGB uint8 ``(H, W, 3)`` frames as an H.264 ``.mp4`` with optional audio; return the frame count.
+
+    ``frames`` is any iterable (streamed: one frame in memory at a time).  The video has
+    exactly one output frame per input frame at constant ``fps``.  ``audio`` is ``None``, a
+    ``(wave, sr)`` pair (float in [-1, 1], ``(N,)`` or ``(N, C)``), or a path to a WAV or any
+    file with an audio track; it is cut or zero-padded to exactly ``n_frames / fps`` seconds
+    before muxing (AAC), so its length matches the video within one frame.  ``crf`` is the
+    x264 constant-rate factor (0 lossless ... 51 worst; 18 is visually lossless).
+
+    The file appears under ``path`` only when complete: an exception (in the frame iterator,
+    in ffmpeg) leaves nothing under that name.
+    """
+    path = Path(path)
+    if fps <= 0:
+        raise VideoError(f"{path}: fps must be positive, got {fps}")
+    wave_sr = _load_audio_arg(audio) if audio is not None else None
+    _check_writable(path)
+    with atomic_path(path, suffix=".mp4") as tmp:
+        if wave_sr is None:
+            n = _encode_h264(tmp, frames, fps, crf, preset)
+        else:
+            with tempfile.TemporaryDirectory(prefix="talkinghead-mux-", dir=path.parent) as work:
+                silent = Path(work) / "video.mp4"
+                n = _encode_h264(silent, frames, fps, crf, preset)
+                wave, sr = wave_sr
+                n_samples = int(round(n * sr / fps))
+                wav = Path(work) / "audio.wav"
+                write_wav(wav, fit_audio_length(wave, n_samples), sr)
+                _run_ffmpeg(
+                    ["-i", str(silent), "-i", str(wav), "-map", "0:v:0", "-map", "1:a:0", "-c:v", "copy",
+                     "-c:a", "aac", "-b:a", audio_bitrate, "-movflags", "+faststart", str(tmp)],
+                    f"{path}: muxing audio",
+                )
+        _public_mode(tmp)
+    logger.info("wrote %s: %d frames at %g fps%s", path, n, fps, " with audio" if wave_sr else "")
+    return n
+
+
+def _public_mode(path: Path) -> None:
+    """Give a finished temporary file the usual ``0666 & ~umask`` mode (mkstemp makes it 0600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
+
+
+def _check_writable(path: Path) -> None:
+    """Fail early, naming the path, if ``path`` cannot be created."""
+    if path.is_dir():
+        raise VideoError(f"{path}: is a directory, expected a file name")
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise VideoError(f"{path}: cannot write here ({parent} is not a writable directory)")
+
+
+def write_gif(path, frames: Iterable, fps: float = 25.0, loop: int = 0) -> int:
+    """Write RGB uint8 frames as an animated GIF (via imageio + Pillow), atomically; return the count.
+
+    GIF delays are whole centiseconds, so 25 fps is exact and other rates are rounded.
+    """
+    import imageio.v3 as iio
+
+    path = Path(path)
+    _check_writable(path)
+    size = None
+    checked = []
+    for i, frame in enumerate(frames):
+        f = _check_frame(frame, i, size)
+        size = f.shape[:2]
+        checked.append(f)
+    if not checked:
+        raise VideoError(f"{path}: no frames to write")
+    duration_ms = 10 * round(100.0 / fps)
+    with atomic_path(path, suffix=".gif") as tmp:
+        iio.imwrite(tmp, np.stack(checked), extension=".gif", duration=duration_ms, loop=loop)
+        _public_mode(tmp)
+    return len(checked)
+
+
+def write_image(path, image) -> None:
+    """Write one RGB uint8 ``(H, W, 3)`` image (format from the suffix, e.g. ``.png``) atomically."""
+    path = Path(path)
+    img = _check_frame(image, 0, None)
+    _check_writable(path)
+    with atomic_path(path) as tmp:
+        if not cv2.imwrite(str(tmp), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):
+            raise VideoError(f"{path}: cv2 could not write this image format")
+        _public_mode(tmp)
+
+
+def write_frames_png(directory, frames: Iterable, pattern: str = "frame_{:06d}.png") -> int:
+    """Write frames as numbered PNG files in a new ``directory``; return the count.
+
+    The frames go into a temporary directory beside ``directory`` that is renamed into
+    place at the end, so an exception leaves no partial directory.  An existing
+    ``directory`` must be empty (it is replaced).
+    """
+    directory = Path(directory)
+    if directory.exists() and (not directory.is_dir() or any(directory.iterdir())):
+        raise VideoError(f"{directory}: exists and is not an empty directory")
+    _check_writable(directory)
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix="." + directory.name + ".", suffix=".tmp", dir=directory.parent))
+    try:
+        size = None
+        n = 0
+        for i, frame in enumerate(frames):
+            f = _check_frame(frame, i, size)
+            size = f.shape[:2]
+            if not cv2.imwrite(str(tmp / pattern.format(i)), cv2.cvtColor(f, cv2.COLOR_RGB2BGR)):
+                raise VideoError(f"{directory}: cv2 could not write frame {i}")
+            n += 1
+        if n == 0:
+            raise VideoError(f"{directory}: no frames to write")
+        if directory.exists():
+            directory.rmdir()
+        os.replace(tmp, directory)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return n
+
+
+def media_duration(path) -> tuple[int, float]:
+    """``(n_frames, seconds)`` of the video stream of ``path``, counted by ffmpeg decoding."""
+    import imageio_ffmpeg
+
+    path = Path(path)
+    if not path.exists():
+        raise VideoError(f"{path}: no such video file")
+    try:
+        n, secs = imageio_ffmpeg.count_frames_and_secs(str(path))
+    except (RuntimeError, OSError) as exc:
+        raise VideoError(f"{path}: ffmpeg cannot count its frames ({exc})") from exc
+    return int(n), float(secs)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from talkinghead.errors import VideoError
-from talkinghead.video import iter_frames, read_frames, video_info
+from talkinghead.video import iter_frames, read_frames, read_image, video_info
 
 GRID = Path(__file__).parent / "data" / "faces" / "grid"
 
@@ -42,3 +42,166 @@ def test_image_directory_and_errors(tmp_path):
     empty.mkdir()
     with pytest.raises(VideoError, match="no image files"):
         list(iter_frames(empty))
+
+
+# --- writing -----------------------------------------------------------------------------------
+
+from talkinghead.video import (  # noqa: E402
+    fit_audio_length,
+    media_duration,
+    read_audio,
+    read_wav,
+    write_frames_png,
+    write_gif,
+    write_image,
+    write_video,
+    write_wav,
+)
+
+
+def _ramp_frames(n, h=64, w=80):
+    """Frames whose mean grey level encodes the index (so order/count can be re-checked)."""
+    yy, xx = np.mgrid[0:h, 0:w]
+    for i in range(n):
+        f = np.empty((h, w, 3), np.uint8)
+        f[..., 0] = (xx * 3) % 256
+        f[..., 1] = (yy * 3) % 256
+        f[..., 2] = 10 + 4 * i
+        yield f
+
+
+def _tone(seconds, sr):
+    t = np.arange(int(round(seconds * sr))) / sr
+    return (0.5 * np.sin(2 * np.pi * 440.0 * t)).astype(np.float32)
+
+
+@pytest.mark.parametrize("n_frames, audio_seconds", [(37, 2.0), (30, 0.5)])
+def test_write_video_exact_frames_and_audio_length(tmp_path, n_frames, audio_seconds):
+    sr = 16000
+    out = tmp_path / "clip.mp4"
+    n = write_video(out, _ramp_frames(n_frames), fps=25, audio=(_tone(audio_seconds, sr), sr))
+    assert n == n_frames
+    frames = read_frames(out)
+    assert frames.shape == (n_frames, 64, 80, 3)
+    # the blue channel encodes the frame index: order and count survive the codec
+    np.testing.assert_allclose(frames[..., 2].mean(axis=(1, 2)), 10 + 4 * np.arange(n_frames), atol=2.0)
+    count, secs = media_duration(out)
+    assert count == n_frames and abs(secs - n_frames / 25) < 1e-6
+    wave, rate = read_audio(out)
+    assert rate == sr
+    assert abs(len(wave) / sr - n_frames / 25) <= 1 / 25
+    # the tone is there while the input audio lasted, silence after (zero padding)
+    k = min(len(wave), int(audio_seconds * sr)) - 2000
+    assert np.sqrt(np.mean(wave[1000:k] ** 2)) > 0.25
+    if audio_seconds * 25 < n_frames:
+        assert np.abs(wave[int(audio_seconds * sr) + 2000:]).max() < 0.05
+
+
+def test_write_video_audio_from_wav_path_and_odd_size(tmp_path):
+    wav = tmp_path / "a.wav"
+    write_wav(wav, _tone(1.0, 22050), 22050)
+    out = tmp_path / "odd.mp4"
+    frames = [np.full((33, 47, 3), 120, np.uint8)] * 10
+    write_video(out, frames, fps=25, audio=wav)
+    info = video_info(out)
+    assert info.n_frames == 10 and (info.width, info.height) == (48, 34)
+    wave, rate = read_audio(out)
+    assert rate == 22050 and abs(len(wave) / rate - 0.4) <= 0.04
+
+
+def test_write_video_is_atomic_on_exception(tmp_path):
+    out = tmp_path / "never.mp4"
+
+    def frames():
+        yield from _ramp_frames(5)
+        raise RuntimeError("boom in the middle of the stream")
+
+    with pytest.raises(RuntimeError, match="boom"):
+        write_video(out, frames(), fps=25, audio=(_tone(1, 16000), 16000))
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == []  # no temporary left behind either
+    # an existing file under the name is kept unchanged
+    write_video(out, _ramp_frames(3), fps=25)
+    before = out.read_bytes()
+    with pytest.raises(RuntimeError):
+        write_video(out, frames(), fps=25)
+    assert out.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["never.mp4"]
+
+
+def test_write_errors_name_the_problem(tmp_path):
+    with pytest.raises(VideoError, match="RGB uint8"):
+        write_video(tmp_path / "x.mp4", [np.zeros((8, 8), np.uint8)])
+    with pytest.raises(VideoError, match="differs from the first"):
+        write_video(tmp_path / "x.mp4", [np.zeros((8, 8, 3), np.uint8), np.zeros((10, 8, 3), np.uint8)])
+    with pytest.raises(VideoError, match="no frames"):
+        write_video(tmp_path / "x.mp4", [])
+    with pytest.raises(VideoError, match="NaN"):
+        write_video(tmp_path / "x.mp4", _ramp_frames(2), audio=(np.array([0.0, np.nan]), 16000))
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        import os
+
+        if os.access(ro, os.W_OK):
+            pytest.skip("running as a user that can write anywhere (root)")
+        with pytest.raises(VideoError, match="cannot write"):
+            write_video(ro / "x.mp4", _ramp_frames(2))
+    finally:
+        ro.chmod(0o700)
+    assert not (tmp_path / "x.mp4").exists()
+
+
+def test_unwritable_path_is_a_clear_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    with pytest.raises(VideoError, match="cannot write"):
+        write_video(blocker / "out.mp4", _ramp_frames(2))
+    with pytest.raises(VideoError, match="is a directory"):
+        write_video(tmp_path, _ramp_frames(2))
+
+
+def test_wav_roundtrip_and_fit_length(tmp_path):
+    sr = 8000
+    stereo = np.stack([_tone(0.25, sr), -_tone(0.25, sr)], axis=1)
+    write_wav(tmp_path / "s.wav", stereo, sr)
+    wave, rate = read_wav(tmp_path / "s.wav")
+    assert rate == sr and wave.dtype == np.float32 and wave.shape == stereo.shape
+    np.testing.assert_allclose(wave, stereo, atol=1 / 32767)
+    assert fit_audio_length(wave, 10).shape == (10, 2)
+    padded = fit_audio_length(wave, len(wave) + 5)
+    assert padded.shape == (len(wave) + 5, 2) and np.all(padded[-5:] == 0)
+    with pytest.raises(VideoError, match="not a readable WAV"):
+        (tmp_path / "bad.wav").write_bytes(b"RIFF....nonsense")
+        read_wav(tmp_path / "bad.wav")
+    with pytest.raises(VideoError, match="audio track"):
+        write_video(tmp_path / "silent.mp4", _ramp_frames(3))
+        read_audio(tmp_path / "silent.mp4")
+
+
+def test_gif_png_frames_and_image(tmp_path):
+    import imageio.v3 as iio
+
+    n = write_gif(tmp_path / "a.gif", _ramp_frames(6, 20, 24), fps=25)
+    gif = iio.imread(tmp_path / "a.gif", index=None)
+    assert n == 6 and gif.shape[:3] == (6, 20, 24)
+    meta = iio.immeta(tmp_path / "a.gif", index=0)
+    assert meta["duration"] == 40  # ms per frame at 25 fps
+    d = tmp_path / "frames"
+    assert write_frames_png(d, _ramp_frames(4, 20, 24)) == 4
+    back = read_frames(d)
+    np.testing.assert_array_equal(back, np.stack(list(_ramp_frames(4, 20, 24))))  # PNG is lossless
+
+    def broken():
+        yield from _ramp_frames(2, 20, 24)
+        raise RuntimeError("stop")
+
+    with pytest.raises(RuntimeError):
+        write_frames_png(tmp_path / "partial", broken())
+    assert not (tmp_path / "partial").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".partial")]
+    with pytest.raises(VideoError, match="not an empty directory"):
+        write_frames_png(d, _ramp_frames(1))
+    write_image(tmp_path / "one.png", next(_ramp_frames(1, 20, 24)))
+    np.testing.assert_array_equal(read_image(tmp_path / "one.png"), next(_ramp_frames(1, 20, 24)))
