@@ -1,0 +1,248 @@
+"""Piecewise-affine warps between triangulated landmark meshes.
+
+A mesh is a shape ``(N, 2)`` (x, y) plus triangles ``(M, 3)`` of point indices.
+Inside triangle ``(a, b, c)`` a pixel ``p`` has barycentric coordinates
+``λ = (λ_a, λ_b, λ_c)``, ``p = λ_a v_a + λ_b v_b + λ_c v_c``, ``Σλ = 1``; the
+piecewise-affine warp to another shape ``S'`` with the same triangles sends
+``p`` to ``λ_a v'_a + λ_b v'_b + λ_c v'_c`` (Cootes & Taylor, "Statistical
+models of appearance", Sec. 7; Matthews & Baker 2004, Sec. 2).
+
+Pixel ``(col, row)`` has its centre at ``(x, y) = (col, row)`` — the convention
+of ``cv2.remap``.  A pixel belongs to the first triangle that contains its
+centre (with a 1e-9 tolerance on λ), so every interior pixel is covered exactly
+once.  Pixels outside the mesh are reported by a mask (or index -1), never by
+an exception.
+
+Pure functions (used per frame by the renderer, whose destination meshes change
+every frame): :func:`triangulate`, :func:`triangle_index_map`,
+:func:`barycentric_coords`, :func:`warp_maps`.  :class:`PiecewiseAffineWarp`
+caches everything for one fixed reference mesh (the AAM mean shape), so that a
+new shape costs one small matrix product plus one ``cv2.remap``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from talkinghead.errors import AAMError
+
+__all__ = [
+    "triangulate",
+    "triangle_index_map",
+    "barycentric_coords",
+    "barycentric_weights_matrix",
+    "warp_maps",
+    "PiecewiseAffineWarp",
+]
+
+_EPS = 1e-9
+_REMAP_COLS = 1024  # cv2.remap needs every map dimension < 32767; P pixels are laid out in rows of this width
+
+
+def triangulate(points) -> np.ndarray:
+    """Delaunay triangulation (scipy Qhull) of ``points (N, 2)`` -> ``(M, 3)`` int64, zero-area triangles dropped."""
+    from scipy.spatial import Delaunay  # scipy is a core dependency
+
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 3:
+        raise AAMError(f"triangulate needs (N >= 3, 2) points, got {pts.shape}")
+    tri = Delaunay(pts).simplices.astype(np.int64)
+    area = _signed_areas(pts, tri)
+    return tri[np.abs(area) > 1e-9]
+
+
+def _signed_areas(shape: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    a, b, c = shape[triangles[:, 0]], shape[triangles[:, 1]], shape[triangles[:, 2]]
+    return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1]))
+
+
+def _check_mesh(shape, triangles) -> tuple[np.ndarray, np.ndarray]:
+    s = np.asarray(shape, dtype=np.float64)
+    t = np.asarray(triangles, dtype=np.int64)
+    if s.ndim != 2 or s.shape[1] != 2:
+        raise AAMError(f"a mesh shape must be (N, 2), got {s.shape}")
+    if t.ndim != 2 or t.shape[1] != 3 or (t.size and (t.min() < 0 or t.max() >= len(s))):
+        raise AAMError(f"triangles must be (M, 3) indices into {len(s)} points, got {t.shape}")
+    return s, t
+
+
+def _bary_in_triangle(px: np.ndarray, py: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates ``(..., 3)`` of points (px, py) in one triangle ``v (3, 2)``."""
+    (x0, y0), (x1, y1), (x2, y2) = v
+    det = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+    if abs(det) < 1e-12:
+        return np.full(px.shape + (3,), -1.0)
+    l1 = ((px - x0) * (y2 - y0) - (x2 - x0) * (py - y0)) / det
+    l2 = ((x1 - x0) * (py - y0) - (px - x0) * (y1 - y0)) / det
+    return np.stack([1.0 - l1 - l2, l1, l2], axis=-1)
+
+
+def triangle_index_map(shape, triangles, size) -> np.ndarray:
+    """For each pixel of an image of ``size = (H, W)``, the index of the triangle containing
+    its centre -> ``(H, W)`` int32, ``-1`` outside the mesh.
+
+    Each triangle is rasterised over its bounding box by the sign of its barycentric
+    coordinates; a pixel already claimed by an earlier triangle keeps it.
+    """
+    s, tri = _check_mesh(shape, triangles)
+    h, w = int(size[0]), int(size[1])
+    out = np.full((h, w), -1, np.int32)
+    for m, idx in enumerate(tri):
+        v = s[idx]
+        x0, y0 = max(math.ceil(v[:, 0].min() - _EPS), 0), max(math.ceil(v[:, 1].min() - _EPS), 0)
+        x1, y1 = min(math.floor(v[:, 0].max() + _EPS), w - 1), min(math.floor(v[:, 1].max() + _EPS), h - 1)
+        if x1 < x0 or y1 < y0:
+            continue
+        yy, xx = np.mgrid[y0:y1 + 1, x0:x1 + 1]
+        lam = _bary_in_triangle(xx.astype(np.float64), yy.astype(np.float64), v)
+        inside = (lam >= -_EPS).all(axis=-1)
+        region = out[y0:y1 + 1, x0:x1 + 1]
+        region[inside & (region < 0)] = m
+    return out
+
+
+def barycentric_coords(points, shape, triangles, tri_index) -> np.ndarray:
+    """Barycentric coordinates ``(P, 3)`` of ``points (P, 2)`` in their triangles ``tri_index (P,)``
+    of the mesh ``(shape (N, 2), triangles (M, 3))``; rows with ``tri_index < 0`` are NaN."""
+    s, tri = _check_mesh(shape, triangles)
+    p = np.asarray(points, dtype=np.float64)
+    ti = np.asarray(tri_index, dtype=np.int64)
+    out = np.full((len(p), 3), np.nan)
+    ok = ti >= 0
+    v = s[tri[ti[ok]]]                          # (P', 3, 2)
+    e1, e2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
+    r = p[ok] - v[:, 0]
+    det = e1[:, 0] * e2[:, 1] - e2[:, 0] * e1[:, 1]
+    l1 = (r[:, 0] * e2[:, 1] - e2[:, 0] * r[:, 1]) / det
+    l2 = (e1[:, 0] * r[:, 1] - r[:, 0] * e1[:, 1]) / det
+    out[ok] = np.stack([1.0 - l1 - l2, l1, l2], axis=1)
+    return out
+
+
+def barycentric_weights_matrix(bary, tri_index, triangles, n_points: int) -> np.ndarray:
+    """The ``(P, N)`` matrix ``W`` with ``W @ shape = warped pixel positions``: row ``p`` holds
+    pixel ``p``'s three barycentric weights in the columns of its triangle's vertices."""
+    tri = np.asarray(triangles, dtype=np.int64)
+    ti = np.asarray(tri_index, dtype=np.int64)
+    w = np.zeros((len(ti), n_points), np.float64)
+    rows = np.repeat(np.arange(len(ti)), 3)
+    np.add.at(w, (rows, tri[ti].ravel()), np.asarray(bary, dtype=np.float64).ravel())
+    return w
+
+
+def warp_maps(src_shape, dst_shape, triangles, size) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``cv2.remap`` maps that pull a ``src_shape`` image into ``dst_shape``.
+
+    For each pixel of a destination image of ``size = (H, W)`` that lies inside the
+    destination mesh, its position in the source image (the piecewise-affine map
+    ``dst -> src``).  Returns ``(map_x, map_y)`` float32 ``(H, W)`` (``-1`` outside)
+    and ``mask (H, W)`` bool; then ``cv2.remap(src_img, map_x, map_y, ...)`` gives the
+    warped image, valid where ``mask``.
+    """
+    src, tri = _check_mesh(src_shape, triangles)
+    dst, _ = _check_mesh(dst_shape, triangles)
+    if src.shape != dst.shape:
+        raise AAMError(f"source and destination shapes differ: {src.shape} vs {dst.shape}")
+    h, w = int(size[0]), int(size[1])
+    tmap = triangle_index_map(dst, tri, (h, w))
+    ys, xs = np.nonzero(tmap >= 0)
+    ti = tmap[ys, xs]
+    lam = barycentric_coords(np.stack([xs, ys], axis=1).astype(np.float64), dst, tri, ti)
+    srcpos = (lam[:, :, None] * src[tri[ti]]).sum(axis=1)
+    map_x = np.full((h, w), -1.0, np.float32)
+    map_y = np.full((h, w), -1.0, np.float32)
+    map_x[ys, xs] = srcpos[:, 0]
+    map_y[ys, xs] = srcpos[:, 1]
+    return map_x, map_y, tmap >= 0
+
+
+class PiecewiseAffineWarp:
+    """A piecewise-affine warp from a fixed reference mesh, with everything cached.
+
+    ``reference_shape (N, 2)`` and ``triangles (M, 3)`` define the mesh in a
+    reference image of ``size = (H, W)`` (default: just large enough for the
+    shape).  At construction, for every reference pixel inside the mesh its
+    triangle and barycentric weights are computed once and folded into
+    ``weights_ (P, N)``.  For a new shape ``S (N, 2)`` (e.g. landmarks in a video
+    frame), ``weights_ @ S`` gives where each reference pixel lies in that frame,
+    and one ``cv2.remap`` (bilinear) samples it.
+
+    Attributes: ``mask_ (H, W)`` bool, ``pixels_ (P, 2)`` (x, y) of the masked pixels
+    in row-major order (the texture order), ``tri_index_ (P,)``, ``bary_ (P, 3)``,
+    ``weights_ (P, N)`` float32, ``n_pixels``.
+    """
+
+    def __init__(self, reference_shape, triangles, size=None):
+        ref, tri = _check_mesh(reference_shape, triangles)
+        if size is None:
+            size = (int(math.ceil(ref[:, 1].max())) + 1, int(math.ceil(ref[:, 0].max())) + 1)
+        self.reference_shape = ref
+        self.triangles = tri
+        self.size = (int(size[0]), int(size[1]))
+        tmap = triangle_index_map(ref, tri, self.size)
+        self.mask_ = tmap >= 0
+        ys, xs = np.nonzero(self.mask_)
+        if len(ys) == 0:
+            raise AAMError("the reference mesh covers no pixel of its image")
+        self.pixels_ = np.stack([xs, ys], axis=1).astype(np.float64)
+        self.tri_index_ = tmap[ys, xs].astype(np.int64)
+        self.bary_ = barycentric_coords(self.pixels_, ref, tri, self.tri_index_)
+        self.weights_ = barycentric_weights_matrix(self.bary_, self.tri_index_, tri, len(ref)).astype(np.float32)
+        self.n_pixels = len(ys)
+        rows = -(-self.n_pixels // _REMAP_COLS)
+        self._remap_shape = (rows, _REMAP_COLS) if self.n_pixels > _REMAP_COLS else (1, self.n_pixels)
+        self._pad = self._remap_shape[0] * self._remap_shape[1] - self.n_pixels
+
+    def source_coords(self, shape) -> np.ndarray:
+        """Positions ``(P, 2)`` float32 of the reference pixels in an image whose landmarks are ``shape (N, 2)``."""
+        s = np.asarray(shape, dtype=np.float32)
+        if s.shape != self.reference_shape.shape:
+            raise AAMError(f"shape must be {self.reference_shape.shape}, got {s.shape}")
+        return self.weights_ @ s
+
+    def _remap(self, image, coords) -> np.ndarray:
+        """Bilinear sample ``image`` at ``coords (P, 2)`` -> ``(P, C)`` of the image's dtype."""
+        mx = np.empty(self._remap_shape[0] * self._remap_shape[1], np.float32)
+        my = np.empty_like(mx)
+        mx[: self.n_pixels], my[: self.n_pixels] = coords[:, 0], coords[:, 1]
+        if self._pad:
+            mx[self.n_pixels:], my[self.n_pixels:] = 0, 0
+        out = cv2.remap(image, mx.reshape(self._remap_shape), my.reshape(self._remap_shape),
+                        cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        c = 1 if out.ndim == 2 else out.shape[2]
+        return out.reshape(-1, c)[: self.n_pixels]
+
+    def sample(self, image, shape) -> np.ndarray:
+        """The shape-free texture: ``image (H, W, C)`` sampled at the reference pixels mapped into
+        the mesh ``shape`` -> ``(P, C)`` (same dtype as the image; bilinear, border replicated)."""
+        img = np.asarray(image)
+        if img.ndim not in (2, 3):
+            raise AAMError(f"image must be (H, W) or (H, W, C), got {img.shape}")
+        return self._remap(img, self.source_coords(shape))
+
+    def to_image(self, texture, background=0) -> np.ndarray:
+        """Scatter a texture ``(P, C)`` (or ``(P,)``) into the reference image ``(H, W, C)``; outside the mask = ``background``."""
+        tex = np.asarray(texture)
+        if tex.shape[0] != self.n_pixels:
+            raise AAMError(f"texture has {tex.shape[0]} pixels, the mesh has {self.n_pixels}")
+        out = np.full(self.size + tex.shape[1:], background, dtype=tex.dtype)
+        out[self.mask_] = tex
+        return out
+
+    def warp(self, image, shape) -> tuple[np.ndarray, np.ndarray]:
+        """Warp the region of ``image`` inside ``shape`` onto the reference mesh ->
+        ``(reference image (H, W, C), mask (H, W))`` (zeros outside the mask)."""
+        tex = self.sample(image, shape)
+        img = self.to_image(tex if np.asarray(image).ndim == 3 else tex[:, 0])
+        return img, self.mask_.copy()
+
+    def maps(self, shape) -> tuple[np.ndarray, np.ndarray]:
+        """Full-size ``cv2.remap`` maps ``(H, W)`` float32 for :meth:`warp` (``-1`` outside the mask)."""
+        c = self.source_coords(shape)
+        mx = np.full(self.size, -1.0, np.float32)
+        my = np.full(self.size, -1.0, np.float32)
+        mx[self.mask_], my[self.mask_] = c[:, 0], c[:, 1]
+        return mx, my
