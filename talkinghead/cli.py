@@ -22,6 +22,7 @@ from talkinghead.errors import TalkingHeadError
 
 #: Modules that define ``register(subparsers)`` for one top-level subcommand each.
 COMMANDS: list[str] = [
+    "talkinghead.aam.cli",
 ]
 
 #: ``talkinghead bench NAME`` -> module defining ``add_arguments(parser)`` and ``run(args)``.

@@ -1,0 +1,125 @@
+"""``talkinghead aam``: build, inspect and apply lower-face appearance models.
+
+    talkinghead aam build --frames VIDEO_OR_DIR --landmarks DIR_OR_NPY [--frames ... --landmarks ...]
+                          -o aam.npz [--sample 20000] [--n-shape 66] [--n-texture 100] [--n-appearance 87]
+    talkinghead aam show aam.npz -o modes.png [--modes 5] [--sd 2]
+    talkinghead aam project aam.npz --frames VIDEO --landmarks DIR_OR_NPY -o V.npy
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import logging
+
+import numpy as np
+
+from talkinghead.errors import AAMError
+from talkinghead.fileio import atomic_path, atomic_write
+
+log = logging.getLogger(__name__)
+
+
+def _count_or_fraction(text: str):
+    """``"66"`` -> 66, ``"0.99"`` -> 0.99, ``"all"`` -> None."""
+    if text.lower() in ("all", "none"):
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        return float(text)
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("aam", help="build / show / apply a lower-face AAM (Section 3.2)",
+                              description="Lower-face Active Appearance Models.")
+    sub = p.add_subparsers(dest="aam_command", metavar="ACTION", required=True)
+
+    b = sub.add_parser("build", help="build an AAM from video(s) and per-frame 68-point landmarks")
+    b.add_argument("--frames", action="append", required=True, metavar="VIDEO_OR_DIR",
+                   help="video file or image directory (repeat together with --landmarks for several clips)")
+    b.add_argument("--landmarks", action="append", required=True, metavar="DIR_OR_NPY",
+                   help="directory of per-frame .pts files or a (T, 68, 2) .npy")
+    b.add_argument("-o", "--output", required=True, help="output model file (.npz)")
+    b.add_argument("--sample", type=int, default=None, help="build from this many random frames (paper: 20000)")
+    b.add_argument("--n-shape", type=_count_or_fraction, default=66, help="count, energy fraction or 'all' (66)")
+    b.add_argument("--n-texture", type=_count_or_fraction, default=100, help="count, fraction or 'all' (100)")
+    b.add_argument("--n-appearance", type=_count_or_fraction, default=87, help="count, fraction or 'all' (87)")
+    b.add_argument("--texture-method", choices=("auto", "exact", "em"), default="auto")
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--tmp-dir", default=None, help="where to spool sampled textures (default: system temp)")
+    b.set_defaults(func=_build)
+
+    s = sub.add_parser("show", help="draw the mean face and +/- modes of a model as an image grid")
+    s.add_argument("model")
+    s.add_argument("-o", "--output", required=True, help="output image (.png)")
+    s.add_argument("--modes", type=int, default=5, help="number of appearance modes (rows)")
+    s.add_argument("--sd", type=float, default=2.0, help="standard deviations for the -/+ columns")
+    s.set_defaults(func=_show)
+
+    j = sub.add_parser("project", help="appearance vectors V (T, n_app) of a video as .npy")
+    j.add_argument("model")
+    j.add_argument("--frames", required=True)
+    j.add_argument("--landmarks", required=True)
+    j.add_argument("-o", "--output", required=True, help="output .npy")
+    j.set_defaults(func=_project)
+
+
+def _build(args) -> int:
+    from talkinghead.aam.landmarks import read_landmark_sequence
+    from talkinghead.aam.model import AAM
+    from talkinghead.video import iter_frames
+
+    if len(args.frames) != len(args.landmarks):
+        raise AAMError(f"give one --landmarks per --frames (got {len(args.frames)} and {len(args.landmarks)})")
+    lms = [read_landmark_sequence(p) for p in args.landmarks]
+    # each clip's frame count must match its landmarks: check per clip while streaming
+    frames = itertools.chain.from_iterable(_checked(iter_frames(f), len(lm), f) for f, lm in zip(args.frames, lms))
+    aam = AAM.build(frames, np.concatenate(lms), sample=args.sample, n_shape=args.n_shape,
+                    n_texture=args.n_texture, n_appearance=args.n_appearance,
+                    texture_method=args.texture_method, seed=args.seed, tmp_dir=args.tmp_dir, progress=True)
+    aam.save(args.output)
+    print(f"{args.output}: {aam.n_frames_} frames, {aam.n_shape_} shape / {aam.n_texture_} texture / "
+          f"{aam.n_appearance_} appearance components, {aam.n_pixels_} pixels "
+          f"({aam.reference_size_[1]}x{aam.reference_size_[0]} reference)")
+    return 0
+
+
+def _checked(frames, n, path):
+    t = 0
+    for t, f in enumerate(frames, 1):
+        if t > n:
+            raise AAMError(f"{path}: the video has more frames than its {n} landmark frames")
+        yield f
+    if t != n:
+        raise AAMError(f"{path}: the video has {t} frames but its landmarks have {n}")
+
+
+def _show(args) -> int:
+    import cv2
+
+    from talkinghead.aam.model import AAM
+    from talkinghead.aam.viz import modes_grid
+
+    aam = AAM.load(args.model)
+    grid = modes_grid(aam, n_modes=args.modes, sd=args.sd)
+    with atomic_path(args.output) as tmp:
+        if not cv2.imwrite(str(tmp), cv2.cvtColor(grid, cv2.COLOR_RGB2BGR)):
+            raise AAMError(f"{args.output}: could not write the image (unknown extension?)")
+    print(f"{args.output}: {grid.shape[1]}x{grid.shape[0]}, mean and -/+{args.sd:g} sd of "
+          f"{min(args.modes, aam.n_appearance_)} appearance modes")
+    return 0
+
+
+def _project(args) -> int:
+    from talkinghead.aam.landmarks import read_landmark_sequence
+    from talkinghead.aam.model import AAM
+    from talkinghead.video import iter_frames
+
+    aam = AAM.load(args.model)
+    lm = read_landmark_sequence(args.landmarks)
+    v = aam.project_sequence(iter_frames(args.frames), lm)
+    with atomic_write(args.output, "wb") as fh:
+        np.save(fh, v, allow_pickle=False)
+    print(f"{args.output}: V {v.shape}")
+    return 0
