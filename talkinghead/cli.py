@@ -22,6 +22,7 @@ from talkinghead.errors import TalkingHeadError
 
 #: Modules that define ``register(subparsers)`` for one top-level subcommand each.
 COMMANDS: list[str] = [
+    "talkinghead.labels.cli",
     "talkinghead.aam.cli",
 ]
 

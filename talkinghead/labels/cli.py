@@ -1,0 +1,86 @@
+"""``talkinghead labels FILE``: read an alignment, summarise it, optionally write L to ``.npy``.
+
+Example::
+
+    talkinghead labels arctic_a0001.lab --fps 25 --npy L.npy
+"""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+
+import numpy as np
+
+from talkinghead.fileio import atomic_write
+from talkinghead.labels.encode import LabelWarning, encode_frame_labels, frame_count, frame_labels
+from talkinghead.labels.phoneset import ALPHABETS, get_phone_set
+from talkinghead.labels.readers import FORMATS, read_alignment
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "labels",
+        help="read a phone alignment and encode it as frame-level labels L (Section 3.1)",
+        description="Read an alignment (HTK/HTS .lab, Festival/ESPS xlabel or .segs, Praat TextGrid, MBROLA .pho, "
+        "MLF), print a summary (phones, frames, warnings) and optionally write the (T, 3K+3) label matrix L.",
+    )
+    p.add_argument("file", help="alignment file")
+    p.add_argument("--fps", type=float, default=25.0, help="video frame rate (default 25)")
+    p.add_argument("--frames", type=int, default=None,
+                   help="number of video frames T (default: from the alignment by --frame-rule)")
+    p.add_argument("--frame-rule", choices=("ceil", "centres"), default="ceil",
+                   help="frame count when --frames is not given: ceil(duration*fps) or frame centres inside")
+    p.add_argument("--npy", metavar="OUT.npy", default=None, help="write L (float32) to this .npy file")
+    p.add_argument("--format", choices=FORMATS, default=None, help="file format (default: detect from content)")
+    p.add_argument("--tier", default=None, help="TextGrid tier name (default: phones)")
+    p.add_argument("--utterance", default=None, help="MLF entry to read")
+    p.add_argument("--encoding", default=None, help="text encoding (default: UTF-8 / UTF-16 detection)")
+    p.add_argument("--phone-set", default="arpabet", help="'arpabet' (default) or a phone-set file")
+    p.add_argument("--alphabet", choices=ALPHABETS, default="auto", help="symbol alphabet (default: detect)")
+    p.add_argument("--map", action="append", default=[], metavar="SYM=PHONE",
+                   help="explicit symbol mapping, repeatable (e.g. --map 'xx=sil')")
+    p.add_argument("--states", choices=("auto", "thirds", "hts"), default="auto", help="state rule")
+    p.add_argument("--keep-short-phones", action="store_true", help="give phones shorter than a frame one frame")
+    p.add_argument("--tolerance", type=float, default=0.2, help="seconds of length mismatch padded / cut")
+    p.set_defaults(func=run)
+
+
+def _parse_map(items) -> dict:
+    out = {}
+    for it in items:
+        if "=" not in it:
+            raise argparse.ArgumentTypeError(f"--map expects SYM=PHONE, got {it!r}")
+        k, v = it.split("=", 1)
+        out[k] = v
+    return out
+
+
+def run(args) -> int:
+    al = read_alignment(args.file, format=args.format, tier=args.tier, utterance=args.utterance,
+                        encoding=args.encoding)
+    ps = get_phone_set(args.phone_set)
+    n = args.frames if args.frames is not None else frame_count(al, args.fps, args.frame_rule)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", LabelWarning)
+        fl = frame_labels(al, n, args.fps, ps, alphabet=args.alphabet, mapping=_parse_map(args.map),
+                          states=args.states, keep_short_phones=args.keep_short_phones, tolerance=args.tolerance)
+    L = encode_frame_labels(fl)
+    phones = [s.phone for s in fl.segments]
+    print(f"file:      {args.file}")
+    print(f"alignment: {al.summary()}")
+    if al.words:
+        print(f"words:     {len(al.words)}: " + " ".join(w.phone for w in al.words[:12])
+              + (" ..." if len(al.words) > 12 else ""))
+    print(f"phone set: {ps.name} (K={ps.K}); mapped: " + " ".join(phones[:20]) + (" ..." if len(phones) > 20 else ""))
+    print(f"frames:    {n} at {args.fps:g} fps (ceil rule {frame_count(al, args.fps, 'ceil')}, "
+          f"centres rule {frame_count(al, args.fps, 'centres')}); padded {fl.padded_frames}, "
+          f"cut {fl.trimmed_seconds:.3f} s")
+    print(f"L:         {L.shape[0]} x {L.shape[1]} float32 (3K+3 = {3 * ps.K + 3})")
+    for w in caught:
+        print(f"warning:   {w.message}")
+    if args.npy:
+        with atomic_write(args.npy, "wb") as fh:
+            np.save(fh, L)
+        print(f"wrote:     {args.npy}")
+    return 0

@@ -1,0 +1,145 @@
+"""Text-to-speech front end: Festival (Debian ``festival`` + ``festvox-us-slt-hts``).
+
+:func:`festival` runs the ``festival`` program once in batch mode on a small
+Scheme script that synthesises the text with the CMU ARCTIC slt HTS voice and
+saves, into a temporary directory, the waveform (``utt.save.wave``, RIFF),
+the phone segments (``utt.save.segs``, Festival label format, radio phone set
+on the HTS 5 ms grid) and the word start/end times.  Text normalisation
+(digits, possessives, punctuation) is Festival's job.
+
+Festival is an external program (not a Python import), so the core has no
+dependency on it; without it, :func:`festival` raises
+:class:`~talkinghead.errors.MissingDependencyError` with the apt command.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+import wave
+from pathlib import Path
+
+import numpy as np
+
+from talkinghead.errors import MissingDependencyError, TTSError
+from talkinghead.labels.alignment import Alignment, Segment, seconds_to_units
+from talkinghead.labels.readers import decode_text, parse_xlabel
+
+log = logging.getLogger(__name__)
+
+DEFAULT_VOICE = "cmu_us_slt_arctic_hts"
+INSTALL_HINT = "sudo apt-get install festival festvox-us-slt-hts"
+
+
+def festival_executable() -> str | None:
+    """Path of the ``festival`` program (``$TALKINGHEAD_FESTIVAL`` overrides), or None."""
+    env = os.environ.get("TALKINGHEAD_FESTIVAL")
+    if env:
+        return env if Path(env).exists() else None
+    return shutil.which("festival")
+
+
+def festival_available() -> bool:
+    """True when the ``festival`` program is installed (the voice is checked at synthesis)."""
+    return festival_executable() is not None
+
+
+def scheme_string(text: str) -> str:
+    """Quote ``text`` as a Scheme string literal (escape ``\\`` and ``"``; newlines become spaces)."""
+    text = " ".join(text.split())
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def festival_script(text: str, outdir: Path, voice: str = DEFAULT_VOICE) -> str:
+    """The Scheme program that synthesises ``text`` and writes ``out.wav``,
+    ``out.segs`` and ``out.words`` (``start end word`` lines) into ``outdir``."""
+    d = str(outdir).replace("\\", "/")
+    return f"""(voice_{voice})
+(set! u (Utterance Text {scheme_string(text)}))
+(utt.synth u)
+(utt.save.wave u "{d}/out.wav" 'riff)
+(utt.save.segs u "{d}/out.segs")
+(set! fd (fopen "{d}/out.words" "w"))
+(mapcar (lambda (w) (format fd "%.4f %.4f %s\\n"
+   (item.feat w "R:SylStructure.daughter1.daughter1.segment_start")
+   (item.feat w "R:SylStructure.daughtern.daughtern.segment_end")
+   (item.name w)))
+ (utt.relation.items u 'Word))
+(fclose fd)
+"""
+
+
+def read_wav(path) -> tuple[np.ndarray, int]:
+    """Read a 16-bit PCM RIFF file: ``(waveform float32 (N,) in [-1, 1), sample_rate)``;
+    multi-channel files are averaged to mono."""
+    try:
+        with wave.open(str(path), "rb") as w:
+            sr, n, width, ch = w.getframerate(), w.getnframes(), w.getsampwidth(), w.getnchannels()
+            data = w.readframes(n)
+    except (wave.Error, EOFError, OSError) as exc:
+        raise TTSError(f"{path}: unreadable wav file ({exc})") from exc
+    if width != 2:
+        raise TTSError(f"{path}: expected 16-bit PCM, got {8 * width}-bit samples")
+    x = np.frombuffer(data, dtype="<i2").astype(np.float32) / 32768.0
+    if ch > 1:
+        x = x.reshape(-1, ch).mean(axis=1)
+    return x, sr
+
+
+def _read_words(path) -> tuple:
+    words = []
+    for no, ln in enumerate(decode_text(Path(path).read_bytes(), path).splitlines(), 1):
+        toks = ln.split(None, 2)
+        if len(toks) < 3:
+            continue
+        a, b = seconds_to_units(toks[0], path, no), seconds_to_units(toks[1], path, no)
+        if b > a:
+            words.append(Segment(a, b, toks[2].strip(), None, no))
+    return tuple(words)
+
+
+def festival(text: str, voice: str = DEFAULT_VOICE, timeout: float = 300.0):
+    """Synthesise ``text`` with Festival.
+
+    Returns
+    -------
+    waveform : (N,) float32
+    sample_rate : int
+    alignment : Alignment
+        Phone segments in Festival's radio phone set (``pau`` silences), with
+        a word tier; map with :data:`~talkinghead.labels.ARPABET`.
+
+    Raises MissingDependencyError if festival is not installed, TTSError if
+    it fails (unknown voice, empty text, crash)."""
+    exe = festival_executable()
+    if exe is None:
+        raise MissingDependencyError("festival", "text-to-speech (talkinghead.labels.tts.festival)", INSTALL_HINT)
+    if not text or not text.strip():
+        raise TTSError("festival: the text is empty")
+    with tempfile.TemporaryDirectory(prefix="talkinghead-festival-") as tmp:
+        tmp = Path(tmp)
+        script = tmp / "synth.scm"
+        script.write_text(festival_script(text, tmp, voice), encoding="utf-8")
+        log.debug("running %s -b %s", exe, script)
+        try:
+            proc = subprocess.run([exe, "-b", str(script)], capture_output=True, text=True, timeout=timeout,
+                                  cwd=tmp)
+        except subprocess.TimeoutExpired:
+            raise TTSError(f"festival did not finish within {timeout} s") from None
+        except OSError as exc:
+            raise TTSError(f"cannot run {exe}: {exc}") from exc
+        err = (proc.stderr + proc.stdout).strip()
+        if proc.returncode != 0 or not (tmp / "out.wav").exists():
+            hint = ""
+            if f"voice_{voice}" in err:
+                hint = f" (voice {voice!r} not installed? for the default voice: {INSTALL_HINT})"
+            raise TTSError(f"festival failed (exit {proc.returncode}){hint}: {err[-500:]}")
+        waveform, sr = read_wav(tmp / "out.wav")
+        segs = parse_xlabel(decode_text((tmp / "out.segs").read_bytes(), tmp / "out.segs"), None)
+        words = _read_words(tmp / "out.words")
+    alignment = Alignment(segs.segments, words=words or None, path=None)
+    log.info("festival: %d phones, %.3f s of audio at %d Hz", len(alignment), len(waveform) / sr, sr)
+    return waveform, sr, alignment
