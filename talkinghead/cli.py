@@ -28,6 +28,7 @@ COMMANDS: list[str] = [
 
 #: ``talkinghead bench NAME`` -> module defining ``add_arguments(parser)`` and ``run(args)``.
 BENCHMARKS: dict[str, str] = {
+    "nn": "talkinghead.nn.bench",
 }
 
 

@@ -1,0 +1,80 @@
+"""The nn benchmark's code path at tiny sizes (no timing assertions) and its FLOP counting."""
+
+import json
+
+import numpy as np
+import pytest
+
+from talkinghead.cli import main
+from talkinghead.nn.bench import (
+    format_report,
+    gemm_flops_forward,
+    gemm_flops_train_step,
+    get_blas_threads,
+    layer_dims,
+    median_time,
+    run_benchmark,
+)
+
+pytest.importorskip("talkinghead.nn.network")
+
+
+def test_flop_count_by_hand():
+    cfg = {"topology": "FB", "n_in": 2, "n_hidden": [3, 3], "n_out": 1}
+    assert layer_dims(cfg) == [("F", 2, 3), ("B", 3, 3), ("O", 6, 1)]
+    # F: 2·2·3 = 12; B: 2 directions × (2·3·12 + 2·3·12) = 288; output: 2·6·1 = 12  -> 312 per frame
+    assert gemm_flops_forward(cfg, 1) == 312
+    assert gemm_flops_forward(cfg, 10) == 3120
+    assert gemm_flops_train_step(cfg, 10) == 3 * 3120
+    lstm = {"topology": "L", "n_in": 4, "n_hidden": 5, "n_out": 2}
+    assert gemm_flops_forward(lstm, 1) == 2 * 4 * 20 + 2 * 5 * 20 + 2 * 5 * 2
+
+
+def test_flop_count_matches_the_parameter_count_of_the_real_network():
+    # each weight of a GEMM is used once per frame (2 FLOPs); biases and peepholes are not GEMMs
+    from talkinghead.nn import Network
+
+    net = Network.from_topology("FBB", n_in=123, n_hidden=128, n_out=87, seed=0)
+    n_weights = sum(v.size for k, v in net.params.items() if "weight" in k and "weight_c" not in k)
+    assert gemm_flops_forward(net.config, 1) == 2 * n_weights
+
+
+def test_median_time_runs_warmup_and_repeats():
+    calls = []
+    t, times = median_time(lambda: calls.append(1), repeats=3, warmup=2)
+    assert len(calls) == 5 and len(times) == 3 and t >= 0
+
+
+@pytest.mark.parametrize("use_torch", [False, True])
+def test_tiny_benchmark_code_path(use_torch):
+    if use_torch:
+        pytest.importorskip("torch")
+        pytest.importorskip("talkinghead.nn.interop")
+    before = get_blas_threads()
+    res = run_benchmark(n_in=5, n_hidden=4, n_out=3, batch=2, frames=5, synth_frames=6, repeats=1, threads=1,
+                        use_torch=use_torch, peak_size=32)
+    assert get_blas_threads() == before                 # thread count restored
+    assert res["flops"]["train_step"] == 3 * gemm_flops_forward(res["network"], 10)
+    assert set(res["seconds"]["ours"]) == {"train_step", "synth"}
+    assert res["matmul_peak_gflops"] > 0
+    json.dumps(res)                                      # JSON-serialisable
+    text = format_report(res)
+    assert "train step (2 x 5)" in text and "synthesis (1 x 6)" in text
+    if use_torch:
+        assert res["max_abs_output_diff"] < 1e-5          # both compute the same function
+        assert set(res["ratio"]) == {"train_step", "synth"}
+        assert "ours/torch" in text
+    else:
+        assert res["ratio"] == {}
+
+
+def test_cli_bench_nn_writes_json(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    code = main(["bench", "nn", "--repeats", "1", "--hidden", "4", "--batch", "2", "--frames", "4",
+                 "--synth-frames", "5", "--no-torch", "--peak-size", "32", "--threads", "1", "--json", str(out)])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "train step (2 x 4)" in printed
+    res = json.loads(out.read_text())
+    assert res["network"]["n_hidden"] == [4, 4, 4] and res["batch"] == 2
+    assert res["seconds"]["ours"]["train_step"] > 0
