@@ -1,0 +1,520 @@
+"""Pure forward / backward functions of the network: activations, dense layers, (B)LSTM with BPTT.
+
+Everything here is a function of arrays only (no classes, no I/O, no global state).  The layer
+objects in :mod:`talkinghead.nn.layers` wrap these functions; :mod:`talkinghead.nn.network`
+stacks the layers.  The equations cited as (L1)-(L6) and (B1)-(B9) are written out, each next to
+the line of code that implements it, in ``docs/nn.md``; they are the LSTM of Section 2 of
+Fan et al. (ICASSP 2015) in the formulation of Graves (2012, *Supervised Sequence Labelling with
+Recurrent Neural Networks*, Ch. 4), with torch's gate order i, f, g, o.
+
+Conventions
+-----------
+* Sequences are **time-major**: ``X`` is ``(T, B, D)``, the mask ``(T, B)`` is 1 on real frames
+  and 0 on padding.
+* **Masking rule.**  A padded step *freezes* the recurrent state (h, c are carried over
+  unchanged), outputs zeros and carries no error.  The reverse direction runs t = T-1 ... 0 over the
+  padded batch, so its zero initial state stays frozen through the padding at the end of a short
+  sequence and the recursion really starts at that sequence's own last frame.  A padded batch
+  therefore gives exactly the outputs and gradients of each sequence run alone.
+* **Speed (cuDNN / CURRENNT style).**  The input projections of all gates of all directions of a
+  layer are one GEMM before the time loop; the directions of a BLSTM are stepped together as one
+  batched matmul over a stacked ``(K, B, H)`` state; buffers are pre-allocated and ufuncs write
+  with ``out=``; the backward pass reuses the cached activations (nothing is recomputed); the
+  weight gradients are GEMMs after the time loop.
+
+Parameter dictionaries
+----------------------
+One LSTM direction: ``weight_ih (4H, D)``, ``weight_hh (4H, H)``, ``bias (4H,)`` and optional
+diagonal peepholes ``weight_ci, weight_cf, weight_co (H,)``.  The fused K-direction form used by
+:func:`blstm_forward` stacks them on a leading axis: ``weight_ih (K, 4H, D)``,
+``weight_hh (K, 4H, H)``, ``bias (K, 4H)``, ``peephole (K, 3, H)`` (rows ci, cf, co).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from talkinghead.errors import NetworkError
+
+__all__ = [
+    "ACTIVATIONS",
+    "sigmoid",
+    "tanh",
+    "relu",
+    "identity",
+    "activation_grad",
+    "pad_batch",
+    "unpad",
+    "dense_forward",
+    "dense_backward",
+    "lstm_forward",
+    "lstm_backward",
+    "blstm_forward",
+    "blstm_backward",
+]
+
+
+# ---------------------------------------------------------------------------------------------
+# Activations.  Each forward takes an ``out`` array; each derivative is written in terms of the
+# activation's *output* y (which the forward pass caches), so backward never recomputes f(a).
+# ---------------------------------------------------------------------------------------------
+
+
+def sigmoid(a: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Logistic sigmoid σ(a) = 1 / (1 + e^(-a)), computed as ½ tanh(a/2) + ½ (no overflow)."""
+    out = np.multiply(a, 0.5, out=out)
+    np.tanh(out, out=out)
+    out *= 0.5
+    out += 0.5
+    return out
+
+
+def tanh(a: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Hyperbolic tangent, the default hidden activation of the F layers."""
+    return np.tanh(a, out=out)
+
+
+def relu(a: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Rectified linear unit max(a, 0)."""
+    return np.maximum(a, 0, out=out)
+
+
+def identity(a: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Identity (the linear output layer, Eq. 12 of the paper)."""
+    if out is None:
+        return a.copy()
+    if out is not a:
+        np.copyto(out, a)
+    return out
+
+
+ACTIVATIONS = {"sigmoid": sigmoid, "tanh": tanh, "relu": relu, "identity": identity}
+
+
+def activation_grad(name: str, y: np.ndarray, dy: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """dE/da = f'(a) ⊙ dE/dy, with f'(a) written in the output y = f(a).
+
+    sigmoid: y(1-y); tanh: 1-y²; relu: [y > 0]; identity: 1.  Shapes: y, dy, out all equal.
+    """
+    if name == "identity":
+        return dy if out is None else identity(dy, out=out)
+    if name == "relu":
+        return np.multiply(y > 0, dy, out=out)
+    if name == "tanh":
+        out = np.multiply(y, y, out=out)
+        np.subtract(1, out, out=out)
+    elif name == "sigmoid":
+        out = np.subtract(1, y, out=out)
+        out *= y
+    else:
+        raise NetworkError(f"unknown activation {name!r}; known: {sorted(ACTIVATIONS)}")
+    out *= dy
+    return out
+
+
+def _check_activation(name: str) -> None:
+    if name not in ACTIVATIONS:
+        raise NetworkError(f"unknown activation {name!r}; known: {sorted(ACTIVATIONS)}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Padding
+# ---------------------------------------------------------------------------------------------
+
+
+def pad_batch(seqs, dtype=None) -> tuple[np.ndarray, np.ndarray]:
+    """Stack a list of B sequences ``(T_k, D)`` into a zero-padded time-major batch.
+
+    Returns ``X (T, B, D)`` with T = max T_k and ``mask (T, B)`` bool, True on real frames.
+    ``dtype`` defaults to the result type of the inputs.
+    """
+    seqs = list(seqs)
+    if not seqs:
+        raise NetworkError("pad_batch needs at least one sequence")
+    arrs = [np.asarray(s) for s in seqs]
+    for k, a in enumerate(arrs):
+        if a.ndim != 2:
+            raise NetworkError(f"sequence {k} has shape {a.shape}; expected (T, D)")
+        if a.shape[0] == 0:
+            raise NetworkError(f"sequence {k} is empty (0 frames)")
+        if a.shape[1] != arrs[0].shape[1]:
+            raise NetworkError(f"sequence {k} has {a.shape[1]} features; sequence 0 has {arrs[0].shape[1]}")
+    dtype = np.result_type(*arrs) if dtype is None else np.dtype(dtype)
+    T = max(a.shape[0] for a in arrs)
+    X = np.zeros((T, len(arrs), arrs[0].shape[1]), dtype=dtype)
+    mask = np.zeros((T, len(arrs)), dtype=bool)
+    for b, a in enumerate(arrs):
+        X[: a.shape[0], b] = a
+        mask[: a.shape[0], b] = True
+    return X, mask
+
+
+def unpad(Y: np.ndarray, mask: np.ndarray) -> list[np.ndarray]:
+    """Inverse of :func:`pad_batch`: ``Y (T, B, D)`` and a prefix ``mask (T, B)`` -> list of ``(T_k, D)``."""
+    lengths = np.asarray(mask, dtype=bool).sum(axis=0)
+    return [np.ascontiguousarray(Y[: int(n), b]) for b, n in enumerate(lengths)]
+
+
+def _mask_array(mask, T: int, B: int, dtype) -> np.ndarray:
+    """Validate a ``(T, B)`` mask and return it as 0/1 floats of ``dtype``, shape (T, B)."""
+    if mask is None:
+        return np.ones((T, B), dtype=dtype)
+    m = np.asarray(mask)
+    if m.shape != (T, B):
+        raise NetworkError(f"mask has shape {m.shape}; expected (T, B) = {(T, B)}")
+    if m.dtype != bool and not np.all((m == 0) | (m == 1)):
+        raise NetworkError("mask must be boolean or 0/1")
+    return m.astype(dtype)
+
+
+# ---------------------------------------------------------------------------------------------
+# Dense (feed-forward) layer
+# ---------------------------------------------------------------------------------------------
+
+
+def dense_forward(X: np.ndarray, params: dict, activation: str = "tanh") -> tuple[np.ndarray, tuple]:
+    """Feed-forward layer y = f(W x + b) applied to every frame (the F layers; with
+    ``activation="identity"`` the linear output layer of Eq. 12).
+
+    ``X (..., D)``, ``params["weight"] (H, D)``, ``params["bias"] (H,)`` -> ``Y (..., H)`` and a
+    cache for :func:`dense_backward`.
+    """
+    _check_activation(activation)
+    W, b = params["weight"], params["bias"]
+    if X.shape[-1] != W.shape[1]:
+        raise NetworkError(f"dense layer expects {W.shape[1]} input features, got {X.shape[-1]}")
+    X2 = X.reshape(-1, X.shape[-1])
+    A = np.matmul(X2, W.T)              # a = W x        (one GEMM over all frames)
+    A += b                              #     + b
+    ACTIVATIONS[activation](A, out=A)   # y = f(a), in place
+    return A.reshape(X.shape[:-1] + (W.shape[0],)), (X, A, W, activation)
+
+
+def dense_backward(dY: np.ndarray, cache: tuple, out: dict | None = None) -> tuple[np.ndarray, dict]:
+    """Back-propagation through :func:`dense_forward`.
+
+    δ = f'(a) ⊙ dE/dy;  dE/dW = Σ_frames δ xᵀ;  dE/db = Σ_frames δ;  dE/dx = Wᵀ δ
+    (for the identity output layer δ = ŷ - v, Eqs. 13-15).  ``dY (..., H)`` -> ``dX (..., D)`` and
+    ``{"weight": (H, D), "bias": (H,)}``; when ``out`` holds arrays of those shapes the gradients
+    are written into them.
+    """
+    X, Y2, W, activation = cache
+    X2 = X.reshape(-1, X.shape[-1])
+    dA = activation_grad(activation, Y2, dY.reshape(Y2.shape))
+    if out is None:
+        out = {"weight": np.empty_like(W), "bias": np.empty(W.shape[0], dtype=W.dtype)}
+    np.matmul(dA.T, X2, out=out["weight"])
+    np.sum(dA, axis=0, out=out["bias"])
+    dX = np.matmul(dA, W).reshape(X.shape)
+    return dX, out
+
+
+# ---------------------------------------------------------------------------------------------
+# LSTM: the time loop over K stacked directions (K = 1: LSTM, K = 2: BLSTM)
+# ---------------------------------------------------------------------------------------------
+
+
+def _gate_constants(H: int, dtype) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-column constants for activating a (…, 4H) gate block with one tanh:
+    σ(a) = ½ tanh(½ a) + ½ for i, f, o and tanh(a) for g; so y = tanh(a·s)·s + c with
+    s = (½, ½, 1, ½) and c = (½, ½, 0, ½) per block.  q = (0, 0, 1, 0) gives the derivative in the
+    output y as (1 - y)(y + q): y(1-y) for the sigmoids, (1-y)(1+y) = 1-y² for tanh."""
+    s = np.full(4 * H, 0.5, dtype=dtype)
+    s[2 * H : 3 * H] = 1.0
+    c = np.full(4 * H, 0.5, dtype=dtype)
+    c[2 * H : 3 * H] = 0.0
+    q = np.zeros(4 * H, dtype=dtype)
+    q[2 * H : 3 * H] = 1.0
+    return s, c, q
+
+
+def _to_steps(A: np.ndarray, reverse: tuple[bool, ...]) -> np.ndarray:
+    """``(T, B, K, n)`` in time order -> contiguous ``(K, T, B, n)`` in each direction's step order
+    (step s is time s forward, time T-1-s for a reverse direction)."""
+    T, B, K, n = A.shape
+    S = np.empty((K, T, B, n), dtype=A.dtype)
+    for k, rev in enumerate(reverse):
+        np.copyto(S[k], A[::-1, :, k] if rev else A[:, :, k])
+    return S
+
+
+def _from_steps(S: np.ndarray, reverse: tuple[bool, ...], out: np.ndarray | None = None) -> np.ndarray:
+    """Inverse of :func:`_to_steps`: ``(K, T, B, n)`` step order -> ``(T, B, K, n)`` time order."""
+    K, T, B, n = S.shape
+    if out is None:
+        out = np.empty((T, B, K, n), dtype=S.dtype)
+    for k, rev in enumerate(reverse):
+        np.copyto(out[:, :, k], S[k, ::-1] if rev else S[k])
+    return out
+
+
+def _scan_forward(Z, M, W_hh, peep):
+    """Run the LSTM recursion (L1)-(L6) for K directions stacked, with the masking rule (L7).
+
+    ``Z (K, T, B, 4H)`` input pre-activations W_ih x + b in step order, ``M (K, T, B, 1)`` 0/1 mask
+    in step order (None: no padding), ``W_hh (K, 4H, H)``, ``peep (K, 3, H)`` or None.
+    Returns the cache dict (``Hs, Cs (K, T+1, B, H)`` states with a zero step 0, ``A (K, T, B, 4H)``
+    activated gates, ``TC (K, T, B, H)`` tanh of the candidate cell, ``Ct`` candidate cell (only
+    with peepholes or padding), ``Y (K, T, B, H)`` outputs (zero on padding)).
+    """
+    K, T, B, G4 = Z.shape
+    H = G4 // 4
+    dt = Z.dtype
+    s_, c_, _ = _gate_constants(H, dt)
+    WhhT = W_hh.transpose(0, 2, 1)                      # (K, H, 4H)
+    A = Z                                               # gates are computed in place over Z
+    Hs = np.zeros((K, T + 1, B, H), dtype=dt)
+    Cs = np.zeros((K, T + 1, B, H), dtype=dt)
+    TC = np.empty((K, T, B, H), dtype=dt)
+    Y = np.empty((K, T, B, H), dtype=dt) if M is not None else None
+    Ct = np.empty((K, T, B, H), dtype=dt) if (peep is not None or M is not None) else None
+    rec = np.empty((K, B, G4), dtype=dt)
+    tmp = np.empty((K, B, H), dtype=dt)
+    if peep is not None:
+        w_ci, w_cf, w_co = (peep[:, j, None, :] for j in range(3))   # (K, 1, H) each
+    full = None if M is None else M.reshape(K, T, B).all(axis=(0, 2))
+    for s in range(T):
+        a = A[:, s]                                     # (K, B, 4H) view
+        h_prev, c_prev = Hs[:, s], Cs[:, s]
+        np.matmul(h_prev, WhhT, out=rec)                # W_hh h_{t-1}
+        a += rec                                        # z = W_ih x_t + b + W_hh h_{t-1}
+        i, f, g, o = a[..., :H], a[..., H : 2 * H], a[..., 2 * H : 3 * H], a[..., 3 * H :]
+        if peep is None:
+            a *= s_                                     # (L1)-(L4): i, f, o = σ(z), g = tanh(z)
+            np.tanh(a, out=a)
+            a *= s_
+            a += c_
+        else:
+            np.multiply(w_ci, c_prev, out=tmp)          # (L1) peephole: z_i += w_ci ⊙ c_{t-1}
+            i += tmp
+            np.multiply(w_cf, c_prev, out=tmp)          # (L2) peephole: z_f += w_cf ⊙ c_{t-1}
+            f += tmp
+            a3 = a[..., : 3 * H]
+            a3 *= s_[: 3 * H]                           # i, f = σ(z), g = tanh(z)
+            np.tanh(a3, out=a3)
+            a3 *= s_[: 3 * H]
+            a3 += c_[: 3 * H]
+        ct = Cs[:, s + 1] if Ct is None else Ct[:, s]
+        np.multiply(f, c_prev, out=ct)                  # (L5) c̃_t = f ⊙ c_{t-1}
+        np.multiply(i, g, out=tmp)
+        ct += tmp                                       #            + i ⊙ g
+        if peep is not None:
+            np.multiply(w_co, ct, out=tmp)              # (L4) peephole: z_o += w_co ⊙ c̃_t
+            o += tmp
+            sigmoid(o, out=o)                           # o = σ(z_o)
+        tc = TC[:, s]
+        np.tanh(ct, out=tc)
+        if M is None or full[s]:
+            h = Hs[:, s + 1]
+            np.multiply(o, tc, out=h)                   # (L6) h_t = o ⊙ tanh(c̃_t)
+            if Ct is not None:
+                np.copyto(Cs[:, s + 1], ct)
+            if Y is not None:
+                np.copyto(Y[:, s], h)
+        else:                                           # (L7) masking: frozen state, zero output
+            m = M[:, s]                                 # (K, B, 1)
+            y = Y[:, s]
+            np.multiply(o, tc, out=y)
+            y *= m                                      # y_t = m h̃_t
+            h, c = Hs[:, s + 1], Cs[:, s + 1]
+            np.subtract(h_prev, np.multiply(m, h_prev, out=tmp), out=h)
+            h += y                                      # h_t = m h̃_t + (1 - m) h_{t-1}
+            np.subtract(c_prev, np.multiply(m, c_prev, out=tmp), out=c)
+            np.multiply(m, ct, out=tmp)
+            c += tmp                                    # c_t = m c̃_t + (1 - m) c_{t-1}
+    if Y is None:
+        Y = Hs[:, 1:]
+    return {"A": A, "Hs": Hs, "Cs": Cs, "TC": TC, "Ct": Ct, "Y": Y, "M": M, "full": full,
+            "W_hh": W_hh, "peep": peep}
+
+
+def _scan_backward(dY, sc):
+    """Back-propagation through time for :func:`_scan_forward`, equations (B1)-(B9).
+
+    ``dY (K, T, B, H)`` errors arriving at the outputs, in step order.  Returns
+    ``dZ (K, T, B, 4H)`` (errors at the gate pre-activations, step order), ``dW_hh (K, 4H, H)`` and
+    ``dpeep (K, 3, H)`` or None.  Nothing of the forward pass is recomputed: the gates, tanh(c̃)
+    and the states come from the cache.
+    """
+    A, Hs, Cs, TC, Ct, M, full = sc["A"], sc["Hs"], sc["Cs"], sc["TC"], sc["Ct"], sc["M"], sc["full"]
+    W_hh, peep = sc["W_hh"], sc["peep"]
+    K, T, B, G4 = A.shape
+    H = G4 // 4
+    dt = A.dtype
+    _, _, q = _gate_constants(H, dt)
+    dZ = np.empty_like(A)
+    dh = np.zeros((K, B, H), dtype=dt)      # dE/dh_t carried from step t+1 (through W_hh)
+    dc = np.zeros((K, B, H), dtype=dt)      # dE/dc_t carried from step t+1
+    dht = np.empty((K, B, H), dtype=dt)     # dE/dh̃_t
+    dct = np.empty((K, B, H), dtype=dt)     # dE/dc̃_t
+    dact = np.empty((K, B, G4), dtype=dt)
+    tmp = np.empty((K, B, H), dtype=dt)
+    if peep is not None:
+        w_ci, w_cf, w_co = (peep[:, j, None, :] for j in range(3))
+    for s in range(T - 1, -1, -1):
+        a = A[:, s]
+        i, f, g, o = a[..., :H], a[..., H : 2 * H], a[..., 2 * H : 3 * H], a[..., 3 * H :]
+        tc = TC[:, s]
+        c_prev = Cs[:, s]
+        dz = dZ[:, s]
+        masked = M is not None and not full[s]
+        np.add(dY[:, s], dh, out=dht)                   # (B1) dE/dh̃_t = δy_t + δh_t
+        if masked:
+            m = M[:, s]
+            dht *= m                                    #      ... times m_t (no error on padding)
+        np.subtract(1, a, out=dact)                     # (B2) gate derivatives from the outputs:
+        np.add(a, q, out=dz)                            #      σ' = y(1-y), tanh' = (1-y)(1+y)
+        dact *= dz
+        dz_i, dz_f, dz_g, dz_o = dz[..., :H], dz[..., H : 2 * H], dz[..., 2 * H : 3 * H], dz[..., 3 * H :]
+        np.multiply(dht, tc, out=dz_o)                  # (B3) δz_o = δh̃ ⊙ tanh(c̃) ⊙ σ'(z_o)
+        dz_o *= dact[..., 3 * H :]
+        np.multiply(tc, tc, out=dct)                    # (B4) δc̃ = δh̃ ⊙ o ⊙ (1 - tanh²c̃)
+        np.subtract(1, dct, out=dct)
+        dct *= o
+        dct *= dht
+        if masked:
+            np.multiply(dc, m, out=tmp)                 #        + m δc_t
+            dct += tmp
+        else:
+            dct += dc
+        if peep is not None:
+            np.multiply(dz_o, w_co, out=tmp)            #        + w_co ⊙ δz_o  (peephole)
+            dct += tmp
+        np.multiply(dct, g, out=dz_i)                   # (B5) δz_i = δc̃ ⊙ g ⊙ σ'(z_i)
+        np.multiply(dct, c_prev, out=dz_f)              # (B6) δz_f = δc̃ ⊙ c_{t-1} ⊙ σ'(z_f)
+        np.multiply(dct, i, out=dz_g)                   # (B7) δz_g = δc̃ ⊙ i ⊙ tanh'(z_g)
+        dz[..., : 3 * H] *= dact[..., : 3 * H]
+        if masked:                                      # (B8) δc_{t-1} = (1-m) δc_t + δc̃ ⊙ f (+ peepholes)
+            np.multiply(dc, m, out=tmp)
+            dc -= tmp
+            np.multiply(dct, f, out=tmp)
+            dc += tmp
+        else:
+            np.multiply(dct, f, out=dc)
+        if peep is not None:
+            np.multiply(dz_i, w_ci, out=tmp)
+            dc += tmp
+            np.multiply(dz_f, w_cf, out=tmp)
+            dc += tmp
+        if masked:                                      # (B9) δh_{t-1} = (1-m) δh_t + W_hhᵀ δz
+            np.multiply(dh, m, out=tmp)
+            dh -= tmp
+            dh += np.matmul(dz, W_hh, out=tmp)
+        else:
+            np.matmul(dz, W_hh, out=dh)
+    # weight gradients as GEMMs after the loop: dW_hh = Σ_t δz_t h_{t-1}ᵀ
+    dW_hh = np.matmul(dZ.reshape(K, T * B, G4).transpose(0, 2, 1), Hs[:, :T].reshape(K, T * B, H))
+    dpeep = None
+    if peep is not None:
+        dpeep = np.empty((K, 3, H), dtype=dt)
+        dpeep[:, 0] = np.einsum("ktbh,ktbh->kh", dZ[..., :H], Cs[:, :T])          # Σ δz_i ⊙ c_{t-1}
+        dpeep[:, 1] = np.einsum("ktbh,ktbh->kh", dZ[..., H : 2 * H], Cs[:, :T])   # Σ δz_f ⊙ c_{t-1}
+        dpeep[:, 2] = np.einsum("ktbh,ktbh->kh", dZ[..., 3 * H :], Ct)            # Σ δz_o ⊙ c̃_t
+    return dZ, dW_hh, dpeep
+
+
+def _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse):
+    """Shared body of :func:`lstm_forward` and :func:`blstm_forward` for K = len(reverse) directions.
+
+    ``X (T, B, D)``, ``W_ih (K*4H, D)``, ``W_hh (K, 4H, H)``, ``bias (K*4H,)``, ``peep (K, 3, H)`` or
+    None -> ``Y (T, B, K*H)`` (directions concatenated) and the cache.
+    """
+    if X.ndim != 3:
+        raise NetworkError(f"LSTM input must be time-major (T, B, D); got shape {X.shape}")
+    T, B, D = X.shape
+    K = len(reverse)
+    G4 = W_hh.shape[1]
+    H = G4 // 4
+    if W_ih.shape != (K * G4, D):
+        raise NetworkError(f"LSTM expects {W_ih.shape[1]} input features, got {D}")
+    m = _mask_array(mask, T, B, X.dtype)
+    X2 = X.reshape(T * B, D)
+    Zt = np.matmul(X2, W_ih.T)                  # ONE GEMM: W_ih x_t for all t, gates, directions
+    Zt += bias
+    Z = _to_steps(Zt.reshape(T, B, K, G4), reverse)
+    M = None if m.all() else _to_steps(m.reshape(T, B, 1, 1).repeat(K, axis=2), reverse)
+    sc = _scan_forward(Z, M, W_hh, peep)
+    Y = _from_steps(sc["Y"], reverse).reshape(T, B, K * H)
+    cache = {"X": X, "scan": sc, "reverse": reverse, "W_ih": W_ih}
+    return Y, cache
+
+
+def _multi_backward(dY, cache):
+    """Shared body of :func:`lstm_backward` / :func:`blstm_backward`: returns ``dX (T, B, D)``,
+    ``dW_ih (K*4H, D)``, ``dW_hh (K, 4H, H)``, ``dbias (K*4H,)``, ``dpeep (K, 3, H)`` or None."""
+    X, sc, reverse, W_ih = cache["X"], cache["scan"], cache["reverse"], cache["W_ih"]
+    T, B, D = X.shape
+    K = len(reverse)
+    G4 = sc["A"].shape[-1]
+    H = G4 // 4
+    if dY.shape != (T, B, K * H):
+        raise NetworkError(f"LSTM output gradient has shape {dY.shape}; expected {(T, B, K * H)}")
+    dYs = _to_steps(dY.reshape(T, B, K, H), reverse)
+    dZ, dW_hh, dpeep = _scan_backward(dYs, sc)
+    dZt = _from_steps(dZ, reverse).reshape(T * B, K * G4)
+    dW_ih = np.matmul(dZt.T, X.reshape(T * B, D))    # dW_ih = Σ_t δz_t x_tᵀ   (GEMM after the loop)
+    dbias = dZt.sum(axis=0)                          # db    = Σ_t δz_t
+    dX = np.matmul(dZt, W_ih).reshape(T, B, D)       # δx_t  = W_ihᵀ δz_t      (one GEMM)
+    return dX, dW_ih, dW_hh, dbias, dpeep
+
+
+def _peep_stack(params: dict, H: int, dtype, suffix: str = "") -> np.ndarray | None:
+    names = ["weight_ci" + suffix, "weight_cf" + suffix, "weight_co" + suffix]
+    present = [n in params for n in names]
+    if not any(present):
+        return None
+    if not all(present):
+        raise NetworkError(f"peepholes need all of {names}; got {[n for n, p in zip(names, present) if p]}")
+    return np.stack([np.asarray(params[n], dtype=dtype) for n in names])
+
+
+def lstm_forward(X: np.ndarray, mask, params: dict, reverse: bool = False) -> tuple[np.ndarray, dict]:
+    """One LSTM direction over a padded batch, equations (L1)-(L7).
+
+    ``X (T, B, D)``; ``mask (T, B)`` (or None for no padding); ``params`` with ``weight_ih (4H, D)``,
+    ``weight_hh (4H, H)``, ``bias (4H,)`` and optional peepholes ``weight_ci, weight_cf, weight_co (H,)``;
+    ``reverse=True`` runs t = T-1 ... 0 (the backward half of a BLSTM).
+    Returns ``H (T, B, H)`` (zero on padded frames) and the cache for :func:`lstm_backward`.
+    """
+    W_ih, W_hh, b = params["weight_ih"], params["weight_hh"], params["bias"]
+    H = W_hh.shape[1]
+    peep = _peep_stack(params, H, W_hh.dtype)
+    Y, cache = _multi_forward(X, mask, W_ih, W_hh[None], b, None if peep is None else peep[None], (bool(reverse),))
+    return Y, cache
+
+
+def lstm_backward(dH: np.ndarray, cache: dict) -> tuple[np.ndarray, dict]:
+    """BPTT through :func:`lstm_forward`, equations (B1)-(B9).
+
+    ``dH (T, B, H)`` -> ``dX (T, B, D)`` and grads with the keys of ``params``.
+    """
+    dX, dW_ih, dW_hh, db, dpeep = _multi_backward(dH, cache)
+    grads = {"weight_ih": dW_ih, "weight_hh": dW_hh[0], "bias": db}
+    if dpeep is not None:
+        grads.update(weight_ci=dpeep[0, 0], weight_cf=dpeep[0, 1], weight_co=dpeep[0, 2])
+    return dX, grads
+
+
+def blstm_forward(X: np.ndarray, mask, params: dict) -> tuple[np.ndarray, dict]:
+    """Bidirectional LSTM: forward and reverse direction stepped together (fused).
+
+    ``params`` in stacked form: ``weight_ih (2, 4H, D)``, ``weight_hh (2, 4H, H)``, ``bias (2, 4H)``,
+    optional ``peephole (2, 3, H)``; index 0 is the forward, 1 the reverse direction.  The input
+    projections of both directions are one GEMM; each time step is one batched matmul over the
+    stacked (2, B, H) state.  Returns ``Y (T, B, 2H) = concat(h_fwd, h_bwd)`` and the cache.
+    """
+    W_ih, W_hh, b = params["weight_ih"], params["weight_hh"], params["bias"]
+    K, G4, D = W_ih.shape
+    return _multi_forward(X, mask, W_ih.reshape(K * G4, D), W_hh, b.reshape(K * G4), params.get("peephole"),
+                          (False, True))
+
+
+def blstm_backward(dY: np.ndarray, cache: dict) -> tuple[np.ndarray, dict]:
+    """BPTT through :func:`blstm_forward`: ``dY (T, B, 2H)`` -> ``dX (T, B, D)`` and stacked grads
+    ``weight_ih (2, 4H, D)``, ``weight_hh (2, 4H, H)``, ``bias (2, 4H)`` (and ``peephole (2, 3, H)``)."""
+    dX, dW_ih, dW_hh, db, dpeep = _multi_backward(dY, cache)
+    K, G4 = dW_hh.shape[:2]
+    grads = {"weight_ih": dW_ih.reshape(K, G4, -1), "weight_hh": dW_hh, "bias": db.reshape(K, G4)}
+    if dpeep is not None:
+        grads["peephole"] = dpeep
+    return dX, grads

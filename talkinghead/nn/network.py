@@ -1,0 +1,252 @@
+"""The deep (B)LSTM regression network of Section 4: a topology string of F / B / L layers plus a
+linear output layer, with every parameter in one flat vector.
+
+>>> import numpy as np
+>>> from talkinghead.nn import Network
+>>> net = Network.from_topology("FBB", n_in=123, n_hidden=128, n_out=87, seed=0)
+>>> [y.shape for y in net.predict([np.zeros((5, 123)), np.zeros((3, 123))])]
+[(5, 87), (3, 87)]
+
+``net.flat`` holds all parameters, ``net.params`` maps torch-style names
+(``layers.{i}.weight``, ``layers.{i}.weight_ih_l0``, ...) to views into it, and ``net.grad`` /
+``net.grads`` are the same for the gradient, so an optimiser updates one array in place.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import OrderedDict
+
+import numpy as np
+
+from talkinghead.errors import NetworkError
+from talkinghead.nn import functional as Fn
+from talkinghead.nn.layers import BLSTM, LSTM, Dense, Linear
+from talkinghead.nn.loss import sse_and_grad
+
+__all__ = ["Network", "TOPOLOGY_LETTERS"]
+
+log = logging.getLogger(__name__)
+
+#: topology letter -> layer kind
+TOPOLOGY_LETTERS = {"F": "feed-forward (Dense)", "B": "bidirectional LSTM", "L": "unidirectional LSTM"}
+
+_DTYPES = {"float32": np.float32, "float64": np.float64}
+
+
+def _parse_dtype(dtype) -> np.dtype:
+    dt = np.dtype(dtype)
+    if dt.name not in _DTYPES:
+        raise NetworkError(f"network dtype must be float32 or float64, got {dt.name}")
+    return dt
+
+
+class Network:
+    """A stack of layers read from input to output, e.g. ``"FBB"``, then a linear output layer.
+
+    Parameters
+    ----------
+    topology : str over {F, B, L}; F = Dense (``activation``), B = BLSTM (``n_hidden`` per
+        direction, output 2·n_hidden), L = one forward LSTM.
+    n_in, n_out : input and output sizes (3K+3 labels -> AAM appearance vector).
+    n_hidden : int, or one int per layer of ``topology``.
+    seed : seeds the Gaussian initialisation (:meth:`Layer.init_params`).
+    dtype : float32 (training) or float64 (gradient checks).
+    peepholes : diagonal peephole weights in every LSTM (Graves 2012); zero at initialisation.
+    activation : of the F layers: tanh (default), sigmoid, relu or identity.
+    init_std : None for σ = 1/sqrt(fan_in) per weight matrix, or one σ for all weights.
+    """
+
+    def __init__(self, topology: str, n_in: int, n_hidden, n_out: int, *, seed: int = 0, dtype=np.float32,
+                 peepholes: bool = False, activation: str = "tanh", init_std: float | None = None):
+        if not isinstance(topology, str) or not topology:
+            raise NetworkError(f"topology must be a non-empty string over {sorted(TOPOLOGY_LETTERS)}, got {topology!r}")
+        bad = sorted(set(topology) - set(TOPOLOGY_LETTERS))
+        if bad:
+            raise NetworkError(f"topology {topology!r} has unknown letter(s) {bad}; known: {TOPOLOGY_LETTERS}")
+        if np.ndim(n_hidden) == 0:
+            hidden = [int(n_hidden)] * len(topology)
+        else:
+            hidden = [int(h) for h in n_hidden]
+            if len(hidden) != len(topology):
+                raise NetworkError(f"n_hidden has {len(hidden)} entries but topology {topology!r} has {len(topology)} layers")
+        for name, v in [("n_in", n_in), ("n_out", n_out)] + [(f"n_hidden[{k}]", h) for k, h in enumerate(hidden)]:
+            if int(v) < 1:
+                raise NetworkError(f"{name} must be a positive integer, got {v!r}")
+        if activation not in Fn.ACTIVATIONS:
+            raise NetworkError(f"unknown activation {activation!r}; known: {sorted(Fn.ACTIVATIONS)}")
+        if init_std is not None and not float(init_std) > 0:
+            raise NetworkError(f"init_std must be positive or None, got {init_std!r}")
+        self.topology = topology
+        self.n_in, self.n_out, self.n_hidden = int(n_in), int(n_out), hidden
+        self.seed = seed
+        self.dtype = _parse_dtype(dtype)
+        self.peepholes, self.activation = bool(peepholes), activation
+        self.init_std = None if init_std is None else float(init_std)
+
+        self.layers = []
+        d = self.n_in
+        for letter, h in zip(topology, hidden):
+            if letter == "F":
+                layer = Dense(d, h, activation)
+            elif letter == "B":
+                layer = BLSTM(d, h, peepholes=self.peepholes)
+            else:
+                layer = LSTM(d, h, peepholes=self.peepholes)
+            self.layers.append(layer)
+            d = layer.n_out
+        self.layers.append(Linear(d, self.n_out))
+
+        n = sum(layer.n_params for layer in self.layers)
+        self.flat = np.zeros(n, dtype=self.dtype)
+        self.grad = np.zeros(n, dtype=self.dtype)
+        self.params: OrderedDict[str, np.ndarray] = OrderedDict()
+        self.grads: OrderedDict[str, np.ndarray] = OrderedDict()
+        off = 0
+        for i, layer in enumerate(self.layers):
+            k = layer.n_params
+            layer.bind(self.flat[off : off + k], self.grad[off : off + k])
+            for name in layer.params:
+                self.params[f"layers.{i}.{name}"] = layer.params[name]
+                self.grads[f"layers.{i}.{name}"] = layer.grads[name]
+            off += k
+        rng = np.random.default_rng(seed)
+        for layer in self.layers:
+            layer.init_params(rng, self.init_std)
+        self._mask = None
+
+    # ----------------------------------------------------------------------------- construction
+    @classmethod
+    def from_topology(cls, topology: str, n_in: int, n_hidden, n_out: int, seed: int = 0, dtype=np.float32,
+                      peepholes: bool = False, activation: str = "tanh", init_std: float | None = None) -> "Network":
+        """Build a network from a topology string such as ``"FBB"`` (see the class docstring)."""
+        return cls(topology, n_in, n_hidden, n_out, seed=seed, dtype=dtype, peepholes=peepholes,
+                   activation=activation, init_std=init_std)
+
+    @property
+    def config(self) -> dict:
+        """JSON-serialisable architecture: enough for :meth:`from_config` to rebuild it."""
+        return {"topology": self.topology, "n_in": self.n_in, "n_hidden": list(self.n_hidden),
+                "n_out": self.n_out, "activation": self.activation, "peepholes": self.peepholes,
+                "dtype": self.dtype.name, "init_std": self.init_std}
+
+    @classmethod
+    def from_config(cls, cfg: dict, seed: int = 0) -> "Network":
+        """The architecture described by ``cfg`` (a :attr:`config`), weights initialised from ``seed``."""
+        if not isinstance(cfg, dict):
+            raise NetworkError(f"network config must be a dict, got {type(cfg).__name__}")
+        missing = [k for k in ("topology", "n_in", "n_hidden", "n_out") if k not in cfg]
+        if missing:
+            raise NetworkError(f"network config lacks {missing}")
+        known = {"topology", "n_in", "n_hidden", "n_out", "activation", "peepholes", "dtype", "init_std"}
+        unknown = sorted(set(cfg) - known)
+        if unknown:
+            raise NetworkError(f"network config has unknown keys {unknown}")
+        return cls(cfg["topology"], cfg["n_in"], cfg["n_hidden"], cfg["n_out"], seed=seed,
+                   dtype=cfg.get("dtype", "float32"), peepholes=cfg.get("peepholes", False),
+                   activation=cfg.get("activation", "tanh"), init_std=cfg.get("init_std"))
+
+    @property
+    def n_params(self) -> int:
+        return int(self.flat.size)
+
+    def astype(self, dtype) -> "Network":
+        """A copy of this network (same weights, cast) in ``dtype``."""
+        cfg = dict(self.config, dtype=_parse_dtype(dtype).name)
+        net = type(self).from_config(cfg, seed=0)
+        net.flat[...] = self.flat
+        return net
+
+    def copy(self) -> "Network":
+        """An independent copy with the same weights and dtype."""
+        return self.astype(self.dtype)
+
+    def __repr__(self) -> str:
+        sizes = ",".join(str(h) for h in self.n_hidden)
+        return (f"Network({self.topology!r}, n_in={self.n_in}, n_hidden=[{sizes}], n_out={self.n_out}, "
+                f"dtype={self.dtype.name}, peepholes={self.peepholes}, n_params={self.n_params})")
+
+    # ----------------------------------------------------------------------------- time-major core
+    def forward(self, X: np.ndarray, mask=None) -> np.ndarray:
+        """``X (T, B, n_in)``, ``mask (T, B)`` bool/0-1 (None: all real) -> ``Y (T, B, n_out)``,
+        zero on padded frames.  Caches what :meth:`backward` needs."""
+        X = np.asarray(X)
+        if X.ndim != 3 or X.shape[2] != self.n_in:
+            raise NetworkError(f"network input must have shape (T, B, {self.n_in}); got {X.shape}")
+        if X.dtype != self.dtype:
+            X = X.astype(self.dtype)
+        T, B = X.shape[:2]
+        m = Fn._mask_array(mask, T, B, self.dtype)
+        full = bool(m.all())
+        layer_mask = None if full else m
+        H = X
+        for layer in self.layers:
+            H = layer.forward(H, layer_mask)
+        if not full:
+            H *= m[..., None]
+        self._mask = (m, full)
+        return H
+
+    def backward(self, dY: np.ndarray) -> np.ndarray:
+        """Back-propagate ``dY = ∂E/∂Y (T, B, n_out)`` after :meth:`forward`: fills :attr:`grad`
+        (overwriting it) and returns ``∂E/∂X (T, B, n_in)``."""
+        if self._mask is None:
+            raise NetworkError("Network.backward called before forward")
+        m, full = self._mask
+        dY = np.asarray(dY, dtype=self.dtype)
+        if dY.shape != m.shape + (self.n_out,):
+            raise NetworkError(f"output gradient must have shape {m.shape + (self.n_out,)}; got {dY.shape}")
+        if not full:
+            dY = dY * m[..., None]
+        for layer in reversed(self.layers):
+            dY = layer.backward(dY)
+        return dY
+
+    # ----------------------------------------------------------------------------- list API
+    def _check_seqs(self, seqs, n: int, what: str) -> list[np.ndarray]:
+        out = []
+        for k, s in enumerate(seqs):
+            a = np.asarray(s)
+            if a.ndim != 2 or a.shape[1] != n or a.shape[0] < 1:
+                raise NetworkError(f"{what} sequence {k} has shape {a.shape}; expected (T, {n}) with T >= 1")
+            out.append(a)
+        if not out:
+            raise NetworkError(f"no {what} sequences given")
+        return out
+
+    def predict(self, list_of_X, batch_size: int = 64) -> list[np.ndarray]:
+        """Synthesis: a list of ``(T_k, n_in)`` label sequences -> list of ``(T_k, n_out)`` outputs.
+        Sequences are padded in batches of ``batch_size``; results do not depend on the batching."""
+        xs = self._check_seqs(list_of_X, self.n_in, "input")
+        out = []
+        for start in range(0, len(xs), batch_size):
+            X, mask = Fn.pad_batch(xs[start : start + batch_size], dtype=self.dtype)
+            Y = self.forward(X, mask)
+            out.extend(Fn.unpad(Y, mask))
+        self._drop_caches()
+        return out
+
+    def loss_and_grad(self, list_of_X, list_of_Y) -> tuple[float, dict]:
+        """E = ½ Σ over real frames ||ŷ − v||² (Eq. 10) on one minibatch of whole sequences, and its
+        gradient, **summed** over frames and sequences (not averaged).
+
+        Returns ``(E, grads)``; ``grads`` is :attr:`grads` (views into :attr:`grad`)."""
+        xs = self._check_seqs(list_of_X, self.n_in, "input")
+        ys = self._check_seqs(list_of_Y, self.n_out, "target")
+        if len(xs) != len(ys):
+            raise NetworkError(f"{len(xs)} input sequences but {len(ys)} target sequences")
+        for k, (x, y) in enumerate(zip(xs, ys)):
+            if x.shape[0] != y.shape[0]:
+                raise NetworkError(f"sequence {k}: input has {x.shape[0]} frames, target {y.shape[0]}")
+        X, mask = Fn.pad_batch(xs, dtype=self.dtype)
+        Yt, _ = Fn.pad_batch(ys, dtype=self.dtype)
+        Yhat = self.forward(X, mask)
+        E, dY = sse_and_grad(Yhat, Yt, mask)
+        self.backward(dY)
+        self._drop_caches()
+        return E, self.grads
+
+    def _drop_caches(self) -> None:
+        for layer in self.layers:
+            layer._cache = None
+        self._mask = None
