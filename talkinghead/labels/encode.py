@@ -158,11 +158,21 @@ def frame_centres(n_frames: int, fps) -> np.ndarray:
     return (np.arange(n_frames, dtype=np.float64) + 0.5) * delta
 
 
-def thirds_state(centres: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """State by thirds: ``floor(3 (c − start)/(end − start))`` clipped to 0..2, for
-    frame centres ``c`` (T,) inside segments ``[start, end)`` (T,) each."""
-    frac = (centres - starts) / np.maximum(ends - starts, 1)
-    return np.clip(np.floor(frac * N_STATES), 0, N_STATES - 1).astype(np.int64)
+def centre_numerators(n_frames: int, fps) -> tuple[np.ndarray, int]:
+    """Exact frame centres as integer fractions: ``(num (T,) int64, D)`` with
+    centre_t = num_t / D in 100 ns units, ``num_t = (2t + 1)·10⁷·q``, ``D = 2p``
+    for ``fps = p/q``.  Comparing ``num`` with ``time·D`` is exact."""
+    f = _fps_fraction(fps)
+    p, q = f.numerator, f.denominator
+    t = np.arange(n_frames, dtype=np.int64)
+    return (2 * t + 1) * (UNITS_PER_SECOND * q), 2 * p
+
+
+def thirds_state(num: np.ndarray, D: int, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """State by thirds, exactly: ``floor(3 (c − start)/(end − start))`` clipped to 0..2,
+    for frame centres ``c = num/D`` (T,) inside segments ``[start, end)`` (T,) each."""
+    dur = np.maximum(ends - starts, 1) * D
+    return np.clip((N_STATES * (num - starts * D)) // dur, 0, N_STATES - 1).astype(np.int64)
 
 
 def hts_state_map(alignment: Alignment) -> tuple[np.ndarray, np.ndarray]:
@@ -245,10 +255,10 @@ def frame_labels(
             alignment.path,
         )
     segs, real = _fill_gaps(phone_al.segments, ps.silence)
-    centres = frame_centres(n_frames, fpsf)
+    num, D = centre_numerators(n_frames, fpsf)
     padded = 0
-    if segs[-1].end <= centres[-1]:
-        padded = int(np.sum(centres >= segs[-1].end))
+    if segs[-1].end * D <= num[-1]:
+        padded = int(np.sum(num >= segs[-1].end * D))
         pad_end = int(math.ceil(video_end)) + 1
         if segs[-1].phone == ps.silence:
             segs[-1] = dataclasses.replace(segs[-1], end=pad_end)
@@ -260,7 +270,7 @@ def frame_labels(
     starts = np.array([s.start for s in segs], dtype=np.int64)
     ends = np.array([s.end for s in segs], dtype=np.int64)
     idx = np.array([ps.index(s.phone) for s in segs], dtype=np.int64)
-    seg_of = np.searchsorted(ends, centres, side="right").astype(np.int64)
+    seg_of = np.searchsorted(ends * D, num, side="right").astype(np.int64)
     seg_of = np.minimum(seg_of, len(segs) - 1)
 
     # ---- phones shorter than a frame
@@ -299,14 +309,14 @@ def frame_labels(
     right = right_of[seg_of]
 
     # ---- states
-    state = thirds_state(centres, starts[seg_of].astype(np.float64), ends[seg_of].astype(np.float64))
+    state = thirds_state(num, D, starts[seg_of], ends[seg_of])
     state[forced] = 1
     if use_hts:
         s_ends, s_starts, s_state = hts_state_map(mapped)
-        k = np.searchsorted(s_ends, centres, side="right")
+        k = np.searchsorted(s_ends * D, num, side="right")
         inside = (k < len(s_ends))
         kk = np.minimum(k, len(s_ends) - 1)
-        inside &= (s_starts[kk] <= centres) & ~forced
+        inside &= (s_starts[kk] * D <= num) & ~forced
         state = np.where(inside, s_state[kk], state)
 
     return FrameLabels(current, left, right, state, seg_of, segs, vanished, padded, trimmed, ps, float(fpsf))

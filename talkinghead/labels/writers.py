@@ -16,11 +16,15 @@ from __future__ import annotations
 from talkinghead.errors import AlignmentError
 from talkinghead.fileio import atomic_write
 from talkinghead.labels.alignment import Alignment, Segment, units_to_seconds_str
+from talkinghead.labels.readers import _STATE_RE, current_phone
 
 
 def _check_label(text: str, what: str, path) -> None:
+    """Refuse labels that would not read back as themselves from an HTK file."""
     if not text or any(ch.isspace() for ch in text):
         raise AlignmentError(f"{what} {text!r} cannot be written to an HTK label (empty or contains whitespace)", path)
+    if current_phone(text) != text or _STATE_RE.match(text):
+        raise AlignmentError(f"{what} {text!r} would read back as a context or state label ('-'...'+', '[k]')", path)
 
 
 def format_lab(alignment: Alignment) -> str:
