@@ -24,11 +24,13 @@ from talkinghead.errors import TalkingHeadError
 COMMANDS: list[str] = [
     "talkinghead.labels.cli",
     "talkinghead.aam.cli",
+    "talkinghead.render.cli",
 ]
 
 #: ``talkinghead bench NAME`` -> module defining ``add_arguments(parser)`` and ``run(args)``.
 BENCHMARKS: dict[str, str] = {
     "nn": "talkinghead.nn.bench",
+    "render": "talkinghead.render.bench",
 }
 
 

@@ -10,6 +10,7 @@ Video and audio files are read and written by :mod:`talkinghead.video`.
 
 from talkinghead.render.background import Background, background_indices, pingpong_indices
 from talkinghead.render.composite import BLENDS, Compositor, feather_mask, match_colour, poisson_blend
+from talkinghead.render.renderer import Renderer, reconstruct_batch
 from talkinghead.render.sidebyside import compose_panels, side_by_side
 
 __all__ = [
@@ -22,5 +23,7 @@ __all__ = [
     "match_colour",
     "pingpong_indices",
     "poisson_blend",
+    "reconstruct_batch",
+    "Renderer",
     "side_by_side",
 ]

@@ -1,0 +1,27 @@
+#!/usr/bin/env python
+"""Benchmark the renderer at 720x576 (same code as ``talkinghead bench render``).
+
+    python examples/benchmarks/bench_render.py --frames 300
+
+Prints milliseconds per frame for reconstruction (Eqs. 7-8), warp and composite, the whole
+loop as ``N fps`` (no encoding), the same warp by scikit-image and menpo when installed (with
+ratios), and the H.264 encoding rate measured separately.
+"""
+
+import argparse
+import logging
+import sys
+
+from talkinghead.render import bench
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    bench.add_arguments(parser)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    return bench.run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

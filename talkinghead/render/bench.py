@@ -1,0 +1,172 @@
+"""Render speed: reconstruct + warp + composite frames per second at 720x576 (vs scikit-image, menpo).
+
+Setup: a GRID clip (``tests/data/faces/grid/bbaf2n.mpg`` of a source checkout, or ``--clip``)
+upscaled x2 to 720x576 — the paper's frame size — and a lower-face AAM built on it with
+``scale=2`` (about 30k reference pixels).  The appearance vectors of the clip are rendered back
+into it, cycling through the clip for ``--frames`` frames.
+
+Printed, per frame, in one process:
+
+* stages of :class:`talkinghead.render.Renderer`: reconstruction (Eqs. 7–8, batched), warp
+  (``aam.warp.warp_maps`` in the face box + ``cv2.remap``), composite (feathered alpha);
+* the whole render loop (excluding encoding) as ``N fps``;
+* the same warp (mean-shape texture -> target mesh in the frame) by scikit-image's
+  ``PiecewiseAffineTransform`` + ``warp`` and by menpo's ``PiecewiseAffine`` + ``warp_to_mask``
+  when installed, with ratios;
+* H.264 encoding of the rendered frames by :func:`talkinghead.video.write_video`, separately.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from talkinghead.errors import RenderError
+
+DEFAULT_CLIP = Path(__file__).resolve().parents[2] / "tests" / "data" / "faces" / "grid" / "bbaf2n.mpg"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--clip", default=str(DEFAULT_CLIP), help="GRID-like clip with a <stem>/ directory of .pts")
+    parser.add_argument("--frames", type=int, default=300, help="frames to render per timing (default 300)")
+    parser.add_argument("--upscale", type=float, default=2.0, help="frame upscaling (2: 360x288 -> 720x576)")
+    parser.add_argument("--peer-frames", type=int, default=40, help="frames for the (slow) peer warps")
+    parser.add_argument("--no-encode", action="store_true", help="skip the encoding measurement")
+
+
+def _setup(clip: Path, upscale: float):
+    from talkinghead.aam.landmarks import read_landmark_sequence
+    from talkinghead.aam.model import AAM
+    from talkinghead.video import read_frames
+
+    if not clip.exists():
+        raise RenderError(f"{clip}: benchmark clip not found (pass --clip; a source checkout has tests/data)")
+    frames = read_frames(clip)
+    lm = read_landmark_sequence(clip.with_suffix(""))
+    if upscale != 1.0:
+        h, w = frames.shape[1:3]
+        size = (int(round(w * upscale)), int(round(h * upscale)))
+        frames = np.stack([cv2.resize(f, size, interpolation=cv2.INTER_CUBIC) for f in frames])
+        # pixel centres: x' = s (x + 0.5) - 0.5
+        lm = upscale * (lm + 0.5) - 0.5
+    aam = AAM(n_shape=None, n_texture=None, n_appearance=None).fit(frames, lm)
+    V = aam.project_sequence(frames, lm)
+    return frames, lm, aam, V
+
+
+def _best_of(fn, repeats: int = 3) -> float:
+    """Smallest wall time of ``repeats`` calls (the least disturbed by other processes)."""
+    best = np.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def run(args) -> int:
+    from talkinghead.render.background import Background
+    from talkinghead.render.composite import Compositor
+    from talkinghead.render.renderer import Renderer, reconstruct_batch
+
+    frames, lm, aam, V = _setup(Path(args.clip), args.upscale)
+    T = len(frames)
+    bg = Background(frames, lm, scheme=aam.scheme_.name)
+    n = int(args.frames)
+    Vn = V[np.arange(n) % T]
+    r = Renderer(aam, bg, Compositor("feather"), selection="loop")
+    H, W = bg.size
+    print(f"render benchmark: {W}x{H} frames, AAM with {aam.n_pixels_} reference pixels, "
+          f"{len(aam.triangles_)} triangles, n_a = {aam.n_appearance_}; {n} frames")
+
+    shapes, tex = reconstruct_batch(aam, Vn)
+    idx = r.indices(n)
+    targets = [r.target_shape(shapes[k], int(idx[k])) for k in range(n)]
+
+    t_rec = _best_of(lambda: [reconstruct_batch(aam, Vn[s:s + r.chunk]) for s in range(0, n, r.chunk)]) / n
+    patches = []
+
+    def warp_all():
+        patches.clear()
+        for k in range(n):
+            patches.append(r.warp_patch(tex[k], targets[k], (H, W)))
+
+    t_warp = _best_of(warp_all) / n
+
+    def comp_all():
+        for k in range(n):
+            p, a, o = patches[k]
+            r.compositor(frames[idx[k]], p, a, o)
+
+    t_comp = _best_of(comp_all) / n
+    t_total = _best_of(lambda: sum(1 for _ in r.render(Vn))) / n
+    fps = 1.0 / t_total
+    print(f"  reconstruct  {1e3 * t_rec:7.3f} ms/frame")
+    print(f"  warp         {1e3 * t_warp:7.3f} ms/frame  (warp_maps in the face box + cv2.remap)")
+    print(f"  composite    {1e3 * t_comp:7.3f} ms/frame  (feathered alpha)")
+    print(f"  total        {1e3 * t_total:7.3f} ms/frame  -> {fps:.0f} fps (reconstruct + warp + composite, no encoding)")
+
+    # ---- peers: the same warp (reference texture image -> target mesh in the frame box)
+    m = min(int(args.peer_frames), n)
+    ref_shape = aam.mean_shape_
+    src_imgs = [r.source_image(tex[k])[..., :3].astype(np.float32) for k in range(m)]
+    ours = _best_of(lambda: [r.warp_patch(tex[k], targets[k], (H, W)) for k in range(m)]) / m
+    try:
+        from skimage.transform import PiecewiseAffineTransform, warp as sk_warp
+    except ImportError:
+        print("  scikit-image: not installed (pip install scikit-image) - peer skipped")
+    else:
+        from talkinghead.render.composite import patch_box
+
+        def skimage_all():
+            for k in range(m):
+                x0, y0, x1, y1 = patch_box(targets[k], (H, W), r.margin)
+                tf = PiecewiseAffineTransform()
+                tf.estimate(targets[k] - (x0, y0), ref_shape)  # output (patch) coords -> texture coords
+                sk_warp(src_imgs[k], tf, output_shape=(y1 - y0, x1 - x0), order=1, preserve_range=True)
+
+        t_sk = _best_of(skimage_all, repeats=1) / m
+        print(f"  scikit-image PiecewiseAffineTransform + warp: {1 / t_sk:7.1f} fps; our warp {1 / ours:7.1f} fps "
+              f"= {t_sk / ours:.1f}x faster; our whole frame {t_sk / t_total:.1f}x")
+    try:
+        import menpo.image
+        import menpo.shape
+        import menpo.transform
+    except ImportError:
+        print("  menpo: not installed (pip install menpo) - peer skipped")
+    else:
+        from talkinghead.render.composite import patch_box
+
+        tri = np.asarray(aam.triangles_)
+        src_menpo = [menpo.image.Image(np.moveaxis(s, -1, 0), copy=False) for s in src_imgs]
+        src_pc = menpo.shape.TriMesh(ref_shape[:, ::-1].copy(), trilist=tri)  # menpo points are (y, x)
+
+        def menpo_all():
+            for k in range(m):
+                x0, y0, x1, y1 = patch_box(targets[k], (H, W), r.margin)
+                dst = menpo.shape.TriMesh((targets[k] - (x0, y0))[:, ::-1].copy(), trilist=tri)
+                mask = menpo.image.BooleanImage.init_blank((y1 - y0, x1 - x0))
+                mask = mask.constrain_to_pointcloud(dst, point_in_pointcloud="pwa")
+                pwa = menpo.transform.PiecewiseAffine(dst, src_pc)
+                src_menpo[k].warp_to_mask(mask, pwa, order=1)
+
+        t_mp = _best_of(menpo_all, repeats=1) / m
+        print(f"  menpo PiecewiseAffine + warp_to_mask:           {1 / t_mp:7.1f} fps; our warp {1 / ours:7.1f} fps "
+              f"= {t_mp / ours:.1f}x faster; our whole frame {t_mp / t_total:.1f}x")
+
+    if not args.no_encode:
+        from talkinghead.video import write_video
+
+        rendered = list(r.render(Vn))
+        with tempfile.TemporaryDirectory() as tmp:
+            t = time.perf_counter()
+            write_video(Path(tmp) / "bench.mp4", rendered, fps=25)
+            t_enc = (time.perf_counter() - t) / n
+        print(f"  encoding     {1e3 * t_enc:7.3f} ms/frame -> {1 / t_enc:.0f} fps (H.264 crf 18, preset medium, "
+              "imageio-ffmpeg)")
+    print(f"{fps:.0f} fps")
+    return 0

@@ -1,0 +1,149 @@
+"""``talkinghead render``: appearance parameters + AAM + background (+ audio) -> video.
+
+Example::
+
+    talkinghead render --aam aam.npz --params V.npy --background bg.mp4 --audio a.wav -o out.mp4
+    talkinghead render ... --truth recorded.mp4 --compare hmm_V.npy --captions "real,BLSTM,HMM" -o ab.mp4
+
+The output kind follows the name: ``.mp4`` / ``.mkv`` / ``.mov`` (H.264, audio muxed), ``.gif``, or
+a directory (PNG frames; a name without a suffix or ending in ``/``).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from talkinghead.errors import FileFormatError, RenderError
+
+logger = logging.getLogger(__name__)
+
+VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov")
+
+
+def load_params(path) -> np.ndarray:
+    """Appearance parameters ``(T, n_a)`` from a ``.npy`` file or an ``.npz`` holding one array
+    (or an array named ``V``, ``params`` or ``appearance``)."""
+    path = Path(path)
+    if not path.exists():
+        raise FileFormatError("no such parameter file", path)
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise FileFormatError(f"not a readable .npy/.npz file ({exc})", path) from exc
+    if isinstance(data, np.lib.npyio.NpzFile):
+        with data:
+            names = [n for n in data.files if not n.startswith("__")]
+            pick = next((n for n in ("V", "params", "appearance") if n in names), None)
+            if pick is None and len(names) == 1:
+                pick = names[0]
+            if pick is None:
+                raise FileFormatError(
+                    f"holds arrays {names}; expected one array or one named V / params / appearance", path)
+            data = data[pick]
+    arr = np.asarray(data)
+    if arr.ndim != 2 or arr.dtype.kind not in "fiu":
+        raise FileFormatError(f"appearance parameters must be a numeric (T, n_a) array, got {arr.dtype} {arr.shape}",
+                              path)
+    return arr.astype(np.float64)
+
+
+def output_kind(path) -> str:
+    """``"video"``, ``"gif"`` or ``"frames"`` from an output name."""
+    p = str(path)
+    suffix = Path(p).suffix.lower()
+    if suffix in VIDEO_SUFFIXES:
+        return "video"
+    if suffix == ".gif":
+        return "gif"
+    if suffix == "" or p.endswith(("/", "\\")) or Path(p).is_dir():
+        return "frames"
+    raise RenderError(f"{path}: unknown output type {suffix!r} (use .mp4, .mkv, .mov, .gif or a directory)")
+
+
+def write_output(path, frames, fps: float, audio=None, crf: int = 18) -> int:
+    """Write a frame stream to ``path`` by :func:`output_kind`; returns the frame count."""
+    from talkinghead.video import write_frames_png, write_gif, write_video
+
+    kind = output_kind(path)
+    if kind == "video":
+        return write_video(path, frames, fps=fps, audio=audio, crf=crf)
+    if audio is not None:
+        logger.warning("%s: audio is only muxed into video files; ignored for %s output", path, kind)
+    if kind == "gif":
+        return write_gif(path, frames, fps=fps)
+    return write_frames_png(path, frames)
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "render",
+        help="render appearance parameters into a background video (with audio)",
+        description="Reconstruct each frame's lower face from AAM appearance parameters (Eqs. 7-8), "
+        "warp it onto the background frame's head pose and stitch it in; write mp4 (+ audio), GIF or PNG frames. "
+        "Optionally put ground truth and other systems side by side.",
+    )
+    p.add_argument("--aam", required=True, help="AAM model file (.npz written by talkinghead)")
+    p.add_argument("--params", required=True, help="appearance parameters V, (T, n_a) .npy or .npz")
+    p.add_argument("--background", required=True, help="background video, image directory or one image")
+    p.add_argument("--landmarks", help="background landmarks: (T, 68, 2) .npy, a directory of .pts, or one .pts "
+                   "(default: <background stem>/, .npy or .pts beside it)")
+    p.add_argument("--audio", help="audio to mux (WAV or any file with an audio track); fitted to the frame count")
+    p.add_argument("-o", "--output", required=True, help="output .mp4/.mkv/.mov, .gif, or a directory for PNG frames")
+    p.add_argument("--blend", default="feather", choices=("feather", "colour", "poisson", "paste"),
+                   help="how to stitch the face in (default: feather)")
+    p.add_argument("--erode", type=float, default=2.0, help="mask erosion in reference pixels (default 2)")
+    p.add_argument("--feather", type=float, default=6.0, help="feather half-width in reference pixels (default 6)")
+    p.add_argument("--selection", default="auto", choices=("auto", "segment", "pingpong", "loop"),
+                   help="which background frames to use (default auto: stillest segment, else ping-pong)")
+    p.add_argument("--fps", type=float, help="output frame rate (default: the background's, else 25)")
+    p.add_argument("--crf", type=int, default=18, help="x264 constant rate factor (default 18)")
+    p.add_argument("--max-background-frames", type=int, help="read at most this many background frames")
+    p.add_argument("--truth", help="ground-truth video shown as the first panel of a side-by-side output")
+    p.add_argument("--compare", action="append", default=[], metavar="PARAMS",
+                   help="another system's appearance parameters, rendered as an extra panel (repeatable)")
+    p.add_argument("--captions", help="comma-separated panel captions for side-by-side output")
+    p.add_argument("--progress", action="store_true", help="show a progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from talkinghead.aam.model import AAM
+    from talkinghead.render.background import Background
+    from talkinghead.render.composite import Compositor
+    from talkinghead.render.renderer import Renderer
+    from talkinghead.render.sidebyside import side_by_side
+    from talkinghead.video import iter_frames
+
+    output_kind(args.output)  # fail on a bad output name before any work
+    aam = AAM.load(args.aam)
+    V = load_params(args.params)
+    bg = Background.load(args.background, args.landmarks, fps=None, scheme=aam.scheme_.name,
+                         max_frames=args.max_background_frames)
+    fps = float(args.fps or bg.fps or 25.0)
+    renderer = Renderer(aam, bg, Compositor(args.blend, args.erode, args.feather), selection=args.selection)
+    streams = [renderer.render(V, progress=args.progress)]
+    names = ["prediction"]
+    for i, other in enumerate(args.compare):
+        W = load_params(other)
+        if len(W) != len(V):
+            raise RenderError(f"{other}: {len(W)} frames, but {args.params} has {len(V)}")
+        streams.append(Renderer(aam, bg, Compositor(args.blend, args.erode, args.feather),
+                                selection=args.selection).render(W))
+        names.append(f"system {i + 2}")
+    if args.truth:
+        streams.insert(0, iter_frames(args.truth))
+        names.insert(0, "ground truth")
+    if args.captions:
+        captions = [c.strip() for c in args.captions.split(",")]
+        if len(captions) != len(streams):
+            raise RenderError(f"--captions gives {len(captions)} names for {len(streams)} panels ({', '.join(names)})")
+    else:
+        captions = names
+    frames = streams[0] if len(streams) == 1 else side_by_side(streams, captions)
+    n = write_output(args.output, frames, fps=fps, audio=args.audio, crf=args.crf)
+    print(f"wrote {args.output}: {n} frames at {fps:g} fps ({n / fps:.2f} s)"
+          + (f", audio from {args.audio}" if args.audio and output_kind(args.output) == "video" else ""))
+    return 0
