@@ -214,10 +214,25 @@ class RowStore:
 # --------------------------------------------------------------------------- EM-PCA
 
 
+def _orthonormalise(c: np.ndarray) -> np.ndarray:
+    """An orthonormal basis ``(D, k)`` of the columns of ``c`` by Cholesky-QR2
+    (Fukaya et al. 2014): ``Q = C L⁻ᵀ`` with ``CᵀC = L Lᵀ``, done twice for accuracy.
+    Much faster than Householder QR for tall ``D >> k``; falls back to it if ``CᵀC``
+    is numerically singular."""
+    q = c
+    try:
+        for _ in range(2):
+            low = np.linalg.cholesky(q.T @ q)
+            q = q @ np.linalg.inv(low).T  # a (k, k) inverse + one GEMM: faster than a tall trsm
+    except np.linalg.LinAlgError:
+        q, _ = np.linalg.qr(c)
+    return q
+
+
 def em_pca(source: RowStore, n_components: int, mean, total_variance: float | None = None,
            oversample: int = 10, max_iter: int = 50, tol: float = 1e-7, init=None,
            rng: np.random.Generator | None = None, chunk: int = 256, energy=None,
-           progress=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+           progress=None, dtype=np.float32) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """Streaming EM-PCA (Roweis 1998, zero-noise limit) with a Rayleigh–Ritz finish.
 
     With ``Y (n, D)`` the centred rows and ``C (D, k)`` the current basis, one
@@ -240,7 +255,9 @@ def em_pca(source: RowStore, n_components: int, mean, total_variance: float | No
     PCA of a random subset); otherwise Gaussian from ``rng``.
 
     Returns ``(components P (D, k), variances (k,), params B (n, k), info)``
-    where ``B`` are the training rows' parameters ``Pᵀ (y - ȳ)``.
+    where ``B`` are the training rows' parameters ``Pᵀ (y - ȳ)``.  ``dtype`` is the
+    precision of the two big products (float32: ~2x faster, variances good to ~1e-6
+    relative; float64 for tight comparisons); accumulators are always float64.
     """
     d, n = source.n_cols, source.n_rows
     if n < 2:
@@ -248,7 +265,7 @@ def em_pca(source: RowStore, n_components: int, mean, total_variance: float | No
     k_keep = int(min(n_components, n - 1, d))
     k = int(min(k_keep + max(oversample, 0), n - 1, d))
     rng = rng if rng is not None else np.random.default_rng(0)
-    mean32 = np.asarray(mean, dtype=np.float32)
+    mean32 = np.asarray(mean, dtype=dtype)
     c = np.empty((d, k))
     if init is not None:
         init = np.asarray(init, dtype=np.float64)[:, :k]
@@ -256,18 +273,18 @@ def em_pca(source: RowStore, n_components: int, mean, total_variance: float | No
         c[:, init.shape[1]:] = rng.standard_normal((d, k - init.shape[1]))
     else:
         c[:] = rng.standard_normal((d, k))
-    c, _ = np.linalg.qr(c)
+    c = _orthonormalise(c)
     prev = None
     info = {"iterations": 0, "converged": False, "oversample": k - k_keep}
     for it in range(1, max_iter + 1):
-        c32 = c.astype(np.float32)
+        c32 = c.astype(dtype)
         yx = np.zeros((d, k), np.float64)
         xx = np.zeros((k, k), np.float64)
         xs = np.empty((n, k), np.float64)
         row = 0
-        for block in source.iter_chunks(chunk, center=mean32):
+        for block in source.iter_chunks(chunk, center=mean32, dtype=dtype):
             x = (block @ c32).astype(np.float64)          # E-step, (c, k)
-            yx += (block.T @ x.astype(np.float32)).astype(np.float64)
+            yx += (block.T @ x.astype(dtype)).astype(np.float64)
             xx += x.T @ x
             xs[row:row + len(x)] = x
             row += len(x)
@@ -287,7 +304,7 @@ def em_pca(source: RowStore, n_components: int, mean, total_variance: float | No
         if it == max_iter:
             break
         c_new = np.linalg.solve(xx.T, yx.T).T                 # M-step: Yᵀ X (XᵀX)⁻¹
-        c, _ = np.linalg.qr(c_new)
+        c = _orthonormalise(c_new)
     if not info["converged"]:
         log.warning("EM-PCA stopped after %d iterations without reaching tol=%g (last change %.3g)",
                     info["iterations"], tol, change)

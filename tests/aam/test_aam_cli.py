@@ -1,0 +1,33 @@
+import numpy as np
+
+from conftest import GRID
+from talkinghead.aam import AAM
+from talkinghead.cli import main
+from talkinghead.video import read_image
+
+
+def test_build_show_project_commands(tmp_path, capsys):
+    model = tmp_path / "aam.npz"
+    rc = main(["aam", "build", "--frames", str(GRID / "bbaf2n.mpg"), "--landmarks", str(GRID / "bbaf2n"),
+               "--frames", str(GRID / "lbax4n.mpg"), "--landmarks", str(GRID / "lbax4n"),
+               "-o", str(model), "--sample", "100", "--n-texture", "0.9"])
+    assert rc == 0
+    aam = AAM.load(model)
+    assert aam.n_frames_ == 100
+    assert aam.texture_variances_.sum() >= 0.9 * aam.texture_total_variance_
+    assert main(["aam", "show", str(model), "-o", str(tmp_path / "modes.png"), "--modes", "3"]) == 0
+    img = read_image(tmp_path / "modes.png")
+    h, w = aam.reference_size_
+    assert img.shape == (3 * (h + 4) + 4, 3 * (w + 4) + 4, 3)
+    assert img.std() > 10  # not blank
+    out = tmp_path / "V.npy"
+    assert main(["aam", "project", str(model), "--frames", str(GRID / "id2_vcd_swwp2s.mpg"),
+                 "--landmarks", str(GRID / "id2_vcd_swwp2s"), "-o", str(out)]) == 0
+    assert np.load(out).shape == (75, aam.n_appearance_)
+    capsys.readouterr()
+    # mismatched clip and landmarks: a readable error, exit status 2
+    rc = main(["aam", "build", "--frames", str(GRID / "bbaf2n.mpg"), "--landmarks", str(tmp_path / "V.npy"),
+               "-o", str(tmp_path / "x.npz")])
+    assert rc == 2
+    assert "talkinghead: error:" in capsys.readouterr().err
+    assert not (tmp_path / "x.npz").exists()

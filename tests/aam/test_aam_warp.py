@@ -1,0 +1,98 @@
+import cv2
+import numpy as np
+import pytest
+
+from talkinghead.aam import (
+    IBUG68,
+    PiecewiseAffineWarp,
+    Similarity,
+    barycentric_coords,
+    triangle_index_map,
+    triangulate,
+    warp_maps,
+)
+from talkinghead.errors import AAMError
+
+SQUARE = np.array([[2.0, 2.0], [20.0, 2.0], [20.0, 15.0], [2.0, 15.0]])
+SQUARE_TRI = np.array([[0, 1, 2], [0, 2, 3]])
+
+
+def test_triangle_index_map_covers_exactly_the_mesh():
+    tmap = triangle_index_map(SQUARE, SQUARE_TRI, (20, 25))
+    inside = np.zeros((20, 25), bool)
+    inside[2:16, 2:21] = True
+    np.testing.assert_array_equal(tmap >= 0, inside)
+    assert set(np.unique(tmap[inside])) == {0, 1}
+    # a mesh partly outside the image: no exception, just clipped
+    t2 = triangle_index_map(SQUARE - 10, SQUARE_TRI, (20, 25))
+    assert (t2 >= 0).sum() == 6 * 11
+
+
+def test_barycentric_coords_reproduce_points(rng, grid_bbaf2n):
+    _, lm = grid_bbaf2n
+    shape = lm[0, IBUG68.lower_face]
+    tri = triangulate(shape)
+    tmap = triangle_index_map(shape, tri, (288, 360))
+    ys, xs = np.nonzero(tmap >= 0)
+    pts = np.stack([xs, ys], 1).astype(float)
+    lam = barycentric_coords(pts, shape, tri, tmap[ys, xs])
+    np.testing.assert_allclose(lam.sum(1), 1.0, atol=1e-12)
+    assert lam.min() >= -1e-9
+    np.testing.assert_allclose((lam[:, :, None] * shape[tri[tmap[ys, xs]]]).sum(1), pts, atol=1e-9)
+    assert np.isnan(barycentric_coords(pts[:2], shape, tri, [-1, -1])).all()
+
+
+@pytest.fixture(scope="module")
+def frame_mesh(grid_bbaf2n):
+    frames, lm = grid_bbaf2n
+    shape = lm[40, IBUG68.lower_face]
+    return frames[40], shape, triangulate(shape)
+
+
+def test_identity_warp_is_exact(frame_mesh):
+    img, shape, tri = frame_mesh
+    w = PiecewiseAffineWarp(shape, tri, img.shape[:2])
+    out, mask = w.warp(img, shape)
+    np.testing.assert_array_equal(out[mask], img[mask])
+    assert (out[~mask] == 0).all()
+    np.testing.assert_allclose(w.source_coords(shape), w.pixels_, atol=1e-3)
+
+
+def test_global_affine_warp_equals_cv2_warpaffine(frame_mesh):
+    img, shape, tri = frame_mesh
+    ref = (shape - shape.min(0)) * 1.3 + 5  # a reference mesh in its own frame
+    w = PiecewiseAffineWarp(ref, tri)
+    a = Similarity(1 / 1.3, 0.15, (0.0, 0.0))
+    a = Similarity(a.scale, a.angle, tuple(shape.mean(0) - a.apply(ref.mean(0))))  # ref -> frame
+    out, mask = w.warp(img, a.apply(ref))
+    expect = cv2.warpAffine(img, a.matrix, (w.size[1], w.size[0]), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+    diff = np.abs(out[mask].astype(int) - expect[mask].astype(int))
+    assert diff.max() <= 2 and diff.mean() < 0.3  # both quantise positions to 1/32 px
+
+
+def test_warp_then_inverse_warp_round_trip(frame_mesh):
+    img, shape, tri = frame_mesh
+    ref = (shape - shape.min(0)) * 1.5 + 3  # upsampled reference: little is lost going there
+    w = PiecewiseAffineWarp(ref, tri)
+    tex_img, _ = w.warp(img, shape)
+    mx, my, mask = warp_maps(ref, shape, tri, img.shape[:2])
+    back = cv2.remap(tex_img, mx, my, cv2.INTER_LINEAR)
+    core = cv2.erode(mask.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    err = np.abs(back[core].astype(float) - img[core].astype(float))
+    assert core.sum() > 4000
+    assert err.mean() < 2.0 and np.percentile(err, 99) < 12
+    # the maps of the cached warp agree with the pure function
+    fx, fy = w.maps(shape)
+    gx, gy, gmask = warp_maps(shape, ref, tri, w.size)
+    both = w.mask_ & gmask
+    assert both.sum() > 0.97 * w.mask_.sum()
+    np.testing.assert_allclose(fx[both], gx[both], atol=1e-3)
+    np.testing.assert_allclose(fy[both], gy[both], atol=1e-3)
+
+
+def test_pixels_outside_the_mesh_are_masked_not_errors(frame_mesh):
+    img, shape, tri = frame_mesh
+    mx, my, mask = warp_maps(shape, shape + 500, tri, img.shape[:2])  # destination off the image
+    assert not mask.any() and (mx == -1).all()
+    with pytest.raises(AAMError, match="shape must be"):
+        PiecewiseAffineWarp(shape, tri).sample(img, shape[:10])
