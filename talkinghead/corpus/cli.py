@@ -1,0 +1,120 @@
+"""``talkinghead corpus {synth,ingest,info}``: make, import and inspect corpora."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("corpus", help="make (synth), import (ingest) and inspect (info) A/V corpora",
+                              description="Audio/visual corpora: the built-in synthetic speaker, ingestion of "
+                              "real recordings, and a summary / validation of a corpus directory.")
+    sub = p.add_subparsers(dest="corpus_command", metavar="ACTION", required=True)
+
+    s = sub.add_parser("synth", help="generate the built-in synthetic speaker's corpus (ARCTIC part A)")
+    s.add_argument("-o", "--output", required=True, type=Path, help="corpus directory to create")
+    s.add_argument("--utterances", type=int, default=None, help="first N of the 593 prompts (default: all)")
+    s.add_argument("--seed", type=int, default=0, help="seed of every utterance and of the split (default 0)")
+    s.add_argument("--jobs", type=int, default=None, help="worker processes (default: number of CPUs)")
+    fest = s.add_mutually_exclusive_group()
+    fest.add_argument("--festival", dest="festival", action="store_const", const=True, default="auto",
+                      help="require Festival (audio + timings); default: use it when installed")
+    fest.add_argument("--no-festival", dest="festival", action="store_const", const=False,
+                      help="no audio; timings from the shipped slt alignments")
+    s.add_argument("--frames", action="store_true", help="write PNG frame directories instead of mp4")
+    s.add_argument("--crf", type=int, default=18, help="x264 quality (default 18, visually lossless)")
+    s.add_argument("--no-head-motion", action="store_true", help="keep the head still")
+    s.add_argument("--no-blinks", action="store_true", help="no eye blinks")
+    s.add_argument("--overwrite", action="store_true", help="replace an existing corpus in the directory")
+    s.set_defaults(func=_synth)
+
+    i = sub.add_parser("ingest", help="build a corpus from recordings + alignments + landmarks")
+    i.add_argument("videos", nargs="+", type=Path, help="video files; the file stem is the utterance id")
+    i.add_argument("-o", "--output", required=True, type=Path, help="corpus directory to create")
+    i.add_argument("--alignments", required=True, type=Path,
+                   help="directory of <id>.lab / .TextGrid / .align ... (any format the label reader knows)")
+    src = i.add_mutually_exclusive_group(required=True)
+    src.add_argument("--landmarks", type=Path, help="directory of <id>.npy (T, 68, 2) or <id>/ of per-frame .pts")
+    src.add_argument("--tracker", choices=["mediapipe"], help="compute landmarks (optional extra)")
+    i.add_argument("--time-scale", type=float, default=1.0,
+                   help="multiply alignment times by this to get 100 ns units (GRID .align: 400)")
+    i.add_argument("--cut", action="store_true",
+                   help="one long video: cut it into one utterance per alignment file (absolute times)")
+    i.add_argument("--fps", type=float, default=None, help="override the video frame rate")
+    i.add_argument("--name", default="recording", help="corpus name in the manifest")
+    i.add_argument("--seed", type=int, default=0, help="seed of the stored train/valid/test split")
+    i.add_argument("--overwrite", action="store_true", help="replace an existing corpus in the directory")
+    i.set_defaults(func=_ingest)
+
+    f = sub.add_parser("info", help="summarise and validate a corpus")
+    f.add_argument("corpus", type=Path)
+    f.add_argument("--check", choices=["none", "fast", "full"], default="fast",
+                   help="validation level (full decodes every video)")
+    f.add_argument("--json", action="store_true", help="print the summary as JSON")
+    f.set_defaults(func=_info)
+
+
+def _synth(args) -> int:
+    from talkinghead.corpus.build import synthesize_corpus
+
+    t0 = time.perf_counter()
+    m = synthesize_corpus(args.output, n_utterances=args.utterances, seed=args.seed, use_festival=args.festival,
+                          jobs=args.jobs, video_format="frames" if args.frames else "mp4", crf=args.crf,
+                          head_motion=not args.no_head_motion, blinks=not args.no_blinks,
+                          overwrite=args.overwrite)
+    n = sum(u["n_frames"] for u in m["utterances"])
+    dt = time.perf_counter() - t0
+    print(f"wrote {len(m['utterances'])} utterances, {n} frames ({n / m['fps']:.1f} s) to {args.output} "
+          f"in {dt:.1f} s ({n / dt:.0f} frames/s; audio: {'festival slt' if m['source']['festival'] else 'none'})")
+    return 0
+
+
+def _ingest(args) -> int:
+    from talkinghead.corpus.ingest import cut_recording, ingest, read_alignment_file
+
+    if args.cut:
+        if len(args.videos) != 1:
+            print("talkinghead: error: --cut takes exactly one video")
+            return 2
+        from talkinghead.aam.landmarks import read_landmark_sequence
+        from talkinghead.corpus.ingest import ALIGNMENT_SUFFIXES, find_landmarks
+
+        video = args.videos[0]
+        files = sorted(p for p in args.alignments.iterdir() if p.suffix in ALIGNMENT_SUFFIXES)
+        sentences = [(p.stem, read_alignment_file(p, args.time_scale)) for p in files]
+        if args.landmarks is None:
+            from talkinghead.corpus.trackers import get_tracker
+            from talkinghead.video import iter_frames
+
+            lm = get_tracker(args.tracker).track(iter_frames(video), str(video))
+        else:
+            lm = read_landmark_sequence(find_landmarks(args.landmarks, video.stem), n_points=68)
+        m = cut_recording(video, sentences, args.output, lm, fps=args.fps, name=args.name, seed=args.seed,
+                          overwrite=args.overwrite)
+        print(f"cut {video} into {len(m['utterances'])} utterances in {args.output}")
+        return 0
+    rep = ingest(args.videos, args.output, args.alignments, landmarks_dir=args.landmarks, tracker=args.tracker,
+                 time_scale=args.time_scale, fps=args.fps, name=args.name, seed=args.seed,
+                 overwrite=args.overwrite)
+    for line in rep.notes:
+        print(line)
+    print(f"wrote {len(rep.manifest['utterances'])} utterances to {args.output}")
+    return 0
+
+
+def _info(args) -> int:
+    from talkinghead.corpus.format import Corpus
+
+    c = Corpus.open(args.corpus, validate=args.check)
+    d = c.describe()
+    if args.json:
+        print(json.dumps(d, indent=2, sort_keys=True))
+        return 0
+    print(f"{d['name']}: {d['utterances']} utterances, {d['frames']} frames ({d['duration_s']} s) at {d['fps']} fps, "
+          f"{d['frame_size'][0]}x{d['frame_size'][1]}, phone set {d['phone_set']}, {d['with_audio']} with audio")
+    print(f"split (seed {d['split_seed']}): train {d['split']['train']}, valid {d['split']['valid']}, "
+          f"test {d['split']['test']}")
+    print(f"source: {d['source'].get('kind', '?')}; validation: {args.check} — OK")
+    return 0

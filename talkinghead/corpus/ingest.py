@@ -1,0 +1,269 @@
+"""Ingest real recordings into a corpus (``talkinghead corpus ingest``).
+
+Input per utterance: a video file (its stem is the utterance id), an alignment
+from any forced aligner (HTK ``.lab``, MLF, Festival/ESPS, Praat TextGrid, MBROLA
+``.pho``: anything :func:`talkinghead.labels.read_alignment` reads; GRID
+``.align`` files use 1/25 ms units: pass ``time_scale=400``), and landmarks
+either as files (``<id>.npy`` ``(T, 68, 2)`` or a directory ``<id>/`` of per-frame
+``.pts``) or from a tracker (:mod:`talkinghead.corpus.trackers`).
+
+The frame count always comes from decoding the video; landmarks must have
+exactly that many frames and the alignment must end within the corpus
+tolerance of it, else :class:`CorpusError` names the files and the numbers.
+Videos are copied unchanged (no re-encoding, so frames stay bit-identical to
+the landmarks' source) and their audio, when they have any, is extracted to
+``audio/<id>.wav``.
+
+A long recording with one alignment per sentence (times absolute in the
+recording) is cut into utterances by :func:`cut_recording`: each sentence spans
+the frames from ``floor(start · fps)`` to ``ceil(end · fps)``, its alignment is
+shifted to start at that frame's time, its landmarks sliced, its video
+re-encoded (H.264) with the matching piece of audio.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from talkinghead.corpus.build import PHONE_SET, prepare_output_dir, write_utterance
+from talkinghead.corpus.format import DEFAULT_TOLERANCE_FRAMES, alignment_end_frames, write_manifest
+from talkinghead.errors import CorpusError, TalkingHeadError, VideoError
+
+log = logging.getLogger(__name__)
+
+ALIGNMENT_SUFFIXES = (".lab", ".TextGrid", ".textgrid", ".mlf", ".segs", ".xlab", ".pho", ".align", ".txt")
+GRID_TIME_SCALE = 400  # GRID .align: 1000 units per 40 ms frame = 400 HTK (100 ns) units each
+
+
+def find_alignment(directory, utt_id: str) -> Path:
+    """The alignment file of ``utt_id`` in ``directory`` (``<id>`` + a known suffix)."""
+    d = Path(directory)
+    for suf in ALIGNMENT_SUFFIXES:
+        p = d / f"{utt_id}{suf}"
+        if p.exists():
+            return p
+    raise CorpusError(f"no alignment for utterance {utt_id!r} (looked for {utt_id}{{{','.join(ALIGNMENT_SUFFIXES)}}})", d)
+
+
+def find_landmarks(directory, utt_id: str) -> Path:
+    """``<id>.npy`` or a directory ``<id>/`` of per-frame ``.pts`` in ``directory``."""
+    d = Path(directory)
+    for p in (d / f"{utt_id}.npy", d / utt_id):
+        if p.exists():
+            return p
+    raise CorpusError(f"no landmarks for utterance {utt_id!r} (looked for {utt_id}.npy and {utt_id}/)", d)
+
+
+def scale_alignment(alignment, factor: float, offset_units: int = 0):
+    """A copy of ``alignment`` with every time ``t`` replaced by ``round(t · factor) - offset_units``."""
+    from talkinghead.labels import Alignment, Segment
+
+    def seg(s):
+        return Segment(int(round(s.start * factor)) - offset_units, int(round(s.end * factor)) - offset_units,
+                       s.phone, s.state, s.line)
+
+    words = None if alignment.words is None else tuple(seg(w) for w in alignment.words)
+    return Alignment(tuple(seg(s) for s in alignment.segments), words=words, path=alignment.path,
+                     alphabet=alignment.alphabet)
+
+
+def read_alignment_file(path, time_scale: float = 1.0):
+    """Read an alignment (any format the labels reader knows), times scaled by ``time_scale``."""
+    from talkinghead.labels import read_alignment
+
+    al = read_alignment(path)
+    return al if time_scale == 1 else scale_alignment(al, time_scale)
+
+
+def _extract_audio(video: Path):
+    from talkinghead.video import read_audio
+
+    try:
+        wave, sr = read_audio(video)
+    except (TalkingHeadError, OSError) as exc:
+        log.info("%s: no audio track (%s)", video, exc)
+        return None
+    if wave is None or len(wave) == 0:
+        return None
+    return wave, sr
+
+
+def _landmarks_for(video: Path, utt_id: str, landmarks_dir, tracker) -> np.ndarray:
+    from talkinghead.aam.landmarks import read_landmark_sequence
+
+    if landmarks_dir is not None:
+        return read_landmark_sequence(find_landmarks(landmarks_dir, utt_id), n_points=68)
+    if tracker is None:
+        raise CorpusError("give landmarks (--landmarks DIR) or a tracker (--tracker NAME)", video)
+    from talkinghead.corpus.trackers import get_tracker
+    from talkinghead.video import iter_frames
+
+    trk = get_tracker(tracker) if isinstance(tracker, str) else tracker
+    return trk.track(iter_frames(video), source=str(video))
+
+
+@dataclass
+class IngestReport:
+    """What :func:`ingest` did: the manifest written and per-utterance notes."""
+
+    manifest: dict
+    notes: list
+
+
+def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=None, time_scale: float = 1.0,
+           fps: float | None = None, name: str = "recording", seed: int = 0,
+           tolerance_frames: int = DEFAULT_TOLERANCE_FRAMES, overwrite: bool = False) -> IngestReport:
+    """Build a corpus at ``out`` from ``videos`` (one utterance each) with their alignments and landmarks.
+
+    Returns an :class:`IngestReport`.  Raises :class:`CorpusError` (naming the
+    files) when counts disagree or pieces are missing; nothing is left under
+    ``out/corpus.json`` then.
+    """
+    from talkinghead.video import video_info
+
+    videos = [Path(v) for v in videos]
+    if not videos:
+        raise CorpusError("no video files given")
+    ids = [v.stem for v in videos]
+    if len(set(ids)) != len(ids):
+        raise CorpusError(f"two videos share an utterance id (file stem): {sorted(i for i in ids if ids.count(i) > 1)[:3]}")
+    root = prepare_output_dir(out, overwrite)
+    entries, notes = [], []
+    size = None
+    rate = fps
+    for video, uid in zip(videos, ids):
+        try:
+            info = video_info(video)
+        except VideoError as exc:
+            raise CorpusError(str(exc), video) from exc
+        r = float(fps or info.fps)
+        if rate is None:
+            rate = r
+        if abs(r - rate) > 1e-6:
+            raise CorpusError(f"frame rate {r} differs from the corpus rate {rate}", video)
+        if size is None:
+            size = (info.width, info.height)
+        elif (info.width, info.height) != size:
+            raise CorpusError(f"frame size {info.width}x{info.height} differs from the corpus size {size}", video)
+        al_path = find_alignment(alignments_dir, uid)
+        alignment = read_alignment_file(al_path, time_scale)
+        lm = _landmarks_for(video, uid, landmarks_dir, tracker)
+        if lm.shape[0] != info.n_frames:
+            raise CorpusError(f"utterance {uid}: the video has {info.n_frames} frames but the landmarks have "
+                              f"{lm.shape[0]}", video)
+        end = alignment_end_frames(alignment, rate)
+        if abs(end - info.n_frames) > tolerance_frames:
+            raise CorpusError(f"utterance {uid}: the alignment ends at frame {end:.1f} but the video has "
+                              f"{info.n_frames} frames (tolerance {tolerance_frames}; wrong time unit? "
+                              f"GRID .align needs --time-scale {GRID_TIME_SCALE})", al_path)
+        entries.append(_copy_utterance(root, uid, video, lm, alignment, info.n_frames))
+        notes.append(f"{uid}: {info.n_frames} frames, alignment ends at frame {end:.1f}, "
+                     f"audio {'yes' if entries[-1]['audio'] else 'no'}")
+    manifest = write_manifest(root, name, rate, size, PHONE_SET, entries, seed=seed,
+                              tolerance_frames=tolerance_frames,
+                              source={"kind": "ingested", "videos": [str(v) for v in videos],
+                                      "alignments": str(alignments_dir), "time_scale": time_scale,
+                                      "landmarks": str(landmarks_dir) if landmarks_dir else None,
+                                      "tracker": tracker if isinstance(tracker, str) else None})
+    return IngestReport(manifest, notes)
+
+
+def _copy_utterance(root: Path, uid: str, video: Path, lm: np.ndarray, alignment, n_frames: int) -> dict:
+    from talkinghead.aam.landmarks import write_landmark_sequence
+    from talkinghead.fileio import atomic_path
+    from talkinghead.labels import write_lab
+    from talkinghead.video import write_wav
+
+    video_rel = f"video/{uid}{video.suffix.lower()}"
+    with atomic_path(root / video_rel) as tmp:
+        shutil.copyfile(video, tmp)
+    lm_rel = f"landmarks/{uid}.npy"
+    write_landmark_sequence(root / lm_rel, lm)
+    al_rel = f"alignments/{uid}.lab"
+    write_lab(alignment, root / al_rel)
+    audio = _extract_audio(video)
+    audio_rel = None
+    if audio is not None:
+        audio_rel = f"audio/{uid}.wav"
+        write_wav(root / audio_rel, audio[0], audio[1])
+    return {"id": uid, "video": video_rel, "landmarks": lm_rel, "alignment": al_rel, "audio": audio_rel,
+            "transcript": _transcript(alignment), "n_frames": int(n_frames)}
+
+
+def _take(frames_iter, f0: int, f1: int):
+    """Frames ``f0 <= k < f1`` of an ``enumerate`` iterator positioned at or before ``f0``."""
+    out = []
+    if f1 <= f0:
+        return out
+    for k, fr in frames_iter:
+        if k >= f0:
+            out.append((k, fr))
+        if k >= f1 - 1:
+            break
+    return out
+
+
+def _transcript(alignment) -> str:
+    if alignment.words:
+        words = [w.phone for w in alignment.words if w.phone.lower() not in ("sil", "sp", "pau", "")]
+        return " ".join(words)
+    return ""
+
+
+def cut_recording(video, sentences: Sequence[tuple[str, object]], out, landmarks: np.ndarray,
+                  fps: float | None = None, name: str = "recording", seed: int = 0,
+                  tolerance_frames: int = DEFAULT_TOLERANCE_FRAMES, overwrite: bool = False) -> dict:
+    """Cut one long recording into utterances, one per ``(id, alignment)`` in ``sentences``.
+
+    Each alignment has times absolute in the recording; the utterance covers frames
+    ``[floor(start · fps), ceil(end · fps))`` of the video, and its alignment is
+    shifted by that first frame's time (so it starts at or just after 0).
+    ``landmarks (T, 68, 2)`` belong to the whole recording.  Returns the manifest.
+    """
+    from talkinghead.labels import UNITS_PER_SECOND
+    from talkinghead.video import iter_frames, video_info
+
+    video = Path(video)
+    info = video_info(video)
+    rate = float(fps or info.fps)
+    landmarks = np.asarray(landmarks, dtype=np.float64)
+    if len(landmarks) != info.n_frames:
+        raise CorpusError(f"the video has {info.n_frames} frames but the landmarks have {len(landmarks)}", video)
+    spans = []
+    for uid, al in sentences:
+        f0 = int(math.floor(al.start / UNITS_PER_SECOND * rate + 1e-9))
+        f1 = int(math.ceil(al.end / UNITS_PER_SECOND * rate - 1e-9))
+        if f1 > info.n_frames + tolerance_frames or f1 <= f0:
+            raise CorpusError(f"sentence {uid}: frames {f0}..{f1} fall outside the {info.n_frames}-frame video",
+                              al.path or video)
+        spans.append((uid, al, f0, min(f1, info.n_frames)))
+    audio = _extract_audio(video)
+    root = prepare_output_dir(out, overwrite)
+    # stream the video once, handing each sentence its frames (sentences must not overlap)
+    entries = []
+    spans.sort(key=lambda sp: sp[2])
+    for (u_prev, _, _, e_prev), (u_next, _, s_next, _) in zip(spans, spans[1:]):
+        if s_next < e_prev:
+            raise CorpusError(f"sentences {u_prev} and {u_next} overlap (frames {s_next} < {e_prev})", video)
+    frames_iter = iter(enumerate(iter_frames(video)))
+    for uid, al, f0, f1 in spans:
+        frames = [fr for k, fr in _take(frames_iter, f0, f1)]
+        offset = int(round(f0 / rate * UNITS_PER_SECOND))
+        shifted = scale_alignment(al, 1.0, offset)
+        piece = None
+        if audio is not None:
+            wave, sr = audio
+            a0, a1 = int(round(f0 / rate * sr)), int(round(f1 / rate * sr))
+            piece = (wave[a0:a1], sr)
+        entries.append(write_utterance(root, uid, iter(frames), landmarks[f0:f1], shifted, rate,
+                                       transcript=_transcript(shifted), audio=piece))
+    return write_manifest(root, name, rate, (info.width, info.height), PHONE_SET, entries, seed=seed,
+                          tolerance_frames=tolerance_frames,
+                          source={"kind": "cut", "video": str(video), "sentences": len(entries)})
