@@ -25,10 +25,12 @@ COMMANDS: list[str] = [
     "talkinghead.labels.cli",
     "talkinghead.aam.cli",
     "talkinghead.render.cli",
+    "talkinghead.corpus.cli",
 ]
 
 #: ``talkinghead bench NAME`` -> module defining ``add_arguments(parser)`` and ``run(args)``.
 BENCHMARKS: dict[str, str] = {
+    "aam": "talkinghead.aam.bench",
     "nn": "talkinghead.nn.bench",
     "render": "talkinghead.render.bench",
 }
