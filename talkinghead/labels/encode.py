@@ -152,12 +152,6 @@ def _fill_gaps(segs: Sequence[Segment], sil: str) -> tuple[list[Segment], list[b
     return merged, real
 
 
-def frame_centres(n_frames: int, fps) -> np.ndarray:
-    """``(T,)`` float64 frame-centre times ``(t + ½)/fps`` in 100 ns units."""
-    delta = UNITS_PER_SECOND / float(_fps_fraction(fps))
-    return (np.arange(n_frames, dtype=np.float64) + 0.5) * delta
-
-
 def centre_numerators(n_frames: int, fps) -> tuple[np.ndarray, int]:
     """Exact frame centres as integer fractions: ``(num (T,) int64, D)`` with
     centre_t = num_t / D in 100 ns units, ``num_t = (2t + 1)·10⁷·q``, ``D = 2p``
