@@ -107,21 +107,41 @@ def detect_format(text: str, path=None) -> str:
     for i, ln in body[:40]:
         if ln == "#":
             return "xlabel"
-    toks = first.split()
-    if len(toks) >= 2 and _INT_RE.match(toks[0]) and _INT_RE.match(toks[1]):
-        return "htk"
-    if len(toks) >= 3 and _NUM_RE.match(toks[0]) and _NUM_RE.match(toks[1]) and "." in toks[0]:
-        return "xlabel"  # header-less xlabel: "end colour label"
-    if len(toks) >= 2 and not _NUM_RE.match(toks[0]) and _NUM_RE.match(toks[1]):
-        return "pho"
-    if len(toks) >= 2 and _INT_RE.match(toks[0]):
-        return "htk"
+    sample = [(i, ln) for i, ln in body if not ln.startswith(";")][:5]
+    if not sample:
+        raise AlignmentError("only comment lines", path)
+    first_fit = None
+    for fmt, fits in _LINE_TESTS:
+        bad = next(((i, ln) for i, ln in sample if not fits(ln.split())), None)
+        if bad is None:
+            return fmt
+        if first_fit is None and fits(sample[0][1].split()):
+            first_fit = fmt
+    if first_fit is not None:  # the parser of that format will say which line is wrong
+        return first_fit
     raise AlignmentError(
         f"cannot tell the alignment format from the first line {first[:60]!r}; "
         f"pass format= one of {', '.join(FORMATS)}",
         path,
         body[0][0],
     )
+
+
+def _fits_htk(t) -> bool:
+    return len(t) >= 2 and bool(_INT_RE.match(t[0]))
+
+
+def _fits_xlabel(t) -> bool:  # header-less xlabel: "end colour label"
+    return len(t) >= 3 and bool(_NUM_RE.match(t[0])) and "." in t[0] and bool(_NUM_RE.match(t[1]))
+
+
+def _fits_pho(t) -> bool:
+    return (len(t) >= 2 and not _NUM_RE.match(t[0]) and bool(_NUM_RE.match(t[1])) and (len(t) - 2) % 2 == 0
+            and all(_NUM_RE.match(x) for x in t[2:]))
+
+
+#: Line-shape tests of the formats without a signature, tried in order on the first five lines.
+_LINE_TESTS = (("htk", _fits_htk), ("xlabel", _fits_xlabel), ("pho", _fits_pho))
 
 
 def read_alignment(path, format: str | None = None, tier: str | None = None, utterance: str | None = None,

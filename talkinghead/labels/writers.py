@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from talkinghead.errors import AlignmentError
 from talkinghead.fileio import atomic_write
-from talkinghead.labels.alignment import Alignment, Segment, units_to_seconds_str
+from talkinghead.labels.alignment import Alignment, units_to_seconds_str
 from talkinghead.labels.readers import _STATE_RE, current_phone
 
 
@@ -101,4 +101,4 @@ def write_textgrid(alignment: Alignment, path, tier: str = "phones", word_tier: 
         fh.write(text)
 
 
-__all__ = ["write_lab", "write_textgrid", "format_lab", "format_textgrid", "Segment"]
+__all__ = ["write_lab", "write_textgrid", "format_lab", "format_textgrid"]

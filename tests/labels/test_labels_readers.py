@@ -34,11 +34,21 @@ for n in (1, 2, 3, 4, 5, 9):
 
 #: Files that are refused on purpose, with the documented reason.
 REFUSED = {"mfa_michaelandsickmichael_short.TextGrid": "no phone tier"}
+#: Not alignments (phoneme strings without times, espeak event dumps): refused by detection.
+NOT_ALIGNMENTS = ["espeak-ng_en-us_x.tsv", "espeak-ng_en-us_ipa.tsv", "arctic_a0001_espeak-ng_en-us_events.txt"]
 
 
 def test_fixture_list_is_complete():
-    on_disk = {p.name for p in DATA.iterdir() if p.suffix in (".lab", ".xlab", ".TextGrid", ".segs", ".pho")}
-    assert on_disk == set(EXPECTED_FORMAT)
+    on_disk = {p.name for p in DATA.iterdir() if p.name not in ("README.md", "COPYING.cmu_arctic")}
+    assert on_disk == set(EXPECTED_FORMAT) | set(NOT_ALIGNMENTS)
+
+
+@pytest.mark.parametrize("name", NOT_ALIGNMENTS)
+def test_files_that_are_not_alignments_are_refused(name):
+    path = DATA / name
+    with pytest.raises(AlignmentError, match="cannot tell the alignment format") as exc:
+        read_alignment(path)
+    assert exc.value.path == str(path) and exc.value.line == 1
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED_FORMAT))

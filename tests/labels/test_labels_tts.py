@@ -1,6 +1,5 @@
 """Festival front end (skips when the Debian festival program is absent; CI installs it)."""
 
-import os
 from pathlib import Path
 
 import numpy as np
