@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import warnings
 from fractions import Fraction
 from typing import Callable, Mapping, Sequence
@@ -60,12 +61,14 @@ class LabelWarning(UserWarning):
 
 
 def _fps_fraction(fps) -> Fraction:
-    if isinstance(fps, Fraction):
-        f = fps
-    elif isinstance(fps, float):
-        f = Fraction(repr(fps))
+    """``fps`` as an exact fraction; floats by their shortest decimal (``29.97 -> 2997/100``)."""
+    if isinstance(fps, (numbers.Rational, Fraction)):
+        f = Fraction(int(fps.numerator), int(fps.denominator))
     else:
-        f = Fraction(fps)
+        try:
+            f = Fraction(str(float(fps)))
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError(f"fps must be a positive number, got {fps!r}") from None
     if f <= 0:
         raise ValueError(f"fps must be positive, got {fps!r}")
     return f
