@@ -408,6 +408,9 @@ def write_frames_png(directory, frames: Iterable, pattern: str = "frame_{:06d}.p
             n += 1
         if n == 0:
             raise VideoError(f"{directory}: no frames to write")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)
         if directory.exists():
             directory.rmdir()
         os.replace(tmp, directory)

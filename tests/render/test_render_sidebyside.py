@@ -27,3 +27,17 @@ def test_side_by_side_streams_and_length_mismatch():
         list(side_by_side([s1, s2[:3]], ["a", "b"]))
     with pytest.raises(RenderError, match="2 captions for 1"):
         compose_panels([s1[0]], ["a", "b"])
+
+
+def test_frame_grid_and_face_crop():
+    from talkinghead.render.figures import face_crop, frame_grid
+
+    rows = [[np.full((20, 30, 3), 10 * (r + 1), np.uint8) for _ in range(3)] for r in range(2)]
+    g = frame_grid(rows, ["a", "b"], ["t=0", "t=1", "t=2"], height=20, gap=2)
+    assert g.shape == (2 * (24 + 20) + 2, 3 * 30 + 2 * 2, 3)
+    assert np.all(g[24:44, :30] == 10) and np.all(g[44 + 2 + 24:, :30] == 20)
+    with pytest.raises(RenderError, match="1 row captions for 2 rows"):
+        frame_grid(rows, ["a"])
+    frame = np.zeros((100, 100, 3), np.uint8)
+    crop = face_crop(frame, np.array([[20.0, 30.0], [60.0, 70.0]]), margin=0.25)
+    assert crop.shape[:2] == (61, 61)
