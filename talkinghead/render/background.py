@@ -187,3 +187,9 @@ class Background:
         if max_frames is not None:
             lm = lm[:max_frames]
         return cls(frames, lm, fps=float(rate), scheme=scheme, source=src)
+
+    @classmethod
+    def from_utterance(cls, utterance, max_frames: int | None = None, fps: float | None = None) -> "Background":
+        """A background from one utterance of a :class:`talkinghead.corpus.format.Corpus`
+        (its video and ``(T, 68, 2)`` landmarks; corpora use the ``ibug68`` scheme)."""
+        return cls.load(utterance.video, utterance.landmarks, fps=fps, scheme="ibug68", max_frames=max_frames)

@@ -87,7 +87,9 @@ def register(subparsers) -> None:
     )
     p.add_argument("--aam", required=True, help="AAM model file (.npz written by talkinghead)")
     p.add_argument("--params", required=True, help="appearance parameters V, (T, n_a) .npy or .npz")
-    p.add_argument("--background", required=True, help="background video, image directory or one image")
+    p.add_argument("--background", required=True,
+                   help="background video, image directory or one image - or a corpus directory with --utterance")
+    p.add_argument("--utterance", help="with a corpus directory as --background: the utterance id to use")
     p.add_argument("--landmarks", help="background landmarks: (T, 68, 2) .npy, a directory of .pts, or one .pts "
                    "(default: <background stem>/, .npy or .pts beside it)")
     p.add_argument("--audio", help="audio to mux (WAV or any file with an audio track); fitted to the frame count")
@@ -120,8 +122,18 @@ def run(args) -> int:
     output_kind(args.output)  # fail on a bad output name before any work
     aam = AAM.load(args.aam)
     V = load_params(args.params)
-    bg = Background.load(args.background, args.landmarks, fps=None, scheme=aam.scheme_.name,
-                         max_frames=args.max_background_frames)
+    if args.utterance:
+        from talkinghead.corpus.format import open_corpus
+
+        corpus = open_corpus(args.background)
+        try:
+            utt = corpus[args.utterance]
+        except KeyError:
+            raise RenderError(f"{args.background}: the corpus has no utterance {args.utterance!r}") from None
+        bg = Background.from_utterance(utt, max_frames=args.max_background_frames, fps=corpus.fps)
+    else:
+        bg = Background.load(args.background, args.landmarks, fps=None, scheme=aam.scheme_.name,
+                             max_frames=args.max_background_frames)
     fps = float(args.fps or bg.fps or 25.0)
     renderer = Renderer(aam, bg, Compositor(args.blend, args.erode, args.feather), selection=args.selection)
     streams = [renderer.render(V, progress=args.progress)]

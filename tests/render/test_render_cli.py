@@ -99,3 +99,21 @@ def test_load_params_and_output_kind(tmp_path):
     assert output_kind("a.mp4") == "video" and output_kind("a.gif") == "gif" and output_kind("dir/") == "frames"
     with pytest.raises(RenderError, match="unknown output type"):
         output_kind("a.avi")
+
+
+def test_render_with_a_corpus_utterance_as_background(files, tmp_path, capsys):
+    from talkinghead.corpus.build import write_utterance
+    from talkinghead.corpus.format import write_manifest
+    from talkinghead.labels.alignment import Alignment, Segment
+
+    frames = read_frames(GRID / "bbaf2n.mpg", max_frames=30)
+    lm = read_landmark_sequence(GRID / "bbaf2n")[:30]
+    al = Alignment(segments=(Segment(0, 30 * 400_000, "pau"),))
+    root = tmp_path / "corpus"
+    entry = write_utterance(root, "u1", frames, lm, al, fps=25)
+    write_manifest(root, "grid-one", 25, (360, 288), "arpabet", [entry])
+    out = tmp_path / "c.mp4"
+    assert main(_base(files)[:-1] + [str(root), "--utterance", "u1", "-o", str(out)]) == 0
+    assert media_duration(out)[0] == 40  # 40 parameter frames on a 30-frame background: ping-pong
+    assert main(_base(files)[:-1] + [str(root), "--utterance", "nope", "-o", str(out)]) == 2
+    assert "no utterance 'nope'" in capsys.readouterr().err
