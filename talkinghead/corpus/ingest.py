@@ -16,7 +16,7 @@ the landmarks' source) and their audio, when they have any, is extracted to
 
 A long recording with one alignment per sentence (times absolute in the
 recording) is cut into utterances by :func:`cut_recording`: each sentence spans
-the frames from ``floor(start · fps)`` to ``ceil(end · fps)``, its alignment is
+the frames whose centres lie in its ``[start, end)``, its alignment is
 shifted to start at that frame's time, its landmarks sliced, its video
 re-encoded (H.264) with the matching piece of audio.
 """
@@ -61,13 +61,16 @@ def find_landmarks(directory, utt_id: str) -> Path:
     raise CorpusError(f"no landmarks for utterance {utt_id!r} (looked for {utt_id}.npy and {utt_id}/)", d)
 
 
-def scale_alignment(alignment, factor: float, offset_units: int = 0):
-    """A copy of ``alignment`` with every time ``t`` replaced by ``round(t · factor) - offset_units``."""
+def scale_alignment(alignment, factor: float, offset_units: int = 0, clip: bool = False):
+    """A copy of ``alignment`` with every time ``t`` replaced by ``round(t · factor) - offset_units``
+    (``clip``: negative times become 0)."""
     from talkinghead.labels import Alignment, Segment
 
+    lo = 0 if clip else -(1 << 62)
+
     def seg(s):
-        return Segment(int(round(s.start * factor)) - offset_units, int(round(s.end * factor)) - offset_units,
-                       s.phone, s.state, s.line)
+        return Segment(max(int(round(s.start * factor)) - offset_units, lo),
+                       max(int(round(s.end * factor)) - offset_units, lo), s.phone, s.state, s.line)
 
     words = None if alignment.words is None else tuple(seg(w) for w in alignment.words)
     return Alignment(tuple(seg(s) for s in alignment.segments), words=words, path=alignment.path,
@@ -197,6 +200,15 @@ def _copy_utterance(root: Path, uid: str, video: Path, lm: np.ndarray, alignment
             "transcript": _transcript(alignment), "n_frames": int(n_frames)}
 
 
+def _clip_start(alignment):
+    """Drop segments that a cut left empty (all before time 0)."""
+    from talkinghead.labels import Alignment
+
+    segs = tuple(s for s in alignment.segments if s.end > s.start)
+    words = None if alignment.words is None else tuple(w for w in alignment.words if w.end > w.start)
+    return Alignment(segs, words=words, path=alignment.path, alphabet=alignment.alphabet)
+
+
 def _take(frames_iter, f0: int, f1: int):
     """Frames ``f0 <= k < f1`` of an ``enumerate`` iterator positioned at or before ``f0``."""
     out = []
@@ -222,9 +234,10 @@ def cut_recording(video, sentences: Sequence[tuple[str, object]], out, landmarks
                   tolerance_frames: int = DEFAULT_TOLERANCE_FRAMES, overwrite: bool = False) -> dict:
     """Cut one long recording into utterances, one per ``(id, alignment)`` in ``sentences``.
 
-    Each alignment has times absolute in the recording; the utterance covers frames
-    ``[floor(start · fps), ceil(end · fps))`` of the video, and its alignment is
-    shifted by that first frame's time (so it starts at or just after 0).
+    Each alignment has times absolute in the recording; the utterance covers the
+    frames whose centres lie in ``[start, end)`` (so adjacent sentences share no
+    frame), and its alignment is shifted by the first frame's start time (a start
+    up to half a frame earlier is clipped to 0).
     ``landmarks (T, 68, 2)`` belong to the whole recording.  Returns the manifest.
     """
     from talkinghead.labels import UNITS_PER_SECOND
@@ -238,8 +251,10 @@ def cut_recording(video, sentences: Sequence[tuple[str, object]], out, landmarks
         raise CorpusError(f"the video has {info.n_frames} frames but the landmarks have {len(landmarks)}", video)
     spans = []
     for uid, al in sentences:
-        f0 = int(math.floor(al.start / UNITS_PER_SECOND * rate + 1e-9))
-        f1 = int(math.ceil(al.end / UNITS_PER_SECOND * rate - 1e-9))
+        # the frames whose centres (k + 1/2) / fps fall inside [start, end): adjacent sentences
+        # never share a frame
+        f0 = int(math.ceil(al.start / UNITS_PER_SECOND * rate - 0.5 - 1e-9))
+        f1 = int(math.ceil(al.end / UNITS_PER_SECOND * rate - 0.5 - 1e-9))
         if f1 > info.n_frames + tolerance_frames or f1 <= f0:
             raise CorpusError(f"sentence {uid}: frames {f0}..{f1} fall outside the {info.n_frames}-frame video",
                               al.path or video)
@@ -256,7 +271,7 @@ def cut_recording(video, sentences: Sequence[tuple[str, object]], out, landmarks
     for uid, al, f0, f1 in spans:
         frames = [fr for k, fr in _take(frames_iter, f0, f1)]
         offset = int(round(f0 / rate * UNITS_PER_SECOND))
-        shifted = scale_alignment(al, 1.0, offset)
+        shifted = _clip_start(scale_alignment(al, 1.0, offset, clip=True))
         piece = None
         if audio is not None:
             wave, sr = audio

@@ -28,7 +28,6 @@ how many others are generated or on the number of worker processes.
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
@@ -80,13 +79,19 @@ class SpeakerFace:
 
 # ----------------------------------------------------------------------------- renderer
 
-def _anchor_ring(pts: np.ndarray, size_hw: tuple[int, int], factor: float, n: int) -> np.ndarray:
+_UNDER_JAW = np.arange(3, 14)
+
+
+def _anchor_ring(pts: np.ndarray, size_hw: tuple[int, int], factor: float, n: int,
+                 bottom_factor: float | None = None) -> np.ndarray:
     """``n`` points on an ellipse around the face: centre = mean of the landmarks, semi-axes
-    = ``factor`` times the landmark extent (clipped to the image) -> ``(n, 2)``."""
+    = ``factor`` times the landmark extent (``bottom_factor`` below the centre, leaving the
+    jaw room to drop), clipped to the image -> ``(n, 2)``."""
     c = pts.mean(axis=0)
     half = 0.5 * (pts.max(axis=0) - pts.min(axis=0))
     ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    ring = c + factor * half * np.stack([np.cos(ang), np.sin(ang)], 1)
+    fy = np.where(np.sin(ang) > 0, bottom_factor or factor, factor)
+    ring = c + half * np.stack([factor * np.cos(ang), fy * np.sin(ang)], 1)
     h, w = size_hw
     return np.clip(ring, [1, 1], [w - 2, h - 2])
 
@@ -122,8 +127,15 @@ class SpeakerRenderer:
         self.anchor_factor = anchor_factor
         img, pts = face.image, np.asarray(face.landmarks, dtype=np.float64)
         H, W = img.shape[:2]
-        ring = _anchor_ring(pts, (H, W), anchor_factor, 20)
-        self.mesh_src_ = np.vstack([pts, ring])
+        # points just below the jaw line move with their jaw point, so the shadow under the
+        # chin travels with the chin instead of being squashed against the neck
+        c = pts.mean(axis=0)
+        jaw = pts[_UNDER_JAW]
+        out_dir = (jaw - c) / np.linalg.norm(jaw - c, axis=1, keepdims=True)
+        self.under_jaw_ = jaw + 0.07 * (pts[:, 1].max() - pts[:, 1].min()) * out_dir
+        ring = _anchor_ring(pts, (H, W), anchor_factor, 20, bottom_factor=1.75)
+        self.mesh_src_ = np.vstack([pts, self.under_jaw_, ring])
+        self.n_moving_ = 68 + len(_UNDER_JAW)
         self.triangles_ = triangulate(self.mesh_src_)
         x0, y0 = np.floor(ring.min(axis=0)).astype(int)
         x1, y1 = np.ceil(ring.max(axis=0)).astype(int) + 1
@@ -187,7 +199,8 @@ class SpeakerRenderer:
         """
         from talkinghead.aam.warp import warp_maps
 
-        dst_all = np.vstack([shape, self.mesh_src_[68:]])
+        under = self.under_jaw_ + (shape[_UNDER_JAW] - self.face.landmarks[_UNDER_JAW])
+        dst_all = np.vstack([shape, under, self.mesh_src_[self.n_moving_:]])
         moving = np.abs(dst_all - self.mesh_src_).max(axis=1) > 1e-3
         out = self.face.image.copy()
         if not moving.any():
@@ -418,4 +431,3 @@ def check_face_fits(face: SpeakerFace) -> None:
     pts, (w, h) = face.landmarks, face.size
     if pts[:, 0].min() < 0.05 * w or pts[:, 0].max() > 0.95 * w or pts[:, 1].max() > 0.97 * h:
         raise CorpusError(f"face landmarks are too close to the image border for the synthetic speaker ({face.source})")
-    _ = math  # noqa: keep import for type checkers

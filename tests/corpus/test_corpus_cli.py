@@ -1,0 +1,36 @@
+"""``talkinghead corpus synth / ingest / info`` end to end."""
+
+import json
+import shutil
+
+from talkinghead.cli import main
+
+
+def test_synth_and_info(tmp_path, capsys):
+    out = tmp_path / "c"
+    assert main(["corpus", "synth", "-o", str(out), "--utterances", "2", "--no-festival", "--jobs", "1",
+                 "--seed", "3"]) == 0
+    assert "wrote 2 utterances" in capsys.readouterr().out
+    assert main(["corpus", "info", str(out), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["utterances"] == 2 and d["split_seed"] == 3 and d["with_audio"] == 0
+    # a second run into the same directory is refused, with a readable one-line error
+    assert main(["corpus", "synth", "-o", str(out), "--utterances", "1", "--no-festival"]) == 2
+    assert "not empty" in capsys.readouterr().err
+
+
+def test_ingest_cli(grid_dir, tmp_path, capsys):
+    al = tmp_path / "al"
+    al.mkdir()
+    shutil.copy(grid_dir / "id2_vcd_swwp2s.align", al)
+    out = tmp_path / "g"
+    rc = main(["corpus", "ingest", str(grid_dir / "id2_vcd_swwp2s.mpg"), "-o", str(out), "--alignments", str(al),
+               "--landmarks", str(grid_dir), "--time-scale", "400"])
+    assert rc == 0
+    assert main(["corpus", "info", str(out), "--check", "full"]) == 0
+    assert "1 utterances, 75 frames" in capsys.readouterr().out
+
+
+def test_info_on_a_non_corpus(tmp_path, capsys):
+    assert main(["corpus", "info", str(tmp_path)]) == 2
+    assert "no corpus.json" in capsys.readouterr().err
