@@ -37,6 +37,7 @@ __all__ = [
     "set_blas_threads",
     "get_blas_threads",
     "median_time",
+    "interleaved_median_times",
     "matmul_peak_gflops",
     "run_benchmark",
     "format_report",
@@ -168,6 +169,35 @@ def median_time(fn: Callable[[], object], repeats: int, warmup: int = 1) -> tupl
     return statistics.median(times), times
 
 
+def interleaved_median_times(cases: dict[str, dict[str, Callable[[], object]]], repeats: int,
+                             warmup: int = 1) -> dict[str, dict[str, float]]:
+    """Median seconds of each ``cases[who][case]`` callable, timed in alternation.
+
+    Every round runs each implementation's case once, one after the other, so a change of
+    machine load during the measurement hits both alike and their ratio stays meaningful.
+    """
+    for _ in range(warmup):
+        for fns in cases.values():
+            for fn in fns.values():
+                fn()
+    samples = {who: {case: [] for case in fns} for who, fns in cases.items()}
+    for _ in range(max(1, repeats)):
+        for case in next(iter(cases.values())):
+            for who, fns in cases.items():
+                if case in fns:
+                    t0 = time.perf_counter()
+                    fns[case]()
+                    samples[who][case].append(time.perf_counter() - t0)
+    return {who: {case: statistics.median(ts) for case, ts in d.items()} for who, d in samples.items()}
+
+
+def _loadavg() -> float | None:
+    try:
+        return round(os.getloadavg()[0], 2)
+    except (AttributeError, OSError):
+        return None
+
+
 def matmul_peak_gflops(n: int = 2048, repeats: int = 5, dtype=np.float32) -> float:
     """Measured float32 GEMM throughput of numpy's BLAS: median time of an (n, n) @ (n, n) product, 2n³ FLOPs."""
     rng = np.random.default_rng(0)
@@ -207,7 +237,7 @@ def _torch_case(net, xs, ys, x_synth, lr, momentum, threads):
         loss = 0.5 * ((out - Y) ** 2).sum()                   # Eq. 10, summed like ours
         loss.backward()
         opt.step()
-        return float(loss)
+        return float(loss.detach())
 
     def synth():
         with torch.no_grad():
@@ -289,15 +319,17 @@ def _measure(topology, n_in, n_hidden, n_out, batch, frames, synth_frames, repea
     def ours_synth():
         return net.predict([x_synth])
 
-    times = {"ours": {}, "torch": {}}
-    times["ours"]["train_step"], _ = median_time(ours_train_step, repeats)
-    times["ours"]["synth"], _ = median_time(ours_synth, repeats)
+    cases = {"ours": {"train_step": ours_train_step, "synth": ours_synth}}
     if twin is not None:
-        try:
-            times["torch"]["train_step"], _ = median_time(twin["train_step"], repeats)
-            times["torch"]["synth"], _ = median_time(twin["synth"], repeats)
-        finally:
+        cases["torch"] = {"train_step": twin["train_step"], "synth": twin["synth"]}
+    res["loadavg_before"] = _loadavg()
+    try:
+        times = interleaved_median_times(cases, repeats)
+    finally:
+        if twin is not None:
             twin["restore"]()
+    res["loadavg_after"] = _loadavg()
+    times.setdefault("torch", {})
     res["seconds"] = times
     res["gflops"] = {who: {case: res["flops"][case] / t / 1e9 for case, t in d.items()} for who, d in times.items()}
     res["ratio"] = {case: times["ours"][case] / times["torch"][case] for case in times["torch"]}
@@ -335,7 +367,14 @@ def format_report(res: dict) -> str:
         lines.append(f"same function: max |y_ours - y_torch| = {res['max_abs_output_diff']:.2e} (float32)")
     if "torch_skipped" in res:
         lines.append(f"torch comparison skipped: {res['torch_skipped']}")
-    lines.append(f"times are medians of {res['repeats']} runs after a warm-up; GFLOP/s count matrix products only")
+    lines.append(f"times are medians of {res['repeats']} runs after a warm-up, ours and torch's alternating; "
+                 "GFLOP/s count matrix products only")
+    load = res.get("loadavg_before")
+    if load is not None:
+        note = f"1-min load average before/after: {load} / {res.get('loadavg_after')} on {res['cpu_count']} cores"
+        if max(load, res.get("loadavg_after") or 0) > (res["cpu_count"] or 1):
+            note += "  (the machine was busy: absolute times are inflated, ratios less so)"
+        lines.append(note)
     return "\n".join(lines)
 
 
