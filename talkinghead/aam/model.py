@@ -392,27 +392,31 @@ class AAM:
         chunk = int(chunk or self.chunk)
         T = len(lm)
         out = np.empty((T, self.n_appearance_))
-        d = self.texture_components_.shape[0]
-        buf = np.empty((chunk, d), np.float32)
         lower = self.model_indices_
         shapes = self._aligned_shapes(lm).reshape(T, -1)
         bs = (shapes - self._shape_mean_vec()) @ self.shape_components_
         start = 0
-        k = 0
+        batch: list = []
         t = -1
+
+        def flush():
+            k = len(batch)
+            tex = self.warp_.sample_batch(batch, lm[start:start + k, lower]).reshape(k, -1)
+            out[start:start + k] = self.appearance_from_params(bs[start:start + k],
+                                                               self._tex_batch(tex.astype(np.float32)))
+            batch.clear()
+            return start + k
+
         for t, img in enumerate(frames):
             if t >= T:
                 raise AAMError(f"the video has more frames than the {T} landmark frames")
             img = _check_image(img, f"frame {t}")
             validate_landmarks(lm[t], image_size=img.shape[:2], where=f"frame {t}", margin=self.max_outside)
-            buf[k] = self.warp_.sample(img, lm[t, lower]).reshape(-1)
-            k += 1
-            if k == chunk:
-                out[start:start + k] = self.appearance_from_params(bs[start:start + k], self._tex_batch(buf[:k]))
-                start += k
-                k = 0
-        if k:
-            out[start:start + k] = self.appearance_from_params(bs[start:start + k], self._tex_batch(buf[:k]))
+            batch.append(img)
+            if len(batch) == chunk:
+                start = flush()
+        if batch:
+            start = flush()
         if t + 1 != T:
             raise AAMError(f"the video has {t + 1} frames but there are {T} landmark frames")
         return out

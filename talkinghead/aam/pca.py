@@ -89,14 +89,19 @@ def pca_exact(data, n_components=None) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return mean, comps[:, :k], variances[:k]
 
 
-def _fix_signs(comps: np.ndarray) -> np.ndarray:
-    """Flip each column so that its largest-magnitude entry is positive (a deterministic sign)."""
+def _sign_flips(comps: np.ndarray) -> np.ndarray:
+    """``(k,)`` of ±1 making each column's largest-magnitude entry positive (a deterministic sign)."""
     if comps.size == 0:
-        return comps
-    idx = np.abs(comps).argmax(axis=0)
+        return np.ones(comps.shape[1])
+    idx = np.abs(np.ascontiguousarray(comps.T, dtype=np.float32)).argmax(axis=1)
     sgn = np.sign(comps[idx, np.arange(comps.shape[1])])
     sgn[sgn == 0] = 1
-    return comps * sgn
+    return sgn
+
+
+def _fix_signs(comps: np.ndarray) -> np.ndarray:
+    """Flip each column so that its largest-magnitude entry is positive."""
+    return comps * _sign_flips(comps)
 
 
 def principal_angles(a, b) -> np.ndarray:
@@ -312,8 +317,7 @@ def em_pca(source: RowStore, n_components: int, mean, total_variance: float | No
     comps = c @ w
     params = xs @ w
     variances = evals / (n - 1)
-    sgn = np.sign(comps[np.abs(comps).argmax(axis=0), np.arange(k)])
-    sgn[sgn == 0] = 1
+    sgn = _sign_flips(comps)
     comps, params = comps * sgn, params * sgn
     kk = k_keep if energy is None else min(k_keep, choose_n_components(variances, float(energy), total_variance))
     info["change"] = change

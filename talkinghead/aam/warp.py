@@ -194,26 +194,58 @@ class PiecewiseAffineWarp:
         self.n_pixels = len(ys)
         rows = -(-self.n_pixels // _REMAP_COLS)
         self._remap_shape = (rows, _REMAP_COLS) if self.n_pixels > _REMAP_COLS else (1, self.n_pixels)
-        self._pad = self._remap_shape[0] * self._remap_shape[1] - self.n_pixels
+        n_pad = self._remap_shape[0] * self._remap_shape[1]
+        # cached layouts, padded to the remap grid with zero rows (padded pixels sample (0, 0)):
+        from scipy.sparse import csr_matrix  # 3 non-zeros per row: the single-frame product is sparse
+
+        w_pad = np.zeros((n_pad, len(ref)), np.float32)
+        w_pad[: self.n_pixels] = self.weights_
+        self._weights_csr = csr_matrix(w_pad)                  # (P_pad, N), one frame
+        self._weights_t = np.ascontiguousarray(w_pad.T)        # (N, P_pad), batches
 
     def source_coords(self, shape) -> np.ndarray:
-        """Positions ``(P, 2)`` float32 of the reference pixels in an image whose landmarks are ``shape (N, 2)``."""
+        """Positions ``(P, 2)`` float32 of the reference pixels in an image whose landmarks are
+        ``shape (N, 2)``: ``weights_ @ shape``."""
+        return self._coords_padded(shape)[: self.n_pixels]
+
+    def _coords_padded(self, shape) -> np.ndarray:
         s = np.asarray(shape, dtype=np.float32)
         if s.shape != self.reference_shape.shape:
             raise AAMError(f"shape must be {self.reference_shape.shape}, got {s.shape}")
-        return self.weights_ @ s
+        return np.asarray(self._weights_csr @ s, dtype=np.float32)   # sparse: 3 non-zeros per row
 
-    def _remap(self, image, coords) -> np.ndarray:
-        """Bilinear sample ``image`` at ``coords (P, 2)`` -> ``(P, C)`` of the image's dtype."""
-        mx = np.empty(self._remap_shape[0] * self._remap_shape[1], np.float32)
-        my = np.empty_like(mx)
-        mx[: self.n_pixels], my[: self.n_pixels] = coords[:, 0], coords[:, 1]
-        if self._pad:
-            mx[self.n_pixels:], my[self.n_pixels:] = 0, 0
-        out = cv2.remap(image, mx.reshape(self._remap_shape), my.reshape(self._remap_shape),
-                        cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    def _remap(self, image, xy_padded) -> np.ndarray:
+        """Bilinear sample ``image`` at the padded positions ``(P_pad, 2)`` -> ``(P, C)``.
+
+        The positions are laid out as a ``(rows, 1024, 2)`` two-channel map (``cv2.remap``
+        limits each map dimension to < 32767)."""
+        # remap quantises positions to 1/32 px either way; converting the float map to
+        # fixed point first (convertMaps) gives the same result faster
+        m1, m2 = cv2.convertMaps(xy_padded.reshape(self._remap_shape + (2,)), None, cv2.CV_16SC2)
+        out = cv2.remap(image, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         c = 1 if out.ndim == 2 else out.shape[2]
         return out.reshape(-1, c)[: self.n_pixels]
+
+    def sample_batch(self, images, shapes) -> np.ndarray:
+        """:meth:`sample` for ``B`` images and ``shapes (B, N, 2)`` -> ``(B, P, C)``.
+
+        The pixel positions of all B frames come from one dense matrix product
+        ``[x_1; y_1; ...; x_B; y_B] (2B, N) @ weights_ᵀ (N, P)``, whose rows are
+        contiguous ``cv2.remap`` maps — faster than B separate products."""
+        s = np.asarray(shapes, dtype=np.float32)
+        if s.ndim != 3 or s.shape[1:] != self.reference_shape.shape or len(s) != len(images):
+            raise AAMError(f"shapes must be ({len(images)}, {len(self.reference_shape)}, 2), got {s.shape}")
+        coords = s.transpose(0, 2, 1).reshape(2 * len(s), -1) @ self._weights_t    # (2B, P_pad)
+        out = None
+        for i, img in enumerate(images):
+            m1, m2 = cv2.convertMaps(coords[2 * i].reshape(self._remap_shape),
+                                     coords[2 * i + 1].reshape(self._remap_shape), cv2.CV_16SC2)
+            r = cv2.remap(np.asarray(img), m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            r = r.reshape(r.shape[0] * r.shape[1], -1)[: self.n_pixels]
+            if out is None:
+                out = np.empty((len(images),) + r.shape, r.dtype)
+            out[i] = r
+        return out
 
     def sample(self, image, shape) -> np.ndarray:
         """The shape-free texture: ``image (H, W, C)`` sampled at the reference pixels mapped into
@@ -221,7 +253,7 @@ class PiecewiseAffineWarp:
         img = np.asarray(image)
         if img.ndim not in (2, 3):
             raise AAMError(f"image must be (H, W) or (H, W, C), got {img.shape}")
-        return self._remap(img, self.source_coords(shape))
+        return self._remap(img, self._coords_padded(shape))
 
     def to_image(self, texture, background=0) -> np.ndarray:
         """Scatter a texture ``(P, C)`` (or ``(P,)``) into the reference image ``(H, W, C)``; outside the mask = ``background``."""

@@ -96,3 +96,16 @@ def test_pixels_outside_the_mesh_are_masked_not_errors(frame_mesh):
     assert not mask.any() and (mx == -1).all()
     with pytest.raises(AAMError, match="shape must be"):
         PiecewiseAffineWarp(shape, tri).sample(img, shape[:10])
+
+
+def test_sample_batch_equals_per_frame_sample(grid_bbaf2n):
+    frames, lm = grid_bbaf2n
+    low = IBUG68.lower_face
+    w = PiecewiseAffineWarp(lm[0, low] * 1.0, triangulate(lm[0, low]), (288, 360))
+    batch = w.sample_batch(frames[10:15], lm[10:15, low])
+    assert batch.shape == (5, w.n_pixels, 3)
+    for i in range(5):
+        single = w.sample(frames[10 + i], lm[10 + i, low])
+        assert np.abs(batch[i].astype(int) - single.astype(int)).max() <= 1  # float32 sums in another order
+    with pytest.raises(AAMError, match="shapes must be"):
+        w.sample_batch(frames[:2], lm[:3, low])
