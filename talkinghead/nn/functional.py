@@ -211,163 +211,156 @@ def dense_backward(dY: np.ndarray, cache: tuple, out: dict | None = None) -> tup
 
 # ---------------------------------------------------------------------------------------------
 # LSTM: the time loop over K stacked directions (K = 1: LSTM, K = 2: BLSTM)
+#
+# Layout inside the loop (chosen for speed, invisible outside): step-major and gate-major, so the
+# working arrays of one step are contiguous — gates A[s] (4, K, B, H) with gate j = A[s, j],
+# states Hs[s], Cs[s] (K, B, H).  Step s of direction k is time s (forward) or T-1-s (reverse).
 # ---------------------------------------------------------------------------------------------
 
 
-def _gate_constants(H: int, dtype) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-column constants for activating a (…, 4H) gate block with one tanh:
-    σ(a) = ½ tanh(½ a) + ½ for i, f, o and tanh(a) for g; so y = tanh(a·s)·s + c with
-    s = (½, ½, 1, ½) and c = (½, ½, 0, ½) per block.  q = (0, 0, 1, 0) gives the derivative in the
+def _gate_constants(H: int, dtype, lead: tuple = ()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Constants for activating all four gates with ONE tanh call, shape ``(4,) + lead + (H,)``:
+    σ(a) = ½ tanh(½ a) + ½ for i, f, o and tanh(a) for g, so y = tanh(s ⊙ a) ⊙ s + c with
+    s = (½, ½, 1, ½) and c = (½, ½, 0, ½) per gate.  q = (0, 0, 1, 0) gives the derivative in the
     output y as (1 - y)(y + q): y(1-y) for the sigmoids, (1-y)(1+y) = 1-y² for tanh."""
-    s = np.full(4 * H, 0.5, dtype=dtype)
-    s[2 * H : 3 * H] = 1.0
-    c = np.full(4 * H, 0.5, dtype=dtype)
-    c[2 * H : 3 * H] = 0.0
-    q = np.zeros(4 * H, dtype=dtype)
-    q[2 * H : 3 * H] = 1.0
+    shape = (4,) + tuple(lead) + (H,)
+    s = np.full(shape, 0.5, dtype=dtype)
+    s[2] = 1.0
+    c = np.full(shape, 0.5, dtype=dtype)
+    c[2] = 0.0
+    q = np.zeros(shape, dtype=dtype)
+    q[2] = 1.0
     return s, c, q
 
 
-def _to_steps(A: np.ndarray, reverse: tuple[bool, ...]) -> np.ndarray:
-    """``(T, B, K, n)`` in time order -> contiguous ``(K, T, B, n)`` in each direction's step order
-    (step s is time s forward, time T-1-s for a reverse direction)."""
-    T, B, K, n = A.shape
-    S = np.empty((K, T, B, n), dtype=A.dtype)
-    for k, rev in enumerate(reverse):
-        np.copyto(S[k], A[::-1, :, k] if rev else A[:, :, k])
-    return S
-
-
-def _from_steps(S: np.ndarray, reverse: tuple[bool, ...], out: np.ndarray | None = None) -> np.ndarray:
-    """Inverse of :func:`_to_steps`: ``(K, T, B, n)`` step order -> ``(T, B, K, n)`` time order."""
-    K, T, B, n = S.shape
-    if out is None:
-        out = np.empty((T, B, K, n), dtype=S.dtype)
-    for k, rev in enumerate(reverse):
-        np.copyto(out[:, :, k], S[k, ::-1] if rev else S[k])
-    return out
-
-
-def _scan_forward(Z, M, W_hh, peep):
+def _scan_forward(Zt, M, W_hh, peep, reverse):
     """Run the LSTM recursion (L1)-(L6) for K directions stacked, with the masking rule (L7).
 
-    ``Z (K, T, B, 4H)`` input pre-activations W_ih x + b in step order, ``M (K, T, B, 1)`` 0/1 mask
-    in step order (None: no padding), ``W_hh (K, 4H, H)``, ``peep (K, 3, H)`` or None.
-    Returns the cache dict (``Hs, Cs (K, T+1, B, H)`` states with a zero step 0, ``A (K, T, B, 4H)``
-    activated gates, ``TC (K, T, B, H)`` tanh of the candidate cell, ``Ct`` candidate cell (only
-    with peepholes or padding), ``Y (K, T, B, H)`` outputs (zero on padding)).
+    ``Zt (T, B, K, 4, H)``: input pre-activations s ⊙ (W_ih x_t + b) in **time** order, pre-scaled
+    by the gate constants ``s`` of :func:`_gate_constants` (½ on i, f, o) so that one tanh
+    activates all four gates.  ``M (T, K, B, H)`` 0/1 mask in step order, or None when nothing
+    is padded.  ``W_hh (K, 4H, H)`` and ``peep (K, 3, H)`` or None, unscaled.
+
+    Returns the cache (step order): ``A (T, 4, K, B, H)`` activated gates, ``Hs, Cs (T+1, K, B, H)``
+    states (step 0 is the zero initial state), ``TC (T, K, B, H)`` tanh of the candidate cell,
+    ``Ct`` the candidate cell (with peepholes or padding only), ``Y (T, K, B, H)`` outputs (zero
+    on padding).
     """
-    K, T, B, G4 = Z.shape
-    H = G4 // 4
-    dt = Z.dtype
-    s_, c_, _ = _gate_constants(H, dt)
-    WhhT = W_hh.transpose(0, 2, 1)                      # (K, H, 4H)
-    A = Z                                               # gates are computed in place over Z
-    Hs = np.zeros((K, T + 1, B, H), dtype=dt)
-    Cs = np.zeros((K, T + 1, B, H), dtype=dt)
-    TC = np.empty((K, T, B, H), dtype=dt)
-    Y = np.empty((K, T, B, H), dtype=dt) if M is not None else None
-    Ct = np.empty((K, T, B, H), dtype=dt) if (peep is not None or M is not None) else None
-    rec = np.empty((K, B, G4), dtype=dt)
+    T, B, K, _, H = Zt.shape
+    dt = Zt.dtype
+    S, C, _ = _gate_constants(H, dt, (K, B))
+    # all gate pre-activations in step order, gate-major: one reordering copy before the loop
+    A = np.empty((T, 4, K, B, H), dtype=dt)
+    for k, rev in enumerate(reverse):
+        np.copyto(A[:, :, k], (Zt[::-1, :, k] if rev else Zt[:, :, k]).transpose(0, 2, 1, 3))
+    # recurrent weights per gate, scaled and transposed: Wg[j, k] = (s_j W_hh[k, gate j])ᵀ (H, H)
+    Wg = np.ascontiguousarray(W_hh.reshape(K, 4, H, H).transpose(1, 0, 3, 2) * S[:, :, :1, :1])
+    Hs = np.empty((T + 1, K, B, H), dtype=dt)
+    Cs = np.empty((T + 1, K, B, H), dtype=dt)
+    Hs[0] = 0.0                                         # zero initial state h_0 = c_0 = 0
+    Cs[0] = 0.0
+    TC = np.empty((T, K, B, H), dtype=dt)
+    Y = np.empty((T, K, B, H), dtype=dt) if M is not None else None
+    Ct = np.empty((T, K, B, H), dtype=dt) if (peep is not None or M is not None) else None
+    rec = np.empty((4, K, B, H), dtype=dt)
     tmp = np.empty((K, B, H), dtype=dt)
-    if peep is not None:
-        w_ci, w_cf, w_co = (peep[:, j, None, :] for j in range(3))   # (K, 1, H) each
-    full = None if M is None else M.reshape(K, T, B).all(axis=(0, 2))
+    if peep is not None:   # ½ w (the pre-scale), broadcast once to (K, B, H)
+        w_ci, w_cf, w_co = (np.broadcast_to(0.5 * peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
+    full = None if M is None else M.reshape(T, -1).all(axis=1)
     for s in range(T):
-        a = A[:, s]                                     # (K, B, 4H) view
-        h_prev, c_prev = Hs[:, s], Cs[:, s]
-        np.matmul(h_prev, WhhT, out=rec)                # W_hh h_{t-1}
-        a += rec                                        # z = W_ih x_t + b + W_hh h_{t-1}
-        i, f, g, o = a[..., :H], a[..., H : 2 * H], a[..., 2 * H : 3 * H], a[..., 3 * H :]
+        a = A[s]                                        # (4, K, B, H): gates i, f, g, o of step s
+        h_prev, c_prev = Hs[s], Cs[s]
+        np.matmul(h_prev, Wg, out=rec)                  # s ⊙ W_hh h_{t-1}  (all gates, both directions)
+        a += rec                                        # s ⊙ z,  z = W_ih x_t + b + W_hh h_{t-1}
+        i, f, g, o = a
         if peep is None:
-            a *= s_                                     # (L1)-(L4): i, f, o = σ(z), g = tanh(z)
-            np.tanh(a, out=a)
-            a *= s_
-            a += c_
+            np.tanh(a, out=a)                           # (L1)-(L4): i, f, o = σ(z) = ½ tanh(½ z) + ½,
+            a *= S                                      #            g = tanh(z)
+            a += C
         else:
             np.multiply(w_ci, c_prev, out=tmp)          # (L1) peephole: z_i += w_ci ⊙ c_{t-1}
             i += tmp
             np.multiply(w_cf, c_prev, out=tmp)          # (L2) peephole: z_f += w_cf ⊙ c_{t-1}
             f += tmp
-            a3 = a[..., : 3 * H]
-            a3 *= s_[: 3 * H]                           # i, f = σ(z), g = tanh(z)
-            np.tanh(a3, out=a3)
-            a3 *= s_[: 3 * H]
-            a3 += c_[: 3 * H]
-        ct = Cs[:, s + 1] if Ct is None else Ct[:, s]
+            a3 = a[:3]
+            np.tanh(a3, out=a3)                         # i, f = σ(z), g = tanh(z)
+            a3 *= S[:3]
+            a3 += C[:3]
+        ct = Cs[s + 1] if Ct is None else Ct[s]
         np.multiply(f, c_prev, out=ct)                  # (L5) c̃_t = f ⊙ c_{t-1}
         np.multiply(i, g, out=tmp)
         ct += tmp                                       #            + i ⊙ g
         if peep is not None:
             np.multiply(w_co, ct, out=tmp)              # (L4) peephole: z_o += w_co ⊙ c̃_t
             o += tmp
-            sigmoid(o, out=o)                           # o = σ(z_o)
-        tc = TC[:, s]
+            np.tanh(o, out=o)                           # o = σ(z_o) = ½ tanh(½ z_o) + ½
+            o *= 0.5
+            o += 0.5
+        tc = TC[s]
         np.tanh(ct, out=tc)
         if M is None or full[s]:
-            h = Hs[:, s + 1]
+            h = Hs[s + 1]
             np.multiply(o, tc, out=h)                   # (L6) h_t = o ⊙ tanh(c̃_t)
             if Ct is not None:
-                np.copyto(Cs[:, s + 1], ct)
+                np.copyto(Cs[s + 1], ct)
             if Y is not None:
-                np.copyto(Y[:, s], h)
+                np.copyto(Y[s], h)
         else:                                           # (L7) masking: frozen state, zero output
-            m = M[:, s]                                 # (K, B, 1)
-            y = Y[:, s]
+            m = M[s]                                    # (K, B, H)
+            y = Y[s]
             np.multiply(o, tc, out=y)
             y *= m                                      # y_t = m h̃_t
-            h, c = Hs[:, s + 1], Cs[:, s + 1]
+            h, c = Hs[s + 1], Cs[s + 1]
             np.subtract(h_prev, np.multiply(m, h_prev, out=tmp), out=h)
             h += y                                      # h_t = m h̃_t + (1 - m) h_{t-1}
             np.subtract(c_prev, np.multiply(m, c_prev, out=tmp), out=c)
             np.multiply(m, ct, out=tmp)
             c += tmp                                    # c_t = m c̃_t + (1 - m) c_{t-1}
     if Y is None:
-        Y = Hs[:, 1:]
+        Y = Hs[1:]
     return {"A": A, "Hs": Hs, "Cs": Cs, "TC": TC, "Ct": Ct, "Y": Y, "M": M, "full": full,
-            "W_hh": W_hh, "peep": peep}
+            "W_hh": W_hh, "peep": peep, "reverse": reverse}
 
 
-def _scan_backward(dY, sc):
+def _scan_backward(dYs, sc):
     """Back-propagation through time for :func:`_scan_forward`, equations (B1)-(B9).
 
-    ``dY (K, T, B, H)`` errors arriving at the outputs, in step order.  Returns
-    ``dZ (K, T, B, 4H)`` (errors at the gate pre-activations, step order), ``dW_hh (K, 4H, H)`` and
-    ``dpeep (K, 3, H)`` or None.  Nothing of the forward pass is recomputed: the gates, tanh(c̃)
-    and the states come from the cache.
+    ``dYs (T, K, B, H)`` errors arriving at the outputs, in step order.  Returns
+    ``dZ (T, 4, K, B, H)`` (errors at the gate pre-activations, step order), ``dW_hh (K, 4H, H)``
+    and ``dpeep (K, 3, H)`` or None.  Nothing of the forward pass is recomputed: the gates,
+    tanh(c̃) and the states come from the cache.
     """
     A, Hs, Cs, TC, Ct, M, full = sc["A"], sc["Hs"], sc["Cs"], sc["TC"], sc["Ct"], sc["M"], sc["full"]
-    W_hh, peep = sc["W_hh"], sc["peep"]
-    K, T, B, G4 = A.shape
-    H = G4 // 4
+    W_hh, peep, reverse = sc["W_hh"], sc["peep"], sc["reverse"]
+    T, _, K, B, H = A.shape
     dt = A.dtype
-    _, _, q = _gate_constants(H, dt)
+    Q = _gate_constants(H, dt, (K, B))[2]
+    Wb = np.ascontiguousarray(W_hh.reshape(K, 4, H, H).transpose(1, 0, 2, 3))   # Wb[j, k] = W_hh[k, gate j]
     dZ = np.empty_like(A)
-    dh = np.zeros((K, B, H), dtype=dt)      # dE/dh_t carried from step t+1 (through W_hh)
-    dc = np.zeros((K, B, H), dtype=dt)      # dE/dc_t carried from step t+1
-    dht = np.empty((K, B, H), dtype=dt)     # dE/dh̃_t
-    dct = np.empty((K, B, H), dtype=dt)     # dE/dc̃_t
-    dact = np.empty((K, B, G4), dtype=dt)
+    dh = np.zeros((K, B, H), dtype=dt)      # δh_t: dE/dh_t carried from step t+1 (through W_hh)
+    dc = np.zeros((K, B, H), dtype=dt)      # δc_t: dE/dc_t carried from step t+1
+    dht = np.empty((K, B, H), dtype=dt)     # δh̃_t
+    dct = np.empty((K, B, H), dtype=dt)     # δc̃_t
+    dact = np.empty_like(A[0])
+    rec = np.empty_like(A[0])
     tmp = np.empty((K, B, H), dtype=dt)
     if peep is not None:
-        w_ci, w_cf, w_co = (peep[:, j, None, :] for j in range(3))
+        w_ci, w_cf, w_co = (np.broadcast_to(peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
     for s in range(T - 1, -1, -1):
-        a = A[:, s]
-        i, f, g, o = a[..., :H], a[..., H : 2 * H], a[..., 2 * H : 3 * H], a[..., 3 * H :]
-        tc = TC[:, s]
-        c_prev = Cs[:, s]
-        dz = dZ[:, s]
+        a = A[s]
+        i, f, g, o = a
+        tc = TC[s]
+        c_prev = Cs[s]
+        dz = dZ[s]
+        dz_i, dz_f, dz_g, dz_o = dz
         masked = M is not None and not full[s]
-        np.add(dY[:, s], dh, out=dht)                   # (B1) dE/dh̃_t = δy_t + δh_t
+        np.add(dYs[s], dh, out=dht)                     # (B1) δh̃_t = δy_t + δh_t
         if masked:
-            m = M[:, s]
+            m = M[s]
             dht *= m                                    #      ... times m_t (no error on padding)
         np.subtract(1, a, out=dact)                     # (B2) gate derivatives from the outputs:
-        np.add(a, q, out=dz)                            #      σ' = y(1-y), tanh' = (1-y)(1+y)
+        np.add(a, Q, out=dz)                            #      σ' = y(1-y), tanh' = (1-y)(1+y)
         dact *= dz
-        dz_i, dz_f, dz_g, dz_o = dz[..., :H], dz[..., H : 2 * H], dz[..., 2 * H : 3 * H], dz[..., 3 * H :]
-        np.multiply(dht, tc, out=dz_o)                  # (B3) δz_o = δh̃ ⊙ tanh(c̃) ⊙ σ'(z_o)
-        dz_o *= dact[..., 3 * H :]
         np.multiply(tc, tc, out=dct)                    # (B4) δc̃ = δh̃ ⊙ o ⊙ (1 - tanh²c̃)
         np.subtract(1, dct, out=dct)
         dct *= o
@@ -377,13 +370,18 @@ def _scan_backward(dY, sc):
             dct += tmp
         else:
             dct += dc
+        np.multiply(dht, tc, out=dz_o)                  # (B3) δz_o = δh̃ ⊙ tanh(c̃) ⊙ σ'(z_o)
         if peep is not None:
-            np.multiply(dz_o, w_co, out=tmp)            #        + w_co ⊙ δz_o  (peephole)
+            dz_o *= dact[3]
+            np.multiply(dz_o, w_co, out=tmp)            #        δc̃ += w_co ⊙ δz_o  (peephole)
             dct += tmp
         np.multiply(dct, g, out=dz_i)                   # (B5) δz_i = δc̃ ⊙ g ⊙ σ'(z_i)
         np.multiply(dct, c_prev, out=dz_f)              # (B6) δz_f = δc̃ ⊙ c_{t-1} ⊙ σ'(z_f)
         np.multiply(dct, i, out=dz_g)                   # (B7) δz_g = δc̃ ⊙ i ⊙ tanh'(z_g)
-        dz[..., : 3 * H] *= dact[..., : 3 * H]
+        if peep is None:
+            dz *= dact                                  #      (the σ', tanh' factors of B3, B5-B7)
+        else:
+            dz[:3] *= dact[:3]
         if masked:                                      # (B8) δc_{t-1} = (1-m) δc_t + δc̃ ⊙ f (+ peepholes)
             np.multiply(dc, m, out=tmp)
             dc -= tmp
@@ -396,20 +394,24 @@ def _scan_backward(dY, sc):
             dc += tmp
             np.multiply(dz_f, w_cf, out=tmp)
             dc += tmp
-        if masked:                                      # (B9) δh_{t-1} = (1-m) δh_t + W_hhᵀ δz
+        np.matmul(dz, Wb, out=rec)                      # (B9) δh_{t-1} = (1-m) δh_t + Σ_gates W_hhᵀ δz
+        if masked:
             np.multiply(dh, m, out=tmp)
             dh -= tmp
-            dh += np.matmul(dz, W_hh, out=tmp)
+            dh += np.add.reduce(rec, axis=0, out=tmp)
         else:
-            np.matmul(dz, W_hh, out=dh)
-    # weight gradients as GEMMs after the loop: dW_hh = Σ_t δz_t h_{t-1}ᵀ
-    dW_hh = np.matmul(dZ.reshape(K, T * B, G4).transpose(0, 2, 1), Hs[:, :T].reshape(K, T * B, H))
+            np.add.reduce(rec, axis=0, out=dh)
+    # weight gradients as GEMMs after the loop: dW_hh = Σ_t δz_t h_{t-1}ᵀ, per direction
+    dW_hh = np.empty((K, 4 * H, H), dtype=dt)
+    for k in range(K):
+        dZk = np.ascontiguousarray(dZ[:, :, k].transpose(1, 3, 0, 2)).reshape(4 * H, T * B)   # (4H, T·B)
+        np.matmul(dZk, np.ascontiguousarray(Hs[:T, k]).reshape(T * B, H), out=dW_hh[k])
     dpeep = None
     if peep is not None:
         dpeep = np.empty((K, 3, H), dtype=dt)
-        dpeep[:, 0] = np.einsum("ktbh,ktbh->kh", dZ[..., :H], Cs[:, :T])          # Σ δz_i ⊙ c_{t-1}
-        dpeep[:, 1] = np.einsum("ktbh,ktbh->kh", dZ[..., H : 2 * H], Cs[:, :T])   # Σ δz_f ⊙ c_{t-1}
-        dpeep[:, 2] = np.einsum("ktbh,ktbh->kh", dZ[..., 3 * H :], Ct)            # Σ δz_o ⊙ c̃_t
+        dpeep[:, 0] = np.einsum("tkbh,tkbh->kh", dZ[:, 0], Cs[:T])     # Σ δz_i ⊙ c_{t-1}
+        dpeep[:, 1] = np.einsum("tkbh,tkbh->kh", dZ[:, 1], Cs[:T])     # Σ δz_f ⊙ c_{t-1}
+        dpeep[:, 2] = np.einsum("tkbh,tkbh->kh", dZ[:, 3], Ct)         # Σ δz_o ⊙ c̃_t
     return dZ, dW_hh, dpeep
 
 
@@ -428,33 +430,44 @@ def _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse):
     if W_ih.shape != (K * G4, D):
         raise NetworkError(f"LSTM expects {W_ih.shape[1]} input features, got {D}")
     m = _mask_array(mask, T, B, X.dtype)
-    X2 = X.reshape(T * B, D)
-    Zt = np.matmul(X2, W_ih.T)                  # ONE GEMM: W_ih x_t for all t, gates, directions
-    Zt += bias
-    Z = _to_steps(Zt.reshape(T, B, K, G4), reverse)
-    M = None if m.all() else _to_steps(m.reshape(T, B, 1, 1).repeat(K, axis=2), reverse)
-    sc = _scan_forward(Z, M, W_hh, peep)
-    Y = _from_steps(sc["Y"], reverse).reshape(T, B, K * H)
-    cache = {"X": X, "scan": sc, "reverse": reverse, "W_ih": W_ih}
-    return Y, cache
+    s_ = np.tile(_gate_constants(H, X.dtype)[0].reshape(-1), K)    # gate pre-scale (see _scan_forward)
+    WsT = np.ascontiguousarray((W_ih * s_[:, None]).T)               # (D, K*4H)
+    Zt = np.matmul(X.reshape(T * B, D), WsT)    # ONE GEMM: s ⊙ W_ih x_t for all t, gates, directions
+    Zt += bias * s_
+    M = None
+    if not m.all():
+        M = np.empty((T, K, B, H), dtype=X.dtype)
+        for k, rev in enumerate(reverse):
+            M[:, k] = (m[::-1] if rev else m)[:, :, None]
+    sc = _scan_forward(Zt.reshape(T, B, K, 4, H), M, W_hh, peep, reverse)
+    Y = np.empty((T, B, K, H), dtype=X.dtype)
+    for k, rev in enumerate(reverse):
+        np.copyto(Y[:, :, k], sc["Y"][::-1, k] if rev else sc["Y"][:, k])
+    cache = {"X": X, "scan": sc, "W_ih": W_ih}
+    return Y.reshape(T, B, K * H), cache
 
 
-def _multi_backward(dY, cache):
-    """Shared body of :func:`lstm_backward` / :func:`blstm_backward`: returns ``dX (T, B, D)``,
-    ``dW_ih (K*4H, D)``, ``dW_hh (K, 4H, H)``, ``dbias (K*4H,)``, ``dpeep (K, 3, H)`` or None."""
-    X, sc, reverse, W_ih = cache["X"], cache["scan"], cache["reverse"], cache["W_ih"]
+def _multi_backward(dY, cache, need_dX: bool = True):
+    """Shared body of :func:`lstm_backward` / :func:`blstm_backward`: returns ``dX (T, B, D)`` (None
+    if not ``need_dX``), ``dW_ih (K*4H, D)``, ``dW_hh (K, 4H, H)``, ``dbias (K*4H,)``, ``dpeep``."""
+    X, sc, W_ih = cache["X"], cache["scan"], cache["W_ih"]
+    reverse = sc["reverse"]
     T, B, D = X.shape
-    K = len(reverse)
-    G4 = sc["A"].shape[-1]
-    H = G4 // 4
+    _, _, K, _, H = sc["A"].shape
     if dY.shape != (T, B, K * H):
         raise NetworkError(f"LSTM output gradient has shape {dY.shape}; expected {(T, B, K * H)}")
-    dYs = _to_steps(dY.reshape(T, B, K, H), reverse)
+    dY4 = dY.reshape(T, B, K, H)
+    dYs = np.empty((T, K, B, H), dtype=sc["A"].dtype)
+    for k, rev in enumerate(reverse):
+        np.copyto(dYs[:, k], dY4[::-1, :, k] if rev else dY4[:, :, k])
     dZ, dW_hh, dpeep = _scan_backward(dYs, sc)
-    dZt = _from_steps(dZ, reverse).reshape(T * B, K * G4)
+    dZt = np.empty((T, B, K, 4, H), dtype=dZ.dtype)                  # back to time order
+    for k, rev in enumerate(reverse):
+        np.copyto(dZt[:, :, k], (dZ[::-1, :, k] if rev else dZ[:, :, k]).transpose(0, 2, 1, 3))
+    dZt = dZt.reshape(T * B, K * 4 * H)
     dW_ih = np.matmul(dZt.T, X.reshape(T * B, D))    # dW_ih = Σ_t δz_t x_tᵀ   (GEMM after the loop)
     dbias = dZt.sum(axis=0)                          # db    = Σ_t δz_t
-    dX = np.matmul(dZt, W_ih).reshape(T, B, D)       # δx_t  = W_ihᵀ δz_t      (one GEMM)
+    dX = np.matmul(dZt, W_ih).reshape(T, B, D) if need_dX else None   # δx_t = W_ihᵀ δz_t (one GEMM)
     return dX, dW_ih, dW_hh, dbias, dpeep
 
 
