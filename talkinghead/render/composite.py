@@ -100,26 +100,27 @@ def poisson_blend(frame: np.ndarray, patch: np.ndarray, mask: np.ndarray, origin
     """Pérez et al. (2003) Poisson blending of ``patch`` into ``frame`` at ``origin`` via cv2.seamlessClone.
 
     ``frame`` ``(H, W, 3)``, ``patch`` ``(h, w, 3)`` RGB uint8, ``mask`` ``(h, w)``; the patch is
-    placed with its top-left pixel at ``origin = (x0, y0)`` and must lie inside the frame with
-    at least one pixel to spare on each side (seamlessClone needs a boundary).  Returns a new frame.
+    placed with its top-left pixel at ``origin = (x0, y0)``.  The solver needs known boundary
+    values, so mask pixels on the outermost row / column of the frame are dropped (a face that
+    touches the frame edge is blended up to one pixel from it).  Returns a new frame.
     """
     x0, y0 = int(origin[0]), int(origin[1])
     h, w = mask.shape
     H, W = frame.shape[:2]
-    m = (np.asarray(mask) > 0).astype(np.uint8) * 255
-    m[0, :] = m[-1, :] = 0
-    m[:, 0] = m[:, -1] = 0
-    if not m.any():
-        return frame.copy()
-    if x0 < 1 or y0 < 1 or x0 + w > W - 1 or y0 + h > H - 1:
+    if x0 < 0 or y0 < 0 or x0 + w > W or y0 + h > H:
         raise RenderError(f"poisson blend: patch {w}x{h} at {(x0, y0)} does not fit inside the {W}x{H} frame")
-    # seamlessClone uses the mask's bounding rectangle and centres it on `center`
-    bx, by, bw, bh = cv2.boundingRect(m)
+    full = np.zeros((H, W), np.uint8)
+    full[y0:y0 + h, x0:x0 + w] = (np.asarray(mask) > 0) * np.uint8(255)
+    full[0, :] = full[-1, :] = 0
+    full[:, 0] = full[:, -1] = 0
+    if not full.any():
+        return frame.copy()
     src = np.zeros_like(frame)
-    full = np.zeros(frame.shape[:2], np.uint8)
     src[y0:y0 + h, x0:x0 + w] = patch
-    full[y0:y0 + h, x0:x0 + w] = m
-    center = (x0 + bx + bw // 2, y0 + by + bh // 2)
+    # seamlessClone takes the mask's bounding rectangle from src and centres it on `center`
+    # (top-left = center - size // 2), so this center keeps the patch exactly in place
+    bx, by, bw, bh = cv2.boundingRect(full)
+    center = (bx + bw // 2, by + bh // 2)
     out = cv2.seamlessClone(
         cv2.cvtColor(src, cv2.COLOR_RGB2BGR), cv2.cvtColor(frame, cv2.COLOR_RGB2BGR), full, center, cv2.NORMAL_CLONE
     )

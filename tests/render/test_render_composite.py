@@ -76,8 +76,14 @@ def test_poisson_blend_keeps_position_and_identity():
     assert np.abs(out.astype(int) - frame.astype(int)).max() <= 3
     shifted = poisson_blend(frame, frame[y0 + 3:y0 + 44, x0:x0 + 51].copy(), mask, (x0, y0))
     assert np.abs(shifted.astype(int) - frame.astype(int)).max() > 10
+    # a face touching the frame corner still blends; the outermost pixels stay as they were
+    bright = frame[:41, :51].copy()
+    bright[15:25, 20:30] = np.clip(bright[15:25, 20:30].astype(int) + 80, 0, 255)  # a square with edges
+    corner = poisson_blend(frame, bright, np.ones((41, 51), np.uint8), (0, 0))
+    assert np.array_equal(corner[0], frame[0]) and np.array_equal(corner[:, 0], frame[:, 0])
+    assert corner[20, 25].mean() > frame[20, 25].mean() + 40
     with pytest.raises(RenderError, match="does not fit"):
-        poisson_blend(frame, patch, mask, (0, 0))
+        poisson_blend(frame, patch, mask, (100, 0))
 
 
 def test_compositor_blends_are_seamless_and_stay_inside():
