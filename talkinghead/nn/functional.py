@@ -190,13 +190,14 @@ def dense_forward(X: np.ndarray, params: dict, activation: str = "tanh") -> tupl
     return A.reshape(X.shape[:-1] + (W.shape[0],)), (X, A, W, activation)
 
 
-def dense_backward(dY: np.ndarray, cache: tuple, out: dict | None = None) -> tuple[np.ndarray, dict]:
+def dense_backward(dY: np.ndarray, cache: tuple, out: dict | None = None,
+                   need_dX: bool = True) -> tuple[np.ndarray | None, dict]:
     """Back-propagation through :func:`dense_forward`.
 
     δ = f'(a) ⊙ dE/dy;  dE/dW = Σ_frames δ xᵀ;  dE/db = Σ_frames δ;  dE/dx = Wᵀ δ
     (for the identity output layer δ = ŷ - v, Eqs. 13-15).  ``dY (..., H)`` -> ``dX (..., D)`` and
     ``{"weight": (H, D), "bias": (H,)}``; when ``out`` holds arrays of those shapes the gradients
-    are written into them.
+    are written into them.  ``need_dX=False`` skips dE/dx (the first layer of a network).
     """
     X, Y2, W, activation = cache
     X2 = X.reshape(-1, X.shape[-1])
@@ -205,7 +206,7 @@ def dense_backward(dY: np.ndarray, cache: tuple, out: dict | None = None) -> tup
         out = {"weight": np.empty_like(W), "bias": np.empty(W.shape[0], dtype=W.dtype)}
     np.matmul(dA.T, X2, out=out["weight"])
     np.sum(dA, axis=0, out=out["bias"])
-    dX = np.matmul(dA, W).reshape(X.shape)
+    dX = np.matmul(dA, W).reshape(X.shape) if need_dX else None
     return dX, out
 
 

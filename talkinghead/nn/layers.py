@@ -81,7 +81,8 @@ class Layer:
     def forward(self, X: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
         raise NotImplementedError
 
-    def backward(self, dY: np.ndarray) -> np.ndarray:
+    def backward(self, dY: np.ndarray, need_dX: bool = True) -> np.ndarray | None:
+        """Write the parameter gradients into :attr:`grads`; return ∂E/∂X (None if not ``need_dX``)."""
         raise NotImplementedError
 
     def _need_cache(self):
@@ -108,8 +109,8 @@ class Dense(Layer):
         Y, self._cache = Fn.dense_forward(X, self.params, self.activation)
         return Y
 
-    def backward(self, dY):
-        dX, _ = Fn.dense_backward(dY, self._need_cache(), out=self.grads)
+    def backward(self, dY, need_dX=True):
+        dX, _ = Fn.dense_backward(dY, self._need_cache(), out=self.grads, need_dX=need_dX)
         return dX
 
 
@@ -171,8 +172,8 @@ class _LSTMBase(Layer):
                                            p.get("peephole"), self._reverse)
         return Y
 
-    def backward(self, dY):
-        dX, dW_ih, dW_hh, db, dpeep = Fn._multi_backward(dY, self._need_cache())
+    def backward(self, dY, need_dX=True):
+        dX, dW_ih, dW_hh, db, dpeep = Fn._multi_backward(dY, self._need_cache(), need_dX)
         g = self._g
         np.copyto(g["weight_ih"], dW_ih)
         np.copyto(g["weight_hh"], dW_hh)

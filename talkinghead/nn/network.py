@@ -187,9 +187,10 @@ class Network:
         self._mask = (m, full)
         return H
 
-    def backward(self, dY: np.ndarray) -> np.ndarray:
+    def backward(self, dY: np.ndarray, need_input_grad: bool = True) -> np.ndarray | None:
         """Back-propagate ``dY = ∂E/∂Y (T, B, n_out)`` after :meth:`forward`: fills :attr:`grad`
-        (overwriting it) and returns ``∂E/∂X (T, B, n_in)``."""
+        (overwriting it) and returns ``∂E/∂X (T, B, n_in)`` (None with ``need_input_grad=False``,
+        which saves the first layer's input-gradient GEMM during training)."""
         if self._mask is None:
             raise NetworkError("Network.backward called before forward")
         m, full = self._mask
@@ -198,8 +199,8 @@ class Network:
             raise NetworkError(f"output gradient must have shape {m.shape + (self.n_out,)}; got {dY.shape}")
         if not full:
             dY = dY * m[..., None]
-        for layer in reversed(self.layers):
-            dY = layer.backward(dY)
+        for k in range(len(self.layers) - 1, -1, -1):
+            dY = self.layers[k].backward(dY, need_dX=(k > 0 or need_input_grad))
         return dY
 
     # ----------------------------------------------------------------------------- list API
@@ -242,7 +243,7 @@ class Network:
         Yt, _ = Fn.pad_batch(ys, dtype=self.dtype)
         Yhat = self.forward(X, mask)
         E, dY = sse_and_grad(Yhat, Yt, mask)
-        self.backward(dY)
+        self.backward(dY, need_input_grad=False)
         self._drop_caches()
         return E, self.grads
 

@@ -167,3 +167,17 @@ def test_a_few_sgd_steps_reduce_the_loss():
         E, _ = net.loss_and_grad(xs, ys)
         net.flat -= 0.01 * net.grad
     assert E < 0.5 * E0
+
+
+def test_backward_without_input_gradient_gives_the_same_parameter_gradients():
+    rng = np.random.default_rng(9)
+    for topology in ("FBB", "BF"):
+        net = Network.from_topology(topology, 4, 5, 3, seed=2, dtype=np.float64)
+        X, mask = pad_batch([rng.standard_normal((t, 4)) for t in (6, 3)])
+        dY = rng.standard_normal((6, 2, 3))
+        net.forward(X, mask)
+        assert net.backward(dY).shape == X.shape
+        g = net.grad.copy()
+        net.forward(X, mask)
+        assert net.backward(dY, need_input_grad=False) is None
+        np.testing.assert_array_equal(net.grad, g)
