@@ -79,6 +79,19 @@ class SpeakerFace:
 
 # ----------------------------------------------------------------------------- renderer
 
+def smooth_closed_curve(points: np.ndarray, per_segment: int = 4) -> np.ndarray:
+    """Uniform Catmull-Rom spline through a closed polygon ``(n, 2)`` -> ``(n · per_segment, 2)``
+    (Catmull & Rom 1974): passes through every vertex, C1-continuous, so the painted mouth
+    opening is round rather than an octagon."""
+    p = np.asarray(points, dtype=np.float64)
+    p0, p1, p2, p3 = np.roll(p, 1, 0), p, np.roll(p, -1, 0), np.roll(p, -2, 0)
+    u = (np.arange(per_segment) / per_segment)[None, :, None]
+    u2, u3 = u * u, u * u * u
+    c = 0.5 * ((2 * p1)[:, None] + (-p0 + p2)[:, None] * u + (2 * p0 - 5 * p1 + 4 * p2 - p3)[:, None] * u2
+               + (-p0 + 3 * p1 - 3 * p2 + p3)[:, None] * u3)
+    return c.reshape(-1, 2)
+
+
 _UNDER_JAW = np.arange(3, 14)
 
 
@@ -242,7 +255,7 @@ class SpeakerRenderer:
         photograph's upper teeth (fixed), each cut by the anti-aliased inner-lip polygon.
         """
         x0, y0, w, h = self.region_
-        inner = shape[60:68] - [x0, y0]
+        inner = smooth_closed_curve(shape[60:68] - [x0, y0], 4)
         mask = np.zeros((h, w), np.uint8)
         cv2.fillPoly(mask, [np.round(inner * 8).astype(np.int32)], 255, cv2.LINE_AA, shift=3)
         if mask.max() == 0:
@@ -250,8 +263,9 @@ class SpeakerRenderer:
         ys, xs = np.nonzero(mask)
         by0, by1 = max(ys.min() - 3, 0), min(ys.max() + 4, h)
         bx0, bx1 = max(xs.min() - 3, 0), min(xs.max() + 4, w)
-        m = mask[by0:by1, bx0:bx1].astype(np.float32) / 255.0
         gap = float(shape[66, 1] - shape[62, 1])
+        # sealed lips show the lips' own edges, not a painted line of interior
+        m = mask[by0:by1, bx0:bx1].astype(np.float32) / 255.0 * float(np.clip(gap / 1.5, 0.0, 1.0))
         # depth: 0 at the lips, ~1 deep inside (blurred mask)
         sig = max(gap / 3.0, 0.8)
         depth = cv2.GaussianBlur(m, (0, 0), sig)
