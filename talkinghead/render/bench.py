@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import cv2
@@ -110,28 +111,28 @@ def run(args) -> int:
     print(f"  composite    {1e3 * t_comp:7.3f} ms/frame  (feathered alpha)")
     print(f"  total        {1e3 * t_total:7.3f} ms/frame  -> {fps:.0f} fps (reconstruct + warp + composite, no encoding)")
 
-    # ---- peers: the same warp (reference texture image -> target mesh in the frame box)
+    # ---- peers: the same warp (reference texture image -> target mesh in the frame box), timed
+    # frame by frame in turn with ours so that all see the same machine load
+    from talkinghead.render.composite import patch_box
+
     m = min(int(args.peer_frames), n)
     ref_shape = aam.mean_shape_
-    src_imgs = [r.source_image(tex[k])[..., :3].astype(np.float32) for k in range(m)]
-    ours = _best_of(lambda: [r.warp_patch(tex[k], targets[k], (H, W)) for k in range(m)]) / m
+    tri = np.asarray(aam.triangles_)
+    src_imgs = [r.source_image(tex[k])[..., :3] for k in range(m)]
+    boxes = [patch_box(targets[k], (H, W), r.margin) for k in range(m)]
+    warps = {"ours (aam.warp.warp_maps + cv2.remap)": lambda k: r.warp_patch(tex[k], targets[k], (H, W))}
     try:
         from skimage.transform import PiecewiseAffineTransform, warp as sk_warp
     except ImportError:
         print("  scikit-image: not installed (pip install scikit-image) - peer skipped")
     else:
-        from talkinghead.render.composite import patch_box
+        def skimage_one(k):
+            x0, y0, x1, y1 = boxes[k]
+            tf = PiecewiseAffineTransform()
+            tf.estimate(targets[k] - (x0, y0), ref_shape)  # output (patch) coords -> texture coords
+            return sk_warp(src_imgs[k], tf, output_shape=(y1 - y0, x1 - x0), order=1, preserve_range=True)
 
-        def skimage_all():
-            for k in range(m):
-                x0, y0, x1, y1 = patch_box(targets[k], (H, W), r.margin)
-                tf = PiecewiseAffineTransform()
-                tf.estimate(targets[k] - (x0, y0), ref_shape)  # output (patch) coords -> texture coords
-                sk_warp(src_imgs[k], tf, output_shape=(y1 - y0, x1 - x0), order=1, preserve_range=True)
-
-        t_sk = _best_of(skimage_all, repeats=1) / m
-        print(f"  scikit-image PiecewiseAffineTransform + warp: {1 / t_sk:7.1f} fps; our warp {1 / ours:7.1f} fps "
-              f"= {t_sk / ours:.1f}x faster; our whole frame {t_sk / t_total:.1f}x")
+        warps["scikit-image PiecewiseAffineTransform + warp"] = skimage_one
     try:
         import menpo.image
         import menpo.shape
@@ -139,24 +140,31 @@ def run(args) -> int:
     except ImportError:
         print("  menpo: not installed (pip install menpo) - peer skipped")
     else:
-        from talkinghead.render.composite import patch_box
-
-        tri = np.asarray(aam.triangles_)
-        src_menpo = [menpo.image.Image(np.moveaxis(s, -1, 0), copy=False) for s in src_imgs]
+        src_menpo = [menpo.image.Image(np.moveaxis(s, -1, 0).copy(), copy=False) for s in src_imgs]
         src_pc = menpo.shape.TriMesh(ref_shape[:, ::-1].copy(), trilist=tri)  # menpo points are (y, x)
 
-        def menpo_all():
-            for k in range(m):
-                x0, y0, x1, y1 = patch_box(targets[k], (H, W), r.margin)
-                dst = menpo.shape.TriMesh((targets[k] - (x0, y0))[:, ::-1].copy(), trilist=tri)
-                mask = menpo.image.BooleanImage.init_blank((y1 - y0, x1 - x0))
-                mask = mask.constrain_to_pointcloud(dst, point_in_pointcloud="pwa")
-                pwa = menpo.transform.PiecewiseAffine(dst, src_pc)
-                src_menpo[k].warp_to_mask(mask, pwa, order=1)
+        def menpo_one(k):
+            x0, y0, x1, y1 = boxes[k]
+            dst = menpo.shape.TriMesh((targets[k] - (x0, y0))[:, ::-1].copy(), trilist=tri)
+            mask = menpo.image.BooleanImage.init_blank((y1 - y0, x1 - x0))
+            mask = mask.constrain_to_pointcloud(dst, point_in_pointcloud="pwa")
+            return src_menpo[k].warp_to_mask(mask, menpo.transform.PiecewiseAffine(dst, src_pc), order=1)
 
-        t_mp = _best_of(menpo_all, repeats=1) / m
-        print(f"  menpo PiecewiseAffine + warp_to_mask:           {1 / t_mp:7.1f} fps; our warp {1 / ours:7.1f} fps "
-              f"= {t_mp / ours:.1f}x faster; our whole frame {t_mp / t_total:.1f}x")
+        warps["menpo PiecewiseAffine + warp_to_mask"] = menpo_one
+    spent = dict.fromkeys(warps, 0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # peers' deprecation / divide-by-zero chatter
+        for k in range(m):
+            for name, fn in warps.items():
+                t = time.perf_counter()
+                fn(k)
+                spent[name] += time.perf_counter() - t
+    ours_name = next(iter(warps))
+    print(f"  the warp alone, {m} frames, interleaved:")
+    for name, sec in spent.items():
+        ratio = "" if name == ours_name else (f"  -> ours is {sec / spent[ours_name]:.1f}x faster "
+                                              f"(whole frame {sec / m / t_total:.1f}x)")
+        print(f"    {name:46s} {m / sec:7.1f} fps{ratio}")
 
     if not args.no_encode:
         from talkinghead.video import write_video
