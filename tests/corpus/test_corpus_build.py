@@ -86,3 +86,18 @@ def test_with_festival_audio(tmp_path):
     wave, sr = read_wav(u.audio)
     assert abs(len(wave) / sr - u.n_frames / c.fps) < 0.1
     assert m["source"]["festival"] is True
+
+
+def test_frames_directory_format(tmp_path):
+    m = synthesize_corpus(tmp_path / "fr", ids=["arctic_a0004"], seed=0, use_festival=False, jobs=1,
+                          video_format="frames", head_motion=False, blinks=False, progress=False)
+    c = Corpus.open(tmp_path / "fr", validate="full")
+    u = c["arctic_a0004"]
+    assert u.video.is_dir() and m["utterances"][0]["video"] == "frames/arctic_a0004"
+    frames = read_frames(u.video)
+    assert frames.shape == (u.n_frames, 288, 360, 3)
+    # no head motion, no blinks: the upper face is the photograph in every frame
+    from talkinghead.corpus.synthetic import SpeakerFace
+
+    face = SpeakerFace.builtin().image
+    assert np.array_equal(frames[:, :60], np.repeat(face[None, :60], u.n_frames, 0))
