@@ -327,8 +327,8 @@ def _scan_backward(dYs, sc):
     """Back-propagation through time for :func:`_scan_forward`, equations (B1)-(B9).
 
     ``dYs (T, K, B, H)`` errors arriving at the outputs, in step order.  Returns
-    ``dZ (T, 4, K, B, H)`` (errors at the gate pre-activations, step order), ``dW_hh (K, 4H, H)``
-    and ``dpeep (K, 3, H)`` or None.  Nothing of the forward pass is recomputed: the gates,
+    ``dZ (T, 4, K, B, H)`` (errors at the gate pre-activations, step order) and the peephole
+    gradients ``dpeep (K, 3, H)`` or None; the weight gradients are GEMMs in :func:`_multi_backward`.  Nothing of the forward pass is recomputed: the gates,
     tanh(c̃) and the states come from the cache.
     """
     A, Hs, Cs, TC, Ct, M, full = sc["A"], sc["Hs"], sc["Cs"], sc["TC"], sc["Ct"], sc["M"], sc["full"]
@@ -402,18 +402,13 @@ def _scan_backward(dYs, sc):
             dh += np.add.reduce(rec, axis=0, out=tmp)
         else:
             np.add.reduce(rec, axis=0, out=dh)
-    # weight gradients as GEMMs after the loop: dW_hh = Σ_t δz_t h_{t-1}ᵀ, per direction
-    dW_hh = np.empty((K, 4 * H, H), dtype=dt)
-    for k in range(K):
-        dZk = np.ascontiguousarray(dZ[:, :, k].transpose(1, 3, 0, 2)).reshape(4 * H, T * B)   # (4H, T·B)
-        np.matmul(dZk, np.ascontiguousarray(Hs[:T, k]).reshape(T * B, H), out=dW_hh[k])
     dpeep = None
     if peep is not None:
         dpeep = np.empty((K, 3, H), dtype=dt)
         dpeep[:, 0] = np.einsum("tkbh,tkbh->kh", dZ[:, 0], Cs[:T])     # Σ δz_i ⊙ c_{t-1}
         dpeep[:, 1] = np.einsum("tkbh,tkbh->kh", dZ[:, 1], Cs[:T])     # Σ δz_f ⊙ c_{t-1}
         dpeep[:, 2] = np.einsum("tkbh,tkbh->kh", dZ[:, 3], Ct)         # Σ δz_o ⊙ c̃_t
-    return dZ, dW_hh, dpeep
+    return dZ, dpeep
 
 
 def _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse):
@@ -461,10 +456,17 @@ def _multi_backward(dY, cache, need_dX: bool = True):
     dYs = np.empty((T, K, B, H), dtype=sc["A"].dtype)
     for k, rev in enumerate(reverse):
         np.copyto(dYs[:, k], dY4[::-1, :, k] if rev else dY4[:, :, k])
-    dZ, dW_hh, dpeep = _scan_backward(dYs, sc)
+    dZ, dpeep = _scan_backward(dYs, sc)
     dZt = np.empty((T, B, K, 4, H), dtype=dZ.dtype)                  # back to time order
     for k, rev in enumerate(reverse):
         np.copyto(dZt[:, :, k], (dZ[::-1, :, k] if rev else dZ[:, :, k]).transpose(0, 2, 1, 3))
+    # weight gradients as GEMMs after the loop, per direction: dW_hh = Σ_t δz_t h_{t-1}ᵀ, where
+    # h_{t-1} is the state the direction had before time t (for the reverse one: after t+1)
+    Hs = sc["Hs"]
+    dW_hh = np.empty((K, 4 * H, H), dtype=dZ.dtype)
+    for k, rev in enumerate(reverse):
+        h_before = np.ascontiguousarray(Hs[:T, k][::-1] if rev else Hs[:T, k]).reshape(T * B, H)
+        np.matmul(dZt[:, :, k].reshape(T * B, 4 * H).T, h_before, out=dW_hh[k])
     dZt = dZt.reshape(T * B, K * 4 * H)
     dW_ih = np.matmul(dZt.T, X.reshape(T * B, D))    # dW_ih = Σ_t δz_t x_tᵀ   (GEMM after the loop)
     dbias = dZt.sum(axis=0)                          # db    = Σ_t δz_t
