@@ -16,7 +16,6 @@ matrix-multiply peak of this machine measured with a large square ``numpy`` prod
 from __future__ import annotations
 
 import ctypes
-import json
 import logging
 import os
 import platform

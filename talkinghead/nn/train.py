@@ -59,7 +59,7 @@ from tqdm.auto import tqdm
 from talkinghead.errors import ModelFileError, NetworkError, TrainingError
 from talkinghead.fileio import atomic_write, load_npz, save_npz, write_json
 from talkinghead.nn.modelio import Model, Normaliser, model_from_arrays, model_to_arrays, save_model
-from talkinghead.nn.optim import MomentumSGD, Optimizer, make_optimizer
+from talkinghead.nn.optim import MomentumSGD, Optimizer
 
 __all__ = ["Trainer", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "sequence_sse", "minibatches", "data_fingerprint"]
 
