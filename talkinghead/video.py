@@ -55,11 +55,12 @@ def read_image(path) -> np.ndarray:
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
-def video_info(path, fps: float = 25.0) -> VideoInfo:
+def video_info(path, fps: float = 25.0, count_frames: bool = True) -> VideoInfo:
     """Frame count, fps and size of ``path`` (a video file or a directory of images).
 
     For an image directory the rate is the ``fps`` argument.  The frame count of a
-    video is counted by decoding (container headers are often wrong for MPEG-1).
+    video is counted by decoding (container headers are often wrong for MPEG-1);
+    ``count_frames=False`` reads the header's count instead (instant, may be wrong).
     """
     path = Path(path)
     if path.is_dir():
@@ -71,9 +72,12 @@ def video_info(path, fps: float = 25.0) -> VideoInfo:
         rate = cap.get(cv2.CAP_PROP_FPS) or fps
         w = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH))
         h = int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
-        n = 0
-        while cap.grab():
-            n += 1
+        if count_frames:
+            n = 0
+            while cap.grab():
+                n += 1
+        else:
+            n = max(int(cap.get(cv2.CAP_PROP_FRAME_COUNT)), 0)
     finally:
         cap.release()
     return VideoInfo(n, float(rate), w, h)

@@ -205,3 +205,11 @@ def test_gif_png_frames_and_image(tmp_path):
         write_frames_png(d, _ramp_frames(1))
     write_image(tmp_path / "one.png", next(_ramp_frames(1, 20, 24)))
     np.testing.assert_array_equal(read_image(tmp_path / "one.png"), next(_ramp_frames(1, 20, 24)))
+
+
+def test_video_info_header_only(tmp_path):
+    out = tmp_path / "c.mp4"
+    write_video(out, _ramp_frames(12), fps=25)
+    quick = video_info(out, count_frames=False)
+    assert (quick.width, quick.height, quick.fps) == (80, 64, 25.0)
+    assert video_info(out).n_frames == 12

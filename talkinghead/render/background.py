@@ -163,7 +163,7 @@ class Background:
             rate = fps or 25.0
         else:
             frames = read_frames(media, max_frames=max_frames)
-            rate = fps or video_info(media).fps if media.is_file() else (fps or 25.0)
+            rate = fps or (video_info(media, count_frames=False).fps if media.is_file() else 25.0)
         if landmarks is None:
             for cand in (media.with_suffix(""), media.with_suffix(".npy"), media.with_suffix(".pts"),
                          media.with_suffix(".ljson"), media / "landmarks.npy" if media.is_dir() else None):

@@ -183,7 +183,7 @@ class Renderer:
         """Where the model points land in the output frames: ``(T, N, 2)`` frame pixels."""
         V = self._check_params(V)
         idx = self.indices(len(V))
-        shapes, _ = reconstruct_batch(self.aam, V[:, :])
+        shapes, _ = reconstruct_batch(self.aam, V)
         return np.stack([self.target_shape(s, int(b)) for s, b in zip(shapes, idx)])
 
     def _check_params(self, V) -> np.ndarray:
