@@ -26,6 +26,7 @@ COMMANDS: list[str] = [
     "talkinghead.aam.cli",
     "talkinghead.render.cli",
     "talkinghead.corpus.cli",
+    "talkinghead.pipeline_cli",
 ]
 
 #: ``talkinghead bench NAME`` -> module defining ``add_arguments(parser)`` and ``run(args)``.

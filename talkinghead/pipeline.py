@@ -1,0 +1,592 @@
+"""The system of Fan et al. (2015), Sections 2–5, end to end: the steps the CLI and notebooks share.
+
+Each step is one function built on the public APIs of the other areas:
+
+=================  ===========================================================================
+:func:`features`   L ``(T, 3K+3)`` and V ``(T, n_a)`` per utterance of a corpus split (Section 3),
+                   through :class:`talkinghead.corpus.features.FeatureExtractor` and its cache
+:func:`train`      build (or reuse) the lower-face AAM on the training split, extract L/V, train
+                   a network (default FBB-128) with early stopping on the validation split
+                   (Section 4); writes ``aam.npz``, ``model.npz``, ``train/history.json``
+:func:`synthesize` text -> Festival TTS -> alignment -> L -> V̂ -> rendered video with the TTS
+                   audio (Section 2); or an alignment (natural speech) with its own audio
+:func:`evaluate`   the metrics of Table 3 (Eqs. 16–19, :mod:`talkinghead.evaluate`) on a split,
+                   for the network and for frame-wise baselines
+:func:`demo`       all of it on the built-in synthetic speaker (``talkinghead demo``)
+=================  ===========================================================================
+
+A training run directory (``out_dir`` of :func:`train`) holds::
+
+    aam.npz            the AAM the targets V were computed with (talkinghead.aam v1)
+    aam.json           how it was built (corpus, sample, parameters): reused when they match
+    model.npz          the trained network + normaliser (talkinghead.nn.model v1); its
+                       metadata ``pipeline`` entry records the AAM fingerprint, the label
+                       settings, the frame rate and the training settings
+    run.json           the training settings; a rerun with other settings is refused
+    train/             checkpoint.npz, history.json, history.csv (talkinghead.nn.train)
+
+Every step is resumable where that is cheap: the features are cached beside the corpus, the
+AAM is reused when its settings match, and training resumes from its last checkpoint (a
+finished run is "resumed" in no time).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from talkinghead.errors import AAMError, CorpusError, ModelFileError, TrainingError
+from talkinghead.fileio import write_json
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "DEMO_TEXT",
+    "DemoSettings",
+    "SynthesisResult",
+    "TrainResult",
+    "background_from_utterance",
+    "demo",
+    "evaluate",
+    "features",
+    "label_settings_from_meta",
+    "load_run",
+    "make_optimizer",
+    "open_corpus",
+    "predict",
+    "render_comparison",
+    "synthesize",
+    "text_to_alignment",
+    "train",
+]
+
+#: AAM settings of the paper (Section 5.1): 66 / 100 / 87 components, 20,000 training frames.
+PAPER_AAM = {"n_shape": 66, "n_texture": 100, "n_appearance": 87}
+#: The sentence of the text-driven demo (``tts.mp4``).
+DEMO_TEXT = "Hello. I am a talking head, driven by a deep bidirectional long short-term memory network."
+
+
+# ----------------------------------------------------------------------------- small helpers
+
+def open_corpus(corpus, validate: str = "fast"):
+    """A :class:`talkinghead.corpus.format.Corpus` from a path (validated) or an opened corpus."""
+    from talkinghead.corpus.format import Corpus
+
+    return corpus if isinstance(corpus, Corpus) else Corpus.open(corpus, validate=validate)
+
+
+def _load_aam(aam):
+    from talkinghead.aam import AAM
+
+    return aam if isinstance(aam, AAM) else AAM.load(aam)
+
+
+def _load_model(model):
+    from talkinghead.nn.modelio import Model, load_model
+
+    return model if isinstance(model, Model) else load_model(model)
+
+
+def label_settings_from_meta(meta: Mapping | None, phone_set: str = "arpabet"):
+    """The :class:`~talkinghead.corpus.features.LabelSettings` recorded in a model's metadata
+    (``meta["pipeline"]["labels"]``), or the defaults for ``phone_set`` when there is none."""
+    from talkinghead.corpus.features import LabelSettings
+
+    key = ((meta or {}).get("pipeline") or {}).get("labels")
+    if not key:
+        return LabelSettings(phone_set=phone_set)
+    return LabelSettings(phone_set=key["phone_set"], states=key["states"], features=tuple(key["features"]),
+                         keep_short_phones=key["keep_short_phones"], tolerance=key["tolerance"])
+
+
+def _check_model_aam(model, aam) -> None:
+    """Refuse an AAM other than the one the model's targets were computed with."""
+    from talkinghead.corpus.features import aam_fingerprint
+
+    want = ((model.meta or {}).get("pipeline") or {}).get("aam_fingerprint")
+    if want is not None and want != aam_fingerprint(aam):
+        raise AAMError(f"this model was trained on appearance vectors of AAM {want}, but the AAM given is "
+                       f"{aam_fingerprint(aam)}: use the aam.npz of the model's training run")
+    n_out = int(model.net.config["n_out"])
+    if n_out != aam.n_appearance_:
+        raise AAMError(f"the model predicts {n_out} appearance parameters but the AAM has {aam.n_appearance_}")
+
+
+def make_optimizer(optimizer="adam", lr: float | None = None, momentum: float = 0.9, clip_norm=None):
+    """An optimiser from a name: ``"sgd"`` — momentum SGD of Eq. 11 (default ``lr`` 1e-6, the
+    paper's, with gradients summed over frames) — or ``"adam"`` (Kingma & Ba 2015; default
+    ``lr`` 1e-3).  An :class:`~talkinghead.nn.optim.Optimizer` instance is returned as is."""
+    from talkinghead.nn.optim import Adam, MomentumSGD, Optimizer
+
+    if isinstance(optimizer, Optimizer):
+        return optimizer
+    name = str(optimizer).lower()
+    if name in ("sgd", "momentum", "momentum_sgd"):
+        return MomentumSGD(lr=1e-6 if lr is None else lr, momentum=momentum, clip_norm=clip_norm)
+    if name == "adam":
+        return Adam(lr=1e-3 if lr is None else lr, clip_norm=clip_norm)
+    raise ValueError(f"unknown optimizer {optimizer!r} (use 'sgd' or 'adam')")
+
+
+# ----------------------------------------------------------------------------- features
+
+def features(corpus, aam, split: str | None = "train", labels=None, progress: bool = False,
+             cache: bool = True) -> tuple[list[str], list[np.ndarray], list[np.ndarray]]:
+    """Network inputs and targets of one split (Section 3): ``(ids, [L_k (T_k, 3K+3)], [V_k (T_k, n_a)])``.
+
+    L is the frame-level contextual label matrix (Section 3.1, :func:`talkinghead.labels.encode`),
+    V the AAM appearance vectors of the recorded frames (Section 3.2,
+    :meth:`talkinghead.aam.AAM.project_sequence`).  Both are cached beside the corpus,
+    keyed by the AAM and the label settings.  ``split`` is ``train`` / ``valid`` / ``test``
+    or None (every utterance); ``labels`` a :class:`LabelSettings` (default: the corpus phone set).
+    """
+    from talkinghead.corpus.features import FeatureExtractor, LabelSettings
+
+    c = open_corpus(corpus)
+    if labels is None:
+        labels = LabelSettings(phone_set=c.phone_set)
+    fx = FeatureExtractor(aam=_load_aam(aam), labels=labels, cache=cache, progress=progress)
+    return fx.load(c, split)
+
+
+# ----------------------------------------------------------------------------- AAM
+
+def _aam_spec(corpus, sample, params: Mapping, seed: int) -> dict:
+    return {"corpus": str(Path(corpus.root).resolve()), "corpus_frames": corpus.n_frames,
+            "train_ids": list(corpus.manifest["split"]["train"]), "sample": sample,
+            "params": {k: params[k] for k in sorted(params)}, "seed": int(seed)}
+
+
+def build_or_load_aam(corpus, path, sample: int | None = 20000, params: Mapping | None = None, seed: int = 0,
+                      progress: bool = False):
+    """The AAM of a training run: loaded from ``path`` when ``path.with_suffix('.json')``
+    records the same corpus, training split, sample and parameters; else built on the
+    training split (Section 3.2; :func:`talkinghead.corpus.features.build_aam`) and saved."""
+    from talkinghead.aam import AAM
+    from talkinghead.corpus.features import build_aam
+
+    c = open_corpus(corpus)
+    path = Path(path)
+    params = dict(PAPER_AAM if params is None else params)
+    spec = _aam_spec(c, sample, params, seed)
+    spec_path = path.with_suffix(".json")
+    if path.exists() and spec_path.exists():
+        try:
+            if json.loads(spec_path.read_text(encoding="utf-8")) == json.loads(json.dumps(spec)):
+                log.info("reusing the AAM in %s", path)
+                return AAM.load(path)
+        except json.JSONDecodeError:
+            pass
+        log.info("%s was built with other settings: rebuilding", path)
+    t0 = time.perf_counter()
+    aam = build_aam(c, "train", sample=sample, seed=seed, progress=progress, **params)
+    aam.save(path)
+    write_json(spec_path, dict(spec, seconds=round(time.perf_counter() - t0, 2),
+                               n_shape=aam.n_shape_, n_texture=aam.n_texture_, n_appearance=aam.n_appearance_))
+    log.info("built the AAM (%d shape, %d texture, %d appearance components) in %.1f s",
+             aam.n_shape_, aam.n_texture_, aam.n_appearance_, time.perf_counter() - t0)
+    return aam
+
+
+# ----------------------------------------------------------------------------- training
+
+@dataclass
+class TrainResult:
+    """What :func:`train` produced: file paths, the per-epoch history and a few numbers."""
+
+    out_dir: Path
+    model_path: Path
+    aam_path: Path
+    history_path: Path
+    history: list = field(default_factory=list)
+    best_epoch: int = 0
+    n_epochs: int = 0
+    stopped_early: bool = False
+    n_train: int = 0
+    n_valid: int = 0
+    seconds: float = 0.0
+    name: str = ""
+
+
+def _run_settings(topology, n_hidden, opt, batch_size, patience, seed, labels_key, aam_fp) -> dict:
+    return {"topology": topology, "n_hidden": n_hidden, "optimizer": opt.get_params(), "batch_size": batch_size,
+            "patience": patience, "seed": seed, "labels": labels_key, "aam_fingerprint": aam_fp}
+
+
+def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer="adam", lr: float | None = None,
+          momentum: float = 0.9, batch_size: int = 4, epochs: int = 50, patience: int = 8, seed: int = 0,
+          aam=None, aam_params: Mapping | None = None, aam_sample: int | None = 20000, labels=None,
+          resume: bool = True, overwrite: bool = False, progress: bool = True) -> TrainResult:
+    """Train the talking-head network of Section 4 on a corpus; write the run to ``out_dir``.
+
+    1. the AAM (``aam``: a built AAM or its file; None builds one on the training split with
+       ``aam_params`` — default the paper's 66/100/87 — from ``aam_sample`` random frames, or
+       reuses ``out_dir/aam.npz`` built with the same settings);
+    2. L and V of the training and validation splits (:func:`features`, cached);
+    3. ``Network.from_topology(topology, 3K+3, n_hidden, n_a, seed=seed)`` trained by
+       :class:`talkinghead.nn.train.Trainer` (minibatches of ``batch_size`` whole utterances,
+       z-scored inputs and targets, at most ``epochs`` epochs, early stopping after ``patience``
+       epochs without a better validation error — the paper's R);
+    4. ``out_dir/model.npz`` with the best weights.
+
+    ``optimizer``: ``"adam"`` (default here: the tiny corpora of the demo need far fewer
+    epochs with it) or ``"sgd"`` (Eq. 11, the paper's lr 1e-6 / momentum 0.9), see
+    :func:`make_optimizer`.  ``resume`` continues an interrupted run from its checkpoint; a
+    run directory trained with other settings is refused unless ``overwrite``.
+    """
+    from talkinghead.corpus.features import LabelSettings, aam_fingerprint
+    from talkinghead.nn import Network
+    from talkinghead.nn.train import Trainer
+
+    t0 = time.perf_counter()
+    c = open_corpus(corpus)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    aam_path = out / "aam.npz"
+    if aam is None:
+        aam_obj = build_or_load_aam(c, aam_path, aam_sample, aam_params, seed, progress)
+    else:
+        aam_obj = _load_aam(aam)
+        if not aam_path.exists() or aam_fingerprint(_load_aam(aam_path)) != aam_fingerprint(aam_obj):
+            aam_obj.save(aam_path)
+    labels = labels or LabelSettings(phone_set=c.phone_set)
+    opt = make_optimizer(optimizer, lr, momentum)
+    settings = _run_settings(topology, n_hidden, opt, batch_size, patience, seed, labels.key(c.fps),
+                             aam_fingerprint(aam_obj))
+    run_path = out / "run.json"
+    ckpt_dir = out / "train"
+    if run_path.exists():
+        old = json.loads(run_path.read_text(encoding="utf-8")).get("settings")
+        if old != json.loads(json.dumps(settings)):
+            if not overwrite:
+                raise TrainingError(
+                    f"{out} holds a run trained with other settings ({_diff(old, settings)}); "
+                    "use another output directory or overwrite=True (--overwrite)")
+            log.info("overwriting the run in %s", out)
+            shutil.rmtree(ckpt_dir, ignore_errors=True)
+            (out / "model.npz").unlink(missing_ok=True)
+    elif overwrite:
+        shutil.rmtree(ckpt_dir, ignore_errors=True)
+
+    _, trL, trV = features(c, aam_obj, "train", labels, progress)
+    _, vaL, vaV = features(c, aam_obj, "valid", labels, progress)
+    if not trL:
+        raise CorpusError("the training split is empty", c.root)
+    if not vaL:
+        log.warning("the validation split is empty: early stopping watches the training loss")
+        vaL = vaV = None
+    net = Network.from_topology(topology, n_in=trL[0].shape[1], n_hidden=n_hidden, n_out=trV[0].shape[1],
+                                seed=seed)
+    trainer = Trainer(opt, batch_size=batch_size, max_epochs=epochs, patience=patience, seed=seed,
+                      checkpoint_dir=ckpt_dir, progress=progress)
+    write_json(run_path, {"settings": settings, "epochs": epochs, "corpus": str(Path(c.root).resolve())})
+    trainer.fit(net, trL, trV, vaL, vaV, resume=resume)
+    name = f"{topology}-{n_hidden}"
+    meta = {"pipeline": {"name": name, "corpus": str(Path(c.root).resolve()), "aam_file": "aam.npz",
+                         "aam_fingerprint": aam_fingerprint(aam_obj), "labels": labels.key(c.fps), "fps": c.fps,
+                         "settings": settings, "train_ids": list(c.manifest["split"]["train"])}}
+    model_path = trainer.save_model(out / "model.npz", meta=meta)
+    res = TrainResult(out_dir=out, model_path=Path(model_path), aam_path=aam_path,
+                      history_path=ckpt_dir / "history.json", history=list(trainer.history_),
+                      best_epoch=trainer.best_epoch_, n_epochs=trainer.n_epochs_,
+                      stopped_early=trainer.stopped_early_, n_train=len(trL), n_valid=len(vaL or []),
+                      seconds=time.perf_counter() - t0, name=name)
+    log.info("trained %s: best epoch %d of %d in %.1f s", name, res.best_epoch, res.n_epochs, res.seconds)
+    return res
+
+
+def _diff(old, new) -> str:
+    if not isinstance(old, dict):
+        return "unreadable run.json"
+    keys = sorted(k for k in set(old) | set(new) if old.get(k) != json.loads(json.dumps(new.get(k))))
+    return ", ".join(f"{k}: {old.get(k)!r} -> {new.get(k)!r}" for k in keys[:4])
+
+
+def load_run(run_dir):
+    """``(model, aam)`` of a training run directory written by :func:`train`."""
+    run_dir = Path(run_dir)
+    if not (run_dir / "model.npz").exists():
+        raise ModelFileError("no model.npz here: not a finished training run", run_dir)
+    model = _load_model(run_dir / "model.npz")
+    aam = _load_aam(run_dir / "aam.npz")
+    _check_model_aam(model, aam)
+    return model, aam
+
+
+# ----------------------------------------------------------------------------- synthesis
+
+def predict(model, Ls) -> list[np.ndarray]:
+    """V̂: list of label matrices ``(T_k, 3K+3)`` -> list of appearance trajectories ``(T_k, n_a)``
+    float64, through the model's normaliser and network (Section 4, Eqs. 10–15 forward pass)."""
+    return [np.asarray(v, dtype=np.float64) for v in _load_model(model).predict(list(Ls))]
+
+
+def text_to_alignment(text: str, tts: str = "auto"):
+    """Text -> ``(alignment, audio or None)``: Festival (slt voice: speech + phone timings) when
+    ``tts`` is ``"festival"``, or ``"auto"`` and Festival is installed; otherwise mean phone
+    durations (:func:`talkinghead.labels.durations.text_alignment`, no audio, ARCTIC words only)."""
+    from talkinghead.labels import durations, festival, festival_available
+
+    if tts not in ("auto", "festival", "durations"):
+        raise ValueError(f"tts must be 'auto', 'festival' or 'durations', got {tts!r}")
+    if tts == "festival" or (tts == "auto" and festival_available()):
+        wave, sr, alignment = festival(text)
+        return alignment, (wave, sr)
+    log.warning("Festival is not installed: phone timings from mean durations, and no audio")
+    return durations.text_alignment(text), None
+
+
+def background_from_utterance(utterance, fps: float = 25.0, scheme: str = "ibug68", max_frames: int | None = None):
+    """A :class:`talkinghead.render.Background` from a corpus utterance's video and landmarks."""
+    from talkinghead.render import Background
+    from talkinghead.video import read_frames
+
+    frames = read_frames(utterance.video, max_frames=max_frames)
+    lm = utterance.load_landmarks()[: len(frames)]
+    return Background(frames, lm, fps=fps, scheme=scheme, source=str(utterance.video))
+
+
+def _background(background, aam, fps):
+    from talkinghead.corpus.format import Utterance
+    from talkinghead.render import Background
+
+    if isinstance(background, Background):
+        return background
+    if isinstance(background, Utterance):
+        return background_from_utterance(background, fps, aam.scheme_.name)
+    return Background.load(background, scheme=aam.scheme_.name)
+
+
+@dataclass
+class SynthesisResult:
+    """What :func:`synthesize` wrote: the video, its frame count, V̂ ``(T, n_a)``, the alignment."""
+
+    path: Path
+    n_frames: int
+    V: np.ndarray
+    alignment: object
+    audio: bool
+
+
+def synthesize(model, aam, source, background, out, audio=None, fps: float | None = None, labels=None,
+               tts: str = "auto", truth=None, captions: Sequence[str] | None = None, blend: str = "feather",
+               crf: int = 18, progress: bool = False) -> SynthesisResult:
+    """Photo-real synthesis (Section 2): ``source`` -> alignment -> L -> V̂ -> frames -> ``out`` (mp4).
+
+    ``source`` is text (spoken by Festival, whose audio is muxed in; see :func:`text_to_alignment`),
+    an :class:`~talkinghead.labels.Alignment`, or a path to an alignment file (natural speech:
+    give its recording as ``audio``).  ``background`` is a :class:`~talkinghead.render.Background`,
+    a corpus :class:`~talkinghead.corpus.format.Utterance`, or a video/image path with landmarks
+    beside it.  ``truth`` (frames or a video path) adds a left panel for side-by-side viewing.
+    ``model`` / ``aam``: objects or files; the AAM must be the model's own.
+    """
+    from talkinghead.corpus.features import LabelSettings
+    from talkinghead.labels import Alignment, encode, frame_count, read_alignment
+    from talkinghead.render import Compositor, Renderer, side_by_side
+    from talkinghead.video import iter_frames, write_video
+
+    model, aam = _load_model(model), _load_aam(aam)
+    _check_model_aam(model, aam)
+    pipe = (model.meta or {}).get("pipeline") or {}
+    fps = float(fps or pipe.get("fps") or 25.0)
+    labels = labels or label_settings_from_meta(model.meta)
+    if not isinstance(labels, LabelSettings):
+        raise TypeError("labels must be a talkinghead.corpus.features.LabelSettings")
+    if isinstance(source, Alignment):
+        alignment = source
+    elif isinstance(source, Path) or (isinstance(source, str) and Path(source).is_file()):
+        alignment = read_alignment(source)
+    else:
+        alignment, tts_audio = text_to_alignment(str(source), tts)
+        audio = audio if audio is not None else tts_audio
+    n = frame_count(alignment, fps)
+    L = encode(alignment, n, fps, **labels.encode_kwargs())
+    V = predict(model, [L])[0]
+    bg = _background(background, aam, fps)
+    frames = Renderer(aam, bg, Compositor(blend)).render(V, progress=progress)
+    if truth is not None:
+        tstream = iter_frames(truth) if isinstance(truth, (str, Path)) else truth
+        frames = side_by_side([tstream, frames], list(captions or ("recorded", "synthesised")))
+    written = write_video(out, frames, fps=fps, audio=audio, crf=crf)
+    return SynthesisResult(Path(out), written, V, alignment, audio is not None)
+
+
+def render_comparison(aam, utterance, systems: Mapping[str, np.ndarray], out, fps: float = 25.0,
+                      audio=True, blend: str = "feather", crf: int = 18, progress: bool = False) -> int:
+    """Side-by-side video of a corpus utterance: the recording, then each system's V ``(T, n_a)``
+    rendered into the recording itself (same head pose, upper face and timing), with captions
+    and the utterance's audio (``audio=True``; or a path / ``(wave, sr)`` / None).  Returns frames written."""
+    from talkinghead.render import Compositor, Renderer, side_by_side
+    from talkinghead.video import write_video
+
+    bg = background_from_utterance(utterance, fps, aam.scheme_.name)
+    streams, names = [iter(bg.frames)], ["recorded"]
+    for name, V in systems.items():
+        if len(V) != utterance.n_frames:
+            raise AAMError(f"{name}: {len(V)} frames of parameters for utterance {utterance.id} of "
+                           f"{utterance.n_frames} frames")
+        streams.append(Renderer(aam, bg, Compositor(blend), selection="segment").render(V, progress=progress))
+        names.append(name)
+    if audio is True:
+        audio = utterance.audio if utterance.audio is not None and Path(utterance.audio).exists() else None
+    return write_video(out, side_by_side(streams, names), fps=fps, audio=audio or None, crf=crf)
+
+
+# ----------------------------------------------------------------------------- evaluation
+
+def evaluate(model, aam, corpus, split: str = "test", baselines: bool = True, name: str | None = None,
+             progress: bool = False) -> dict[str, dict]:
+    """The metrics of Table 3 (:func:`talkinghead.evaluate.evaluate_predictions`) on ``split``.
+
+    Returns ``{system name: metrics}`` for the network (named ``name`` or as in its
+    metadata, e.g. ``"FBB-128"``) and, with ``baselines``, for two frame-wise lookups fitted on
+    the training split: the (current phone, state) mean of V
+    (:class:`~talkinghead.evaluate.PhoneMeanBaseline`) and the global mean of V.
+    """
+    from talkinghead.evaluate import PhoneMeanBaseline, evaluate_predictions
+
+    model, aam = _load_model(model), _load_aam(aam)
+    _check_model_aam(model, aam)
+    c = open_corpus(corpus)
+    labels = label_settings_from_meta(model.meta, c.phone_set)
+    _, teL, teV = features(c, aam, split, labels, progress)
+    if not teL:
+        raise CorpusError(f"the {split} split is empty", c.root)
+    name = name or ((model.meta or {}).get("pipeline") or {}).get("name") or "network"
+    rows = {name: evaluate_predictions(aam, predict(model, teL), teV)}
+    if baselines:
+        _, trL, trV = features(c, aam, "train", labels, progress)
+        base = PhoneMeanBaseline().fit(trL, trV)
+        rows["phone-state mean"] = evaluate_predictions(aam, base.predict(teL), teV)
+        rows["global mean"] = evaluate_predictions(aam, [np.tile(base.global_mean_, (len(v), 1)) for v in teV], teV)
+    return rows
+
+
+# ----------------------------------------------------------------------------- demo
+
+@dataclass
+class DemoSettings:
+    """Sizes of ``talkinghead demo``.  Defaults: a few minutes on 2 CPU cores (see docs/guide.md);
+    :meth:`quick` is a smoke-test size."""
+
+    utterances: int = 60
+    epochs: int = 40
+    patience: int = 8
+    n_hidden: int = 128
+    topology: str = "FBB"
+    batch_size: int = 4
+    optimizer: str = "adam"
+    lr: float | None = None
+    seed: int = 0
+    aam_sample: int | None = 1000
+    aam_params: dict = field(default_factory=lambda: {"n_shape": 0.99, "n_texture": 0.95, "n_appearance": 0.98})
+    festival: object = "auto"
+    text: str | None = DEMO_TEXT
+    jobs: int | None = None
+
+    @classmethod
+    def quick(cls, **kw) -> "DemoSettings":
+        base = dict(utterances=12, epochs=3, patience=3, n_hidden=16, aam_sample=300,
+                    aam_params={"n_shape": 0.99, "n_texture": 10, "n_appearance": 0.98})
+        base.update(kw)
+        return cls(**base)
+
+
+def _reuse_corpus(path: Path, s: DemoSettings, festival: bool) -> bool:
+    from talkinghead.corpus.format import MANIFEST_NAME, read_manifest
+
+    if not (path / MANIFEST_NAME).exists():
+        return False
+    try:
+        m = read_manifest(path)
+    except CorpusError:
+        return False
+    src = m.get("source", {})
+    return (len(m["utterances"]) == s.utterances and src.get("seed") == s.seed
+            and bool(src.get("festival")) == festival)
+
+
+def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -> dict:
+    """``talkinghead demo``: the paper's system end to end on the built-in synthetic speaker.
+
+    In ``out_dir``: ``corpus/`` (the first ``utterances`` ARCTIC prompts spoken by the synthetic
+    speaker, with Festival audio when installed), ``run/`` (AAM on the training split, FBB
+    network, :func:`train`), ``metrics.json`` (test split, network vs frame-wise baselines),
+    ``demo.mp4`` (a held-out test utterance: recorded | AAM resynthesis | network | baseline,
+    with its audio), ``tts.mp4`` (:data:`DEMO_TEXT` spoken by Festival, when installed) and
+    ``demo.json`` (settings, timings, metrics).  Each stage reuses what an earlier run left.
+    Returns the content of ``demo.json``.
+    """
+    from talkinghead.corpus.build import synthesize_corpus
+    from talkinghead.evaluate import PhoneMeanBaseline
+    from talkinghead.labels import festival_available
+
+    s = settings or DemoSettings()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    timings: dict[str, float] = {}
+    use_festival = festival_available() if s.festival == "auto" else bool(s.festival)
+
+    t = time.perf_counter()
+    corpus_dir = out / "corpus"
+    if _reuse_corpus(corpus_dir, s, use_festival):
+        log.info("reusing the corpus in %s", corpus_dir)
+    else:
+        synthesize_corpus(corpus_dir, n_utterances=s.utterances, seed=s.seed, use_festival=use_festival,
+                          jobs=s.jobs, overwrite=(corpus_dir / "corpus.json").exists(), progress=progress)
+    c = open_corpus(corpus_dir)
+    timings["corpus"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    res = train(c, out / "run", topology=s.topology, n_hidden=s.n_hidden, optimizer=s.optimizer, lr=s.lr,
+                batch_size=s.batch_size, epochs=s.epochs, patience=s.patience, seed=s.seed,
+                aam_params=s.aam_params, aam_sample=s.aam_sample, overwrite=True, progress=progress)
+    timings["aam_features_train"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    model, aam = load_run(res.out_dir)
+    rows = evaluate(model, aam, c, "test", name=res.name, progress=progress)
+    write_json(out / "metrics.json", rows)
+    timings["evaluate"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    labels = label_settings_from_meta(model.meta, c.phone_set)
+    test = c.split("test") or c.split("valid")
+    u = max(test, key=lambda x: x.n_frames)
+    _, (L,), (V,) = features(c, aam, [u], labels)
+    _, trL, trV = features(c, aam, "train", labels)
+    base = PhoneMeanBaseline().fit(trL, trV)
+    systems = {"AAM (true V)": V, res.name: predict(model, [L])[0], "phone-state mean": base.predict([L])[0]}
+    n_demo = render_comparison(aam, u, systems, out / "demo.mp4", fps=c.fps, progress=progress)
+    timings["render_demo"] = time.perf_counter() - t
+
+    tts_info = None
+    if s.text and use_festival:
+        t = time.perf_counter()
+        bg_utt = max(c.split("train"), key=lambda x: x.n_frames)
+        r = synthesize(model, aam, s.text, bg_utt, out / "tts.mp4", tts="festival", progress=progress)
+        tts_info = {"path": "tts.mp4", "text": s.text, "n_frames": r.n_frames, "background": bg_utt.id}
+        timings["render_tts"] = time.perf_counter() - t
+    timings["total"] = sum(timings.values())
+    summary = {
+        "settings": {k: v for k, v in vars(s).items()},
+        "festival": use_festival,
+        "corpus": {"utterances": len(c), "frames": c.n_frames,
+                   "split": {k: len(c.split(k)) for k in ("train", "valid", "test")}},
+        "aam": {"n_shape": aam.n_shape_, "n_texture": aam.n_texture_, "n_appearance": aam.n_appearance_},
+        "training": {"name": res.name, "best_epoch": res.best_epoch, "n_epochs": res.n_epochs,
+                     "stopped_early": res.stopped_early},
+        "metrics": rows,
+        "demo_video": {"path": "demo.mp4", "utterance": u.id, "n_frames": n_demo, "panels": ["recorded", *systems]},
+        "tts_video": tts_info,
+        "timings_s": {k: round(v, 2) for k, v in timings.items()},
+    }
+    write_json(out / "demo.json", summary)
+    return summary
