@@ -7,9 +7,11 @@ where the synthesised texture meets the background, so three published blends ar
   eroded (so the warped texture's ragged, interpolated rim is never used) and blurred, giving an
   alpha that falls smoothly from 1 inside to 0 at the (eroded) border (Burt & Adelson 1983 use the
   same idea per frequency band; one band is enough here because both sides show the same face).
-* ``"colour"`` — first match the patch's colour statistics to the background under the mask
-  (Reinhard, Ashikhmin, Gooch & Shirley 2001, "Color transfer between images": per-channel mean
-  and standard deviation in CIE L*a*b*), then feather.  Fixes global lighting differences.
+* ``"colour"`` — first match the patch's colour statistics to the background's (Reinhard,
+  Ashikhmin, Gooch & Shirley 2001, "Color transfer between images": per-channel mean and standard
+  deviation in CIE L*a*b*), measured in the *seam band* (where the feathered alpha is strictly
+  between 0 and 1: skin on both sides, never the mouth, whose opening differs between the
+  prediction and the background), then feather.  Fixes global lighting differences.
 * ``"poisson"`` — gradient-domain blending (Pérez, Gangnet & Blake 2003, "Poisson image
   editing") through ``cv2.seamlessClone``: the patch's gradients, the background's boundary values.
 
@@ -75,12 +77,14 @@ def alpha_blend(background: np.ndarray, foreground: np.ndarray, alpha: np.ndarra
     return np.clip(out + 0.5, 0, 255).astype(np.uint8)
 
 
-def match_colour(source: np.ndarray, target: np.ndarray, mask: np.ndarray) -> np.ndarray:
+def match_colour(source: np.ndarray, target: np.ndarray, mask: np.ndarray, max_scale: float = 2.0) -> np.ndarray:
     """Reinhard et al. (2001) colour transfer: shift and scale each L*a*b* channel of ``source``
     so that its mean and standard deviation under ``mask`` equal those of ``target`` there.
 
-    ``source``, ``target``: RGB uint8 ``(h, w, 3)``; ``mask`` ``(h, w)`` (nonzero = use).
-    Returns the corrected ``source`` (uint8, same shape).  An empty mask returns ``source``.
+    ``source``, ``target``: RGB uint8 ``(h, w, 3)``; ``mask`` ``(h, w)`` (nonzero = use).  The
+    per-channel scale is clipped to ``[1 / max_scale, max_scale]`` so a small, flat region
+    cannot blow up noise.  Returns the corrected ``source`` (uint8, same shape); a mask of fewer
+    than 2 pixels returns ``source`` unchanged.
     """
     sel = np.asarray(mask) > 0
     if sel.sum() < 2:
@@ -91,6 +95,7 @@ def match_colour(source: np.ndarray, target: np.ndarray, mask: np.ndarray) -> np
     s_mean, s_std = s.mean(axis=0), s.std(axis=0)
     t_mean, t_std = t.mean(axis=0), t.std(axis=0)
     scale = np.where(s_std > 1e-3, t_std / np.maximum(s_std, 1e-3), 1.0)
+    scale = np.clip(scale, 1.0 / max_scale, max_scale)
     out = (src - s_mean) * scale + t_mean
     out = np.clip(out + 0.5, 0, 255).astype(np.uint8)
     return cv2.cvtColor(out, cv2.COLOR_LAB2RGB)
@@ -138,6 +143,13 @@ def patch_box(points: np.ndarray, frame_hw: tuple[int, int], margin: int = 2) ->
     if x1 <= x0 or y1 <= y0:
         raise RenderError(f"face region {points.min(axis=0)}..{points.max(axis=0)} lies outside the {W}x{H} frame")
     return int(x0), int(y0), int(x1), int(y1)
+
+
+def colour_stats_mask(alpha: np.ndarray, min_pixels: int = 50) -> np.ndarray:
+    """Where to measure colour statistics for ``"colour"``: the seam band ``0 < alpha < 1``
+    ``(h, w)`` bool, or ``alpha > 0.5`` when the band has fewer than ``min_pixels`` pixels."""
+    band = (alpha > 0.0) & (alpha < 1.0)
+    return band if band.sum() >= min_pixels else alpha > 0.5
 
 
 @dataclass
@@ -194,6 +206,6 @@ class Compositor:
             region[sel] = patch[sel]
             return out
         if self.blend == "colour":
-            patch = match_colour(patch, region, alpha > 0.5)
+            patch = match_colour(patch, region, colour_stats_mask(alpha))
         region[...] = alpha_blend(region, patch, alpha)
         return out

@@ -132,3 +132,21 @@ def test_patch_box_clips_and_rejects_outside():
     assert patch_box(pts, (20, 20), margin=2) == (8, 3, 20, 20)
     with pytest.raises(RenderError, match="outside"):
         patch_box(pts + 100, (50, 60))
+
+
+def test_colour_blend_measures_in_the_seam_band_not_the_mouth():
+    from talkinghead.render.composite import colour_stats_mask
+
+    bg = np.full((120, 120, 3), (150, 120, 110), np.uint8)
+    mask, (cx, cy) = _disk_mask(81, 81, 38)
+    patch = np.full((81, 81, 3), (190, 150, 135), np.uint8)  # same skin, brighter light
+    yy, xx = np.mgrid[0:81, 0:81]
+    patch[(xx - cx) ** 2 + (yy - cy) ** 2 <= 12**2] = (40, 10, 20)  # an open mouth the background lacks
+    comp = Compositor("colour", erode=1, feather=4)
+    alpha = comp.alpha(mask)
+    band = colour_stats_mask(alpha)
+    assert band.sum() > 50 and not band[cy, cx] and np.all(alpha[band] < 1)
+    out = comp(bg, patch, alpha, (20, 20))
+    skin = out[20 + cy, 20 + cx - 25].astype(int)  # inside alpha == 1, outside the mouth
+    assert np.abs(skin - (150, 120, 110)).max() <= 3
+    assert out[20 + cy, 20 + cx].max() < 80  # the mouth stays dark
