@@ -91,20 +91,27 @@ class SyntheticFaces:
 
 
 @contextlib.contextmanager
-def one_thread():
-    """Limit OpenCV and (when threadpoolctl is installed) BLAS to one thread."""
+def limit_threads(n: int = 1):
+    """Limit OpenCV and (when threadpoolctl is installed) BLAS to ``n`` threads.
+
+    On a shared, oversubscribed machine OpenBLAS's spinning worker threads can make
+    small products 10-100x slower; one thread per process is the robust setting."""
     old = cv2.getNumThreads()
-    cv2.setNumThreads(1)
+    cv2.setNumThreads(n)
     try:
         try:
             from threadpoolctl import threadpool_limits
         except ImportError:
-            yield "cv2 only (pip install threadpoolctl to also limit BLAS)"
+            yield f"{n} thread(s): cv2 only (pip install threadpoolctl to also limit BLAS)"
         else:
-            with threadpool_limits(1):
-                yield "cv2 + BLAS"
+            with threadpool_limits(n):
+                yield f"{n} thread(s): cv2 + BLAS"
     finally:
         cv2.setNumThreads(old)
+
+
+def one_thread():
+    return limit_threads(1)
 
 
 def _patch_for_menpo():
@@ -242,7 +249,7 @@ def _measure(fn) -> dict:
 
 
 def bench_build(clips, n: int, seed: int, n_texture: int, methods=("em", "exact"), exact_limit_gb: float = 6.0,
-                peer_frames: int = 0, tmp_dir=None) -> dict:
+                peer_frames: int = 0, tmp_dir=None, em_tol: float = 1e-4) -> dict:
     """Time and peak memory of building from ``n`` synthetic 720x576 frames."""
     from talkinghead.aam.model import AAM
 
@@ -255,7 +262,7 @@ def bench_build(clips, n: int, seed: int, n_texture: int, methods=("em", "exact"
                 res["talkinghead exact (in-memory Gram)"] = f"skipped: would need ~{est:.0f} GB"
                 continue
         m = _measure(lambda: AAM.build(faces.frames(), faces.landmarks, n_texture=n_texture,
-                                       texture_method=method, seed=seed, tmp_dir=tmp_dir))
+                                       texture_method=method, seed=seed, tmp_dir=tmp_dir, em_tol=em_tol))
         aam = m.pop("result")
         m["n_pixels"] = aam.n_pixels_
         m["components"] = [aam.n_shape_, aam.n_texture_, aam.n_appearance_]
@@ -308,6 +315,8 @@ def add_arguments(p) -> None:
     p.add_argument("--methods", default="em,exact", help="texture PCA paths to time in (b)")
     p.add_argument("--n-texture", type=int, default=100)
     p.add_argument("--no-peers", action="store_true", help="skip menpo / scikit-image")
+    p.add_argument("--threads", type=int, default=1, help="BLAS / OpenCV threads for (b) ((a) always uses 1)")
+    p.add_argument("--em-tol", type=float, default=1e-4, help="EM-PCA stopping tolerance for (b)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--tmp-dir", default=None)
     p.add_argument("--json", default=None, help="also write the results as JSON here")
@@ -333,16 +342,19 @@ def run(args) -> int:
                 print(f"    {k:58s} {v}")
     if args.build_frames:
         methods = tuple(m for m in args.methods.split(",") if m)
-        r = bench_build(args.clips, args.build_frames, args.seed, args.n_texture, methods,
-                        peer_frames=0 if args.no_peers else args.peer_build_frames, tmp_dir=args.tmp_dir)
+        with limit_threads(args.threads) as how:
+            r = bench_build(args.clips, args.build_frames, args.seed, args.n_texture, methods,
+                            peer_frames=0 if args.no_peers else args.peer_build_frames, tmp_dir=args.tmp_dir,
+                            em_tol=args.em_tol)
+        r["threads"] = how
         out["build"] = r
-        print(f"(b) building an AAM from {args.build_frames} synthetic 720x576 frames:")
+        print(f"(b) building an AAM from {args.build_frames} synthetic 720x576 frames ({how}):")
         for k, v in r.items():
             if isinstance(v, dict):
                 extra = f" ({v['frames']} frames)" if "frames" in v else ""
                 print(f"    {k:40s} {v['seconds']:8.1f} s   peak {v['peak_traced_GB']:.2f} GB{extra}"
                       + (f"   {v.get('texture_info')}" if v.get("texture_info") else ""))
-            elif k != "frames":
+            elif k not in ("frames", "threads"):
                 print(f"    {k:40s} {v}")
     if args.json:
         write_json(args.json, out)

@@ -283,15 +283,16 @@ def em_pca(source: RowStore, n_components: int, mean, total_variance: float | No
     info = {"iterations": 0, "converged": False, "oversample": k - k_keep}
     for it in range(1, max_iter + 1):
         c32 = c.astype(dtype)
-        yx = np.zeros((d, k), np.float64)
+        yx = np.zeros((d, k), dtype)      # Yᵀ X, accumulated in the working precision
         xx = np.zeros((k, k), np.float64)
         xs = np.empty((n, k), np.float64)
         row = 0
         for block in source.iter_chunks(chunk, center=mean32, dtype=dtype):
-            x = (block @ c32).astype(np.float64)          # E-step, (c, k)
-            yx += (block.T @ x.astype(dtype)).astype(np.float64)
-            xx += x.T @ x
-            xs[row:row + len(x)] = x
+            x = block @ c32                               # E-step, (c, k)
+            yx += block.T @ x
+            x64 = x.astype(np.float64)
+            xx += x64.T @ x64
+            xs[row:row + len(x)] = x64
             row += len(x)
         evals, w = np.linalg.eigh(xx)
         order = np.argsort(evals)[::-1]
@@ -308,7 +309,7 @@ def em_pca(source: RowStore, n_components: int, mean, total_variance: float | No
         prev = lead
         if it == max_iter:
             break
-        c_new = np.linalg.solve(xx.T, yx.T).T                 # M-step: Yᵀ X (XᵀX)⁻¹
+        c_new = yx.astype(np.float64) @ np.linalg.pinv(xx, hermitian=True)   # M-step: Yᵀ X (XᵀX)⁻¹
         c = _orthonormalise(c_new)
     if not info["converged"]:
         log.warning("EM-PCA stopped after %d iterations without reaching tol=%g (last change %.3g)",
