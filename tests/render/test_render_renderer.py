@@ -147,3 +147,15 @@ def test_errors_name_the_problem(grid):
     bad[1, 0] = np.nan
     with pytest.raises(RenderError, match="frame 1"):
         list(r.render(bad))
+
+
+@pytest.mark.parametrize("blend", ["feather", "colour", "poisson", "paste"])
+def test_face_partly_outside_the_frame(grid, blend):
+    aam, frames, lm, V = grid
+    crop = np.ascontiguousarray(frames[:3, :200, 130:])  # chin below the bottom edge, jaw past the left
+    lmc = lm[:3] - (130, 0)
+    assert lmc[:, :, 1].max() > 200 and lmc[:, :, 0].min() < 0
+    out = Renderer(aam, Background(crop, lmc), Compositor(blend)).render_frame(V[2], 2)
+    assert out.shape == crop[2].shape
+    # resynthesising frame 2 on itself: the visible part is reproduced
+    assert np.abs(out.astype(int) - crop[2]).mean() < 1.0
