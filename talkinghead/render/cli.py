@@ -100,7 +100,8 @@ def register(subparsers) -> None:
     p.add_argument("--feather", type=float, default=6.0, help="feather half-width in reference pixels (default 6)")
     p.add_argument("--selection", default="auto", choices=("auto", "segment", "pingpong", "loop"),
                    help="which background frames to use (default auto: stillest segment, else ping-pong)")
-    p.add_argument("--fps", type=float, help="output frame rate (default: the background's, else 25)")
+    p.add_argument("--fps", type=float, default=25.0,
+                   help="frame rate of the parameters = of the output (default 25, the label frame rate)")
     p.add_argument("--crf", type=int, default=18, help="x264 constant rate factor (default 18)")
     p.add_argument("--max-background-frames", type=int, help="read at most this many background frames")
     p.add_argument("--truth", help="ground-truth video shown as the first panel of a side-by-side output")
@@ -134,7 +135,12 @@ def run(args) -> int:
     else:
         bg = Background.load(args.background, args.landmarks, fps=None, scheme=aam.scheme_.name,
                              max_frames=args.max_background_frames)
-    fps = float(args.fps or bg.fps or 25.0)
+    fps = float(args.fps)
+    if fps <= 0:
+        raise RenderError(f"--fps must be positive, got {fps:g}")
+    if bg.n_frames > 1 and abs(bg.fps - fps) > 1e-3:
+        logger.warning("background %s runs at %g fps, the parameters at %g fps: its head motion will play %s",
+                       args.background, bg.fps, fps, "slower" if bg.fps > fps else "faster")
     renderer = Renderer(aam, bg, Compositor(args.blend, args.erode, args.feather), selection=args.selection)
     streams = [renderer.render(V, progress=args.progress)]
     names = ["prediction"]
