@@ -234,12 +234,12 @@ def _gate_constants(H: int, dtype, lead: tuple = ()) -> tuple[np.ndarray, np.nda
     return s, c, q
 
 
-def _scan_forward(Zt, M, W_hh, peep, reverse):
+def _scan_forward(Zt, bias, M, W_hh, peep, reverse):
     """Run the LSTM recursion (L1)-(L6) for K directions stacked, with the masking rule (L7).
 
-    ``Zt (T, B, K, 4, H)``: input pre-activations s ⊙ (W_ih x_t + b) in **time** order, pre-scaled
-    by the gate constants ``s`` of :func:`_gate_constants` (½ on i, f, o) so that one tanh
-    activates all four gates.  ``M (T, K, B, H)`` 0/1 mask in step order, or None when nothing
+    ``Zt (T, B, K, 4, H)``: input projections s ⊙ W_ih x_t in **time** order and ``bias (K, 4, H)``
+    = s ⊙ b, pre-scaled by the gate constants ``s`` of :func:`_gate_constants` (½ on i, f, o) so
+    that one tanh activates all four gates.  ``M (T, K, B, H)`` 0/1 mask in step order, or None when nothing
     is padded.  ``W_hh (K, 4H, H)`` and ``peep (K, 3, H)`` or None, unscaled.
 
     Returns the cache (step order): ``A (T, 4, K, B, H)`` activated gates, ``Hs, Cs (T+1, K, B, H)``
@@ -250,10 +250,10 @@ def _scan_forward(Zt, M, W_hh, peep, reverse):
     T, B, K, _, H = Zt.shape
     dt = Zt.dtype
     S, C, _ = _gate_constants(H, dt, (K, B))
-    # all gate pre-activations in step order, gate-major: one reordering copy before the loop
+    # s ⊙ (W_ih x_t + b) in step order, gate-major: the bias is added by the reordering pass
     A = np.empty((T, 4, K, B, H), dtype=dt)
     for k, rev in enumerate(reverse):
-        np.copyto(A[:, :, k], (Zt[::-1, :, k] if rev else Zt[:, :, k]).transpose(0, 2, 1, 3))
+        np.add((Zt[::-1, :, k] if rev else Zt[:, :, k]).transpose(0, 2, 1, 3), bias[k][None, :, None, :], out=A[:, :, k])
     # recurrent weights per gate, scaled and transposed: Wg[j, k] = (s_j W_hh[k, gate j])ᵀ (H, H)
     Wg = np.ascontiguousarray(W_hh.reshape(K, 4, H, H).transpose(1, 0, 3, 2) * S[:, :, :1, :1])
     Hs = np.empty((T + 1, K, B, H), dtype=dt)
@@ -427,15 +427,14 @@ def _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse):
         raise NetworkError(f"LSTM expects {W_ih.shape[1]} input features, got {D}")
     m = _mask_array(mask, T, B, X.dtype)
     s_ = np.tile(_gate_constants(H, X.dtype)[0].reshape(-1), K)    # gate pre-scale (see _scan_forward)
-    WsT = np.ascontiguousarray((W_ih * s_[:, None]).T)               # (D, K*4H)
+    WsT = (W_ih * s_[:, None]).T                                    # (D, K*4H), a transposed view
     Zt = np.matmul(X.reshape(T * B, D), WsT)    # ONE GEMM: s ⊙ W_ih x_t for all t, gates, directions
-    Zt += bias * s_
     M = None
     if not m.all():
         M = np.empty((T, K, B, H), dtype=X.dtype)
         for k, rev in enumerate(reverse):
             M[:, k] = (m[::-1] if rev else m)[:, :, None]
-    sc = _scan_forward(Zt.reshape(T, B, K, 4, H), M, W_hh, peep, reverse)
+    sc = _scan_forward(Zt.reshape(T, B, K, 4, H), (bias * s_).reshape(K, 4, H), M, W_hh, peep, reverse)
     Y = np.empty((T, B, K, H), dtype=X.dtype)
     for k, rev in enumerate(reverse):
         np.copyto(Y[:, :, k], sc["Y"][::-1, k] if rev else sc["Y"][:, k])
