@@ -428,17 +428,26 @@ class AAM:
     # ------------------------------------------------------------------ reconstruction
 
     def reconstruct_shape(self, b_s) -> np.ndarray:
-        """``s = s̄ + P_s b_s`` (Eq. 1) -> ``(N, 2)`` in the normalised frame."""
-        return (self._shape_mean_vec() + self.shape_components_ @ np.asarray(b_s, np.float64)).reshape(-1, 2)
+        """``s = s̄ + P_s b_s`` (Eq. 1): ``(n_s,)`` -> ``(N, 2)``, or ``(T, n_s)`` -> ``(T, N, 2)``,
+        in the normalised frame."""
+        b = np.asarray(b_s, np.float64)
+        s = self._shape_mean_vec() + b @ self.shape_components_.T
+        return s.reshape(b.shape[:-1] + (-1, 2))
 
     def reconstruct_texture(self, b_t) -> np.ndarray:
-        """``t = t̄ + P_t b_t`` (Eq. 4) -> ``(P, 3)`` float RGB (not clipped)."""
-        t = self.texture_mean_ + self.texture_components_.astype(np.float64) @ np.asarray(b_t, np.float64)
-        return t.reshape(-1, 3)
+        """``t = t̄ + P_t b_t`` (Eq. 4): ``(n_t,)`` -> ``(P, 3)``, or ``(T, n_t)`` -> ``(T, P, 3)``;
+        float RGB, not clipped."""
+        b = np.asarray(b_t, np.float64)
+        if b.ndim == 1:
+            t = self.texture_mean_ + self.texture_components_.astype(np.float64) @ b
+        else:  # batches: one float32 matrix product
+            t = self._tex_mean32 + b.astype(np.float32) @ self.texture_components_.T
+        return t.reshape(b.shape[:-1] + (-1, 3))
 
     def reconstruct(self, v) -> tuple[np.ndarray, np.ndarray]:
         """Eqs. 7–8: appearance vector ``v (n_a,)`` -> ``(shape (N, 2) in the normalised frame,
-        texture (P, 3) float RGB on the reference pixels)``."""
+        texture (P, 3) float RGB on the reference pixels)``; ``V (T, n_a)`` gives
+        ``((T, N, 2), (T, P, 3))`` (the texture batch in float32)."""
         b_s, b_t = self.params_from_appearance(v)
         return self.reconstruct_shape(b_s), self.reconstruct_texture(b_t)
 
@@ -547,7 +556,7 @@ def _align_batch_to(src_pts: np.ndarray, target: np.ndarray, carry: np.ndarray) 
     denom = (np.abs(zx) ** 2).sum(axis=1)
     if (denom < 1e-12).any():
         k = int(np.flatnonzero(denom < 1e-12)[0])
-        raise LandmarkError(f"frame {k}: pose points are coincident, cannot normalise pose")
+        raise LandmarkError(f"shape {k} of {len(denom)}: pose points are coincident, cannot normalise pose")
     a = (np.conj(zx) * zt).sum(axis=1) / denom
     cc = carry - mu
     z = a[:, None] * (cc[..., 0] + 1j * cc[..., 1])

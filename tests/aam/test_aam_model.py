@@ -106,6 +106,10 @@ def test_project_sequence_and_held_out_frames(grid_bbaf2n, grid_lbax4n):
     assert rms < 5.0 and rms < rms_mean
     real = aam.sample_texture(f2[33], lm2[33]).astype(float)
     assert np.sqrt(((tex - real) ** 2).mean()) < np.sqrt(((aam.texture_mean_.reshape(-1, 3) - real) ** 2).mean())
+    shapes, texs = aam.reconstruct(V[30:36])  # batches
+    assert shapes.shape == (6, 42, 2) and texs.shape == (6, aam.n_pixels_, 3)
+    np.testing.assert_allclose(shapes[3], shape, atol=1e-9)
+    np.testing.assert_allclose(texs[3], tex, atol=1e-2)
     with pytest.raises(AAMError, match="74 frames but there are 75"):
         aam.project_sequence(iter(f2[:74]), lm2)
 
