@@ -67,14 +67,12 @@ def feather_mask(mask: np.ndarray, erode: float = 2.0, feather: float = 6.0) -> 
 
 
 def alpha_blend(background: np.ndarray, foreground: np.ndarray, alpha: np.ndarray) -> np.ndarray:
-    """``alpha * foreground + (1 - alpha) * background`` rounded to uint8.
+    """``alpha * foreground + (1 - alpha) * background`` rounded to uint8 (``cv2.blendLinear``).
 
     Shapes: images ``(h, w, 3)`` uint8, alpha ``(h, w)`` float in [0, 1].
     """
-    a = alpha[..., None].astype(np.float32)
-    bg = background.astype(np.float32)
-    out = bg + a * (foreground.astype(np.float32) - bg)
-    return np.clip(out + 0.5, 0, 255).astype(np.uint8)
+    a = np.ascontiguousarray(alpha, dtype=np.float32)
+    return cv2.blendLinear(np.ascontiguousarray(foreground), np.ascontiguousarray(background), a, 1.0 - a)
 
 
 def match_colour(source: np.ndarray, target: np.ndarray, mask: np.ndarray, max_scale: float = 2.0) -> np.ndarray:
