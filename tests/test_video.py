@@ -213,3 +213,13 @@ def test_video_info_header_only(tmp_path):
     quick = video_info(out, count_frames=False)
     assert (quick.width, quick.height, quick.fps) == (80, 64, 25.0)
     assert video_info(out).n_frames == 12
+
+
+def test_read_audio_resamples(tmp_path):
+    out = tmp_path / "a.mp4"
+    write_video(out, _ramp_frames(25), fps=25, audio=(_tone(1.0, 16000), 16000))
+    wave, sr = read_audio(out, sr=8000)
+    assert sr == 8000 and abs(len(wave) - 8000) <= 8000 / 25
+    # the 440 Hz tone survives: its spectral peak is at 440 Hz
+    spec = np.abs(np.fft.rfft(wave[1000:7000]))
+    assert abs(np.argmax(spec) * 8000 / 6000 - 440) < 3
