@@ -239,8 +239,8 @@ def _scan_forward(Zt, bias, M, W_hh, peep, reverse):
 
     ``Zt (T, B, K, 4, H)``: input projections s ⊙ W_ih x_t in **time** order and ``bias (K, 4, H)``
     = s ⊙ b, pre-scaled by the gate constants ``s`` of :func:`_gate_constants` (½ on i, f, o) so
-    that one tanh activates all four gates.  ``M (T, K, B, H)`` 0/1 mask in step order, or None when nothing
-    is padded.  ``W_hh (K, 4H, H)`` and ``peep (K, 3, H)`` or None, unscaled.
+    that one tanh activates all four gates.  ``M (T, K, B, H)`` 0/1 mask in step order, or None
+    when nothing is padded.  ``W_hh (K, 4H, H)`` and ``peep (K, 3, H)`` or None, unscaled.
 
     Returns the cache (step order): ``A (T, 4, K, B, H)`` activated gates, ``Hs, Cs (T+1, K, B, H)``
     states (step 0 is the zero initial state), ``TC (T, K, B, H)`` tanh of the candidate cell,
@@ -253,7 +253,8 @@ def _scan_forward(Zt, bias, M, W_hh, peep, reverse):
     # s ⊙ (W_ih x_t + b) in step order, gate-major: the bias is added by the reordering pass
     A = np.empty((T, 4, K, B, H), dtype=dt)
     for k, rev in enumerate(reverse):
-        np.add((Zt[::-1, :, k] if rev else Zt[:, :, k]).transpose(0, 2, 1, 3), bias[k][None, :, None, :], out=A[:, :, k])
+        Zk = Zt[::-1, :, k] if rev else Zt[:, :, k]                 # (T, B, 4, H) in step order
+        np.add(Zk.transpose(0, 2, 1, 3), bias[k][None, :, None, :], out=A[:, :, k])
     # recurrent weights per gate, scaled and transposed: Wg[j, k] = (s_j W_hh[k, gate j])ᵀ (H, H)
     Wg = np.ascontiguousarray(W_hh.reshape(K, 4, H, H).transpose(1, 0, 3, 2) * S[:, :, :1, :1])
     Hs = np.empty((T + 1, K, B, H), dtype=dt)
@@ -273,7 +274,7 @@ def _scan_forward(Zt, bias, M, W_hh, peep, reverse):
         h_prev, c_prev = Hs[s], Cs[s]
         np.matmul(h_prev, Wg, out=rec)                  # s ⊙ W_hh h_{t-1}  (all gates, both directions)
         a += rec                                        # s ⊙ z,  z = W_ih x_t + b + W_hh h_{t-1}
-        i, f, g, o = a
+        i, f, g, o = a[0], a[1], a[2], a[3]             # (unpacking by iteration is slower)
         if peep is None:
             np.tanh(a, out=a)                           # (L1)-(L4): i, f, o = σ(z) = ½ tanh(½ z) + ½,
             a *= S                                      #            g = tanh(z)
@@ -328,8 +329,9 @@ def _scan_backward(dYs, sc):
 
     ``dYs (T, K, B, H)`` errors arriving at the outputs, in step order.  Returns
     ``dZ (T, 4, K, B, H)`` (errors at the gate pre-activations, step order) and the peephole
-    gradients ``dpeep (K, 3, H)`` or None; the weight gradients are GEMMs in :func:`_multi_backward`.  Nothing of the forward pass is recomputed: the gates,
-    tanh(c̃) and the states come from the cache.
+    gradients ``dpeep (K, 3, H)`` or None; the weight gradients are GEMMs in
+    :func:`_multi_backward`.  Nothing of the forward pass is recomputed: the gates, tanh(c̃) and
+    the states come from the cache.
     """
     A, Hs, Cs, TC, Ct, M, full = sc["A"], sc["Hs"], sc["Cs"], sc["TC"], sc["Ct"], sc["M"], sc["full"]
     W_hh, peep, reverse = sc["W_hh"], sc["peep"], sc["reverse"]
@@ -349,11 +351,11 @@ def _scan_backward(dYs, sc):
         w_ci, w_cf, w_co = (np.broadcast_to(peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
     for s in range(T - 1, -1, -1):
         a = A[s]
-        i, f, g, o = a
+        i, f, g, o = a[0], a[1], a[2], a[3]             # (unpacking by iteration is slower)
         tc = TC[s]
         c_prev = Cs[s]
         dz = dZ[s]
-        dz_i, dz_f, dz_g, dz_o = dz
+        dz_i, dz_f, dz_g, dz_o = dz[0], dz[1], dz[2], dz[3]
         masked = M is not None and not full[s]
         np.add(dYs[s], dh, out=dht)                     # (B1) δh̃_t = δy_t + δh_t
         if masked:

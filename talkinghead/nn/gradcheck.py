@@ -4,11 +4,14 @@ The check loss is ``L = Σ_{real t, b, j} Y[t, b, j] · R[t, b, j]`` with ``R`` 
 normal distribution, so every output weighs differently (a plain sum could hide errors that
 cancel between outputs), and ``∂L/∂Y = R`` on real frames.  For every parameter tensor (all
 elements, or a stated seeded random subset of ``max_per_tensor`` elements) and for the input, the
-analytic gradient from :meth:`Network.backward` is compared with the central difference
+analytic gradient from :meth:`Network.backward` is compared with a central difference — by
+default the fourth-order stencil
 
-    n = (L(w + ε) − L(w − ε)) / (2ε)
+    n = (8 [L(w + ε) − L(w − ε)] − [L(w + 2ε) − L(w − 2ε)]) / (12 ε),   ε = 2e-3,
 
-through the relative error ``|a − n| / max(1e-8, |a| + |n|)``; the report keeps the worst per tensor.
+whose truncation error is O(ε⁴), so ε can be large enough to make round-off negligible
+(``order=2`` gives the classic (L(w + ε) − L(w − ε)) / 2ε) — through the relative error
+``|a − n| / max(1e-8, |a| + |n|)``; the report keeps the worst element per tensor.
 
 >>> from talkinghead.nn import Network
 >>> from talkinghead.nn.gradcheck import check_network, randomize_parameters
@@ -59,7 +62,7 @@ class GradcheckReport:
     """All :class:`TensorCheck` rows of one check, plus the settings used."""
 
     checks: list = field(default_factory=list)
-    eps: float = 1e-3
+    eps: float = 2e-3
     order: int = 4
     seed: int = 0
     description: str = ""
@@ -82,10 +85,11 @@ class GradcheckReport:
         head = (f"gradient check ({self.description}; order-{self.order} central differences, "
                 f"eps={self.eps:g}, seed={self.seed})")
         w = max([len(c.name) for c in self.checks] + [6])
-        lines = [head, f"{'tensor':<{w}}  {'shape':<14} {'checked':>13}  {'worst rel.err':>13}  at index   analytic / numeric"]
+        lines = [head, f"{'tensor':<{w}}  {'shape':<14} {'checked':>13}  {'worst rel.err':>13}  "
+                       "at index   analytic / numeric"]
         for c in self.checks:
-            lines.append(f"{c.name:<{w}}  {str(c.shape):<14} {f'{c.n_checked}/{c.n_total}':>13}  {c.worst:13.3e}  "
-                         f"{str(c.worst_index):<10} {c.analytic: .6e} / {c.numeric: .6e}")
+            lines.append(f"{c.name:<{w}}  {str(c.shape):<14} {f'{c.n_checked}/{c.n_total}':>13}  "
+                         f"{c.worst:13.3e}  {str(c.worst_index):<10} {c.analytic: .6e} / {c.numeric: .6e}")
         lines.append(f"worst relative error: {self.worst:.3e}")
         return "\n".join(lines)
 
@@ -104,7 +108,7 @@ def _choose(n_total: int, max_per_tensor: int | None, rng: np.random.Generator) 
     return np.sort(rng.choice(n_total, size=max_per_tensor, replace=False))
 
 
-def numeric_gradient(fun, x: np.ndarray, indices, eps: float = 1e-3, order: int = 4) -> np.ndarray:
+def numeric_gradient(fun, x: np.ndarray, indices, eps: float = 2e-3, order: int = 4) -> np.ndarray:
     """Central differences of the scalar ``fun()`` with respect to the flat elements ``indices``
     of ``x``, which is perturbed **in place** and restored.
 
@@ -138,11 +142,13 @@ def _row(name, arr_shape, idx, a, n) -> TensorCheck:
     err = relative_error(a, n)
     j = int(np.argmax(err)) if err.size else 0
     index = tuple(int(v) for v in np.unravel_index(idx[j], arr_shape)) if err.size else ()
-    return TensorCheck(name, tuple(arr_shape), len(idx), int(np.prod(arr_shape)), float(err[j]) if err.size else 0.0,
-                       index, float(a[j]) if err.size else 0.0, float(n[j]) if err.size else 0.0)
+    if not err.size:
+        return TensorCheck(name, tuple(arr_shape), 0, int(np.prod(arr_shape)), 0.0, (), 0.0, 0.0)
+    return TensorCheck(name, tuple(arr_shape), len(idx), int(np.prod(arr_shape)), float(err[j]), index,
+                       float(a[j]), float(n[j]))
 
 
-def check_network(net, list_of_X, *, seed: int = 0, eps: float = 1e-3, order: int = 4,
+def check_network(net, list_of_X, *, seed: int = 0, eps: float = 2e-3, order: int = 4,
                   max_per_tensor: int | None = None, check_inputs: bool = True) -> GradcheckReport:
     """Check :meth:`Network.backward` of (a float64 copy of) ``net`` on a padded, masked batch.
 

@@ -60,7 +60,8 @@ class Network:
     def __init__(self, topology: str, n_in: int, n_hidden, n_out: int, *, seed: int = 0, dtype=np.float32,
                  peepholes: bool = False, activation: str = "tanh", init_std: float | None = None):
         if not isinstance(topology, str) or not topology:
-            raise NetworkError(f"topology must be a non-empty string over {sorted(TOPOLOGY_LETTERS)}, got {topology!r}")
+            raise NetworkError(f"topology must be a non-empty string over {sorted(TOPOLOGY_LETTERS)}, "
+                               f"got {topology!r}")
         bad = sorted(set(topology) - set(TOPOLOGY_LETTERS))
         if bad:
             raise NetworkError(f"topology {topology!r} has unknown letter(s) {bad}; known: {TOPOLOGY_LETTERS}")
@@ -69,7 +70,8 @@ class Network:
         else:
             hidden = [int(h) for h in n_hidden]
             if len(hidden) != len(topology):
-                raise NetworkError(f"n_hidden has {len(hidden)} entries but topology {topology!r} has {len(topology)} layers")
+                raise NetworkError(f"n_hidden has {len(hidden)} entries but topology {topology!r} "
+                                   f"has {len(topology)} layers")
         for name, v in [("n_in", n_in), ("n_out", n_out)] + [(f"n_hidden[{k}]", h) for k, h in enumerate(hidden)]:
             if int(v) < 1:
                 raise NetworkError(f"{name} must be a positive integer, got {v!r}")

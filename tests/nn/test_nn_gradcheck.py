@@ -24,12 +24,10 @@ def _net(topology, peepholes, seed=1, n_in=3, activation="tanh"):
     return net
 
 
+@pytest.mark.parametrize("peep", [False, True], ids=["plain", "peepholes"])
 @pytest.mark.parametrize("topology", TABLE2 + ["L", "LB"])
-def test_every_topology_masked_unequal_lengths(topology):
+def test_every_topology_masked_unequal_lengths(topology, peep):
     rng = np.random.default_rng(0)
-    # peepholes on for half of the topologies (alternating) keeps the run short; both settings are
-    # covered for every LSTM layer kind below
-    peep = TABLE2.index(topology) % 2 == 1 if topology in TABLE2 else True
     report = check_network(_net(topology, peep), _xs(rng, [4, 1, 3]), seed=2)
     assert report.worst < TOL, str(report)
     assert [c.name for c in report.checks] == list(_net(topology, peep).params) + ["input"]
