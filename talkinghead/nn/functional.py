@@ -372,7 +372,7 @@ def _scan_backward(dYs, sc):
             np.multiply(dc, m, out=tmp)                 #        + m δc_t
             dct += tmp
         else:
-            dct += dc
+            dct += dc                                   #        + m δc_t  (m = 1)
         np.multiply(dht, tc, out=dz_o)                  # (B3) δz_o = δh̃ ⊙ tanh(c̃) ⊙ σ'(z_o)
         if peep is not None:
             dz_o *= dact[3]
@@ -391,9 +391,9 @@ def _scan_backward(dYs, sc):
             np.multiply(dct, f, out=tmp)
             dc += tmp
         else:
-            np.multiply(dct, f, out=dc)
+            np.multiply(dct, f, out=dc)                 # (B8) δc_{t-1} = δc̃ ⊙ f  (m = 1)
         if peep is not None:
-            np.multiply(dz_i, w_ci, out=tmp)
+            np.multiply(dz_i, w_ci, out=tmp)            #        + w_ci ⊙ δz_i + w_cf ⊙ δz_f
             dc += tmp
             np.multiply(dz_f, w_cf, out=tmp)
             dc += tmp
@@ -403,7 +403,7 @@ def _scan_backward(dYs, sc):
             dh -= tmp
             dh += np.add.reduce(rec, axis=0, out=tmp)
         else:
-            np.add.reduce(rec, axis=0, out=dh)
+            np.add.reduce(rec, axis=0, out=dh)          #      (m = 1)
     dpeep = None
     if peep is not None:
         dpeep = np.empty((K, 3, H), dtype=dt)
@@ -467,7 +467,7 @@ def _multi_backward(dY, cache, need_dX: bool = True):
     dW_hh = np.empty((K, 4 * H, H), dtype=dZ.dtype)
     for k, rev in enumerate(reverse):
         h_before = np.ascontiguousarray(Hs[:T, k][::-1] if rev else Hs[:T, k]).reshape(T * B, H)
-        np.matmul(dZt[:, :, k].reshape(T * B, 4 * H).T, h_before, out=dW_hh[k])
+        np.matmul(dZt[:, :, k].reshape(T * B, 4 * H).T, h_before, out=dW_hh[k])   # Σ_t δz_t h_{t-1}ᵀ
     dZt = dZt.reshape(T * B, K * 4 * H)
     dW_ih = np.matmul(dZt.T, X.reshape(T * B, D))    # dW_ih = Σ_t δz_t x_tᵀ   (GEMM after the loop)
     dbias = dZt.sum(axis=0)                          # db    = Σ_t δz_t
