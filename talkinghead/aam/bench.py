@@ -166,10 +166,13 @@ def bench_warp(faces: SyntheticFaces, aam, n_frames: int, peer_frames: int, peer
         n_px = aam.n_pixels_
 
         def bare(f, _l):
-            t = cv2.remap(f, mx, my, cv2.INTER_LINEAR).reshape(-1, 3)[:n_px]
-            return t.reshape(-1).astype(np.float32) @ pt
+            return cv2.remap(f, mx, my, cv2.INTER_LINEAR).reshape(-1, 3)[:n_px]
 
-        res["bare precomputed cv2.remap + projection"] = _rate(bare, items)
+        def bare_proj(f, _l):
+            return bare(f, _l).reshape(-1).astype(np.float32) @ pt
+
+        res["bare cv2.remap, maps precomputed once (warp only)"] = _rate(bare, items)
+        res["bare cv2.remap, maps precomputed once + per-frame projection"] = _rate(bare_proj, items)
         if peers:
             res.update(_menpo_warp(aam, peer_items, pt))
             res.update(_skimage_warp(aam, peer_items[: max(10, len(peer_items) // 4)], pt))
@@ -249,7 +252,7 @@ def _measure(fn) -> dict:
 
 
 def bench_build(clips, n: int, seed: int, n_texture: int, methods=("em", "exact"), exact_limit_gb: float = 6.0,
-                peer_frames: int = 0, tmp_dir=None, em_tol: float = 1e-4) -> dict:
+                peer_frames: int = 0, tmp_dir=None, em_tol: float = 1e-4, em_max_iter: int = 30) -> dict:
     """Time and peak memory of building from ``n`` synthetic 720x576 frames."""
     from talkinghead.aam.model import AAM
 
@@ -262,7 +265,8 @@ def bench_build(clips, n: int, seed: int, n_texture: int, methods=("em", "exact"
                 res["talkinghead exact (in-memory Gram)"] = f"skipped: would need ~{est:.0f} GB"
                 continue
         m = _measure(lambda: AAM.build(faces.frames(), faces.landmarks, n_texture=n_texture,
-                                       texture_method=method, seed=seed, tmp_dir=tmp_dir, em_tol=em_tol))
+                                       texture_method=method, seed=seed, tmp_dir=tmp_dir, em_tol=em_tol,
+                                       em_max_iter=em_max_iter))
         aam = m.pop("result")
         m["n_pixels"] = aam.n_pixels_
         m["components"] = [aam.n_shape_, aam.n_texture_, aam.n_appearance_]
@@ -309,26 +313,33 @@ def add_arguments(p) -> None:
     p.add_argument("--clips", default=str(DEFAULT_CLIPS), help="directory of GRID clips + .pts dirs")
     p.add_argument("--warp-frames", type=int, default=1000, help="frames for (a) (0: skip)")
     p.add_argument("--peer-frames", type=int, default=100, help="frames for the (a) peers")
+    p.add_argument("--model-frames", type=int, default=400, help="frames the (a) model is built from")
     p.add_argument("--frames", "--build-frames", dest="build_frames", type=int, default=2000,
                    help="frames for (b), the build benchmark (0: skip; paper: 20000)")
     p.add_argument("--peer-build-frames", type=int, default=200, help="frames for the menpofit build (0: skip)")
     p.add_argument("--methods", default="em,exact", help="texture PCA paths to time in (b)")
     p.add_argument("--n-texture", type=int, default=100)
     p.add_argument("--no-peers", action="store_true", help="skip menpo / scikit-image")
-    p.add_argument("--threads", type=int, default=1, help="BLAS / OpenCV threads for (b) ((a) always uses 1)")
+    p.add_argument("--threads", type=int, default=1, help="BLAS / OpenCV threads outside (a) ((a) always uses 1)")
     p.add_argument("--em-tol", type=float, default=1e-4, help="EM-PCA stopping tolerance for (b)")
+    p.add_argument("--em-max-iter", type=int, default=30, help="EM-PCA iteration cap for (b)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--tmp-dir", default=None)
     p.add_argument("--json", default=None, help="also write the results as JSON here")
 
 
 def run(args) -> int:
+    with limit_threads(args.threads):
+        return _run(args)
+
+
+def _run(args) -> int:
     from talkinghead.aam.model import AAM
     from talkinghead.fileio import write_json
 
     out: dict = {}
     if args.warp_frames:
-        faces = SyntheticFaces(args.clips, 400, args.seed)
+        faces = SyntheticFaces(args.clips, args.model_frames, args.seed)
         aam = AAM.build(faces.frames(), faces.landmarks, n_texture=args.n_texture, seed=args.seed)
         r = bench_warp(faces, aam, args.warp_frames, args.peer_frames, not args.no_peers)
         out["warp_projection_fps"] = r
@@ -345,7 +356,7 @@ def run(args) -> int:
         with limit_threads(args.threads) as how:
             r = bench_build(args.clips, args.build_frames, args.seed, args.n_texture, methods,
                             peer_frames=0 if args.no_peers else args.peer_build_frames, tmp_dir=args.tmp_dir,
-                            em_tol=args.em_tol)
+                            em_tol=args.em_tol, em_max_iter=args.em_max_iter)
         r["threads"] = how
         out["build"] = r
         print(f"(b) building an AAM from {args.build_frames} synthetic 720x576 frames ({how}):")

@@ -301,7 +301,7 @@ def em_pca(source: RowStore, n_components: int, mean, total_variance: float | No
         if progress is not None:
             progress(it)
         change = np.inf if prev is None else float(np.max(np.abs(lead - prev) / np.maximum(lead, 1e-300)))
-        log.debug("EM-PCA iteration %d: leading variance %.6g, relative change %.3g", it, lead[0], change)
+        log.info("EM-PCA iteration %d: leading variance %.6g, relative change %.3g", it, lead[0], change)
         info["iterations"] = it
         if change < tol:
             info["converged"] = True

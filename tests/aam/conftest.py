@@ -42,3 +42,16 @@ def grid_aam_full(grid_bbaf2n):
 @pytest.fixture()
 def rng():
     return np.random.default_rng(1234)
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _one_blas_thread():
+    """Run the aam tests with one BLAS thread when threadpoolctl is installed: on a shared,
+    oversubscribed machine OpenBLAS's spinning threads make small products many times slower."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        yield
+        return
+    with threadpool_limits(1):
+        yield
