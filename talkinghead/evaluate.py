@@ -158,31 +158,33 @@ def correlation(V_hat, V) -> float:
     """Eq. 19 (our reading): mean over dimensions of the Pearson correlation of predicted
     and true trajectories, ``(1/n_a) Σ_d r_d``, each ``r_d`` over all frames pooled.
 
-    Dimensions that are constant in the prediction or the truth (``r`` undefined) are left
-    out of the mean; if every dimension is constant the result is NaN.
+    Dimensions that are constant (all values equal) in the prediction or the truth (``r``
+    undefined) are left out of the mean; if every dimension is constant the result is NaN
+    (a constant predictor, such as the global mean, has no correlation).
     """
     P, T = _paired_frames(V_hat, V)
-    p = P - P.mean(axis=0)
-    t = T - T.mean(axis=0)
-    num = (p * t).sum(axis=0)
-    den = np.sqrt((p * p).sum(axis=0) * (t * t).sum(axis=0))
-    ok = den > 1e-12 * max(float(den.max(initial=0.0)), 1e-300)
+    ok = (np.ptp(P, axis=0) > 0) & (np.ptp(T, axis=0) > 0)
     if not ok.any():
         return float("nan")
-    return float(np.mean(num[ok] / den[ok]))
+    p = P[:, ok] - P[:, ok].mean(axis=0)
+    t = T[:, ok] - T[:, ok].mean(axis=0)
+    num = (p * t).sum(axis=0)
+    den = np.sqrt((p * p).sum(axis=0) * (t * t).sum(axis=0))
+    return float(np.mean(num / den))
 
 
 def evaluate_predictions(aam, V_hat, V) -> dict:
     """All four metrics of Table 3 for predictions ``V_hat`` against ``V`` (lists of ``(T_k, n_a)``).
 
     Returns ``{"shape_rmse", "texture_rmse", "appearance_rmse", "correlation", "n_frames",
-    "n_utterances"}`` (floats / ints, JSON-ready)."""
+    "n_utterances"}`` (floats / ints, JSON-ready: an undefined correlation is None)."""
     V_hat, V = _as_list(V_hat), _as_list(V)
+    r = correlation(V_hat, V)
     return {
         "shape_rmse": shape_rmse(aam, V_hat, V),
         "texture_rmse": texture_rmse(aam, V_hat, V),
         "appearance_rmse": appearance_rmse(V_hat, V),
-        "correlation": correlation(V_hat, V),
+        "correlation": None if math.isnan(r) else r,
         "n_frames": int(sum(len(v) for v in V)),
         "n_utterances": len(V),
     }
@@ -200,7 +202,7 @@ def format_table(rows: Mapping[str, Mapping[str, float]], metrics: Sequence[str]
         cells = []
         for m, c in zip(metrics, cols):
             v = r.get(m)
-            cells.append(("-" if v is None else f"{v:.3f}").rjust(c))
+            cells.append(("-" if v is None or not math.isfinite(v) else f"{v:.3f}").rjust(c))
         out.append(name.ljust(width) + "  " + "  ".join(cells))
     return "\n".join(out)
 

@@ -339,7 +339,8 @@ def text_to_alignment(text: str, tts: str = "auto"):
     if tts == "festival" or (tts == "auto" and festival_available()):
         wave, sr, alignment = festival(text)
         return alignment, (wave, sr)
-    log.warning("Festival is not installed: phone timings from mean durations, and no audio")
+    if tts == "auto":
+        log.warning("Festival is not installed: phone timings from mean durations, and no audio")
     return durations.text_alignment(text), None
 
 

@@ -1,0 +1,171 @@
+"""talkinghead.pipeline and its CLI end to end on a tiny corpus of the built-in synthetic speaker.
+
+One module fixture runs ``talkinghead demo --quick`` with 8 utterances, an FBB-8 network and 2
+epochs (corpus synthesis with Festival audio when installed, AAM, features, training,
+evaluation, rendering); the other tests reuse its corpus and run directory.
+"""
+
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from talkinghead.cli import main
+from talkinghead.errors import AAMError, ModelFileError, TrainingError
+from talkinghead.labels import festival_available, frame_count, read_alignment
+from talkinghead.pipeline import (
+    DemoSettings,
+    evaluate,
+    features,
+    load_run,
+    open_corpus,
+    predict,
+    synthesize,
+    train,
+)
+from talkinghead.video import read_audio, video_info
+
+QUICK = DemoSettings.quick(utterances=8, epochs=2, n_hidden=8)
+#: ARCTIC words only, so the Festival-free fallback (mean durations) can time it too.
+TEXT = "Author of the danger trail."
+
+
+@pytest.fixture(scope="module")
+def demo_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    args = ["demo", "-o", str(out), "--quick", "--utterances", "8", "--epochs", "2", "--hidden", "8",
+            "--no-progress", "--jobs", "2", "--text", TEXT]
+    assert main(args) == 0
+    return out
+
+
+def _frames(path):
+    info = video_info(path)
+    return info.n_frames, info.width, info.height
+
+
+def test_demo_writes_corpus_run_metrics_and_videos(demo_dir, capsys):
+    summary = json.loads((demo_dir / "demo.json").read_text())
+    c = open_corpus(demo_dir / "corpus")
+    assert len(c) == 8 and summary["corpus"]["frames"] == c.n_frames
+    assert summary["training"]["n_epochs"] == 2 and summary["training"]["name"] == "FBB-8"
+    hist = json.loads((demo_dir / "run" / "train" / "history.json").read_text())
+    assert [h["epoch"] for h in hist] == [1, 2]
+    # metrics: the network and both baselines, finite where defined
+    rows = json.loads((demo_dir / "metrics.json").read_text())
+    assert set(rows) == {"FBB-8", "phone-state mean", "global mean"}
+    for name, r in rows.items():
+        for m in ("shape_rmse", "texture_rmse", "appearance_rmse"):
+            assert math.isfinite(r[m]) and r[m] > 0, (name, m)
+    assert rows["global mean"]["correlation"] is None
+    assert -1 <= rows["phone-state mean"]["correlation"] <= 1
+    # demo.mp4: one frame per frame of the held-out utterance, four panels side by side
+    u = c[summary["demo_video"]["utterance"]]
+    assert u.id in c.manifest["split"]["test"]
+    n, w, h = _frames(demo_dir / "demo.mp4")
+    assert n == u.n_frames == summary["demo_video"]["n_frames"]
+    assert w >= 4 * c.frame_size[0] and h > c.frame_size[1]
+    if summary["festival"]:
+        wave, sr = read_audio(demo_dir / "demo.mp4")
+        assert abs(len(wave) / sr - n / c.fps) < 0.1
+        tts = summary["tts_video"]
+        n_tts, w_tts, _ = _frames(demo_dir / "tts.mp4")
+        assert n_tts == tts["n_frames"] > 10 and w_tts == c.frame_size[0]
+    else:
+        assert summary["tts_video"] is None
+
+
+def test_train_resumes_a_finished_run_without_training(demo_dir):
+    s = QUICK
+    before = np.load(demo_dir / "run" / "model.npz")
+    res = train(demo_dir / "corpus", demo_dir / "run", topology=s.topology, n_hidden=s.n_hidden,
+                batch_size=s.batch_size, epochs=s.epochs, patience=s.patience, seed=s.seed,
+                aam_params=s.aam_params, aam_sample=s.aam_sample, progress=False)
+    assert res.n_epochs == 2 and len(res.history) == 2
+    after = np.load(res.model_path)
+    for k in before.files:
+        if k.startswith("param/"):
+            np.testing.assert_array_equal(before[k], after[k])
+
+
+def test_train_refuses_a_run_directory_with_other_settings(demo_dir):
+    with pytest.raises(TrainingError, match="other settings.*n_hidden"):
+        train(demo_dir / "corpus", demo_dir / "run", n_hidden=4, aam_params=QUICK.aam_params,
+              aam_sample=QUICK.aam_sample, epochs=1, progress=False)
+
+
+def test_train_with_given_aam_and_sgd_then_evaluate(demo_dir, tmp_path):
+    res = train(demo_dir / "corpus", tmp_path / "run2", topology="FB", n_hidden=4, optimizer="sgd", lr=1e-5,
+                epochs=1, aam=demo_dir / "run" / "aam.npz", progress=False)
+    model, aam = load_run(tmp_path / "run2")
+    assert model.net.config["topology"] == "FB" and res.name == "FB-4"
+    rows = evaluate(model, aam, demo_dir / "corpus", "valid", baselines=False)
+    assert list(rows) == ["FB-4"] and rows["FB-4"]["n_utterances"] == 1
+    # features of a split are what the network sees: L (T, 3K+3), V (T, n_a)
+    ids, Ls, Vs = features(demo_dir / "corpus", aam, "valid")
+    assert Ls[0].shape == (Vs[0].shape[0], model.net.config["n_in"]) and Vs[0].shape[1] == aam.n_appearance_
+    V_hat = predict(model, Ls)
+    assert V_hat[0].shape == Vs[0].shape and V_hat[0].dtype == np.float64
+
+
+def test_synthesize_from_text(demo_dir, tmp_path):
+    model, aam = load_run(demo_dir / "run")
+    c = open_corpus(demo_dir / "corpus")
+    bg = c.split("train")[0]
+    r = synthesize(model, aam, TEXT, bg, tmp_path / "hello.mp4")
+    n, w, h = _frames(r.path)
+    assert n == r.n_frames == frame_count(r.alignment, c.fps) == len(r.V)
+    assert (w, h) == tuple(c.frame_size) and r.V.shape[1] == aam.n_appearance_
+    assert r.audio == festival_available()
+    if r.audio:
+        wave, sr = read_audio(r.path)
+        assert abs(len(wave) / sr - n / c.fps) < 0.1
+
+
+def test_synthesize_natural_alignment_side_by_side_with_truth(demo_dir, tmp_path):
+    model, aam = load_run(demo_dir / "run")
+    c = open_corpus(demo_dir / "corpus")
+    u = c.split("test")[0]
+    r = synthesize(model, aam, u.alignment, c.split("train")[0], tmp_path / "nat.mp4", audio=u.audio,
+                   truth=u.video, captions=["recorded", "FBB-8"])
+    n, w, _ = _frames(r.path)
+    assert n == u.n_frames == frame_count(read_alignment(u.alignment), c.fps)
+    assert w >= 2 * c.frame_size[0]
+
+
+def test_synthesize_refuses_an_aam_the_model_was_not_trained_with(demo_dir, tmp_path):
+    from talkinghead.aam import AAM
+    from talkinghead.video import read_frames
+
+    model, _ = load_run(demo_dir / "run")
+    u = open_corpus(demo_dir / "corpus").split("train")[0]
+    other = AAM.build(iter(read_frames(u.video, max_frames=20)), u.load_landmarks()[:20], n_shape=2,
+                      n_texture=3, n_appearance=0.98)
+    with pytest.raises(AAMError, match="AAM"):
+        synthesize(model, other, TEXT, u, tmp_path / "x.mp4")
+    assert not (tmp_path / "x.mp4").exists()
+
+
+def test_cli_evaluate_json_and_errors(demo_dir, tmp_path, capsys):
+    capsys.readouterr()
+    assert main(["evaluate", str(demo_dir / "run"), "--json", "-o", str(tmp_path / "m.json")]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed == json.loads((tmp_path / "m.json").read_text())
+    assert set(printed) == {"FBB-8", "phone-state mean", "global mean"}
+    # a directory without a model: one readable error line, exit status 2
+    assert main(["evaluate", str(tmp_path)]) == 2
+    assert "no model.npz" in capsys.readouterr().err
+    with pytest.raises(ModelFileError):
+        load_run(tmp_path)
+
+
+def test_cli_synthesize_default_background_and_params(demo_dir, tmp_path, capsys):
+    run = tmp_path / "run"
+    shutil.copytree(demo_dir / "run", run)
+    out, params = tmp_path / "cli.mp4", tmp_path / "V.npy"
+    assert main(["synthesize", str(run), "--text", TEXT, "--tts", "durations", "-o", str(out),
+                 "--save-params", str(params)]) == 0
+    V = np.load(params)
+    assert _frames(out)[0] == len(V) and "without audio" in capsys.readouterr().out
