@@ -252,7 +252,7 @@ def _measure(fn) -> dict:
 
 
 def bench_build(clips, n: int, seed: int, n_texture: int, methods=("em", "exact"), exact_limit_gb: float = 6.0,
-                peer_frames: int = 0, tmp_dir=None, em_tol: float = 1e-4, em_max_iter: int = 30) -> dict:
+                peer_frames: int = 0, tmp_dir=None, em_tol: float = 1e-6, em_max_iter: int = 30) -> dict:
     """Time and peak memory of building from ``n`` synthetic 720x576 frames."""
     from talkinghead.aam.model import AAM
 
@@ -321,7 +321,7 @@ def add_arguments(p) -> None:
     p.add_argument("--n-texture", type=int, default=100)
     p.add_argument("--no-peers", action="store_true", help="skip menpo / scikit-image")
     p.add_argument("--threads", type=int, default=1, help="BLAS / OpenCV threads outside (a) ((a) always uses 1)")
-    p.add_argument("--em-tol", type=float, default=1e-4, help="EM-PCA stopping tolerance for (b)")
+    p.add_argument("--em-tol", type=float, default=1e-6, help="EM-PCA stopping tolerance for (b)")
     p.add_argument("--em-max-iter", type=int, default=30, help="EM-PCA iteration cap for (b)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--tmp-dir", default=None)

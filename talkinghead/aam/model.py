@@ -107,7 +107,7 @@ class AAM:
                  model_group: str = "lower_face", pose_group: str = "stable", shape_energy: float = 0.99,
                  texture_energy: float = 0.87, appearance_energy: float = 0.98, margin: float = 4.0,
                  scale: float = 1.0, texture_method: str = "auto", exact_max_bytes: int = 1 << 30,
-                 em_max_iter: int = 30, em_tol: float = 1e-4, em_oversample: int = 20, em_init_rows: int = 400,
+                 em_max_iter: int = 30, em_tol: float = 1e-6, em_oversample: int = 20, em_init_rows: int = 400,
                  chunk: int = 128, seed: int = 0, tmp_dir=None, max_outside: float = 0.0, progress: bool = False):
         self.n_shape = n_shape
         self.n_texture = n_texture

@@ -237,7 +237,7 @@ def _orthonormalise(c: np.ndarray) -> np.ndarray:
 def em_pca(source: RowStore, n_components: int, mean, total_variance: float | None = None,
            oversample: int = 10, max_iter: int = 50, tol: float = 1e-7, init=None,
            rng: np.random.Generator | None = None, chunk: int = 256, energy=None,
-           progress=None, dtype=np.float32) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+           progress=None, dtype=np.float32, criterion: str = "captured") -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """Streaming EM-PCA (Roweis 1998, zero-noise limit) with a Rayleigh–Ritz finish.
 
     With ``Y (n, D)`` the centred rows and ``C (D, k)`` the current basis, one
@@ -247,13 +247,19 @@ def em_pca(source: RowStore, n_components: int, mean, total_variance: float | No
     * M-step   ``C_new = Yᵀ X (XᵀX)⁻¹``       (Roweis Eq. 5b)
 
     accumulating only ``Yᵀ X (D, k)`` and ``XᵀX (k, k)``, so memory is
-    ``O(D k + n k)``.  ``C`` is re-orthonormalised (QR) after each M-step, which
-    leaves its column space — all EM-PCA defines — unchanged.  Because ``CᵀC = I``,
+    ``O(D k + n k)``.  ``C`` is re-orthonormalised (Cholesky-QR2) after each M-step,
+    which leaves its column space — all EM-PCA defines — unchanged.  Because ``CᵀC = I``,
     ``XᵀX = Cᵀ YᵀY C`` is the Rayleigh quotient of the covariance in the current
     subspace: its eigenvectors rotate ``C`` to the principal axes and its eigenvalues
-    are their variances (times ``n - 1``), which also gives the stopping rule (relative
-    change of the leading ``n_components`` variances below ``tol``).
+    are their variances (times ``n - 1``).  They also give the stopping rule:
+    ``criterion="captured"`` stops when the variance captured by the kept
+    ``n_components`` changes by less than ``tol`` (relative) between iterations — the
+    reconstruction error has stopped improving; ``"each"`` waits until every kept
+    variance has (much stricter: the last components, whose neighbours have nearly equal
+    variance, rotate among themselves for many more iterations).
     ``oversample`` extra directions speed convergence of the last kept ones.
+    ``info["history"]`` holds ``[max relative change of a kept variance, captured
+    variance]`` per iteration.
 
     ``n_components`` is the maximum kept; ``energy`` (a fraction) may cut it
     further using ``total_variance``.  ``init (D, k')`` seeds the basis (e.g. exact
@@ -264,6 +270,8 @@ def em_pca(source: RowStore, n_components: int, mean, total_variance: float | No
     precision of the two big products (float32: ~2x faster, variances good to ~1e-6
     relative; float64 for tight comparisons); accumulators are always float64.
     """
+    if criterion not in ("captured", "each"):
+        raise AAMError(f"criterion must be 'captured' or 'each', got {criterion!r}")
     d, n = source.n_cols, source.n_rows
     if n < 2:
         raise AAMError("EM-PCA needs at least 2 samples")
@@ -300,8 +308,13 @@ def em_pca(source: RowStore, n_components: int, mean, total_variance: float | No
         lead = evals[:k_keep] / (n - 1)
         if progress is not None:
             progress(it)
-        change = np.inf if prev is None else float(np.max(np.abs(lead - prev) / np.maximum(lead, 1e-300)))
-        log.info("EM-PCA iteration %d: leading variance %.6g, relative change %.3g", it, lead[0], change)
+        each = np.inf if prev is None else float(np.max(np.abs(lead - prev) / np.maximum(lead, 1e-300)))
+        captured = float(lead.sum())
+        change_captured = np.inf if prev is None else abs(captured - prev.sum()) / max(captured, 1e-300)
+        change = change_captured if criterion == "captured" else each
+        info.setdefault("history", []).append([each, captured])
+        log.info("EM-PCA iteration %d: captured variance %.8g (relative change %.3g), max relative change of "
+                 "one variance %.3g", it, captured, change_captured, each)
         info["iterations"] = it
         if change < tol:
             info["converged"] = True

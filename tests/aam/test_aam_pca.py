@@ -68,17 +68,22 @@ def test_em_pca_equals_exact_on_separated_spectrum(rng):
     mean, comps, var = pca_exact(x.astype(np.float64), 8)
     ec, ev, eparams, info = em_pca(store, 8, store.mean(), total_variance=store.total_variance(),
                                    tol=1e-12, max_iter=300, rng=np.random.default_rng(0), chunk=64,
-                                   dtype=np.float64)
+                                   dtype=np.float64, criterion="each")
     assert info["converged"] and info["iterations"] > 2
     assert principal_angles(ec, comps).max() < 1e-6
     np.testing.assert_allclose(ev, var, rtol=1e-10)
     np.testing.assert_allclose(np.abs(ec.T @ comps), np.eye(8), atol=1e-6)
     # the default float32 products: same subspace, variances to ~1e-6
-    ec32, ev32, _, info32 = em_pca(store, 8, store.mean(), tol=1e-6, rng=np.random.default_rng(1))
+    ec32, ev32, _, info32 = em_pca(store, 8, store.mean(), tol=1e-6, rng=np.random.default_rng(1), criterion="each")
     assert info32["converged"]
     assert principal_angles(ec32, comps).max() < 1e-3
     np.testing.assert_allclose(ev32, var, rtol=1e-5)
     np.testing.assert_allclose(np.abs(eparams), np.abs((x - mean) @ comps), rtol=1e-3, atol=1e-3)
+    # the default stopping rule (captured variance) stops earlier, at the same subspace to ~1e-3
+    ecc, evc, _, infoc = em_pca(store, 8, store.mean(), tol=1e-10, rng=np.random.default_rng(0), dtype=np.float64)
+    assert infoc["converged"] and infoc["iterations"] <= info["iterations"]
+    assert principal_angles(ecc, comps).max() < 1e-3
+    np.testing.assert_allclose(evc.sum(), var.sum(), rtol=1e-9)
     # an energy fraction cuts the kept set
     ec2, ev2, _, _ = em_pca(store, 8, store.mean(), total_variance=store.total_variance(), energy=0.5,
                             tol=1e-6, rng=np.random.default_rng(0))
@@ -96,7 +101,7 @@ def test_em_pca_on_real_grid_textures(grid_bbaf2n):
     data = np.concatenate(list(store.iter_chunks(75, dtype=np.float64)))
     _, comps, var = pca_exact(data, 5)
     ec, ev, _, info = em_pca(store, 5, store.mean(), oversample=10, tol=1e-12, max_iter=500,
-                             rng=np.random.default_rng(3), dtype=np.float64)
+                             rng=np.random.default_rng(3), dtype=np.float64, criterion="each")
     assert info["converged"], info
     assert principal_angles(ec, comps).max() < 1e-5
     np.testing.assert_allclose(ev, var, rtol=1e-9)
