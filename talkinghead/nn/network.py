@@ -217,16 +217,23 @@ class Network:
             raise NetworkError(f"no {what} sequences given")
         return out
 
-    def predict(self, list_of_X, batch_size: int = 64) -> list[np.ndarray]:
+    def predict(self, list_of_X, batch_size: int = 16) -> list[np.ndarray]:
         """Synthesis: a list of ``(T_k, n_in)`` label sequences -> list of ``(T_k, n_out)`` outputs.
-        Sequences are padded in batches of ``batch_size``; results do not depend on the batching."""
+
+        Sequences are sorted by length and padded in batches of ``batch_size`` (less padding, bounded
+        memory); results come back in the input order and do not depend on the batching."""
         xs = self._check_seqs(list_of_X, self.n_in, "input")
-        out = []
-        for start in range(0, len(xs), batch_size):
-            X, mask = Fn.pad_batch(xs[start : start + batch_size], dtype=self.dtype)
+        if int(batch_size) < 1:
+            raise NetworkError(f"batch_size must be a positive integer, got {batch_size!r}")
+        order = sorted(range(len(xs)), key=lambda k: xs[k].shape[0])
+        out: list = [None] * len(xs)
+        for start in range(0, len(xs), int(batch_size)):
+            idx = order[start : start + int(batch_size)]
+            X, mask = Fn.pad_batch([xs[k] for k in idx], dtype=self.dtype)
             Y = self.forward(X, mask)
-            out.extend(Fn.unpad(Y, mask))
-        self._drop_caches()
+            for k, y in zip(idx, Fn.unpad(Y, mask)):
+                out[k] = y
+            self._drop_caches()
         return out
 
     def loss_and_grad(self, list_of_X, list_of_Y) -> tuple[float, dict]:
