@@ -9,7 +9,8 @@ written last, so a corpus directory without ``corpus.json`` is an unfinished one
 
 :func:`synthesize_corpus` is ``talkinghead corpus synth``: the ARCTIC part-A
 prompts spoken by the built-in :class:`~talkinghead.corpus.synthetic.SyntheticSpeaker`,
-in parallel worker processes (rendering and Festival both run inside the workers).
+in parallel worker processes (rendering and Festival both run inside the workers;
+Festival once per chunk of prompts, see :func:`festival_batch`).
 """
 
 from __future__ import annotations
@@ -106,23 +107,78 @@ def _init_worker(options: dict) -> None:
     _WORKER["options"] = options
 
 
-def _synth_one(index: int, utt_id: str, text: str) -> dict:
-    """Worker: timings (+ audio) for one prompt, trajectory, frames, files.  Returns the entry."""
+def festival_batch(texts: Sequence[str], timeout: float = 600.0) -> list:
+    """Synthesise several texts in ONE Festival process: ``[(wave, sr, Alignment), ...]``.
+
+    Same output as calling :func:`talkinghead.labels.festival` per text (the phone
+    segments are identical; no word tier), built from its pieces
+    (:func:`talkinghead.labels.tts.festival_script` per text, each into its own
+    directory, read back with the labels readers), but the voice is loaded once:
+    ~0.15 s per prompt instead of ~0.45 s.
+    """
+    import subprocess
+    import tempfile
+
+    from talkinghead.errors import MissingDependencyError, TTSError
+    from talkinghead.labels import Alignment
+    from talkinghead.labels.readers import decode_text, parse_xlabel
+    from talkinghead.labels.tts import INSTALL_HINT, festival_executable, festival_script, read_wav
+
+    exe = festival_executable()
+    if exe is None:
+        raise MissingDependencyError("festival", "audio for the synthetic speaker", INSTALL_HINT)
+    out = []
+    with tempfile.TemporaryDirectory(prefix="talkinghead-festival-batch-") as tmp:
+        tmp = Path(tmp)
+        dirs = []
+        parts = []
+        for i, text in enumerate(texts):
+            d = tmp / f"u{i:04d}"
+            d.mkdir()
+            dirs.append(d)
+            parts.append(festival_script(text, d))
+        script = tmp / "batch.scm"
+        script.write_text("\n".join(parts), encoding="utf-8")
+        try:
+            proc = subprocess.run([exe, "-b", str(script)], capture_output=True, text=True, timeout=timeout, cwd=tmp)
+        except subprocess.TimeoutExpired:
+            raise TTSError(f"festival did not finish {len(texts)} prompts within {timeout} s") from None
+        for text, d in zip(texts, dirs):
+            if not (d / "out.wav").exists() or not (d / "out.segs").exists():
+                err = (proc.stderr + proc.stdout).strip()
+                raise TTSError(f"festival failed on {text[:40]!r} (exit {proc.returncode}): {err[-400:]}")
+            wave, sr = read_wav(d / "out.wav")
+            segs = parse_xlabel(decode_text((d / "out.segs").read_bytes(), d / "out.segs"), None)
+            out.append((wave, sr, Alignment(segs.segments)))
+    return out
+
+
+def _synth_chunk(items: Sequence[tuple[int, str, str]]) -> list[dict]:
+    """Worker: one Festival run for a chunk of prompts, then trajectory, frames and files of each."""
     from talkinghead.corpus.arctic import arctic_alignments
+
+    opts = _WORKER["options"]
+    t0 = time.perf_counter()
+    if opts["festival"]:
+        spoken = festival_batch([text for _, _, text in items])
+    else:
+        spoken = [(None, None, arctic_alignments()[uid]) for _, uid, _ in items]
+    tts = (time.perf_counter() - t0) / max(len(items), 1)
+    entries = []
+    for (index, uid, text), (wave, sr, alignment) in zip(items, spoken):
+        entry = _synth_one(index, uid, text, alignment, None if wave is None else (wave, sr))
+        entry["timing_s"]["tts"] = round(tts, 3)
+        entries.append(entry)
+    return entries
+
+
+def _synth_one(index: int, utt_id: str, text: str, alignment, audio) -> dict:
+    """Trajectory, frames and files of one utterance whose timings (and audio) are known."""
     from talkinghead.corpus.synthetic import utterance_rng
 
     opts = _WORKER["options"]
     speaker = _WORKER["speaker"]
     root = Path(opts["root"])
-    audio = None
-    t0 = time.perf_counter()
-    if opts["festival"]:
-        from talkinghead.labels import festival
-
-        wave, sr, alignment = festival(text)
-        audio = (wave, sr)
-    else:
-        alignment = arctic_alignments()[utt_id]
     t1 = time.perf_counter()
     utt = speaker.trajectory(alignment, rng=utterance_rng(opts["seed"], index))
     entry = write_utterance(root, utt_id, speaker.frames(utt), utt.landmarks, alignment, opts["fps"],
@@ -134,7 +190,7 @@ def _synth_one(index: int, utt_id: str, text: str) -> dict:
               "style": {k: float(v) for k, v in vars(utt.style).items()}, "index": index,
               "seed": opts["seed"]})
     entry["truth"] = f"truth/{utt_id}.npz"
-    entry["timing_s"] = {"tts": round(t1 - t0, 3), "render": round(time.perf_counter() - t1, 3)}
+    entry["timing_s"] = {"render": round(time.perf_counter() - t1, 3)}
     return entry
 
 
@@ -147,7 +203,7 @@ def _params_names():
 def synthesize_corpus(root, n_utterances: int | None = None, seed: int = 0, use_festival="auto",
                       jobs: int | None = None, fps: float = 25.0, video_format: str = "mp4", crf: int = 18,
                       head_motion: bool = True, blinks: bool = True, overwrite: bool = False,
-                      ids: Sequence[str] | None = None, progress: bool = True) -> dict:
+                      ids: Sequence[str] | None = None, progress: bool = True, chunk: int | None = None) -> dict:
     """Generate the built-in speaker's corpus at ``root``; returns the manifest.
 
     Parameters
@@ -161,6 +217,10 @@ def synthesize_corpus(root, n_utterances: int | None = None, seed: int = 0, use_
         slt alignments give identical timings and there is no audio.
     jobs : int or None
         Worker processes (default: the number of CPUs).
+    chunk : int or None
+        Prompts per worker task: one Festival process synthesises a whole chunk
+        (:func:`festival_batch`), which loads the voice once.  Default
+        ``min(8, ceil(n / (4 · jobs)))`` keeps every worker busy.
     """
     from talkinghead.corpus.arctic import arctic_prompts
     from talkinghead.corpus.synthetic import FACE_IMAGE, SpeakerFace
@@ -198,17 +258,20 @@ def synthesize_corpus(root, n_utterances: int | None = None, seed: int = 0, use_
     t0 = time.perf_counter()
     entries = []
     bar = _progress(len(items), progress)
+    if chunk is None:
+        chunk = min(8, max(1, -(-len(items) // (4 * jobs))))
+    chunks = [[(i, uid, text) for i, (uid, text) in items[k:k + chunk]] for k in range(0, len(items), chunk)]
     if jobs == 1:
         _init_worker(options)
-        for i, (uid, text) in items:
-            entries.append(_synth_one(i, uid, text))
-            bar.update(1)
+        for c in chunks:
+            entries.extend(_synth_chunk(c))
+            bar.update(len(c))
     else:
         with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker, initargs=(options,)) as pool:
-            futures = [pool.submit(_synth_one, i, uid, text) for i, (uid, text) in items]
+            futures = {pool.submit(_synth_chunk, c): len(c) for c in chunks}
             for fut in as_completed(futures):
-                entries.append(fut.result())
-                bar.update(1)
+                entries.extend(fut.result())
+                bar.update(futures[fut])
     bar.close()
     elapsed = time.perf_counter() - t0
     face = SpeakerFace.builtin()

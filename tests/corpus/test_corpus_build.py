@@ -86,6 +86,16 @@ def test_with_festival_audio(tmp_path):
     wave, sr = read_wav(u.audio)
     assert abs(len(wave) / sr - u.n_frames / c.fps) < 0.1
     assert m["source"]["festival"] is True
+    # the batch runner gives the same timings as labels.festival, one call per text
+    from talkinghead.corpus.build import festival_batch
+    from talkinghead.labels import festival
+
+    texts = ["Not at this particular case, Tom.", "The 29th very foggy."]
+    batch = festival_batch(texts)
+    for text, (wave, sr, al) in zip(texts, batch):
+        w1, sr1, al1 = festival(text)
+        assert sr == sr1 and len(wave) == len(w1)
+        assert [(s.start, s.end, s.phone) for s in al.segments] == [(s.start, s.end, s.phone) for s in al1.segments]
 
 
 def test_frames_directory_format(tmp_path):
