@@ -30,7 +30,7 @@ import cv2
 import numpy as np
 
 from talkinghead.aam.landmarks import IBUG68, LandmarkScheme, validate_landmarks
-from talkinghead.aam.pca import RowStore, choose_n_components, em_pca, pca_exact
+from talkinghead.aam.pca import AffineRows, RowStore, choose_n_components, em_pca, pca_exact
 from talkinghead.aam.procrustes import Similarity, _align_batch, generalized_procrustes, similarity_align
 from talkinghead.aam.warp import PiecewiseAffineWarp, triangulate, warp_maps
 from talkinghead.errors import AAMError, LandmarkError
@@ -80,6 +80,12 @@ class AAM:
         Pixels between the mean shape's bounding box and the reference image border.
     scale : float
         Reference size relative to the training frames' mean face size.
+    photometric : "none" | "channel"
+        Optional photometric normalisation of each texture before the texture PCA:
+        ``"channel"`` maps each colour channel to the training set's average channel mean
+        and standard deviation, ``t' = (t - μ_i) σ̄ / σ_i + μ̄`` (per frame i, per channel),
+        so lighting changes between clips do not use up texture modes; reconstructed
+        textures are then in that average lighting.
     texture_method : "auto" | "exact" | "em"
         Texture PCA: exact Gram eigen-decomposition, streaming EM-PCA, or exact when
         the texture matrix fits in ``exact_max_bytes``.
@@ -106,7 +112,7 @@ class AAM:
     def __init__(self, n_shape=66, n_texture=100, n_appearance=87, scheme: LandmarkScheme = IBUG68,
                  model_group: str = "lower_face", pose_group: str = "stable", shape_energy: float = 0.99,
                  texture_energy: float = 0.87, appearance_energy: float = 0.98, margin: float = 4.0,
-                 scale: float = 1.0, texture_method: str = "auto", exact_max_bytes: int = 1 << 30,
+                 scale: float = 1.0, photometric: str = "none", texture_method: str = "auto", exact_max_bytes: int = 1 << 30,
                  em_max_iter: int = 30, em_tol: float = 1e-6, em_oversample: int = 20, em_init_rows: int = 400,
                  chunk: int = 128, seed: int = 0, tmp_dir=None, max_outside: float = 0.0, progress: bool = False):
         self.n_shape = n_shape
@@ -120,6 +126,7 @@ class AAM:
         self.appearance_energy = appearance_energy
         self.margin = margin
         self.scale = scale
+        self.photometric = photometric
         self.texture_method = texture_method
         self.exact_max_bytes = exact_max_bytes
         self.em_max_iter = em_max_iter
@@ -174,11 +181,20 @@ class AAM:
         self._fit_shape(shapes)
         self.triangles_ = triangulate(self.mean_shape_)
         self.warp_ = PiecewiseAffineWarp(self.mean_shape_, self.triangles_, self.reference_size_)
+        if self.photometric not in ("none", "channel"):
+            raise AAMError(f"photometric must be 'none' or 'channel', got {self.photometric!r}")
         store = RowStore(3 * self.warp_.n_pixels, directory=self.tmp_dir,
                          in_memory=len(chosen) * 3 * self.warp_.n_pixels <= (64 << 20))
         try:
-            self._collect_textures(frames, lm, chosen, store)
-            tex_params = self._fit_texture(store, rng)
+            stats = self._collect_textures(frames, lm, chosen, store)
+            source = store
+            if self.photometric == "channel":
+                mu, sd = stats[:, 0], stats[:, 1]
+                self.photometric_mean_ = mu.mean(axis=0)
+                self.photometric_std_ = sd.mean(axis=0)
+                gain = self.photometric_std_ / sd
+                source = AffineRows(store, gain, self.photometric_mean_ - mu * gain, chunk=max(self.chunk, 256))
+            tex_params = self._fit_texture(source, rng)
         finally:
             store.close()
         shape_params = (shapes.reshape(len(shapes), -1) - self._shape_mean_vec()) @ self.shape_components_
@@ -224,6 +240,7 @@ class AAM:
         want[chosen] = True
         lower = self.model_indices_
         seen = 0
+        stats = []
         for t, img in enumerate(_tqdm(frames, self.progress, desc="AAM textures", unit="frame", total=len(lm))):
             seen = t + 1
             if t >= len(lm):
@@ -232,11 +249,15 @@ class AAM:
                 continue
             img = _check_image(img, f"frame {t}")
             validate_landmarks(lm[t], image_size=img.shape[:2], where=f"frame {t}", margin=self.max_outside)
-            store.append(self.warp_.sample(img, lm[t, lower]).reshape(-1))
+            tex = self.warp_.sample(img, lm[t, lower])
+            store.append(tex.reshape(-1))
+            if self.photometric != "none":
+                stats.append(_channel_stats(tex))
         if seen != len(lm):
             raise AAMError(f"the video has {seen} frames but there are {len(lm)} landmark frames")
+        return np.asarray(stats).reshape(-1, 2, 3)
 
-    def _fit_texture(self, store: RowStore, rng) -> np.ndarray:
+    def _fit_texture(self, store, rng) -> np.ndarray:
         """Texture PCA (Eqs. 4–5): exact for small data, else streaming EM-PCA.  Returns the
         training frames' texture parameters ``(n, n_t)``."""
         n, d = store.n_rows, store.n_cols
@@ -364,9 +385,20 @@ class AAM:
                                 where="landmarks", margin=self.max_outside)
         return self.warp_.sample(img, lm[self.model_indices_])
 
+    def normalise_texture(self, texture) -> np.ndarray:
+        """The photometric normalisation applied before the texture model: ``(..., P, 3)`` ->
+        float32, ``(t - μ) σ̄ / σ + μ̄`` per channel (``photometric="channel"``), else unchanged."""
+        t = np.asarray(texture, dtype=np.float32)
+        if getattr(self, "photometric", "none") == "none":
+            return t
+        mu = t.mean(axis=-2, keepdims=True)
+        sd = np.maximum(t.std(axis=-2, keepdims=True), 1e-3)
+        return ((t - mu) * (self.photometric_std_.astype(np.float32) / sd)
+                + self.photometric_mean_.astype(np.float32))
+
     def texture_params(self, image, landmarks) -> np.ndarray:
-        """``b_t = P_tᵀ (t - t̄)`` (Eq. 5) -> ``(n_t,)``."""
-        t = self.sample_texture(image, landmarks).reshape(-1).astype(np.float32)
+        """``b_t = P_tᵀ (t - t̄)`` (Eq. 5) of the (normalised) texture -> ``(n_t,)``."""
+        t = self.normalise_texture(self.sample_texture(image, landmarks)).reshape(-1)
         return (t @ self.texture_components_).astype(np.float64) - self._tex_offset
 
     def appearance_from_params(self, b_s, b_t) -> np.ndarray:
@@ -402,9 +434,9 @@ class AAM:
 
         def flush():
             k = len(batch)
-            tex = self.warp_.sample_batch(batch, lm[start:start + k, lower]).reshape(k, -1)
+            tex = self.warp_.sample_batch(batch, lm[start:start + k, lower])
             out[start:start + k] = self.appearance_from_params(bs[start:start + k],
-                                                               self._tex_batch(tex.astype(np.float32)))
+                                                               self._tex_batch(self.normalise_texture(tex)))
             batch.clear()
             return start + k
 
@@ -423,7 +455,8 @@ class AAM:
         return out
 
     def _tex_batch(self, textures32: np.ndarray) -> np.ndarray:
-        return (textures32 @ self.texture_components_).astype(np.float64) - self._tex_offset
+        t = textures32.reshape(len(textures32), -1)
+        return (t @ self.texture_components_).astype(np.float64) - self._tex_offset
 
     # ------------------------------------------------------------------ reconstruction
 
@@ -486,6 +519,9 @@ class AAM:
             "model_indices": self.model_indices_,
             "pose_indices": self.pose_indices_,
         }
+        if self.photometric != "none":
+            arrays["photometric_mean"] = self.photometric_mean_
+            arrays["photometric_std"] = self.photometric_std_
         meta = {
             "format": FORMAT,
             "version": VERSION,
@@ -502,7 +538,7 @@ class AAM:
             "texture_info": getattr(self, "texture_info_", {}),
             "params": {k: getattr(self, k) for k in ("n_shape", "n_texture", "n_appearance", "shape_energy",
                                                      "texture_energy", "appearance_energy", "margin", "scale",
-                                                     "texture_method", "seed", "max_outside")},
+                                                     "photometric", "texture_method", "seed", "max_outside")},
         }
         save_npz(path, arrays, meta)
 
@@ -535,6 +571,9 @@ class AAM:
             self.texture_total_variance_ = float(meta["texture_total_variance"])
             self.n_frames_ = int(meta["n_frames"])
             self.texture_info_ = meta.get("texture_info", {})
+            if self.photometric != "none":
+                self.photometric_mean_ = arrays["photometric_mean"]
+                self.photometric_std_ = arrays["photometric_std"]
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelFileError(f"incomplete AAM file (missing or bad {exc})", path) from exc
         self.warp_ = PiecewiseAffineWarp(self.mean_shape_, self.triangles_, self.reference_size_)
@@ -561,6 +600,12 @@ def _align_batch_to(src_pts: np.ndarray, target: np.ndarray, carry: np.ndarray) 
     cc = carry - mu
     z = a[:, None] * (cc[..., 0] + 1j * cc[..., 1])
     return np.stack([z.real, z.imag], axis=-1) + tmu
+
+
+def _channel_stats(texture: np.ndarray) -> np.ndarray:
+    """Per-channel mean and standard deviation ``(2, 3)`` of a texture ``(P, 3)`` (std >= 1e-3)."""
+    t = texture.astype(np.float64)
+    return np.stack([t.mean(axis=0), np.maximum(t.std(axis=0), 1e-3)])
 
 
 def _check_image(img, where: str) -> np.ndarray:

@@ -27,7 +27,7 @@ from talkinghead.errors import AAMError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["choose_n_components", "pca_exact", "em_pca", "principal_angles", "RowStore", "PCA"]
+__all__ = ["choose_n_components", "pca_exact", "em_pca", "principal_angles", "RowStore", "AffineRows", "PCA"]
 
 
 def choose_n_components(variances, n_components, total_variance: float | None = None) -> int:
@@ -214,6 +214,66 @@ class RowStore:
 
     def __exit__(self, *exc):
         self.close()
+
+
+class AffineRows:
+    """A :class:`RowStore` seen through a per-row, per-channel affine map ``y = g_i x + h_i``.
+
+    Rows are pixel-major with ``n_channels`` interleaved channels; ``gain`` and ``bias``
+    are ``(n_rows, n_channels)``.  Used for photometric normalisation: the stored uint8
+    textures stay as sampled and the normalised rows are made chunk by chunk.  The mean
+    and total variance take one streaming pass at construction.
+    """
+
+    def __init__(self, store: RowStore, gain, bias, n_channels: int = 3, chunk: int = 256):
+        self.store = store
+        self.gain = np.asarray(gain, np.float64)
+        self.bias = np.asarray(bias, np.float64)
+        self.n_channels = int(n_channels)
+        if self.gain.shape != (store.n_rows, self.n_channels) or self.bias.shape != self.gain.shape:
+            raise AAMError(f"gain and bias must be ({store.n_rows}, {self.n_channels})")
+        self.n_rows, self.n_cols = store.n_rows, store.n_cols
+        s = np.zeros(self.n_cols)
+        ss = np.zeros(self.n_cols)
+        for block in self.iter_chunks(chunk, dtype=np.float64):
+            s += block.sum(axis=0)
+            ss += (block * block).sum(axis=0)
+        self._mean = s / max(self.n_rows, 1)
+        n = self.n_rows
+        self._total = float(((ss - s**2 / n) / (n - 1)).clip(min=0).sum()) if n > 1 else 0.0
+
+    def _apply(self, block: np.ndarray, start: int, dtype) -> np.ndarray:
+        c = len(block)
+        g = self.gain[start:start + c].astype(dtype)[:, None, :]
+        h = self.bias[start:start + c].astype(dtype)[:, None, :]
+        b3 = block.reshape(c, -1, self.n_channels)
+        b3 *= g
+        b3 += h
+        return block
+
+    def iter_chunks(self, chunk: int = 256, center=None, dtype=np.float32) -> Iterator[np.ndarray]:
+        """Like :meth:`RowStore.iter_chunks`, of the transformed rows."""
+        c32 = None if center is None else np.asarray(center, dtype=dtype)
+        start = 0
+        for block in self.store.iter_chunks(chunk, dtype=dtype):
+            block = self._apply(block, start, dtype)
+            start += len(block)
+            if c32 is not None:
+                block -= c32
+            yield block
+
+    def rows(self, indices) -> np.ndarray:
+        """Transformed rows at ``indices`` as float32 ``(len, n_cols)``."""
+        idx = np.asarray(indices, dtype=np.int64)
+        raw = self.store.rows(idx).astype(np.float32).reshape(len(idx), -1, self.n_channels)
+        return (raw * self.gain[idx, None, :].astype(np.float32) + self.bias[idx, None, :].astype(np.float32)
+                ).reshape(len(idx), -1)
+
+    def mean(self) -> np.ndarray:
+        return self._mean
+
+    def total_variance(self) -> float:
+        return self._total
 
 
 # --------------------------------------------------------------------------- EM-PCA

@@ -163,3 +163,33 @@ def test_bad_input_errors(grid_bbaf2n):
         aam.reconstruct(np.zeros(4))
     with pytest.raises(AAMError, match="not built"):
         AAM().project(frames[0], lm[0])
+
+
+def test_photometric_normalisation(tmp_path, grid_bbaf2n):
+    frames, lm = grid_bbaf2n
+    aam = AAM.build(iter(frames[:60]), lm[:60], n_shape=None, n_texture=None, n_appearance=None,
+                    photometric="channel")
+    f = frames[20]
+    tex = aam.normalise_texture(aam.sample_texture(f, lm[20]))
+    # normalised textures carry the training set's average channel statistics
+    np.testing.assert_allclose(tex.mean(0), aam.photometric_mean_, rtol=1e-4)
+    np.testing.assert_allclose(tex.std(0), aam.photometric_std_, rtol=1e-3)
+    _, rec = aam.reconstruct(aam.project(f, lm[20]))
+    np.testing.assert_allclose(rec, tex, atol=0.05)  # untruncated: exact in the normalised space
+    # a darker copy of the frame: the same texture parameters, unlike without normalisation
+    dark = np.clip(f.astype(float) * 0.7 + 10, 0, 255).round().astype(np.uint8)
+    plain = AAM.build(iter(frames[:60]), lm[:60], n_shape=5, n_texture=5, n_appearance=5)
+    norm = AAM.build(iter(frames[:60]), lm[:60], n_shape=5, n_texture=5, n_appearance=5, photometric="channel")
+    d_plain = np.linalg.norm(plain.texture_params(dark, lm[20]) - plain.texture_params(f, lm[20]))
+    d_norm = np.linalg.norm(norm.texture_params(dark, lm[20]) - norm.texture_params(f, lm[20]))
+    assert d_norm < 0.1 * d_plain
+    norm.save(tmp_path / "p.npz")
+    again = AAM.load(tmp_path / "p.npz")
+    np.testing.assert_allclose(again.project(dark, lm[20]), norm.project(dark, lm[20]), rtol=1e-9)
+    # the streaming path sees the same normalised rows
+    em = AAM.build(iter(frames[:60]), lm[:60], n_shape=5, n_texture=5, n_appearance=5, photometric="channel",
+                   texture_method="em", em_init_rows=10)
+    assert principal_angles(em.texture_components_, norm.texture_components_).max() < 1e-2
+    np.testing.assert_allclose(em.texture_mean_, norm.texture_mean_, atol=1e-6)
+    with pytest.raises(AAMError, match="photometric must be"):
+        AAM.build(iter(frames[:10]), lm[:10], photometric="histogram")
