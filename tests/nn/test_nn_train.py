@@ -284,3 +284,12 @@ def test_bad_training_data_is_reported():
         Trainer(progress=False).fit(net, xs, [ys[0][:-1], ys[1], ys[2]])
     with pytest.raises(NetworkError, match="patience"):
         Trainer(patience=0)
+
+
+def test_progress_bar_goes_to_stderr_and_can_be_disabled(capsys):
+    xs, ys = smoothing_task(13, 4)
+    Trainer(Adam(0.01), batch_size=2, max_epochs=2, progress=True).fit(_net(), xs, ys, xs, ys)
+    err = capsys.readouterr()
+    assert "training" in err.err and err.out == ""
+    Trainer(Adam(0.01), batch_size=2, max_epochs=2, progress=False).fit(_net(), xs, ys, xs, ys)
+    assert "training" not in capsys.readouterr().err
