@@ -20,7 +20,7 @@ from talkinghead.aam.landmarks import (
     write_pts,
 )
 from talkinghead.aam.model import AAM
-from talkinghead.aam.pca import PCA, RowStore, choose_n_components, em_pca, pca_exact, principal_angles
+from talkinghead.aam.pca import PCA, AffineRows, RowStore, choose_n_components, em_pca, pca_exact, principal_angles
 from talkinghead.aam.procrustes import Similarity, generalized_procrustes, procrustes, similarity_align
 from talkinghead.aam.warp import (
     PiecewiseAffineWarp,
@@ -33,6 +33,7 @@ from talkinghead.aam.warp import (
 
 __all__ = [
     "AAM",
+    "AffineRows",
     "IBUG68",
     "SCHEMES",
     "LandmarkScheme",

@@ -46,6 +46,8 @@ def register(subparsers) -> None:
     b.add_argument("--n-texture", type=_count_or_fraction, default=100, help="count, fraction or 'all' (100)")
     b.add_argument("--n-appearance", type=_count_or_fraction, default=87, help="count, fraction or 'all' (87)")
     b.add_argument("--texture-method", choices=("auto", "exact", "em"), default="auto")
+    b.add_argument("--photometric", choices=("none", "channel"), default="none",
+                   help="per-channel photometric normalisation of textures (default: none)")
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--tmp-dir", default=None, help="where to spool sampled textures (default: system temp)")
     b.set_defaults(func=_build)
@@ -77,7 +79,8 @@ def _build(args) -> int:
     frames = itertools.chain.from_iterable(_checked(iter_frames(f), len(lm), f) for f, lm in zip(args.frames, lms))
     aam = AAM.build(frames, np.concatenate(lms), sample=args.sample, n_shape=args.n_shape,
                     n_texture=args.n_texture, n_appearance=args.n_appearance,
-                    texture_method=args.texture_method, seed=args.seed, tmp_dir=args.tmp_dir, progress=True)
+                    texture_method=args.texture_method, photometric=args.photometric, seed=args.seed,
+                    tmp_dir=args.tmp_dir, progress=True)
     aam.save(args.output)
     print(f"{args.output}: {aam.n_frames_} frames, {aam.n_shape_} shape / {aam.n_texture_} texture / "
           f"{aam.n_appearance_} appearance components, {aam.n_pixels_} pixels "

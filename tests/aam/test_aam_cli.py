@@ -10,10 +10,10 @@ def test_build_show_project_commands(tmp_path, capsys):
     model = tmp_path / "aam.npz"
     rc = main(["aam", "build", "--frames", str(GRID / "bbaf2n.mpg"), "--landmarks", str(GRID / "bbaf2n"),
                "--frames", str(GRID / "lbax4n.mpg"), "--landmarks", str(GRID / "lbax4n"),
-               "-o", str(model), "--sample", "100", "--n-texture", "0.9"])
+               "-o", str(model), "--sample", "100", "--n-texture", "0.9", "--photometric", "channel"])
     assert rc == 0
     aam = AAM.load(model)
-    assert aam.n_frames_ == 100
+    assert aam.n_frames_ == 100 and aam.photometric == "channel"
     assert aam.texture_variances_.sum() >= 0.9 * aam.texture_total_variance_
     assert main(["aam", "show", str(model), "-o", str(tmp_path / "modes.png"), "--modes", "3"]) == 0
     img = read_image(tmp_path / "modes.png")
