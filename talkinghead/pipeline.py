@@ -221,7 +221,7 @@ def _run_settings(topology, n_hidden, opt, batch_size, patience, seed, labels_ke
 
 
 def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer="adam", lr: float | None = None,
-          momentum: float = 0.9, batch_size: int = 4, epochs: int = 50, patience: int = 8, seed: int = 0,
+          momentum: float = 0.9, batch_size: int = 8, epochs: int = 50, patience: int = 8, seed: int = 0,
           aam=None, aam_params: Mapping | None = None, aam_sample: int | None = 20000, labels=None,
           resume: bool = True, overwrite: bool = False, progress: bool = True) -> TrainResult:
     """Train the talking-head network of Section 4 on a corpus; write the run to ``out_dir``.
@@ -482,9 +482,9 @@ class DemoSettings:
     patience: int = 8
     n_hidden: int = 128
     topology: str = "FBB"
-    batch_size: int = 4
+    batch_size: int = 8
     optimizer: str = "adam"
-    lr: float | None = None
+    lr: float | None = 2e-3
     seed: int = 0
     aam_sample: int | None = 1000
     aam_params: dict = field(default_factory=lambda: {"n_shape": 0.99, "n_texture": 0.95, "n_appearance": 0.98})

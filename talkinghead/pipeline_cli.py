@@ -40,7 +40,7 @@ def register(subparsers) -> None:
                    help="adam (default) or sgd = momentum SGD of Eq. 11 (paper: lr 1e-6, momentum 0.9)")
     t.add_argument("--lr", type=float, default=None, help="learning rate (default: 1e-3 adam, 1e-6 sgd)")
     t.add_argument("--momentum", type=float, default=0.9, help="momentum for sgd (default 0.9)")
-    t.add_argument("--batch-size", type=int, default=4, help="utterances per minibatch (default 4)")
+    t.add_argument("--batch-size", type=int, default=8, help="utterances per minibatch (default 8)")
     t.add_argument("--epochs", type=int, default=50, help="maximum number of epochs (default 50)")
     t.add_argument("--patience", type=int, default=8, help="stop after this many epochs without improvement (R)")
     t.add_argument("--seed", type=int, default=0)
