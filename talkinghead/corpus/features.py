@@ -55,17 +55,22 @@ def aam_fingerprint(aam) -> str:
 
 @dataclass(frozen=True)
 class LabelSettings:
-    """How L is encoded (passed to :func:`talkinghead.labels.encode`)."""
+    """How L is encoded (passed to :func:`talkinghead.labels.encode`).
+
+    ``warn`` (default False) lets the encoder warn about phones shorter than a frame; over
+    hundreds of utterances those warnings are noise, and they do not change L.
+    """
 
     phone_set: str = "arpabet"
     states: str = "auto"
     features: tuple = ()
     keep_short_phones: bool = False
     tolerance: float = 0.2
+    warn: bool = False
 
     def encode_kwargs(self) -> dict:
         kw = {"phone_set": self.phone_set, "states": self.states, "keep_short_phones": self.keep_short_phones,
-              "tolerance": self.tolerance}
+              "tolerance": self.tolerance, "warn": self.warn}
         if self.features:
             kw["features"] = tuple(self.features)
         return kw
