@@ -333,8 +333,8 @@ def _scan_backward(dYs, sc):
     :func:`_multi_backward`.  Nothing of the forward pass is recomputed: the gates, tanh(c̃) and
     the states come from the cache.
     """
-    A, Hs, Cs, TC, Ct, M, full = sc["A"], sc["Hs"], sc["Cs"], sc["TC"], sc["Ct"], sc["M"], sc["full"]
-    W_hh, peep, reverse = sc["W_hh"], sc["peep"], sc["reverse"]
+    A, Cs, TC, Ct, M, full = sc["A"], sc["Cs"], sc["TC"], sc["Ct"], sc["M"], sc["full"]
+    W_hh, peep = sc["W_hh"], sc["peep"]
     T, _, K, B, H = A.shape
     dt = A.dtype
     Q = _gate_constants(H, dt, (K, B))[2]

@@ -41,7 +41,6 @@ def import_torch():
 def _module_class():
     torch = import_torch()
     nn = torch.nn
-    Fnn = torch.nn.functional
 
     class TorchNetwork(nn.Module):
         """torch twin of a talkinghead Network; ``forward(X (T, B, D), lengths=None) -> (T, B, n_out)``."""
@@ -64,13 +63,13 @@ def _module_class():
             self.layers = nn.ModuleList(layers)
 
         def forward(self, X, lengths=None):
-            T, B = X.shape[0], X.shape[1]
+            T = X.shape[0]
             mask = None
             if lengths is not None:
                 lengths = torch.as_tensor(lengths, dtype=torch.int64, device="cpu")
                 mask = (torch.arange(T)[:, None] < lengths[None, :]).to(X.dtype)[..., None]   # (T, B, 1)
             H = X
-            for k, (letter, layer) in enumerate(zip(self.th_config["topology"] + "O", self.layers)):
+            for letter, layer in zip(self.th_config["topology"] + "O", self.layers):
                 if letter == "F":
                     H = self._act(layer(H))
                 elif letter == "O":

@@ -1,15 +1,27 @@
 """Exact torch interop (talkinghead.nn.interop): same outputs and ALL parameter gradients as torch,
 to 1e-10 in float64, including a masked batch of unequal lengths.  Skipped without torch."""
 
+import sys
+
 import numpy as np
 import pytest
 
-from talkinghead.errors import NetworkError
-from talkinghead.nn import Network, pad_batch
+from talkinghead.errors import MissingDependencyError, NetworkError
+from talkinghead.nn import Network, interop, pad_batch
 from talkinghead.nn.gradcheck import randomize_parameters
 
-torch = pytest.importorskip("torch")
-from talkinghead.nn import interop  # noqa: E402
+try:
+    import torch
+except ImportError:  # the tests below that need torch skip
+    torch = None
+
+needs_torch = pytest.mark.skipif(torch is None, reason="torch is not installed")
+
+
+def test_missing_torch_gives_an_install_hint(monkeypatch):
+    monkeypatch.setitem(sys.modules, "torch", None)      # makes `import torch` fail, as without torch
+    with pytest.raises(MissingDependencyError, match="pip install"):
+        interop.to_torch(Network.from_topology("F", 2, 2, 1))
 
 
 def _net(topology, seed=0, **kw):
@@ -46,16 +58,19 @@ def _compare(net, lengths, seed=1):
     assert n_checked == len(tgrads)
 
 
+@needs_torch
 @pytest.mark.parametrize("topology", ["FBB", "BF", "L", "FLB", "FF"])
 def test_outputs_and_all_gradients_equal_torch_masked(topology):
     _compare(_net(topology), [6, 2, 4, 6])
 
 
+@needs_torch
 @pytest.mark.parametrize("topology", ["FBB", "B"])
 def test_outputs_and_all_gradients_equal_torch_unpadded(topology):
     _compare(_net(topology, seed=3), [5, 5])
 
 
+@needs_torch
 def test_parameter_names_match_and_bias_split():
     net = _net("FBB")
     module = interop.to_torch(net)
@@ -67,6 +82,7 @@ def test_parameter_names_match_and_bias_split():
     assert interop.to_torch(net.astype(np.float32))(torch.zeros(3, 1, 5)).dtype == torch.float32
 
 
+@needs_torch
 def test_round_trip_and_import_sums_the_two_torch_biases():
     net = _net("BLF", seed=4)
     module = interop.to_torch(net)
@@ -82,6 +98,7 @@ def test_round_trip_and_import_sums_the_two_torch_biases():
     np.testing.assert_allclose(again.forward(x), module(torch.from_numpy(x)).detach().numpy(), atol=1e-12)
 
 
+@needs_torch
 def test_export_refuses_nonzero_peepholes_but_accepts_zero_ones():
     net = Network.from_topology("B", 5, 4, 3, dtype=np.float64, peepholes=True)   # peepholes start at 0
     interop.to_torch(net)
@@ -90,6 +107,7 @@ def test_export_refuses_nonzero_peepholes_but_accepts_zero_ones():
         interop.to_torch(net)
 
 
+@needs_torch
 def test_from_torch_refuses_foreign_modules():
     with pytest.raises(NetworkError, match="to_torch"):
         interop.from_torch(torch.nn.LSTM(3, 2))
