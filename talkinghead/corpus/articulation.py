@@ -500,6 +500,30 @@ def apply_head_motion(shapes: np.ndarray, motion: HeadMotion) -> np.ndarray:
     return np.einsum("tij,tnj->tni", M[:, :, :2], shapes) + M[:, None, :, 2]
 
 
+def expression_track(n_frames: int, rng: np.random.Generator, smile_std: float = 0.35,
+                     sigma_frames: float = 25.0) -> tuple[np.ndarray, float]:
+    """Slow, speech-independent expression: a smile track ``(T,)`` (smooth noise around a
+    per-utterance level, std ``smile_std``) and a per-utterance left/right asymmetry
+    ``~ N(0, 0.5)``.  Real speakers' faces vary in ways the phones do not predict."""
+    smile = smooth_noise(n_frames, 1, smile_std, sigma_frames, rng)[:, 0] + rng.normal(0, smile_std)
+    return np.clip(smile, -1, 1), float(rng.normal(0, 0.5))
+
+
+def apply_expression(shapes: np.ndarray, smile: np.ndarray, asymmetry: float, neutral: np.ndarray) -> np.ndarray:
+    """Raise and widen the mouth corners with ``smile (T,)`` (``0.05 w`` up, ``0.03 w`` out at
+    ``smile = 1``; ``w`` = mouth width), the outer lip points by half as much, and tilt the
+    mouth by ``asymmetry`` (one corner up by ``0.02 w``, the other down).  ``shapes (T, 68, 2)``."""
+    out = shapes.copy()
+    w = float(np.linalg.norm(neutral[54] - neutral[48]))
+    s = smile[:, None]
+    for idx, weight in (((48, 60), 1.0), ((54, 64), 1.0), ((49, 59), 0.5), ((53, 55), 0.5)):
+        side = -1.0 if idx[0] in (48, 49, 59, 60) else 1.0
+        for i in idx:
+            out[:, i, 1] -= weight * (0.05 * w * s[:, 0] + side * 0.02 * w * asymmetry)
+            out[:, i, 0] += weight * side * 0.03 * w * s[:, 0]
+    return out
+
+
 def phone_visual_targets() -> Mapping[str, tuple[float, ...]]:
     """The table of per-phone targets (read-only view, for documentation and tests)."""
     return dict(_TARGETS)

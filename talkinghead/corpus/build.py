@@ -185,9 +185,10 @@ def _synth_one(index: int, utt_id: str, text: str, alignment, audio) -> dict:
                             transcript=text, audio=audio, video_format=opts["video_format"], crf=opts["crf"])
     save_npz(root / "truth" / f"{utt_id}.npz",
              {"params": utt.params.astype(np.float32), "posefree": utt.posefree, "head": utt.head,
-              "blinks": utt.blinks.astype(np.float32)},
+              "blinks": utt.blinks.astype(np.float32), "smile": utt.extra["smile"].astype(np.float32)},
              {"format": TRUTH_FORMAT, "version": 1, "params": list(_params_names()),
               "style": {k: float(v) for k, v in vars(utt.style).items()}, "index": index,
+              "asymmetry": utt.extra["asymmetry"],
               "seed": opts["seed"]})
     entry["truth"] = f"truth/{utt_id}.npz"
     entry["timing_s"] = {"render": round(time.perf_counter() - t1, 3)}

@@ -336,7 +336,8 @@ class SyntheticUtterance:
 
     ``landmarks (T, 68, 2)`` in frame pixels (what the video shows), ``posefree (T, 68, 2)``
     before head motion, ``params (T, P)`` articulatory parameters (:data:`articulation.PARAMS`),
-    ``blinks (T,)``, ``head (T, 2, 3)`` similarity matrices, ``style`` the speaking style.
+    ``blinks (T,)``, ``head (T, 2, 3)`` similarity matrices, ``style`` the speaking style,
+    ``extra["smile"] (T,)`` and ``extra["asymmetry"]`` the expression.
     """
 
     landmarks: np.ndarray
@@ -367,11 +368,13 @@ class SyntheticSpeaker:
         Draw a per-utterance :class:`articulation.SpeakingStyle` (else the neutral style).
     noise : bool
         Add AR(1) articulation noise.
+    expression : bool
+        Add a slow smile track and a per-utterance mouth asymmetry (speech-independent).
     """
 
     def __init__(self, face: SpeakerFace | None = None, fps: float = 25.0, head_motion: bool = True,
                  blinks: bool = True, style_variation: bool = True, noise: bool = True,
-                 mouth_interior: bool = True):
+                 mouth_interior: bool = True, expression: bool = True):
         self.face = face if face is not None else SpeakerFace.builtin()
         self.fps = float(fps)
         self.head_motion = head_motion
@@ -379,6 +382,7 @@ class SyntheticSpeaker:
         self.style_variation = style_variation
         self.noise = noise
         self.mouth_interior = mouth_interior
+        self.expression = expression
         self._renderer: SpeakerRenderer | None = None
 
     @property
@@ -410,6 +414,11 @@ class SyntheticSpeaker:
                                 path=al.path)
         neutral = self.face.landmarks
         posefree = art.landmarks_from_params(params, neutral)
+        if self.expression:
+            smile, asym = art.expression_track(n_frames, rng)
+            posefree = art.apply_expression(posefree, smile, asym, neutral)
+        else:
+            smile, asym = np.zeros(n_frames), 0.0
         blinks = art.blink_track(n_frames, self.fps, rng) if self.blinks else np.zeros(n_frames)
         posefree = art.apply_blinks(posefree, blinks)
         if self.head_motion:
@@ -418,7 +427,8 @@ class SyntheticSpeaker:
             motion = art.HeadMotion(np.zeros(n_frames), np.ones(n_frames), np.zeros((n_frames, 2)),
                                     np.asarray(neutral[30], dtype=np.float64))
         landmarks = art.apply_head_motion(posefree, motion)
-        return SyntheticUtterance(landmarks, posefree, params, blinks, motion.matrices(), style, self.fps)
+        return SyntheticUtterance(landmarks, posefree, params, blinks, motion.matrices(), style, self.fps,
+                                  {"smile": smile, "asymmetry": asym})
 
     def frames(self, utt: SyntheticUtterance) -> Iterator[np.ndarray]:
         """Stream the rendered frames of ``utt``: RGB uint8 ``(H, W, 3)``, one at a time."""
