@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import resource
 import time
 import tracemalloc
@@ -124,6 +125,23 @@ def _patch_for_menpo():
         scipy.integrate.simps = scipy.integrate.simpson
 
 
+def machine_yardstick() -> dict:
+    """How fast this machine is right now: single-thread float32 512x512 GEMM GFLOP/s and
+    the 1-minute load average (the reference machine is shared; scale absolute numbers by it)."""
+    a = np.random.default_rng(0).random((512, 512), dtype=np.float32)
+    a @ a
+    t0 = time.perf_counter()
+    for _ in range(10):
+        a @ a
+    gflops = 10 * 2 * 512**3 / (time.perf_counter() - t0) / 1e9
+    try:
+        load = os.getloadavg()[0]
+    except OSError:
+        load = float("nan")
+    return {"sgemm_GFLOPs_1thread": round(gflops, 1), "load_average_1min": round(load, 2),
+            "cpus": os.cpu_count()}
+
+
 def _rate(fn, items) -> float:
     t0 = time.perf_counter()
     for it in items:
@@ -146,6 +164,7 @@ def bench_warp(faces: SyntheticFaces, aam, n_frames: int, peer_frames: int, peer
     lower = aam.model_indices_
     with one_thread() as how:
         res["threads"] = how
+        res["machine"] = machine_yardstick()
         aam.project(*items[0])
         res["talkinghead project (per frame)"] = _rate(aam.project, items)
 
@@ -344,12 +363,14 @@ def _run(args) -> int:
         r = bench_warp(faces, aam, args.warp_frames, args.peer_frames, not args.no_peers)
         out["warp_projection_fps"] = r
         print(f"(a) warp to the mean shape + projection onto {r['n_texture']} texture components, "
-              f"720x576 frames, {r['pixels']} lower-face pixels, one thread ({r['threads']}):")
+              f"720x576 frames, {r['pixels']} lower-face pixels, one thread ({r['threads']}); machine now: "
+              f"{r['machine']['sgemm_GFLOPs_1thread']} GFLOP/s sgemm, load {r['machine']['load_average_1min']} "
+              f"on {r['machine']['cpus']} CPUs:")
         ours = r["talkinghead project_sequence (batched)"]
         for k, v in r.items():
             if isinstance(v, float):
                 print(f"    {k:58s} {v:9.1f} frames/s   (batched talkinghead / this = {ours / v:6.2f})")
-            elif k not in ("pixels", "n_texture", "threads", "frames"):
+            elif k not in ("pixels", "n_texture", "threads", "frames", "machine"):
                 print(f"    {k:58s} {v}")
     if args.build_frames:
         methods = tuple(m for m in args.methods.split(",") if m)
@@ -358,14 +379,18 @@ def _run(args) -> int:
                             peer_frames=0 if args.no_peers else args.peer_build_frames, tmp_dir=args.tmp_dir,
                             em_tol=args.em_tol, em_max_iter=args.em_max_iter)
         r["threads"] = how
+        r["machine"] = machine_yardstick()
         out["build"] = r
         print(f"(b) building an AAM from {args.build_frames} synthetic 720x576 frames ({how}):")
         for k, v in r.items():
-            if isinstance(v, dict):
+            if k == "machine":
+                print(f"    machine now: {v['sgemm_GFLOPs_1thread']} GFLOP/s sgemm (1 thread), "
+                      f"load {v['load_average_1min']} on {v['cpus']} CPUs")
+            elif isinstance(v, dict):
                 extra = f" ({v['frames']} frames)" if "frames" in v else ""
                 print(f"    {k:40s} {v['seconds']:8.1f} s   peak {v['peak_traced_GB']:.2f} GB{extra}"
                       + (f"   {v.get('texture_info')}" if v.get("texture_info") else ""))
-            elif k not in ("frames", "threads"):
+            elif k not in ("frames", "threads", "machine"):
                 print(f"    {k:40s} {v}")
     if args.json:
         write_json(args.json, out)
