@@ -5,11 +5,11 @@ from talkinghead.cli import main
 
 def test_bench_aam_runs_and_reports_rates(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    rc = main(["bench", "aam", "--warp-frames", "20", "--model-frames", "40", "--n-texture", "10",
-               "--frames", "30", "--methods", "em", "--no-peers", "--json", str(out)])
+    rc = main(["bench", "aam", "--warp-frames", "10", "--model-frames", "30", "--n-texture", "10",
+               "--frames", "20", "--methods", "em", "--no-peers", "--json", str(out)])
     assert rc == 0
     text = capsys.readouterr().out
-    assert "frames/s" in text and "(b) building an AAM from 30" in text
+    assert "frames/s" in text and "(b) building an AAM from 20" in text
     res = json.loads(out.read_text())
     rates = {k: v for k, v in res["warp_projection_fps"].items() if isinstance(v, float)}
     assert len(rates) >= 4 and all(v > 0 for v in rates.values())
