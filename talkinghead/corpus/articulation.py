@@ -384,12 +384,11 @@ def landmarks_from_params(params: np.ndarray, neutral: np.ndarray) -> np.ndarray
     power = np.clip(0.8 - 0.5 * prot, 0.3, 1.0)
     prof_ui = _lip_profile(xo_ui, half) ** (power / 0.8)
     prof_li = _lip_profile(xo_li, half) ** (power / 0.8)
-    # neutral curvature of the inner lips relative to their corners (keeps the smile line)
+    # the closed lips meet along the neutral upper inner lip's curve (60 % of it: keeps the
+    # smile line); the gap opens below it
     curve_up = neutral[upper_inner, 1] - cy
-    curve_low = neutral[lower_inner, 1] - cy
-    curve_low = np.minimum(curve_low, curve_up + 0.0)  # never below... keep ordering simple
     upper_y = mid + 0.6 * curve_up[None] - 0.15 * gap * prof_ui
-    lower_y = mid + 0.6 * curve_up[None] + gap * prof_li + 0.0 * curve_low[None]
+    lower_y = mid + 0.6 * curve_up[None] + gap * prof_li
     lower_y = np.maximum(lower_y, upper_y)
     out[:, upper_inner, 1] = upper_y
     out[:, lower_inner, 1] = lower_y

@@ -258,18 +258,8 @@ def alignment_end_frames(alignment, fps: float) -> float:
 
 
 def _alignment_end_100ns(alignment) -> int:
-    for attr in ("end", "duration"):
-        value = getattr(alignment, attr, None)
-        if value is not None and not callable(value):
-            return int(value)
-    ends = getattr(alignment, "ends", None)
-    if ends is not None:
-        return int(np.max(ends))
-    segments = getattr(alignment, "segments", None)
-    if segments:
-        last = segments[-1]
-        return int(getattr(last, "end", last[1]))
-    raise TypeError(f"cannot find the end time of alignment {alignment!r}")
+    """End of the last segment (a :class:`talkinghead.labels.Alignment`), 100 ns units."""
+    return int(alignment.end)
 
 
 # ----------------------------------------------------------------------------- Corpus

@@ -135,6 +135,7 @@ class SpeakerRenderer:
         from talkinghead.aam.warp import triangulate
 
         self.map_step = int(map_step)
+        check_face_fits(face)
         self.face = face
         self.mouth_interior = mouth_interior
         self.anchor_factor = anchor_factor
@@ -182,7 +183,6 @@ class SpeakerRenderer:
         mask = cv2.erode(mask, np.ones((3, 3), np.uint8))
         self.teeth_alpha_ = cv2.GaussianBlur(mask.astype(np.float32) / 255.0, (5, 5), 1.0)
         region = img[y0:y0 + h, x0:x0 + w].astype(np.float32)
-        # brighten slightly toward tooth white and flatten the photo's own lip shadows
         self.teeth_img_ = region
         gap0 = float(pts[66, 1] - pts[62, 1])
         self.teeth_height_ = max(gap0 * 0.85, 0.10 * self.geometry_.mouth_width)
@@ -451,7 +451,10 @@ def n_frames_for(alignment, fps: float) -> int:
 
 
 def check_face_fits(face: SpeakerFace) -> None:
-    """Refuse a face whose landmarks leave too little room for the anchor ring."""
+    """Refuse a face whose landmarks leave too little room for the mesh anchors and the jaw
+    (:class:`CorpusError` naming the image)."""
     pts, (w, h) = face.landmarks, face.size
-    if pts[:, 0].min() < 0.05 * w or pts[:, 0].max() > 0.95 * w or pts[:, 1].max() > 0.97 * h:
-        raise CorpusError(f"face landmarks are too close to the image border for the synthetic speaker ({face.source})")
+    if pts[:, 0].min() < 0.05 * w or pts[:, 0].max() > 0.95 * w or pts[:, 1].min() < 0.03 * h \
+            or pts[:, 1].max() > 0.90 * h:
+        raise CorpusError("face landmarks are too close to the image border for the synthetic speaker "
+                          "(needs 5 % left/right, 3 % above, 10 % below the chin)", face.source or None)

@@ -60,6 +60,14 @@ def test_warp_moves_the_texture_with_the_landmarks(face):
     assert np.array_equal(out[:40], src[:40])
 
 
+def test_face_too_close_to_the_border_is_refused(face):
+    from talkinghead.errors import CorpusError
+
+    shifted = SpeakerFace(face.image, face.landmarks + [0, 40], "moved.png")
+    with pytest.raises(CorpusError, match="too close to the image border"):
+        SpeakerRenderer(shifted)
+
+
 def test_head_motion_moves_face_not_border(face):
     r = SpeakerRenderer(face, mouth_interior=False)
     M = np.array([[1.0, 0.0, 3.0], [0.0, 1.0, -2.0]])
@@ -86,9 +94,8 @@ def test_trajectory_ground_truth_and_determinism(face):
     assert T == int(np.ceil(al.end * 1e-7 * 25))
     assert u1.landmarks.shape == (T, 68, 2) and u1.params.shape == (T, art.P) and u1.head.shape == (T, 2, 3)
     # landmarks = head motion applied to the pose-free shapes
-    assert np.allclose(u1.landmarks, art.apply_head_motion(u1.posefree, art.HeadMotion(
-        np.zeros(0), np.zeros(0), np.zeros((0, 2)), np.zeros(2))) if False else
-        np.einsum("tij,tnj->tni", u1.head[:, :, :2], u1.posefree) + u1.head[:, None, :, 2])
+    assert np.allclose(u1.landmarks, np.einsum("tij,tnj->tni", u1.head[:, :, :2], u1.posefree)
+                       + u1.head[:, None, :, 2])
     # the mouth really moves during speech and is closed in the leading silence
     gap = u1.posefree[:, 66, 1] - u1.posefree[:, 62, 1]
     assert gap[:2].max() < 1.0 and gap.max() > 8
