@@ -32,10 +32,12 @@ finished run is "resumed" in no time).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import shutil
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -137,6 +139,27 @@ def make_optimizer(optimizer="adam", lr: float | None = None, momentum: float = 
 
 # ----------------------------------------------------------------------------- features
 
+@contextlib.contextmanager
+def _labels_to_log():
+    """Route :class:`talkinghead.labels.LabelWarning` (e.g. phones shorter than a frame, which
+    own no frame under frame-centre sampling: routine at 25 fps) to the log instead of stderr;
+    other warnings pass through unchanged."""
+    from talkinghead.labels import LabelWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", LabelWarning)
+        yield
+    n = 0
+    for w in caught:
+        if issubclass(w.category, LabelWarning):
+            n += 1
+            log.info("%s", w.message)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if n:
+        log.info("%d label warning(s) (see above); they do not stop anything", n)
+
+
 def features(corpus, aam, split: str | None = "train", labels=None, progress: bool = False,
              cache: bool = True) -> tuple[list[str], list[np.ndarray], list[np.ndarray]]:
     """Network inputs and targets of one split (Section 3): ``(ids, [L_k (T_k, 3K+3)], [V_k (T_k, n_a)])``.
@@ -153,7 +176,8 @@ def features(corpus, aam, split: str | None = "train", labels=None, progress: bo
     if labels is None:
         labels = LabelSettings(phone_set=c.phone_set)
     fx = FeatureExtractor(aam=_load_aam(aam), labels=labels, cache=cache, progress=progress)
-    return fx.load(c, split)
+    with _labels_to_log():
+        return fx.load(c, split)
 
 
 # ----------------------------------------------------------------------------- AAM
@@ -408,7 +432,8 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
         alignment, tts_audio = text_to_alignment(str(source), tts)
         audio = audio if audio is not None else tts_audio
     n = frame_count(alignment, fps)
-    L = encode(alignment, n, fps, **labels.encode_kwargs())
+    with _labels_to_log():
+        L = encode(alignment, n, fps, **labels.encode_kwargs())
     V = predict(model, [L])[0]
     bg = _background(background, aam, fps)
     frames = Renderer(aam, bg, Compositor(blend)).render(V, progress=progress)
