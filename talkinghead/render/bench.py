@@ -120,7 +120,8 @@ def run(args) -> int:
     tri = np.asarray(aam.triangles_)
     src_imgs = [r.source_image(tex[k]).astype(np.float32) for k in range(m)]
     boxes = [patch_box(targets[k], (H, W), r.margin) for k in range(m)]
-    warps = {"ours (aam.warp.warp_maps + cv2.remap)": lambda k: r.warp_patch(tex[k], targets[k], (H, W))}
+    warps = {"ours (aam.warp.warp_maps + cv2.remap)": lambda k: r.warp_patch(tex[k], targets[k], (H, W)),
+             "ours, whole frame (render_frame, unbatched)": lambda k: r.render_frame(Vn[k], int(idx[k]))}
     try:
         from skimage.transform import PiecewiseAffineTransform, warp as sk_warp
     except ImportError:
@@ -159,11 +160,11 @@ def run(args) -> int:
                 t = time.perf_counter()
                 fn(k)
                 spent[name] += time.perf_counter() - t
-    ours_name = next(iter(warps))
-    print(f"  the warp alone, {m} frames, interleaved:")
+    ours_warp, ours_frame = list(warps)[:2]
+    print(f"  the warp, {m} frames, each timed in turn with the others:")
     for name, sec in spent.items():
-        ratio = "" if name == ours_name else (f"  -> ours is {sec / spent[ours_name]:.1f}x faster "
-                                              f"(whole frame {sec / m / t_total:.1f}x)")
+        ratio = "" if name in (ours_warp, ours_frame) else (
+            f"  -> our warp {sec / spent[ours_warp]:.1f}x faster, our whole frame {sec / spent[ours_frame]:.1f}x")
         print(f"    {name:46s} {m / sec:7.1f} fps{ratio}")
 
     if not args.no_encode:
