@@ -181,3 +181,20 @@ def test_backward_without_input_gradient_gives_the_same_parameter_gradients():
         net.forward(X, mask)
         assert net.backward(dY, need_input_grad=False) is None
         np.testing.assert_array_equal(net.grad, g)
+
+
+@pytest.mark.parametrize("topology", ["B", "L"])
+def test_a_masked_frame_freezes_the_state(topology):
+    """A padded step freezes h and c (it does not reset them): masking frame 3 of a sequence gives,
+    on the other frames, exactly the outputs of the sequence with frame 3 deleted — in both
+    directions — and zero output at the masked frame."""
+    rng = np.random.default_rng(10)
+    net = Network.from_topology(topology, 3, 4, 2, seed=1, dtype=np.float64, peepholes=True)
+    net.flat[:] = rng.standard_normal(net.n_params) * 0.5
+    x = rng.standard_normal((7, 3))
+    mask = np.ones((7, 1), dtype=bool)
+    mask[3] = False
+    y_masked = net.forward(x[:, None], mask)[:, 0]
+    y_deleted = net.forward(np.delete(x, 3, axis=0)[:, None])[:, 0]
+    np.testing.assert_allclose(np.delete(y_masked, 3, axis=0), y_deleted, rtol=1e-12, atol=1e-13)
+    assert np.all(y_masked[3] == 0)
