@@ -32,6 +32,8 @@ from talkinghead.errors import AAMError
 __all__ = [
     "triangulate",
     "triangle_index_map",
+    "raster_index_map",
+    "triangle_affines",
     "barycentric_coords",
     "barycentric_weights_matrix",
     "warp_maps",
@@ -104,6 +106,38 @@ def triangle_index_map(shape, triangles, size) -> np.ndarray:
     return out
 
 
+def raster_index_map(shape, triangles, size, shift: int = 4) -> np.ndarray:
+    """Fast version of :func:`triangle_index_map` by ``cv2.fillConvexPoly`` (vertices at
+    1/2^shift px) -> ``(H, W)`` int32, -1 outside.
+
+    OpenCV's rasteriser includes the pixels its edge lines touch, so the mask can be up to
+    about one pixel larger than the exact one along the mesh border, and a pixel on a shared
+    edge goes to the triangle drawn last.  Degenerate (zero-area) triangles are skipped.
+    """
+    s, tri = _check_mesh(shape, triangles)
+    h, w = int(size[0]), int(size[1])
+    out = np.full((h, w), -1, np.int32)
+    area = _signed_areas(s, tri)
+    pts = np.rint(s * (1 << shift)).astype(np.int32)
+    for m in np.flatnonzero(np.abs(area) > 1e-9):
+        cv2.fillConvexPoly(out, pts[tri[m]], int(m), lineType=cv2.LINE_8, shift=shift)
+    return out
+
+
+def triangle_affines(src_shape, dst_shape, triangles) -> np.ndarray:
+    """Per triangle the affine map ``A (2, 3)`` taking its ``dst`` vertices to its ``src`` ones
+    -> ``(M, 2, 3)``; NaN for triangles degenerate in ``dst``.  ``A [x, y, 1]ᵀ`` is the
+    piecewise-affine warp ``dst -> src`` inside that triangle."""
+    src, tri = _check_mesh(src_shape, triangles)
+    dst, _ = _check_mesh(dst_shape, triangles)
+    d = np.concatenate([dst[tri], np.ones(tri.shape + (1,))], axis=2)     # (M, 3, 3) rows [x y 1]
+    ok = np.abs(np.linalg.det(d)) > 1e-9
+    a = np.full((len(tri), 2, 3), np.nan)
+    if ok.any():
+        a[ok] = np.linalg.solve(d[ok], src[tri[ok]]).transpose(0, 2, 1)   # [x y 1] Aᵀ = s
+    return a
+
+
 def barycentric_coords(points, shape, triangles, tri_index) -> np.ndarray:
     """Barycentric coordinates ``(P, 3)`` of ``points (P, 2)`` in their triangles ``tri_index (P,)``
     of the mesh ``(shape (N, 2), triangles (M, 3))``; rows with ``tri_index < 0`` are NaN."""
@@ -133,7 +167,7 @@ def barycentric_weights_matrix(bary, tri_index, triangles, n_points: int) -> np.
     return w
 
 
-def warp_maps(src_shape, dst_shape, triangles, size) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def warp_maps(src_shape, dst_shape, triangles, size, exact: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``cv2.remap`` maps that pull a ``src_shape`` image into ``dst_shape``.
 
     For each pixel of a destination image of ``size = (H, W)`` that lies inside the
@@ -141,22 +175,44 @@ def warp_maps(src_shape, dst_shape, triangles, size) -> tuple[np.ndarray, np.nda
     ``dst -> src``).  Returns ``(map_x, map_y)`` float32 ``(H, W)`` (``-1`` outside)
     and ``mask (H, W)`` bool; then ``cv2.remap(src_img, map_x, map_y, ...)`` gives the
     warped image, valid where ``mask``.
+
+    Meant for meshes that change every frame (the renderer): by default the mesh is
+    rasterised with :func:`raster_index_map` (``cv2.fillConvexPoly``; the mask may
+    exceed the exact one by about a pixel along the border, where the maps extrapolate
+    the border triangle's affine map) and each pixel is mapped by its triangle's affine
+    map (:func:`triangle_affines`).  ``exact=True`` uses :func:`triangle_index_map`
+    (pixel centres inside the mesh only; several times slower).
     """
     src, tri = _check_mesh(src_shape, triangles)
     dst, _ = _check_mesh(dst_shape, triangles)
     if src.shape != dst.shape:
         raise AAMError(f"source and destination shapes differ: {src.shape} vs {dst.shape}")
     h, w = int(size[0]), int(size[1])
-    tmap = triangle_index_map(dst, tri, (h, w))
-    ys, xs = np.nonzero(tmap >= 0)
-    ti = tmap[ys, xs]
-    lam = barycentric_coords(np.stack([xs, ys], axis=1).astype(np.float64), dst, tri, ti)
-    srcpos = (lam[:, :, None] * src[tri[ti]]).sum(axis=1)
     map_x = np.full((h, w), -1.0, np.float32)
     map_y = np.full((h, w), -1.0, np.float32)
-    map_x[ys, xs] = srcpos[:, 0]
-    map_y[ys, xs] = srcpos[:, 1]
-    return map_x, map_y, tmap >= 0
+    mask = np.zeros((h, w), bool)
+    # work in the mesh's bounding box only
+    x0, y0 = (max(int(np.floor(v)) - 1, 0) for v in dst.min(axis=0))
+    x1, y1 = min(int(np.ceil(dst[:, 0].max())) + 1, w - 1), min(int(np.ceil(dst[:, 1].max())) + 1, h - 1)
+    if x1 < x0 or y1 < y0:
+        return map_x, map_y, mask
+    box = (y1 - y0 + 1, x1 - x0 + 1)
+    local = dst - (x0, y0)
+    tmap = triangle_index_map(local, tri, box) if exact else raster_index_map(local, tri, box)
+    inside = tmap >= 0
+    ys, xs = np.nonzero(inside)
+    coef = triangle_affines(src, dst, tri).reshape(len(tri), 6).T.astype(np.float32)   # (6, M)
+    c = coef[:, tmap[ys, xs]]                                                           # (6, P)
+    xf = (xs + x0).astype(np.float32)
+    yf = (ys + y0).astype(np.float32)
+    lx = np.full(box, -1.0, np.float32)
+    ly = np.full(box, -1.0, np.float32)
+    lx[ys, xs] = c[0] * xf + c[1] * yf + c[2]
+    ly[ys, xs] = c[3] * xf + c[4] * yf + c[5]
+    map_x[y0:y1 + 1, x0:x1 + 1] = lx
+    map_y[y0:y1 + 1, x0:x1 + 1] = ly
+    mask[y0:y1 + 1, x0:x1 + 1] = inside
+    return map_x, map_y, mask
 
 
 class PiecewiseAffineWarp:
