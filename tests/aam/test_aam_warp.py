@@ -7,6 +7,8 @@ from talkinghead.aam import (
     PiecewiseAffineWarp,
     Similarity,
     barycentric_coords,
+    raster_index_map,
+    triangle_affines,
     triangle_index_map,
     triangulate,
     warp_maps,
@@ -109,3 +111,28 @@ def test_sample_batch_equals_per_frame_sample(grid_bbaf2n):
         assert np.abs(batch[i].astype(int) - single.astype(int)).max() <= 1  # float32 sums in another order
     with pytest.raises(AAMError, match="shapes must be"):
         w.sample_batch(frames[:2], lm[:3, low])
+
+
+def test_fast_raster_warp_maps_agree_with_exact(frame_mesh):
+    img, shape, tri = frame_mesh
+    exact = triangle_index_map(shape, tri, img.shape[:2]) >= 0
+    fast = raster_index_map(shape, tri, img.shape[:2]) >= 0
+    assert (fast | exact).sum() == fast.sum()  # the raster covers every exact pixel ...
+    grown = cv2.dilate(exact.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    assert not (fast & ~grown).any()  # ... and at most one pixel more
+    # affine maps send dst vertices to src vertices
+    src = Similarity(1.4, 0.2, (30.0, -10.0)).apply(shape)
+    a = triangle_affines(src, shape, tri)
+    v = np.concatenate([shape[tri], np.ones(tri.shape + (1,))], axis=2)
+    np.testing.assert_allclose(np.einsum("mij,mkj->mki", a, v), src[tri], atol=1e-9)
+    # a similarity-related pair (no folds): fast and exact maps agree wherever both are defined
+    fx, fy, fm = warp_maps(src, shape, tri, img.shape[:2])
+    ex, ey, em = warp_maps(src, shape, tri, img.shape[:2], exact=True)
+    np.testing.assert_array_equal(em, exact)
+    assert (fm & em).sum() == em.sum()
+    np.testing.assert_allclose(fx[em], ex[em], atol=2e-3)
+    np.testing.assert_allclose(fy[em], ey[em], atol=2e-3)
+    # ... and equal the global similarity itself
+    inv = Similarity(1.4, 0.2, (30.0, -10.0))
+    ys, xs = np.nonzero(em)
+    np.testing.assert_allclose(np.stack([ex[em], ey[em]], 1), inv.apply(np.stack([xs, ys], 1)), atol=2e-3)
