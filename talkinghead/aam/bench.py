@@ -289,7 +289,8 @@ def bench_build(clips, n: int, seed: int, n_texture: int, methods=("em", "exact"
         aam = m.pop("result")
         m["n_pixels"] = aam.n_pixels_
         m["components"] = [aam.n_shape_, aam.n_texture_, aam.n_appearance_]
-        m["texture_info"] = getattr(aam, "texture_info_", {})
+        m["texture_info"] = {k: v for k, v in getattr(aam, "texture_info_", {}).items() if k != "history"}
+        m["stages_s"] = {k: round(v, 1) for k, v in aam.timings_.items()}
         res[f"talkinghead {method}" + (" (streaming EM-PCA)" if method == "em" else " (in-memory Gram)")] = m
     if peer_frames:
         res["menpofit HolisticAAM"] = _menpofit_build(clips, peer_frames, seed, n_texture)
@@ -389,7 +390,8 @@ def _run(args) -> int:
             elif isinstance(v, dict):
                 extra = f" ({v['frames']} frames)" if "frames" in v else ""
                 print(f"    {k:40s} {v['seconds']:8.1f} s   peak {v['peak_traced_GB']:.2f} GB{extra}"
-                      + (f"   {v.get('texture_info')}" if v.get("texture_info") else ""))
+                      + (f"   {v.get('texture_info')}" if v.get("texture_info") else "")
+                      + (f"   stages {v['stages_s']}" if v.get("stages_s") else ""))
             elif k not in ("frames", "threads", "machine"):
                 print(f"    {k:40s} {v}")
     if args.json:

@@ -24,6 +24,7 @@ lower-face shape sits ``margin`` pixels inside an image of ``reference_size_``.
 from __future__ import annotations
 
 import logging
+import time
 from typing import Iterable
 
 import cv2
@@ -106,7 +107,8 @@ class AAM:
     ``shape_components_ (2N, n_s)``, ``shape_variances_``, ``triangles_ (M, 3)``,
     ``reference_size_ (H, W)``, ``texture_mean_ (3P,)``, ``texture_components_ (3P, n_t)``,
     ``texture_variances_``, ``shape_weight_`` (r), ``appearance_components_ (n_s + n_t, n_a)``,
-    ``appearance_variances_``, ``n_frames_``, ``warp_`` (:class:`PiecewiseAffineWarp`).
+    ``appearance_variances_``, ``n_frames_``, ``warp_`` (:class:`PiecewiseAffineWarp`),
+    ``texture_info_`` (PCA method, EM iterations) and ``timings_`` (seconds per build stage).
     """
 
     def __init__(self, n_shape=66, n_texture=100, n_appearance=87, scheme: LandmarkScheme = IBUG68,
@@ -162,6 +164,7 @@ class AAM:
 
     def fit(self, frames: Iterable, landmarks, sample: int | None = None) -> "AAM":
         """Fit shape, texture and appearance models (see the module docstring for the steps)."""
+        t_start = time.perf_counter()
         lm = self._check_landmarks(landmarks)
         T = len(lm)
         rng = np.random.default_rng(self.seed)
@@ -187,6 +190,7 @@ class AAM:
                          in_memory=len(chosen) * 3 * self.warp_.n_pixels <= (64 << 20))
         try:
             stats = self._collect_textures(frames, lm, chosen, store)
+            t_textures = time.perf_counter()
             source = store
             if self.photometric == "channel":
                 mu, sd = stats[:, 0], stats[:, 1]
@@ -195,12 +199,15 @@ class AAM:
                 gain = self.photometric_std_ / sd
                 source = AffineRows(store, gain, self.photometric_mean_ - mu * gain, chunk=max(self.chunk, 256))
             tex_params = self._fit_texture(source, rng)
+            t_pca = time.perf_counter()
         finally:
             store.close()
         shape_params = (shapes.reshape(len(shapes), -1) - self._shape_mean_vec()) @ self.shape_components_
         self._fit_appearance(shape_params, tex_params)
         self.n_frames_ = int(len(chosen))
         self._prepare()
+        self.timings_ = {"shape_and_textures_s": t_textures - t_start, "texture_pca_s": t_pca - t_textures,
+                         "total_s": time.perf_counter() - t_start}
         log.info("AAM built from %d frames: %d shape, %d texture, %d appearance components, %d pixels",
                  self.n_frames_, self.n_shape_, self.n_texture_, self.n_appearance_, self.warp_.n_pixels)
         return self
