@@ -165,6 +165,8 @@ class AAM:
     def fit(self, frames: Iterable, landmarks, sample: int | None = None) -> "AAM":
         """Fit shape, texture and appearance models (see the module docstring for the steps)."""
         t_start = time.perf_counter()
+        if self.photometric not in ("none", "channel"):
+            raise AAMError(f"photometric must be 'none' or 'channel', got {self.photometric!r}")
         lm = self._check_landmarks(landmarks)
         T = len(lm)
         rng = np.random.default_rng(self.seed)
@@ -184,8 +186,6 @@ class AAM:
         self._fit_shape(shapes)
         self.triangles_ = triangulate(self.mean_shape_)
         self.warp_ = PiecewiseAffineWarp(self.mean_shape_, self.triangles_, self.reference_size_)
-        if self.photometric not in ("none", "channel"):
-            raise AAMError(f"photometric must be 'none' or 'channel', got {self.photometric!r}")
         store = RowStore(3 * self.warp_.n_pixels, directory=self.tmp_dir,
                          in_memory=len(chosen) * 3 * self.warp_.n_pixels <= (64 << 20))
         try:
@@ -241,8 +241,10 @@ class AAM:
         self.shape_variances_ = var[:k]
         self.shape_total_variance_ = total
 
-    def _collect_textures(self, frames, lm, chosen, store: RowStore) -> None:
-        """One pass over ``frames``: sample the texture of each chosen frame into ``store`` (uint8)."""
+    def _collect_textures(self, frames, lm, chosen, store: RowStore) -> np.ndarray:
+        """One pass over ``frames``: sample the texture of each chosen frame into ``store`` (uint8).
+        Returns per-frame channel statistics ``(n, 2, 3)`` (mean, std) when photometric
+        normalisation is on, else an empty ``(0, 2, 3)`` array."""
         want = np.zeros(len(lm), bool)
         want[chosen] = True
         lower = self.model_indices_
