@@ -121,7 +121,7 @@ def run(args) -> int:
     src_imgs = [r.source_image(tex[k]).astype(np.float32) for k in range(m)]
     boxes = [patch_box(targets[k], (H, W), r.margin) for k in range(m)]
     warps = {"ours (aam.warp.warp_maps + cv2.remap)": lambda k: r.warp_patch(tex[k], targets[k], (H, W)),
-             "ours, whole frame (render_frame, unbatched)": lambda k: r.render_frame(Vn[k], int(idx[k]))}
+             "ours, warp + composite": lambda k: r._compose(shapes[k], tex[k], int(idx[k]))}
     try:
         from skimage.transform import PiecewiseAffineTransform, warp as sk_warp
     except ImportError:
@@ -161,11 +161,13 @@ def run(args) -> int:
                 fn(k)
                 spent[name] += time.perf_counter() - t
     ours_warp, ours_frame = list(warps)[:2]
+    frame_sec = spent[ours_frame] + m * t_rec  # + the batched reconstruction's share, measured above
     print(f"  the warp, {m} frames, each timed in turn with the others:")
     for name, sec in spent.items():
         ratio = "" if name in (ours_warp, ours_frame) else (
-            f"  -> our warp {sec / spent[ours_warp]:.1f}x faster, our whole frame {sec / spent[ours_frame]:.1f}x")
+            f"  -> our warp {sec / spent[ours_warp]:.1f}x faster, our whole frame {sec / frame_sec:.1f}x")
         print(f"    {name:46s} {m / sec:7.1f} fps{ratio}")
+    print(f"    (our whole frame = warp + composite above + batched reconstruction: {m / frame_sec:.1f} fps)")
 
     if not args.no_encode:
         from talkinghead.video import write_video
