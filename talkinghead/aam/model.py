@@ -440,12 +440,15 @@ class AAM:
         start = 0
         batch: list = []
         t = -1
+        raw = self.warp_.batch_buffer(chunk)                               # reused buffers: large fresh
+        tex32 = np.empty((chunk, self.warp_.n_pixels, 3), np.float32)      # allocations cost page faults
 
         def flush():
             k = len(batch)
-            tex = self.warp_.sample_batch(batch, lm[start:start + k, lower])
-            out[start:start + k] = self.appearance_from_params(bs[start:start + k],
-                                                               self._tex_batch(self.normalise_texture(tex)))
+            tex = self.warp_.sample_batch(batch, lm[start:start + k, lower], out=raw)
+            np.copyto(tex32[:k], tex)
+            t32 = self.normalise_texture(tex32[:k]) if self.photometric != "none" else tex32[:k]
+            out[start:start + k] = self.appearance_from_params(bs[start:start + k], self._tex_batch(t32))
             batch.clear()
             return start + k
 

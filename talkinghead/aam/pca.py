@@ -167,14 +167,27 @@ class RowStore:
             return 0.0
         return float(((self._sumsq - self._sum**2 / n) / (n - 1)).clip(min=0).sum())
 
-    def iter_chunks(self, chunk: int = 256, center=None, dtype=np.float32) -> Iterator[np.ndarray]:
-        """Yield the rows in order as ``(c, n_cols)`` ``dtype`` arrays, minus ``center`` if given."""
+    def iter_chunks(self, chunk: int = 256, center=None, dtype=np.float32, reuse: bool = False) -> Iterator[np.ndarray]:
+        """Yield the rows in order as ``(c, n_cols)`` ``dtype`` arrays, minus ``center`` if given.
+
+        ``reuse=True`` yields views of one buffer that the next chunk overwrites (no new
+        allocation per chunk: large fresh allocations cost page faults on every pass);
+        only for consumers that do not keep the blocks."""
         c32 = None if center is None else np.asarray(center, dtype=dtype)
+        out = np.empty((chunk, self.n_cols), dtype) if reuse else None
+
+        def convert(raw):
+            block = raw.astype(dtype) if out is None else out[: len(raw)]
+            if out is not None:
+                np.copyto(block, raw)
+            if c32 is not None:
+                block -= c32
+            return block
+
         if self._rows is not None:
             allrows = np.concatenate(self._rows) if self._rows else np.zeros((0, self.n_cols), np.uint8)
             for i in range(0, self.n_rows, chunk):
-                block = allrows[i:i + chunk].astype(dtype)
-                yield block if c32 is None else block - c32
+                yield convert(allrows[i:i + chunk])
             return
         self._fh.flush()
         self._fh.seek(0)
@@ -186,10 +199,7 @@ class RowStore:
             n = self._fh.readinto(memoryview(view).cast("B"))
             if n != view.nbytes:
                 raise AAMError("temporary texture store was truncated while reading")
-            block = view.astype(dtype)
-            if c32 is not None:
-                block -= c32
-            yield block
+            yield convert(view)
             remaining -= c
 
     def rows(self, indices) -> np.ndarray:
@@ -235,7 +245,7 @@ class AffineRows:
         self.n_rows, self.n_cols = store.n_rows, store.n_cols
         s = np.zeros(self.n_cols)
         ss = np.zeros(self.n_cols)
-        for block in self.iter_chunks(chunk, dtype=np.float64):
+        for block in self.iter_chunks(chunk, dtype=np.float64, reuse=True):
             s += block.sum(axis=0)
             ss += (block * block).sum(axis=0)
         self._mean = s / max(self.n_rows, 1)
@@ -251,11 +261,11 @@ class AffineRows:
         b3 += h
         return block
 
-    def iter_chunks(self, chunk: int = 256, center=None, dtype=np.float32) -> Iterator[np.ndarray]:
+    def iter_chunks(self, chunk: int = 256, center=None, dtype=np.float32, reuse: bool = False) -> Iterator[np.ndarray]:
         """Like :meth:`RowStore.iter_chunks`, of the transformed rows."""
         c32 = None if center is None else np.asarray(center, dtype=dtype)
         start = 0
-        for block in self.store.iter_chunks(chunk, dtype=dtype):
+        for block in self.store.iter_chunks(chunk, dtype=dtype, reuse=reuse):
             block = self._apply(block, start, dtype)
             start += len(block)
             if c32 is not None:
@@ -352,12 +362,14 @@ def em_pca(source: RowStore, n_components: int, mean, total_variance: float | No
     for it in range(1, max_iter + 1):
         c32 = c.astype(dtype)
         yx = np.zeros((d, k), dtype)      # Yᵀ X, accumulated in the working precision
+        tmp = np.empty((d, k), dtype)     # reused: no fresh (D, k) allocation per chunk
         xx = np.zeros((k, k), np.float64)
         xs = np.empty((n, k), np.float64)
         row = 0
-        for block in source.iter_chunks(chunk, center=mean32, dtype=dtype):
+        for block in source.iter_chunks(chunk, center=mean32, dtype=dtype, reuse=True):
             x = block @ c32                               # E-step, (c, k)
-            yx += block.T @ x
+            np.matmul(block.T, x, out=tmp)
+            yx += tmp
             x64 = x.astype(np.float64)
             xx += x64.T @ x64
             xs[row:row + len(x)] = x64

@@ -282,26 +282,34 @@ class PiecewiseAffineWarp:
         c = 1 if out.ndim == 2 else out.shape[2]
         return out.reshape(-1, c)[: self.n_pixels]
 
-    def sample_batch(self, images, shapes) -> np.ndarray:
-        """:meth:`sample` for ``B`` images and ``shapes (B, N, 2)`` -> ``(B, P, C)``.
+    def sample_batch(self, images, shapes, out=None) -> np.ndarray:
+        """:meth:`sample` for ``B`` RGB images and ``shapes (B, N, 2)`` -> ``(B, P, 3)`` uint8.
 
         The pixel positions of all B frames come from one dense matrix product
         ``[x_1; y_1; ...; x_B; y_B] (2B, N) @ weights_ᵀ (N, P)``, whose rows are
-        contiguous ``cv2.remap`` maps — faster than B separate products."""
+        contiguous ``cv2.remap`` maps — faster than B separate products.  ``out``: an
+        optional reusable uint8 buffer ``(>= B, rows·1024, 3)`` (see :meth:`batch_buffer`);
+        the result is then a view of it."""
         s = np.asarray(shapes, dtype=np.float32)
-        if s.ndim != 3 or s.shape[1:] != self.reference_shape.shape or len(s) != len(images):
+        b = len(s)
+        if s.ndim != 3 or s.shape[1:] != self.reference_shape.shape or b != len(images):
             raise AAMError(f"shapes must be ({len(images)}, {len(self.reference_shape)}, 2), got {s.shape}")
-        coords = s.transpose(0, 2, 1).reshape(2 * len(s), -1) @ self._weights_t    # (2B, P_pad)
-        out = None
+        if out is None:
+            out = self.batch_buffer(b)
+        coords = s.transpose(0, 2, 1).reshape(2 * b, -1) @ self._weights_t    # (2B, P_pad)
         for i, img in enumerate(images):
+            img = np.asarray(img)
+            if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
+                raise AAMError(f"sample_batch needs RGB uint8 images, got {img.dtype} {img.shape}")
             m1, m2 = cv2.convertMaps(coords[2 * i].reshape(self._remap_shape),
                                      coords[2 * i + 1].reshape(self._remap_shape), cv2.CV_16SC2)
-            r = cv2.remap(np.asarray(img), m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-            r = r.reshape(r.shape[0] * r.shape[1], -1)[: self.n_pixels]
-            if out is None:
-                out = np.empty((len(images),) + r.shape, r.dtype)
-            out[i] = r
-        return out
+            cv2.remap(img, m1, m2, cv2.INTER_LINEAR, dst=out[i].reshape(self._remap_shape + (3,)),
+                      borderMode=cv2.BORDER_REPLICATE)
+        return out[:b, : self.n_pixels]
+
+    def batch_buffer(self, b: int) -> np.ndarray:
+        """A uint8 buffer ``(b, rows·1024, 3)`` for :meth:`sample_batch` ``out=``."""
+        return np.empty((b, self._remap_shape[0] * self._remap_shape[1], 3), np.uint8)
 
     def sample(self, image, shape) -> np.ndarray:
         """The shape-free texture: ``image (H, W, C)`` sampled at the reference pixels mapped into
