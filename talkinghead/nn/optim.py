@@ -47,20 +47,29 @@ __all__ = [
 # ---------------------------------------------------------------------------
 
 
-def global_norm(g: np.ndarray) -> float:
-    """Euclidean norm ``||g||_2`` of the whole gradient vector ``g`` (P,), in float64."""
+def global_norm(g: np.ndarray, scratch: np.ndarray | None = None) -> float:
+    """Euclidean norm ``||g||_2`` of the whole gradient vector ``g`` (P,), accumulated in float64.
+
+    For float32 ``g`` the squares go into ``scratch`` (an optional (P,) float32 buffer — reusing
+    one avoids a multi-megabyte allocation, and its page faults, on every step) and are summed
+    in float64.
+    """
     g = np.asarray(g).ravel()
-    return math.sqrt(float(np.dot(g.astype(np.float64, copy=False), g.astype(np.float64, copy=False))))
+    if g.dtype == np.float64:
+        return math.sqrt(float(np.dot(g, g)))
+    sq = np.square(g, out=scratch)
+    return math.sqrt(float(np.add.reduce(sq, dtype=np.float64)))
 
 
-def clip_by_global_norm(g: np.ndarray, max_norm: float) -> float:
+def clip_by_global_norm(g: np.ndarray, max_norm: float, scratch: np.ndarray | None = None) -> float:
     """Global gradient-norm clipping (Pascanu, Mikolov & Bengio 2013, Algorithm 1), in place.
 
     If ``||g||_2 > max_norm`` the vector ``g`` (P,) is rescaled to
     ``g * max_norm / ||g||_2``; otherwise it is left alone.  Returns the norm
     *before* clipping (useful for logging and for spotting divergence).
+    ``scratch``: see :func:`global_norm`.
     """
-    norm = global_norm(g)
+    norm = global_norm(g, scratch)
     if max_norm is not None and norm > max_norm and math.isfinite(norm):
         g *= g.dtype.type(max_norm / norm)
     return norm
@@ -83,7 +92,7 @@ def momentum_sgd_update(w: np.ndarray, g: np.ndarray, velocity: np.ndarray, lr: 
 
 
 def adam_update(w: np.ndarray, g: np.ndarray, m: np.ndarray, v: np.ndarray, t: int, lr: float,
-                beta1: float, beta2: float, eps: float) -> None:
+                beta1: float, beta2: float, eps: float, scratch: tuple | None = None) -> None:
     """One step of Adam (Kingma & Ba 2015, Algorithm 1), in place on ``w``, ``m``, ``v``.
 
     ``t`` is the 1-based step number after this update.  With ``g`` the gradient::
@@ -93,20 +102,24 @@ def adam_update(w: np.ndarray, g: np.ndarray, m: np.ndarray, v: np.ndarray, t: i
         m̂ = m / (1 − β1^t),  v̂ = v / (1 − β2^t)
         w <- w − lr · m̂ / (√v̂ + ε)
 
-    All arrays are (P,) of one dtype.
+    All arrays are (P,) of one dtype; ``scratch`` is an optional pair of (P,) buffers.
     """
     dt = w.dtype.type
+    a, b = scratch if scratch is not None else (np.empty_like(w), np.empty_like(w))
     m *= dt(beta1)
-    m += dt(1.0 - beta1) * g
+    np.multiply(g, dt(1.0 - beta1), out=a)
+    m += a                                          # m = β1 m + (1-β1) g
     v *= dt(beta2)
-    v += dt(1.0 - beta2) * (g * g)
-    m_hat = m / dt(1.0 - beta1 ** t)
-    v_hat = v / dt(1.0 - beta2 ** t)
-    np.sqrt(v_hat, out=v_hat)
-    v_hat += dt(eps)
-    m_hat /= v_hat
-    m_hat *= dt(lr)
-    w -= m_hat
+    np.multiply(g, g, out=a)
+    a *= dt(1.0 - beta2)
+    v += a                                          # v = β2 v + (1-β2) g²
+    np.divide(v, dt(1.0 - beta2 ** t), out=b)       # v̂
+    np.sqrt(b, out=b)
+    b += dt(eps)                                    # √v̂ + ε
+    np.divide(m, dt(1.0 - beta1 ** t), out=a)       # m̂
+    a /= b
+    a *= dt(lr)
+    w -= a
 
 
 # ---------------------------------------------------------------------------
@@ -133,6 +146,16 @@ class Optimizer:
         self.t = 0
         self.state: dict[str, np.ndarray] = {}
         self.last_grad_norm_: float | None = None
+        self._buffers: list[np.ndarray] = []
+
+    def _scratch(self, w: np.ndarray, k: int = 0) -> np.ndarray:
+        """Work buffer ``k`` of the shape and dtype of ``w``, allocated once (not part of the state)."""
+        while len(self._buffers) <= k:
+            self._buffers.append(np.empty_like(w))
+        buf = self._buffers[k]
+        if buf.shape != w.shape or buf.dtype != w.dtype:
+            buf = self._buffers[k] = np.empty_like(w)
+        return buf
 
     # -- the update ---------------------------------------------------------
     def step(self, w: np.ndarray, g: np.ndarray) -> float:
@@ -151,10 +174,11 @@ class Optimizer:
                 f"optimiser state has {self.state[next(iter(self.state))].size} entries but the parameters "
                 f"have {w.size}: one optimiser per network"
             )
+        scratch = self._scratch(w) if w.dtype != np.float64 else None
         if self.clip_norm is not None:
-            norm = clip_by_global_norm(g, self.clip_norm)
+            norm = clip_by_global_norm(g, self.clip_norm, scratch)
         else:
-            norm = global_norm(g)
+            norm = global_norm(g, scratch)
         self.last_grad_norm_ = norm
         self.t += 1
         self._update(w, g)
@@ -218,15 +242,12 @@ class MomentumSGD(Optimizer):
             raise NetworkError(f"momentum must be in [0, 1), got {momentum!r}")
         self.lr = float(lr)
         self.momentum = float(momentum)
-        self._scratch: np.ndarray | None = None
 
     def _init_state(self, w):
         return {"velocity": np.zeros_like(w)}
 
     def _update(self, w, g):
-        if self._scratch is None or self._scratch.shape != w.shape or self._scratch.dtype != w.dtype:
-            self._scratch = np.empty_like(w)
-        momentum_sgd_update(w, g, self.state["velocity"], self.lr, self.momentum, scratch=self._scratch)
+        momentum_sgd_update(w, g, self.state["velocity"], self.lr, self.momentum, scratch=self._scratch(w))
 
 
 class Adam(Optimizer):
@@ -252,7 +273,8 @@ class Adam(Optimizer):
         return {"m": np.zeros_like(w), "v": np.zeros_like(w)}
 
     def _update(self, w, g):
-        adam_update(w, g, self.state["m"], self.state["v"], self.t, self.lr, self.beta1, self.beta2, self.eps)
+        adam_update(w, g, self.state["m"], self.state["v"], self.t, self.lr, self.beta1, self.beta2, self.eps,
+                    scratch=(self._scratch(w, 0), self._scratch(w, 1)))
 
 
 _KINDS = {cls.kind: cls for cls in (MomentumSGD, Adam)}
