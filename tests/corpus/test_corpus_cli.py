@@ -34,3 +34,22 @@ def test_ingest_cli(grid_dir, tmp_path, capsys):
 def test_info_on_a_non_corpus(tmp_path, capsys):
     assert main(["corpus", "info", str(tmp_path)]) == 2
     assert "no corpus.json" in capsys.readouterr().err
+
+
+def test_ingest_cut_cli(grid_dir, tmp_path):
+    """One 'long recording' with one alignment file per sentence (absolute times, GRID units)."""
+    lines = (grid_dir / "id2_vcd_swwp2s.align").read_text().split("\n")
+    words = [ln for ln in lines if ln.strip() and not ln.endswith("sil")]
+    al = tmp_path / "sentences"
+    al.mkdir()
+    (al / "first.align").write_text("\n".join(words[:3]) + "\n")
+    (al / "second.align").write_text("\n".join(words[3:]) + "\n")
+    out = tmp_path / "cut"
+    rc = main(["corpus", "ingest", str(grid_dir / "id2_vcd_swwp2s.mpg"), "-o", str(out), "--alignments", str(al),
+               "--landmarks", str(grid_dir), "--time-scale", "400", "--cut"])
+    assert rc == 0
+    from talkinghead.corpus import Corpus
+
+    c = Corpus.open(out, validate="full")
+    assert sorted(u.id for u in c) == ["first", "second"]
+    assert sum(u.n_frames for u in c) <= 75

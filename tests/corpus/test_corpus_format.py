@@ -126,3 +126,20 @@ def test_write_manifest_sorts_and_stores_split(tmp_path):
     m = write_manifest(tmp_path, "x", 25, (10, 8), "arpabet", entries, seed=1)
     assert [u["id"] for u in m["utterances"]] == ["a", "b", "c"]
     assert read_manifest(tmp_path)["split"] == m["split"]
+
+
+def test_split_properties_hypothesis():
+    hyp = pytest.importorskip("hypothesis")
+    st = pytest.importorskip("hypothesis.strategies")
+
+    @hyp.settings(max_examples=60, deadline=None)
+    @hyp.given(st.sets(st.text(min_size=1, max_size=6), min_size=1, max_size=80), st.integers(0, 2**31 - 1))
+    def check(ids, seed):
+        ids = list(ids)
+        s = make_split(ids, seed)
+        parts = s["train"] + s["valid"] + s["test"]
+        assert sorted(parts) == sorted(ids)
+        assert len(s["train"]) == round(0.8 * len(ids))
+        assert make_split(list(reversed(ids)), seed) == s
+
+    check()
