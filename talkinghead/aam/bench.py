@@ -142,39 +142,59 @@ def machine_yardstick() -> dict:
             "cpus": os.cpu_count()}
 
 
-def _rate(fn, items) -> float:
-    t0 = time.perf_counter()
-    for it in items:
-        fn(*it)
-    return len(items) / (time.perf_counter() - t0)
-
-
 # --------------------------------------------------------------------------- (a) warp + projection
 
 
-def bench_warp(faces: SyntheticFaces, aam, n_frames: int, peer_frames: int, peers: bool) -> dict:
-    """Frames/s of warp + projection for our AAM and the peers."""
+def _per_frame(fn):
+    """Wrap a per-frame ``fn(frame, landmarks)`` as a function of a list of items."""
+    def run(items):
+        for f, l in items:
+            fn(f, l)
+    return run
+
+
+def interleaved_rates(methods: dict, rounds: int = 5) -> dict:
+    """Time each method on its own items, in ``rounds`` interleaved rounds (method A, B, C,
+    A, B, C, ...), so that a change of machine load hits all methods alike.
+
+    ``methods``: name -> ``(run(items_slice), items)``.  Returns name -> ``{"best": fps,
+    "median": fps}`` over the rounds (best = least disturbed round)."""
+    out = {}
+    slices = {k: [items[r::rounds] for r in range(rounds)] for k, (_, items) in methods.items()}
+    times: dict = {k: [] for k in methods}
+    for name, (run, items) in methods.items():   # warm up (first calls allocate, import, cache)
+        run(items[:1])
+    for r in range(rounds):
+        for name, (run, _) in methods.items():
+            part = slices[name][r]
+            if not part:
+                continue
+            t0 = time.perf_counter()
+            run(part)
+            times[name].append(len(part) / (time.perf_counter() - t0))
+    for name, rates in times.items():
+        out[name] = {"best": float(np.max(rates)), "median": float(np.median(rates))}
+    return out
+
+
+def bench_warp(faces: SyntheticFaces, aam, n_frames: int, peer_frames: int, peers: bool, rounds: int = 5) -> dict:
+    """Frames/s of warp + projection for our AAM and the peers (interleaved rounds)."""
     pool = min(faces.n, 100)
     frames = [faces.frame(i) for i in range(pool)]
     lms = [faces.landmarks[i] for i in range(pool)]
     items = [(frames[i % pool], lms[i % pool]) for i in range(n_frames)]
     peer_items = items[:peer_frames]
     pt = aam.texture_components_
-    res: dict = {"pixels": int(aam.n_pixels_), "n_texture": int(aam.n_texture_), "frames": n_frames}
+    res: dict = {"pixels": int(aam.n_pixels_), "n_texture": int(aam.n_texture_), "frames": n_frames,
+                 "rounds": rounds}
     lower = aam.model_indices_
     with one_thread() as how:
         res["threads"] = how
         res["machine"] = machine_yardstick()
-        aam.project(*items[0])
-        res["talkinghead project (per frame)"] = _rate(aam.project, items)
 
-        def seq():
-            aam.project_sequence(iter([f for f, _ in items]), np.stack([l for _, l in items]))
+        def seq(part):
+            aam.project_sequence(iter([f for f, _ in part]), np.stack([l for _, l in part]))
 
-        t0 = time.perf_counter()
-        seq()
-        res["talkinghead project_sequence (batched)"] = n_frames / (time.perf_counter() - t0)
-        res["talkinghead warp only (sample)"] = _rate(lambda f, l: aam.warp_.sample(f, l[lower]), items)
         # bare lower bound: remap with maps precomputed once (fixed shape), then the same projection
         coords = aam.warp_.source_coords(lms[0][lower])
         shp = aam.warp_._remap_shape
@@ -190,27 +210,45 @@ def bench_warp(faces: SyntheticFaces, aam, n_frames: int, peer_frames: int, peer
         def bare_proj(f, _l):
             return bare(f, _l).reshape(-1).astype(np.float32) @ pt
 
-        res["bare cv2.remap, maps precomputed once (warp only)"] = _rate(bare, items)
-        res["bare cv2.remap, maps precomputed once + per-frame projection"] = _rate(bare_proj, items)
+        methods = {
+            "talkinghead project_sequence (batched)": (seq, items),
+            "talkinghead project (per frame)": (_per_frame(aam.project), items),
+            "talkinghead warp only (sample)": (_per_frame(lambda f, l: aam.warp_.sample(f, l[lower])), items),
+            "bare cv2.remap, maps precomputed once (warp only)": (_per_frame(bare), items),
+            "bare cv2.remap, maps precomputed once + per-frame projection": (_per_frame(bare_proj), items),
+        }
+        notes = {}
         if peers:
-            res.update(_menpo_warp(aam, peer_items, pt))
-            res.update(_skimage_warp(aam, peer_items[: max(10, len(peer_items) // 4)], pt))
+            for name, fn, n, note in (_menpo_warp(aam, pt), _skimage_warp(aam, pt)):
+                if fn is None:
+                    notes[name] = note
+                else:
+                    methods[name] = (_per_frame(fn), peer_items[:n] if n else peer_items)
+                    if note:
+                        notes[name + " note"] = note
+        rates = interleaved_rates(methods, rounds)
+        res["fps"] = rates
+        res.update(notes)
     return res
 
 
-def _menpo_warp(aam, items, pt) -> dict:
+def _menpo_warp(aam, pt, dry: bool = False):
+    """(name, per-frame fn or None, max frames or 0, note) for menpo's cached warp + projection."""
+    name = "menpo CachedPWA warp_to_mask + projection"
     try:
         _patch_for_menpo()
         from menpo.image import BooleanImage, Image
         from menpo.shape import PointCloud, TriMesh
         from menpo.transform.piecewiseaffine.base import CachedPWA
     except ImportError:
-        return {"menpo": "not installed (pip install menpo)"}
+        return name, None, 0, "not installed (pip install menpo)"
+    if dry:
+        return name, None, 0, None
     lower = aam.model_indices_
     # menpo points are (y, x)
     ref = TriMesh(aam.mean_shape_[:, ::-1].copy(), aam.triangles_)
     mask = BooleanImage(aam.warp_.mask_.copy())
-    tf = CachedPWA(ref, PointCloud(items[0][1][lower][:, ::-1].copy()))
+    tf = CachedPWA(ref, PointCloud(aam.mean_shape_[:, ::-1].copy()))
 
     def one(f, l):
         tf.set_target(PointCloud(l[lower][:, ::-1].copy()))
@@ -218,20 +256,21 @@ def _menpo_warp(aam, items, pt) -> dict:
         w = img.warp_to_mask(mask, tf, warp_landmarks=False)
         return w.as_vector().astype(np.float32) @ pt
 
-    one(*items[0])
-    return {"menpo CachedPWA warp_to_mask + projection": _rate(one, items)}
+    return name, one, 0, None
 
 
-def _skimage_warp(aam, items, pt) -> dict:
+def _skimage_warp(aam, pt, dry: bool = False):
+    """(name, per-frame fn or None, max frames, note) for scikit-image's piecewise-affine warp."""
+    name = "scikit-image PiecewiseAffineTransform + warp + projection"
     try:
         from skimage.transform import PiecewiseAffineTransform, warp
     except ImportError:
-        return {"scikit-image": "not installed (pip install scikit-image)"}
+        return name, None, 0, "not installed (pip install scikit-image)"
+    if dry:
+        return name, None, 0, None
     lower = aam.model_indices_
     mask = aam.warp_.mask_
     ref = aam.mean_shape_
-
-    failed = []
 
     def one(f, l):
         if hasattr(PiecewiseAffineTransform, "from_estimate"):
@@ -240,19 +279,12 @@ def _skimage_warp(aam, items, pt) -> dict:
             tf = PiecewiseAffineTransform()
             tf = tf if tf.estimate(ref, l[lower]) else None
         if not tf:  # a triangle collapsed in this frame (e.g. closed lips): skimage cannot invert it
-            failed.append(1)
             return None
         w = warp(f, tf, output_shape=aam.reference_size_, order=1, preserve_range=True)
         return w[mask].reshape(-1).astype(np.float32) @ pt
 
-    one(*items[0])
-    failed.clear()
-    rate = _rate(one, items)
-    key = "scikit-image PiecewiseAffineTransform + warp + projection"
-    out = {key: rate}
-    if failed:
-        out[key + " failures"] = f"{len(failed)} of {len(items)} frames failed to estimate (counted in the rate)"
-    return out
+    return name, one, 25, ("frames whose mesh has a collapsed triangle (closed lips) fail skimage's "
+                           "estimate and are skipped, which flatters its rate")
 
 
 # --------------------------------------------------------------------------- (b) build
@@ -367,12 +399,14 @@ def _run(args) -> int:
               f"720x576 frames, {r['pixels']} lower-face pixels, one thread ({r['threads']}); machine now: "
               f"{r['machine']['sgemm_GFLOPs_1thread']} GFLOP/s sgemm, load {r['machine']['load_average_1min']} "
               f"on {r['machine']['cpus']} CPUs:")
-        ours = r["talkinghead project_sequence (batched)"]
+        ours = r["fps"]["talkinghead project_sequence (batched)"]["best"]
+        print(f"    {'(frames/s: best and median of ' + str(r['rounds']) + ' interleaved rounds)':58s}")
+        for k, v in r["fps"].items():
+            print(f"    {k:62s} {v['best']:8.1f} ({v['median']:8.1f})   batched talkinghead / this = "
+                  f"{ours / v['best']:6.2f}")
         for k, v in r.items():
-            if isinstance(v, float):
-                print(f"    {k:58s} {v:9.1f} frames/s   (batched talkinghead / this = {ours / v:6.2f})")
-            elif k not in ("pixels", "n_texture", "threads", "frames", "machine"):
-                print(f"    {k:58s} {v}")
+            if isinstance(v, str) and k != "threads":
+                print(f"    {k}: {v}")
     if args.build_frames:
         methods = tuple(m for m in args.methods.split(",") if m)
         with limit_threads(args.threads) as how:

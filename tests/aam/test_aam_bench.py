@@ -11,8 +11,8 @@ def test_bench_aam_runs_and_reports_rates(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "frames/s" in text and "(b) building an AAM from 20" in text
     res = json.loads(out.read_text())
-    rates = {k: v for k, v in res["warp_projection_fps"].items() if isinstance(v, float)}
-    assert len(rates) >= 4 and all(v > 0 for v in rates.values())
+    rates = res["warp_projection_fps"]["fps"]
+    assert len(rates) >= 5 and all(v["best"] >= v["median"] > 0 for v in rates.values())
     assert 25000 < res["warp_projection_fps"]["pixels"] < 45000  # the 720x576 workload of the brief
     em = res["build"]["talkinghead em (streaming EM-PCA)"]
     assert em["seconds"] > 0 and em["peak_traced_GB"] > 0 and em["texture_info"]["method"] == "em"
