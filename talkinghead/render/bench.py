@@ -118,7 +118,7 @@ def run(args) -> int:
     m = min(int(args.peer_frames), n)
     ref_shape = aam.mean_shape_
     tri = np.asarray(aam.triangles_)
-    src_imgs = [r.source_image(tex[k]).astype(np.float32) for k in range(m)]
+    src_imgs = [r.source_image(tex[k])[..., :3].astype(np.float32) for k in range(m)]
     boxes = [patch_box(targets[k], (H, W), r.margin) for k in range(m)]
     warps = {"ours (aam.warp.warp_maps + cv2.remap)": lambda k: r.warp_patch(tex[k], targets[k], (H, W)),
              "ours, warp + composite": lambda k: r._compose(shapes[k], tex[k], int(idx[k]))}
