@@ -512,7 +512,7 @@ class DemoSettings:
     lr: float | None = 2e-3
     seed: int = 0
     aam_sample: int | None = 1000
-    aam_params: dict = field(default_factory=lambda: {"n_shape": 0.99, "n_texture": 0.95, "n_appearance": 0.98})
+    aam_params: dict = field(default_factory=lambda: {"n_shape": 0.99, "n_texture": 0.95, "n_appearance": 0.95})
     festival: object = "auto"
     text: str | None = DEMO_TEXT
     jobs: int | None = None
