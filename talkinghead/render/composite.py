@@ -72,7 +72,15 @@ def alpha_blend(background: np.ndarray, foreground: np.ndarray, alpha: np.ndarra
     Shapes: images ``(h, w, 3)`` uint8, alpha ``(h, w)`` float in [0, 1].
     """
     a = np.ascontiguousarray(alpha, dtype=np.float32)
-    return cv2.blendLinear(np.ascontiguousarray(foreground), np.ascontiguousarray(background), a, 1.0 - a)
+    # cv2 takes row-strided views (a frame's region) without a copy; pixels must be contiguous
+    return cv2.blendLinear(_pixel_contiguous(foreground), _pixel_contiguous(background), a, 1.0 - a)
+
+
+def _pixel_contiguous(img: np.ndarray) -> np.ndarray:
+    """``img`` itself if each row is contiguous (what cv2 needs), else a contiguous copy."""
+    if img.strides[-1] == img.itemsize and img.strides[-2] == img.shape[-1] * img.itemsize:
+        return img
+    return np.ascontiguousarray(img)
 
 
 def match_colour(source: np.ndarray, target: np.ndarray, mask: np.ndarray, max_scale: float = 2.0) -> np.ndarray:

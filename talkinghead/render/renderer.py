@@ -146,7 +146,7 @@ class Renderer:
                          borderValue=0)
         alpha = rgba[..., 3].astype(np.float32) * np.float32(1.0 / 255.0)
         alpha[~inside] = 0.0
-        return np.ascontiguousarray(rgba[..., :3]), alpha, (x0, y0)
+        return cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB), alpha, (x0, y0)
 
     # ------------------------------------------------------------------ frames
 
