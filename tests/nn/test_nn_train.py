@@ -293,3 +293,15 @@ def test_progress_bar_goes_to_stderr_and_can_be_disabled(capsys):
     assert "training" in err.err and err.out == ""
     Trainer(Adam(0.01), batch_size=2, max_epochs=2, progress=False).fit(_net(), xs, ys, xs, ys)
     assert "training" not in capsys.readouterr().err
+
+
+def test_without_normalisation_losses_are_in_target_units():
+    xs, ys = smoothing_task(14, 6)
+    tr = Trainer(Adam(0.01), batch_size=3, max_epochs=3, normalise_inputs=False, normalise_targets=False,
+                 progress=False).fit(_net(), xs, ys, xs, ys)
+    assert tr.normaliser_.x_mean_ is None and tr.normaliser_.y_mean_ is None
+    for r in tr.history_:   # val_loss = ½ SSE per frame, val_rmse per element: rmse² = 2 · loss / D
+        assert r["val_rmse"] ** 2 == pytest.approx(2 * r["val_loss"] / 3, rel=1e-12)
+    model = tr.model()
+    for a, b in zip(model.predict(xs), tr.net_.predict(xs)):
+        np.testing.assert_array_equal(a, b)
