@@ -134,6 +134,14 @@ def run(args) -> int:
             return sk_warp(src_imgs[k], tf, output_shape=(y1 - y0, x1 - x0), order=1, preserve_range=True)
 
         warps["scikit-image PiecewiseAffineTransform + warp"] = skimage_one
+        sk_fixed = PiecewiseAffineTransform()
+        sk_fixed.estimate(targets[0] - boxes[0][:2], ref_shape)
+
+        def skimage_reused(k):
+            x0, y0, x1, y1 = boxes[0]
+            return sk_warp(src_imgs[k], sk_fixed, output_shape=(y1 - y0, x1 - x0), order=1, preserve_range=True)
+
+        warps["  same, one transform reused (not a render)"] = skimage_reused
     try:
         import menpo.image
         import menpo.shape
@@ -152,9 +160,21 @@ def run(args) -> int:
             return src_menpo[k].warp_to_mask(mask, menpo.transform.PiecewiseAffine(dst, src_pc), order=1)
 
         warps["menpo PiecewiseAffine + warp_to_mask"] = menpo_one
+        x0, y0, x1, y1 = boxes[0]
+        mp_dst = menpo.shape.TriMesh((targets[0] - (x0, y0))[:, ::-1].copy(), trilist=tri)
+        mp_mask = menpo.image.BooleanImage.init_blank((y1 - y0, x1 - x0)).constrain_to_pointcloud(
+            mp_dst, point_in_pointcloud="pwa")
+        mp_pwa = menpo.transform.PiecewiseAffine(mp_dst, src_pc)
+
+        def menpo_reused(k):
+            return src_menpo[k].warp_to_mask(mp_mask, mp_pwa, order=1)  # menpo caches the barycentrics
+
+        warps["  same, one cached transform reused (not a render)"] = menpo_reused
     spent = dict.fromkeys(warps, 0.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # peers' deprecation / divide-by-zero chatter
+        for fn in warps.values():
+            fn(0)  # warm up: first-call set-up (caches, lazy imports) is not timed
         for k in range(m):
             for name, fn in warps.items():
                 t = time.perf_counter()
@@ -166,7 +186,7 @@ def run(args) -> int:
     for name, sec in spent.items():
         ratio = "" if name in (ours_warp, ours_frame) else (
             f"  -> our warp {sec / spent[ours_warp]:.1f}x faster, our whole frame {sec / frame_sec:.1f}x")
-        print(f"    {name:46s} {m / sec:7.1f} fps{ratio}")
+        print(f"    {name:50s} {m / sec:7.1f} fps{ratio}")
     print(f"    (our whole frame = warp + composite above + batched reconstruction: {m / frame_sec:.1f} fps)")
 
     if not args.no_encode:
