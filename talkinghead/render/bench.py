@@ -70,6 +70,13 @@ def _best_of(fn, repeats: int = 3) -> float:
 
 
 def run(args) -> int:
+    """Run the benchmark and print it (the peers' own warnings are silenced)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", module=r"(menpo|skimage)(\.|$)")
+        return _run(args)
+
+
+def _run(args) -> int:
     from talkinghead.render.background import Background
     from talkinghead.render.composite import Compositor
     from talkinghead.render.renderer import Renderer, reconstruct_batch
@@ -127,15 +134,22 @@ def run(args) -> int:
     except ImportError:
         print("  scikit-image: not installed (pip install scikit-image) - peer skipped")
     else:
+        def sk_estimate(src, dst):
+            # the deprecated estimate(), not from_estimate(): the latter refuses meshes with a
+            # degenerate triangle, which a closed mouth (coincident inner-lip points) produces
+            tf = PiecewiseAffineTransform()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", FutureWarning)
+                tf.estimate(src, dst)
+            return tf
+
         def skimage_one(k):
             x0, y0, x1, y1 = boxes[k]
-            tf = PiecewiseAffineTransform()
-            tf.estimate(targets[k] - (x0, y0), ref_shape)  # output (patch) coords -> texture coords
+            tf = sk_estimate(targets[k] - (x0, y0), ref_shape)  # output (patch) coords -> texture coords
             return sk_warp(src_imgs[k], tf, output_shape=(y1 - y0, x1 - x0), order=1, preserve_range=True)
 
         warps["scikit-image PiecewiseAffineTransform + warp"] = skimage_one
-        sk_fixed = PiecewiseAffineTransform()
-        sk_fixed.estimate(targets[0] - boxes[0][:2], ref_shape)
+        sk_fixed = sk_estimate(targets[0] - boxes[0][:2], ref_shape)
 
         def skimage_reused(k):
             x0, y0, x1, y1 = boxes[0]
