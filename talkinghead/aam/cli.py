@@ -9,7 +9,6 @@
 from __future__ import annotations
 
 import itertools
-import json
 import logging
 
 import numpy as np

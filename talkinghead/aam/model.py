@@ -32,7 +32,7 @@ import numpy as np
 
 from talkinghead.aam.landmarks import IBUG68, LandmarkScheme, validate_landmarks
 from talkinghead.aam.pca import AffineRows, RowStore, choose_n_components, em_pca, pca_exact
-from talkinghead.aam.procrustes import Similarity, _align_batch, generalized_procrustes, similarity_align
+from talkinghead.aam.procrustes import Similarity, generalized_procrustes, similarity_align
 from talkinghead.aam.warp import PiecewiseAffineWarp, triangulate, warp_maps
 from talkinghead.errors import AAMError, LandmarkError
 from talkinghead.fileio import load_npz, save_npz
