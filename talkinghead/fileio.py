@@ -27,6 +27,15 @@ from talkinghead.errors import ModelFileError
 META_KEY = "__meta__"
 
 
+def public_mode(path) -> None:
+    """Give a finished temporary file (or directory) the mode a plain ``open`` would have:
+    ``0666 & ~umask`` (``0777`` for directories).  ``mkstemp``/``mkdtemp`` make them private
+    (0600/0700), which would otherwise survive the rename."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, (0o777 if os.path.isdir(path) else 0o666) & ~umask)
+
+
 @contextlib.contextmanager
 def atomic_write(path, mode: str = "wb") -> Iterator[io.IOBase]:
     """Open a temporary file beside ``path``; on success rename it to ``path``.
@@ -42,6 +51,7 @@ def atomic_write(path, mode: str = "wb") -> Iterator[io.IOBase]:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
+        public_mode(tmp)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -65,6 +75,8 @@ def atomic_path(path, suffix: str | None = None) -> Iterator[Path]:
     tmp = Path(tmp)
     try:
         yield tmp
+        if tmp.exists():
+            public_mode(tmp)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

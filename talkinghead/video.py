@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from talkinghead.errors import VideoError
-from talkinghead.fileio import atomic_path
+from talkinghead.fileio import atomic_path, public_mode
 
 logger = logging.getLogger(__name__)
 
@@ -186,7 +186,7 @@ def write_wav(path, wave, sr: int) -> None:
     _check_writable(path)
     with atomic_path(path, suffix=".wav") as tmp:
         wavfile.write(str(tmp), sr, pcm)
-        _public_mode(tmp)
+        public_mode(tmp)
 
 
 def _ffmpeg_exe() -> str:
@@ -330,16 +330,9 @@ def write_video(path, frames: Iterable, fps: float = 25.0, audio=None, crf: int 
                      "-c:a", "aac", "-b:a", audio_bitrate, "-movflags", "+faststart", str(tmp)],
                     f"{path}: muxing audio",
                 )
-        _public_mode(tmp)
+        public_mode(tmp)
     logger.info("wrote %s: %d frames at %g fps%s", path, n, fps, " with audio" if wave_sr else "")
     return n
-
-
-def _public_mode(path: Path) -> None:
-    """Give a finished temporary file the usual ``0666 & ~umask`` mode (mkstemp makes it 0600)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)
 
 
 def _check_writable(path: Path) -> None:
@@ -373,7 +366,7 @@ def write_gif(path, frames: Iterable, fps: float = 25.0, loop: int = 0) -> int:
     duration_ms = 10 * round(100.0 / fps)
     with atomic_path(path, suffix=".gif") as tmp:
         iio.imwrite(tmp, np.stack(checked), extension=".gif", duration=duration_ms, loop=loop)
-        _public_mode(tmp)
+        public_mode(tmp)
     return len(checked)
 
 
@@ -385,7 +378,7 @@ def write_image(path, image) -> None:
     with atomic_path(path) as tmp:
         if not cv2.imwrite(str(tmp), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):
             raise VideoError(f"{path}: cv2 could not write this image format")
-        _public_mode(tmp)
+        public_mode(tmp)
 
 
 def write_frames_png(directory, frames: Iterable, pattern: str = "frame_{:06d}.png") -> int:
@@ -412,9 +405,7 @@ def write_frames_png(directory, frames: Iterable, pattern: str = "frame_{:06d}.p
             n += 1
         if n == 0:
             raise VideoError(f"{directory}: no frames to write")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)
+        public_mode(tmp)
         if directory.exists():
             directory.rmdir()
         os.replace(tmp, directory)

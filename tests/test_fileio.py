@@ -34,3 +34,20 @@ def test_atomic_write_keeps_old_file_on_error(tmp_path):
             raise RuntimeError("crash")
     assert p.read_text() == "old"
     assert sorted(x.name for x in tmp_path.iterdir()) == ["f.txt"]
+
+
+def test_written_files_get_the_umask_mode_not_mkstemp_private(tmp_path):
+    import os
+    from talkinghead.fileio import atomic_path
+
+    old = os.umask(0o022)
+    try:
+        p = tmp_path / "m.npz"
+        save_npz(p, {"a": np.zeros(2)}, {"format": "x", "version": 1})
+        assert (p.stat().st_mode & 0o777) == 0o644
+        q = tmp_path / "v.bin"
+        with atomic_path(q) as tmp:
+            tmp.write_bytes(b"abc")
+        assert (q.stat().st_mode & 0o777) == 0o644
+    finally:
+        os.umask(old)
