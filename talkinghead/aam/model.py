@@ -506,8 +506,13 @@ class AAM:
         """The model instance of ``v``: its texture warped from the mean shape onto its own shape,
         in the reference frame -> ``(image (H_ref, W_ref, 3) uint8, mask)``."""
         shape, tex = self.reconstruct(v)
-        img, _ = self.texture_image(tex)
-        mx, my, mask = warp_maps(self.mean_shape_, shape, self.triangles_, self.reference_size_)
+        img, ref_mask = self.texture_image(tex)
+        # extend the texture a few pixels past its mask so bilinear sampling at the border
+        # does not mix in the black background
+        ring = cv2.dilate(ref_mask.astype(np.uint8), np.ones((5, 5), np.uint8)) & ~ref_mask.astype(np.uint8) & 1
+        img = cv2.inpaint(img, ring.astype(np.uint8), 2, cv2.INPAINT_TELEA)
+        # exact mask: the raster one may reach a pixel past the reference texture's own mask
+        mx, my, mask = warp_maps(self.mean_shape_, shape, self.triangles_, self.reference_size_, exact=True)
         out = cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
         out[~mask] = 0
         return out, mask
