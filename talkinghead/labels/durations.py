@@ -1,13 +1,20 @@
 """Timings without Festival: shipped ARCTIC alignments, a lexicon and per-phone mean durations.
 
-The fallback path of the TTS front end (no audio).  Everything comes from one
-table (:mod:`talkinghead.labels.arctic_data`): Festival's output for the 593
-CMU ARCTIC part-A prompts with the slt HTS voice (phones on a 5 ms grid, word
-spans).  From it:
+The fallback path of the TTS front end (no audio).  Everything comes from the
+package data in ``talkinghead/data/arctic/`` (provenance and licence in its
+README.md and COPYING.cmu_arctic), the one copy of these data in the package:
+
+* ``cmuarctic_partA.data`` — the 593 CMU ARCTIC part-A prompts (``( id "text" )``);
+* ``arctic_a_slt_festival.mlf.gz`` — Festival's phone alignment of every prompt
+  with the slt HTS voice (radio phones, 5 ms grid), an HTK master label file;
+* ``arctic_a_slt_festival_words.mlf.gz`` — the word tier of the same runs, a
+  word-level MLF.
+
+From them:
 
 * :func:`arctic_alignment` — the exact Festival alignment of a prompt
   (``"arctic_a0001"``), with its word tier;
-* :func:`lexicon` — word -> phones (Festival radio set) for the ~1800 words of
+* :func:`lexicon` — word -> phones (Festival radio set) for the ~1900 words of
   those prompts, the most frequent pronunciation of each;
 * :func:`mean_durations` — per-phone mean durations (seconds) over all
   prompts, by canonical phone of a phone set; utterance-initial, inner and
@@ -27,47 +34,73 @@ from __future__ import annotations
 import collections
 import dataclasses
 import functools
+import gzip
 import re
+from pathlib import Path
 from typing import Mapping
 
-from talkinghead.errors import TTSError
+from talkinghead.errors import FileFormatError, TTSError
 from talkinghead.labels.alignment import Alignment, Segment
 from talkinghead.labels.phoneset import ARPABET, get_phone_set
 
-GRID = 50_000  #: 5 ms in 100 ns units: the HTS frame shift of the table
+GRID = 50_000  #: 5 ms in 100 ns units: the HTS frame shift of the shipped alignments
 PAUSE_KINDS = ("initial", "inner", "final")
+
+DATA = Path(__file__).resolve().parent.parent / "data" / "arctic"
+PROMPTS_FILE = DATA / "cmuarctic_partA.data"  #: the 593 prompts, ``( id "text" )`` per line
+PHONES_FILE = DATA / "arctic_a_slt_festival.mlf.gz"  #: Festival slt phone alignments (gzipped MLF)
+WORDS_FILE = DATA / "arctic_a_slt_festival_words.mlf.gz"  #: their word tiers (gzipped word-level MLF)
+
+_PROMPT_LINE = re.compile(r'^\(\s*(\S+)\s+"(.*)"\s*\)\s*$')
 
 
 @dataclasses.dataclass(frozen=True)
 class ArcticPrompt:
-    """One row of the table: id, prompt text, Festival alignment (radio phones, words)."""
+    """One ARCTIC prompt: id, prompt text, Festival alignment (radio phones, words)."""
 
     uid: str
     text: str
     alignment: Alignment
 
 
-def _parse_row(line: str, no: int) -> ArcticPrompt:
-    uid, text, seg_field, word_field = line.split("\t")
-    segs, t = [], 0
-    for tok in seg_field.split():
-        phone, dur = tok.rsplit(":", 1)
-        d = int(dur) * GRID
-        segs.append(Segment(t, t + d, phone, None, no))
-        t += d
-    words = []
-    for tok in word_field.split():
-        w, a, b = tok.rsplit(":", 2)
-        words.append(Segment(segs[int(a)].start, segs[int(b) - 1].end, w, None, no))
-    return ArcticPrompt(uid, text, Alignment(tuple(segs), words=tuple(words), path=f"arctic_data:{uid}"))
+def parse_prompts(text: str, path=None) -> list[tuple[str, str]]:
+    """Parse Festival ``.data`` prompt lines ``( id "text" )`` -> ``[(id, text), ...]``.
+
+    Raises :class:`~talkinghead.errors.FileFormatError` naming the file and line of a bad line."""
+    out = []
+    for no, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        m = _PROMPT_LINE.match(line.strip())
+        if not m:
+            raise FileFormatError(f"not a prompt line ( id \"text\" ): {line[:60]!r}", path, no)
+        out.append((m.group(1), m.group(2)))
+    return out
+
+
+def _read_mlf_gz(path: Path) -> dict[str, Alignment]:
+    """A gzipped MLF of the package data as ``{utterance id: Alignment}`` (``"*/<id>.lab"`` -> ``<id>``)."""
+    from talkinghead.labels.readers import parse_mlf
+
+    entries = parse_mlf(gzip.decompress(path.read_bytes()).decode("utf-8"), path)
+    return {Path(k.replace("*/", "")).stem: v for k, v in entries.items()}
 
 
 @functools.lru_cache(maxsize=1)
 def arctic_prompts() -> dict[str, ArcticPrompt]:
-    """All 593 ARCTIC part-A prompts: ``{uid: ArcticPrompt}``."""
-    from talkinghead.labels.arctic_data import TABLE
+    """All 593 ARCTIC part-A prompts in corpus order: ``{uid: ArcticPrompt}``.
 
-    return {p.uid: p for p in (_parse_row(ln, no) for no, ln in enumerate(TABLE.splitlines(), 1) if ln)}
+    Each alignment holds the phone segments of :data:`PHONES_FILE` and the word
+    tier of :data:`WORDS_FILE`; segments remember their line in those files."""
+    texts = parse_prompts(PROMPTS_FILE.read_text(encoding="utf-8"), PROMPTS_FILE)
+    phones, words = _read_mlf_gz(PHONES_FILE), _read_mlf_gz(WORDS_FILE)
+    for uid, _ in texts:
+        for name, table in ((PHONES_FILE, phones), (WORDS_FILE, words)):
+            if uid not in table:
+                raise FileFormatError(f"prompt {uid!r} has no entry", name)
+    return {uid: ArcticPrompt(uid, text, Alignment(phones[uid].segments, words=words[uid].segments,
+                                                   path=PHONES_FILE))
+            for uid, text in texts}
 
 
 def arctic_alignment(uid: str) -> Alignment:
@@ -236,17 +269,11 @@ def text_alignment(text: str, phone_set=ARPABET, durations: Mapping[str, float] 
     return Alignment(tuple(segs), words=tuple(words))
 
 
-def festival_table_rows(prompts: Mapping[str, str]) -> list[str]:
-    """Regenerate rows of :mod:`~talkinghead.labels.arctic_data` with Festival
-    (``{uid: text}`` -> table lines); development-time use, needs festival."""
+def festival_mlf_texts(prompts: Mapping[str, str]) -> tuple[str, str]:
+    """Regenerate :data:`PHONES_FILE` and :data:`WORDS_FILE` (before gzip) with Festival:
+    ``{uid: text}`` -> ``(phone MLF text, word MLF text)``.  Development-time use, needs festival."""
     from talkinghead.labels.tts import festival
+    from talkinghead.labels.writers import format_mlf
 
-    rows = []
-    for uid, text in prompts.items():
-        _, _, al = festival(text)
-        starts = [s.start for s in al.segments]
-        ends = [s.end for s in al.segments]
-        segs = " ".join(f"{s.phone}:{round(s.duration / GRID)}" for s in al.segments)
-        words = " ".join(f"{w.phone}:{starts.index(w.start)}:{ends.index(w.end) + 1}" for w in al.words or ())
-        rows.append(f"{uid}\t{text}\t{segs}\t{words}")
-    return rows
+    alignments = {uid: festival(text)[2] for uid, text in prompts.items()}
+    return format_mlf(alignments, "phones"), format_mlf(alignments, "words")

@@ -47,6 +47,23 @@ def write_lab(alignment: Alignment, path) -> None:
         fh.write(text)
 
 
+def format_mlf(entries, tier: str = "phones") -> str:
+    """HTK master label file text: ``{utterance id: Alignment}`` -> ``#!MLF!#`` then, per
+    utterance, ``"*/<id>.lab"``, one ``start end label`` line per segment and ``.``.
+
+    ``tier="words"`` writes each alignment's word tier instead of its phones (a
+    word-level MLF).  :func:`~talkinghead.labels.readers.parse_mlf` reads it back."""
+    out = ["#!MLF!#"]
+    for uid, al in entries.items():
+        segs = al.segments if tier == "phones" else al.words
+        if not segs:
+            raise AlignmentError(f"utterance {uid!r} has no {tier} to write", al.path)
+        out.append(f'"*/{uid}.lab"')
+        out.append(format_lab(Alignment(tuple(segs))).rstrip("\n"))
+        out.append(".")
+    return "\n".join(out) + "\n"
+
+
 def _quote(text: str) -> str:
     return '"' + text.replace('"', '""') + '"'
 
@@ -101,4 +118,4 @@ def write_textgrid(alignment: Alignment, path, tier: str = "phones", word_tier: 
         fh.write(text)
 
 
-__all__ = ["write_lab", "write_textgrid", "format_lab", "format_textgrid"]
+__all__ = ["write_lab", "write_textgrid", "format_lab", "format_mlf", "format_textgrid"]
