@@ -15,8 +15,6 @@ import functools
 
 from talkinghead.labels import durations
 from talkinghead.labels.alignment import Alignment
-from talkinghead.labels.durations import PHONES_FILE as ALIGNMENTS_FILE  # noqa: F401  (public path)
-from talkinghead.labels.durations import PROMPTS_FILE, parse_prompts  # noqa: F401  (public names)
 
 
 @functools.lru_cache(maxsize=1)

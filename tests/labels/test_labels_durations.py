@@ -78,3 +78,26 @@ def test_unknown_words_are_named():
         D.text_alignment("the zzyzx was blorptastic")
     with pytest.raises(TTSError, match="no words"):
         D.text_alignment(" , . ")
+
+
+def test_shipped_mlfs_round_trip_through_the_mlf_writer():
+    """The package files are exactly what format_mlf writes for the alignments read from them."""
+    import gzip
+
+    from talkinghead.labels.writers import format_mlf
+
+    als = {uid: p.alignment for uid, p in D.arctic_prompts().items()}
+    for path, tier in ((D.PHONES_FILE, "phones"), (D.WORDS_FILE, "words")):
+        assert format_mlf(als, tier) == gzip.decompress(path.read_bytes()).decode("utf-8")
+    # every word span starts and ends on a phone boundary of its utterance
+    for al in als.values():
+        starts, ends = {s.start for s in al.segments}, {s.end for s in al.segments}
+        assert all(w.start in starts and w.end in ends for w in al.words)
+
+
+def test_parse_prompts_names_the_bad_line():
+    from talkinghead.errors import FileFormatError
+
+    assert D.parse_prompts('( a1 "Hi there." )\n\n( a2 "Yes." )\n') == [("a1", "Hi there."), ("a2", "Yes.")]
+    with pytest.raises(FileFormatError, match=r"p\.data:2: not a prompt line"):
+        D.parse_prompts('( a1 "Hi." )\na2 Yes.\n', "p.data")
