@@ -100,6 +100,15 @@ def save_npz(path, arrays: Mapping[str, np.ndarray], meta: Mapping, compress: bo
         (np.savez_compressed if compress else np.savez)(fh, **payload)
 
 
+def save_npy(path, array) -> None:
+    """Write one array to a ``.npy`` file atomically (no pickle: object arrays are refused)."""
+    arr = np.asarray(array)
+    if arr.dtype == object:
+        raise ValueError("array has dtype object, which would need pickle")
+    with atomic_write(path, "wb") as fh:
+        np.save(fh, arr, allow_pickle=False)
+
+
 def load_npz(path, format: str, versions) -> tuple[dict[str, np.ndarray], dict]:
     """Read a file written by :func:`save_npz`, checking its ``format`` name and
     that its ``version`` is one of ``versions``.  Raises :class:`ModelFileError`

@@ -15,15 +15,7 @@ import json
 import time
 from pathlib import Path
 
-
-def _count_or_fraction(text: str):
-    """``"66"`` -> 66, ``"0.99"`` -> 0.99, ``"all"`` -> None (as ``talkinghead aam build``)."""
-    if text.lower() in ("all", "none"):
-        return None
-    try:
-        return int(text)
-    except ValueError:
-        return float(text)
+from talkinghead._cliutil import count_or_fraction
 
 
 def register(subparsers) -> None:
@@ -46,9 +38,9 @@ def register(subparsers) -> None:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--aam", type=Path, default=None, help="use this AAM file instead of building one")
     t.add_argument("--aam-sample", type=int, default=20000, help="random training frames for the AAM (20000)")
-    t.add_argument("--n-shape", type=_count_or_fraction, default=66, help="shape components: count, fraction, all")
-    t.add_argument("--n-texture", type=_count_or_fraction, default=100, help="texture components (100)")
-    t.add_argument("--n-appearance", type=_count_or_fraction, default=87, help="appearance components (87)")
+    t.add_argument("--n-shape", type=count_or_fraction, default=66, help="shape components: count, fraction, all")
+    t.add_argument("--n-texture", type=count_or_fraction, default=100, help="texture components (100)")
+    t.add_argument("--n-appearance", type=count_or_fraction, default=87, help="appearance components (87)")
     t.add_argument("--overwrite", action="store_true", help="replace a run with other settings in the directory")
     t.add_argument("--no-resume", action="store_true", help="start afresh even if a checkpoint exists")
     t.set_defaults(func=_train)
@@ -140,9 +132,7 @@ def _run_corpus(model, given):
 
 
 def _synthesize(args) -> int:
-    import numpy as np
-
-    from talkinghead.fileio import atomic_write
+    from talkinghead.fileio import save_npy
     from talkinghead.pipeline import load_run, open_corpus, synthesize
 
     model, aam = load_run(args.run)
@@ -157,8 +147,7 @@ def _synthesize(args) -> int:
     r = synthesize(model, aam, source, background, args.output, audio=args.audio, tts=args.tts, truth=args.truth,
                    blend=args.blend, progress=True)
     if args.save_params:
-        with atomic_write(args.save_params, "wb") as fh:
-            np.save(fh, r.V)
+        save_npy(args.save_params, r.V)
     print(f"wrote {r.path}: {r.n_frames} frames ({r.n_frames / 25.0:.2f} s at 25 fps), "
           f"{'with' if r.audio else 'without'} audio, in {time.perf_counter() - t0:.1f} s")
     return 0

@@ -28,3 +28,15 @@ def test_console_entry_point_runs():
     out = subprocess.run([sys.executable, "-m", "talkinghead", "--version"], capture_output=True, text=True)
     assert out.returncode == 0
     assert out.stdout.startswith("talkinghead ")
+
+
+def test_count_or_fraction_argument_type(capsys):
+    from talkinghead._cliutil import count_or_fraction
+
+    assert count_or_fraction("66") == 66 and isinstance(count_or_fraction("66"), int)
+    assert count_or_fraction("0.99") == 0.99
+    assert count_or_fraction("ALL") is None and count_or_fraction("none") is None
+    with pytest.raises(SystemExit) as exc:  # argparse turns the ValueError into a usage error
+        main(["train", "corpus", "-o", "run", "--n-shape", "many"])
+    assert exc.value.code == 2
+    assert "--n-shape" in capsys.readouterr().err

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from talkinghead.errors import ModelFileError
-from talkinghead.fileio import atomic_write, load_npz, save_npz
+from talkinghead.fileio import atomic_write, load_npz, save_npy, save_npz
 
 
 def test_npz_round_trip(tmp_path):
@@ -51,3 +51,15 @@ def test_written_files_get_the_umask_mode_not_mkstemp_private(tmp_path):
         assert (q.stat().st_mode & 0o777) == 0o644
     finally:
         os.umask(old)
+
+
+def test_save_npy_round_trip_and_refuses_objects(tmp_path):
+    p = tmp_path / "L.npy"
+    a = np.arange(12, dtype=np.float32).reshape(3, 4)
+    save_npy(p, a)
+    b = np.load(p, allow_pickle=False)
+    assert b.dtype == np.float32
+    np.testing.assert_array_equal(b, a)
+    with pytest.raises(ValueError, match="object"):
+        save_npy(tmp_path / "o.npy", np.array([{}, 1], dtype=object))
+    assert not (tmp_path / "o.npy").exists()

@@ -10,9 +10,7 @@ from __future__ import annotations
 import argparse
 import warnings
 
-import numpy as np
-
-from talkinghead.fileio import atomic_write
+from talkinghead.fileio import save_npy
 from talkinghead.labels.encode import LabelWarning, encode_frame_labels, frame_count, frame_labels
 from talkinghead.labels.phoneset import ALPHABETS, get_phone_set
 from talkinghead.labels.readers import FORMATS, read_alignment
@@ -80,7 +78,6 @@ def run(args) -> int:
     for w in caught:
         print(f"warning:   {w.message}")
     if args.npy:
-        with atomic_write(args.npy, "wb") as fh:
-            np.save(fh, L)
+        save_npy(args.npy, L)
         print(f"wrote:     {args.npy}")
     return 0
