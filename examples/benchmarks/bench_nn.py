@@ -8,20 +8,9 @@ momentum-SGD update) and of a synthesis pass (1 x 250 frames), ours and torch's,
 and the GFLOP/s of the matrix products against this machine's float32 matmul peak.
 """
 
-import argparse
-import logging
 import sys
 
-from talkinghead.nn import bench
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
-    bench.add_arguments(parser)
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    return bench.run(args)
-
+from talkinghead.cli import main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(["bench", "nn", *sys.argv[1:]]))

@@ -8,20 +8,9 @@ loop as ``N fps`` (no encoding), the same warp by scikit-image and menpo when in
 ratios), and the H.264 encoding rate measured separately.
 """
 
-import argparse
-import logging
 import sys
 
-from talkinghead.render import bench
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
-    bench.add_arguments(parser)
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    return bench.run(args)
-
+from talkinghead.cli import main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(["bench", "render", *sys.argv[1:]]))
