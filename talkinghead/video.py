@@ -39,6 +39,14 @@ class VideoInfo:
     height: int
 
 
+def _existing(path, what: str = "file") -> Path:
+    """``Path(path)``, or :class:`VideoError` "``<path>: no such <what>``" if it does not exist."""
+    path = Path(path)
+    if not path.exists():
+        raise VideoError(f"{path}: no such {what}")
+    return path
+
+
 def _image_files(directory: Path) -> list[Path]:
     files = sorted(p for p in directory.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
     if not files:
@@ -84,8 +92,7 @@ def video_info(path, fps: float = 25.0, count_frames: bool = True) -> VideoInfo:
 
 
 def _open(path: Path) -> "cv2.VideoCapture":
-    if not path.exists():
-        raise VideoError(f"{path}: no such video file")
+    _existing(path, "video file")
     cap = cv2.VideoCapture(str(path))
     if not cap.isOpened():
         raise VideoError(f"{path}: cannot open video (unsupported container or codec)")
@@ -148,9 +155,7 @@ def read_wav(path) -> tuple[np.ndarray, int]:
     """Read a WAV file as ``(wave, sr)``: float32 samples in [-1, 1], ``(N,)`` mono or ``(N, C)``."""
     from scipy.io import wavfile
 
-    path = Path(path)
-    if not path.exists():
-        raise VideoError(f"{path}: no such audio file")
+    path = _existing(path, "audio file")
     try:
         sr, data = wavfile.read(str(path))
     except (ValueError, OSError) as exc:
@@ -208,9 +213,7 @@ def read_audio(path, sr: int | None = None) -> tuple[np.ndarray, int]:
     Non-WAV files are decoded by the ffmpeg binary of imageio-ffmpeg; ``sr`` resamples
     (``None`` keeps the file's rate).  Raises :class:`VideoError` if there is no audio.
     """
-    path = Path(path)
-    if not path.exists():
-        raise VideoError(f"{path}: no such file")
+    path = _existing(path)
     if path.suffix.lower() == ".wav" and sr is None:
         return read_wav(path)
     with tempfile.TemporaryDirectory(prefix="talkinghead-audio-") as tmp:
@@ -253,6 +256,15 @@ def _check_frame(frame, index: int, size: tuple[int, int] | None) -> np.ndarray:
     return np.ascontiguousarray(f)
 
 
+def _checked_frames(frames: Iterable) -> Iterator[np.ndarray]:
+    """Yield each frame of ``frames`` checked by :func:`_check_frame` against the first frame's size."""
+    size = None
+    for i, frame in enumerate(frames):
+        f = _check_frame(frame, i, size)
+        size = f.shape[:2]
+        yield f
+
+
 def _even(frame: np.ndarray) -> np.ndarray:
     """Replicate the last row / column so both sizes are even (yuv420p needs it)."""
     h, w = frame.shape[:2]
@@ -266,11 +278,9 @@ def _encode_h264(path: Path, frames: Iterable, fps: float, crf: int, preset: str
     import imageio_ffmpeg
 
     writer = None
-    size = None
     n = 0
     try:
-        for i, frame in enumerate(frames):
-            f = _check_frame(frame, i, size)
+        for f in _checked_frames(frames):
             if writer is None:
                 size = f.shape[:2]
                 if size[0] % 2 or size[1] % 2:
@@ -355,12 +365,7 @@ def write_gif(path, frames: Iterable, fps: float = 25.0, loop: int = 0) -> int:
 
     path = Path(path)
     _check_writable(path)
-    size = None
-    checked = []
-    for i, frame in enumerate(frames):
-        f = _check_frame(frame, i, size)
-        size = f.shape[:2]
-        checked.append(f)
+    checked = list(_checked_frames(frames))
     if not checked:
         raise VideoError(f"{path}: no frames to write")
     duration_ms = 10 * round(100.0 / fps)
@@ -395,11 +400,8 @@ def write_frames_png(directory, frames: Iterable, pattern: str = "frame_{:06d}.p
     directory.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix="." + directory.name + ".", suffix=".tmp", dir=directory.parent))
     try:
-        size = None
         n = 0
-        for i, frame in enumerate(frames):
-            f = _check_frame(frame, i, size)
-            size = f.shape[:2]
+        for i, f in enumerate(_checked_frames(frames)):
             if not cv2.imwrite(str(tmp / pattern.format(i)), cv2.cvtColor(f, cv2.COLOR_RGB2BGR)):
                 raise VideoError(f"{directory}: cv2 could not write frame {i}")
             n += 1
@@ -419,9 +421,7 @@ def media_duration(path) -> tuple[int, float]:
     """``(n_frames, seconds)`` of the video stream of ``path``, counted by ffmpeg decoding."""
     import imageio_ffmpeg
 
-    path = Path(path)
-    if not path.exists():
-        raise VideoError(f"{path}: no such video file")
+    path = _existing(path, "video file")
     try:
         n, secs = imageio_ffmpeg.count_frames_and_secs(str(path))
     except (RuntimeError, OSError) as exc:
