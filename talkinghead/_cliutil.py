@@ -14,3 +14,22 @@ def count_or_fraction(text: str) -> int | float | None:
         return int(text)
     except ValueError:
         return float(text)
+
+
+def int_range(low: int, high: int | None = None):
+    """argparse type factory: an integer ``low <= n`` (``<= high`` when given), else a one-line
+    usage error naming the bounds, e.g. ``type=int_range(1)`` for a count, ``int_range(0, 51)`` for x264's crf."""
+    import argparse
+
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if n < low or (high is not None and n > high):
+            bounds = f"between {low} and {high}" if high is not None else f">= {low}"
+            raise argparse.ArgumentTypeError(f"must be {bounds}, got {n}")
+        return n
+
+    parse.__name__ = "int"
+    return parse

@@ -116,6 +116,8 @@ def load_npz(path, format: str, versions) -> tuple[dict[str, np.ndarray], dict]:
     path = Path(path)
     if not path.exists():
         raise ModelFileError("no such file", path)
+    if not zipfile.is_zipfile(path):
+        raise ModelFileError("not an .npz archive (no zip header)", path)
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}

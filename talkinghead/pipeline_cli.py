@@ -15,7 +15,7 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import count_or_fraction
+from talkinghead._cliutil import count_or_fraction, int_range
 
 
 def register(subparsers) -> None:
@@ -27,17 +27,17 @@ def register(subparsers) -> None:
     t.add_argument("corpus", type=Path, help="corpus directory (talkinghead corpus synth / ingest)")
     t.add_argument("-o", "--output", required=True, type=Path, help="run directory")
     t.add_argument("--topology", default="FBB", help="layers from input to output, F and B (default FBB)")
-    t.add_argument("--hidden", type=int, default=128, help="nodes per layer (per direction for B; default 128)")
+    t.add_argument("--hidden", type=int_range(1), default=128, help="nodes per layer (per direction for B; default 128)")
     t.add_argument("--optimizer", choices=("adam", "sgd"), default="adam",
                    help="adam (default) or sgd = momentum SGD of Eq. 11 (paper: lr 1e-6, momentum 0.9)")
     t.add_argument("--lr", type=float, default=None, help="learning rate (default: 1e-3 adam, 1e-6 sgd)")
     t.add_argument("--momentum", type=float, default=0.9, help="momentum for sgd (default 0.9)")
-    t.add_argument("--batch-size", type=int, default=8, help="utterances per minibatch (default 8)")
-    t.add_argument("--epochs", type=int, default=50, help="maximum number of epochs (default 50)")
-    t.add_argument("--patience", type=int, default=8, help="stop after this many epochs without improvement (R)")
-    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--batch-size", type=int_range(1), default=8, help="utterances per minibatch (default 8)")
+    t.add_argument("--epochs", type=int_range(1), default=50, help="maximum number of epochs (default 50)")
+    t.add_argument("--patience", type=int_range(1), default=8, help="stop after this many epochs without improvement (R)")
+    t.add_argument("--seed", type=int_range(0), default=0)
     t.add_argument("--aam", type=Path, default=None, help="use this AAM file instead of building one")
-    t.add_argument("--aam-sample", type=int, default=20000, help="random training frames for the AAM (20000)")
+    t.add_argument("--aam-sample", type=int_range(1), default=20000, help="random training frames for the AAM (20000)")
     t.add_argument("--n-shape", type=count_or_fraction, default=66, help="shape components: count, fraction, all")
     t.add_argument("--n-texture", type=count_or_fraction, default=100, help="texture components (100)")
     t.add_argument("--n-appearance", type=count_or_fraction, default=87, help="appearance components (87)")
@@ -84,14 +84,14 @@ def register(subparsers) -> None:
                               "and tts.mp4 (text-driven, when Festival is installed). Reuses earlier results.")
     d.add_argument("-o", "--output", type=Path, default=Path("talkinghead-demo"),
                    help="output directory (default ./talkinghead-demo)")
-    d.add_argument("--utterances", type=int, default=None, help="ARCTIC prompts to synthesise (default 60)")
-    d.add_argument("--epochs", type=int, default=None, help="maximum epochs (default 40)")
-    d.add_argument("--hidden", type=int, default=None, help="nodes per layer (default 128; --quick: 16)")
-    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--utterances", type=int_range(1), default=None, help="ARCTIC prompts to synthesise (default 60)")
+    d.add_argument("--epochs", type=int_range(1), default=None, help="maximum epochs (default 40)")
+    d.add_argument("--hidden", type=int_range(1), default=None, help="nodes per layer (default 128; --quick: 16)")
+    d.add_argument("--seed", type=int_range(0), default=0)
     d.add_argument("--quick", action="store_true", help="smoke-test sizes (12 utterances, FBB-16, 3 epochs)")
     d.add_argument("--no-festival", action="store_true", help="no audio and no tts.mp4 even if Festival exists")
     d.add_argument("--text", default=None, help="sentence for tts.mp4")
-    d.add_argument("--jobs", type=int, default=None, help="worker processes for the corpus (default: CPUs)")
+    d.add_argument("--jobs", type=int_range(1), default=None, help="worker processes for the corpus (default: CPUs)")
     d.add_argument("--no-progress", action="store_true", help="no progress bars")
     d.set_defaults(func=_demo)
 

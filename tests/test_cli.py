@@ -40,3 +40,17 @@ def test_count_or_fraction_argument_type(capsys):
         main(["train", "corpus", "-o", "run", "--n-shape", "many"])
     assert exc.value.code == 2
     assert "--n-shape" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, name", [
+    (["corpus", "synth", "-o", "c", "--utterances", "0"], "--utterances"),
+    (["corpus", "synth", "-o", "c", "--crf", "52"], "--crf"),
+    (["train", "corpus", "-o", "run", "--epochs", "-1"], "--epochs"),
+    (["demo", "--jobs", "0"], "--jobs"),
+])
+def test_out_of_range_counts_are_usage_errors(argv, name, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert name in err and "must be" in err and "Traceback" not in err

@@ -63,3 +63,10 @@ def test_save_npy_round_trip_and_refuses_objects(tmp_path):
     with pytest.raises(ValueError, match="object"):
         save_npy(tmp_path / "o.npy", np.array([{}, 1], dtype=object))
     assert not (tmp_path / "o.npy").exists()
+
+
+def test_load_npz_names_a_file_that_is_not_an_archive(tmp_path):
+    p = tmp_path / "notes.npz"
+    p.write_text("just text\n")
+    with pytest.raises(ModelFileError, match=r"notes\.npz: not an \.npz archive"):
+        load_npz(p, "x", (1,))

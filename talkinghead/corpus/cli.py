@@ -6,6 +6,8 @@ import json
 import time
 from pathlib import Path
 
+from talkinghead._cliutil import int_range
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("corpus", help="make (synth), import (ingest) and inspect (info) A/V corpora",
@@ -15,16 +17,16 @@ def register(subparsers) -> None:
 
     s = sub.add_parser("synth", help="generate the built-in synthetic speaker's corpus (ARCTIC part A)")
     s.add_argument("-o", "--output", required=True, type=Path, help="corpus directory to create")
-    s.add_argument("--utterances", type=int, default=None, help="first N of the 593 prompts (default: all)")
-    s.add_argument("--seed", type=int, default=0, help="seed of every utterance and of the split (default 0)")
-    s.add_argument("--jobs", type=int, default=None, help="worker processes (default: number of CPUs)")
+    s.add_argument("--utterances", type=int_range(1), default=None, help="first N of the 593 prompts (default: all)")
+    s.add_argument("--seed", type=int_range(0), default=0, help="seed of every utterance and of the split (default 0)")
+    s.add_argument("--jobs", type=int_range(1), default=None, help="worker processes (default: number of CPUs)")
     fest = s.add_mutually_exclusive_group()
     fest.add_argument("--festival", dest="festival", action="store_const", const=True, default="auto",
                       help="require Festival (audio + timings); default: use it when installed")
     fest.add_argument("--no-festival", dest="festival", action="store_const", const=False,
                       help="no audio; timings from the shipped slt alignments")
     s.add_argument("--frames", action="store_true", help="write PNG frame directories instead of mp4")
-    s.add_argument("--crf", type=int, default=18, help="x264 quality (default 18, visually lossless)")
+    s.add_argument("--crf", type=int_range(0, 51), default=18, help="x264 quality (default 18, visually lossless)")
     s.add_argument("--no-head-motion", action="store_true", help="keep the head still")
     s.add_argument("--no-blinks", action="store_true", help="no eye blinks")
     s.add_argument("--overwrite", action="store_true", help="replace an existing corpus in the directory")
@@ -44,7 +46,7 @@ def register(subparsers) -> None:
                    help="one long video: cut it into one utterance per alignment file (absolute times)")
     i.add_argument("--fps", type=float, default=None, help="override the video frame rate")
     i.add_argument("--name", default="recording", help="corpus name in the manifest")
-    i.add_argument("--seed", type=int, default=0, help="seed of the stored train/valid/test split")
+    i.add_argument("--seed", type=int_range(0), default=0, help="seed of the stored train/valid/test split")
     i.add_argument("--overwrite", action="store_true", help="replace an existing corpus in the directory")
     i.set_defaults(func=_ingest)
 

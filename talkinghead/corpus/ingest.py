@@ -137,6 +137,9 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
     ids = [v.stem for v in videos]
     if len(set(ids)) != len(ids):
         raise CorpusError(f"two videos share an utterance id (file stem): {sorted(i for i in ids if ids.count(i) > 1)[:3]}")
+    for v in videos:  # before the output directory is made
+        if not v.is_file():
+            raise CorpusError("no such video file", v)
     root = prepare_output_dir(out, overwrite)
     entries, notes = [], []
     size = None
@@ -145,7 +148,7 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
         try:
             info = video_info(video)
         except VideoError as exc:
-            raise CorpusError(str(exc), video) from exc
+            raise CorpusError(str(exc)) from exc  # the VideoError already names the file
         r = float(fps or info.fps)
         if rate is None:
             rate = r

@@ -29,6 +29,10 @@ def load_params(path) -> np.ndarray:
     path = Path(path)
     if not path.exists():
         raise FileFormatError("no such parameter file", path)
+    with open(path, "rb") as fh:
+        magic = fh.read(6)
+    if magic != b"\x93NUMPY" and not magic.startswith(b"PK"):
+        raise FileFormatError("not a .npy or .npz file (no NumPy or zip header)", path)
     try:
         data = np.load(path, allow_pickle=False)
     except (OSError, ValueError) as exc:

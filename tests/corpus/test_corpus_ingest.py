@@ -83,3 +83,14 @@ def test_cut_recording_into_sentences(grid_dir, tmp_path):
         assert np.abs(got - frames[f0:f0 + u.n_frames]).mean() < 6
         assert u.audio is not None
     assert len(m["utterances"]) == 2
+
+
+def test_missing_or_unreadable_video_is_named_once_and_makes_no_corpus(grid_dir, align_dir, tmp_path):
+    with pytest.raises(CorpusError, match=r"^\S*nothere\.mpg: no such video file$"):
+        ingest([tmp_path / "nothere.mpg"], tmp_path / "c", align_dir, landmarks_dir=grid_dir)
+    assert not (tmp_path / "c").exists()
+    bad = tmp_path / f"{CLIP}.mp4"
+    bad.write_text("not a video")
+    with pytest.raises(CorpusError, match="cannot open video") as exc:
+        ingest([bad], tmp_path / "d", align_dir, landmarks_dir=grid_dir, time_scale=GRID_TIME_SCALE)
+    assert str(exc.value).count(str(bad)) == 1

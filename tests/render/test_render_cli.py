@@ -96,6 +96,9 @@ def test_load_params_and_output_kind(tmp_path):
     np.save(tmp_path / "r.npy", np.zeros(5))
     with pytest.raises(FileFormatError, match=r"\(T, n_a\)"):
         load_params(tmp_path / "r.npy")
+    (tmp_path / "t.npy").write_text("V = 1 2 3\n")
+    with pytest.raises(FileFormatError, match=r"t\.npy: not a \.npy or \.npz file"):
+        load_params(tmp_path / "t.npy")
     assert output_kind("a.mp4") == "video" and output_kind("a.gif") == "gif" and output_kind("dir/") == "frames"
     with pytest.raises(RenderError, match="unknown output type"):
         output_kind("a.avi")
