@@ -15,7 +15,7 @@ an exception.
 
 Pure functions (used per frame by the renderer, whose destination meshes change
 every frame): :func:`triangulate`, :func:`triangle_index_map`,
-:func:`barycentric_coords`, :func:`warp_maps`.  :class:`PiecewiseAffineWarp`
+:func:`barycentric_coords`, :func:`warp_map_xy` / :func:`warp_maps`.  :class:`PiecewiseAffineWarp`
 caches everything for one fixed reference mesh (the AAM mean shape), so that a
 new shape costs one small matrix product plus one ``cv2.remap``.
 """
@@ -36,6 +36,10 @@ __all__ = [
     "triangle_affines",
     "barycentric_coords",
     "barycentric_weights_matrix",
+    "homogeneous_grid",
+    "affine_lut",
+    "apply_affine_lut",
+    "warp_map_xy",
     "warp_maps",
     "PiecewiseAffineWarp",
 ]
@@ -167,52 +171,111 @@ def barycentric_weights_matrix(bary, tri_index, triangles, n_points: int) -> np.
     return w
 
 
-def warp_maps(src_shape, dst_shape, triangles, size, exact: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``cv2.remap`` maps that pull a ``src_shape`` image into ``dst_shape``.
+def _mesh_box(dst: np.ndarray, h: int, w: int) -> tuple[int, int, int, int] | None:
+    """Inclusive pixel box ``(x0, y0, x1, y1)`` around the mesh ``dst (N, 2)`` plus one pixel,
+    clipped to an ``(h, w)`` image; ``None`` when it misses the image."""
+    x0, y0 = (max(int(np.floor(v)) - 1, 0) for v in dst.min(axis=0))
+    x1, y1 = min(int(np.ceil(dst[:, 0].max())) + 1, w - 1), min(int(np.ceil(dst[:, 1].max())) + 1, h - 1)
+    return None if x1 < x0 or y1 < y0 else (x0, y0, x1, y1)
 
-    For each pixel of a destination image of ``size = (H, W)`` that lies inside the
-    destination mesh, its position in the source image (the piecewise-affine map
-    ``dst -> src``).  Returns ``(map_x, map_y)`` float32 ``(H, W)`` (``-1`` outside)
-    and ``mask (H, W)`` bool; then ``cv2.remap(src_img, map_x, map_y, ...)`` gives the
-    warped image, valid where ``mask``.
 
-    Meant for meshes that change every frame (the renderer): by default the mesh is
-    rasterised with :func:`raster_index_map` (``cv2.fillConvexPoly``; the mask may
-    exceed the exact one by about a pixel along the border, where the maps extrapolate
-    the border triangle's affine map) and each pixel is mapped by its triangle's affine
-    map (:func:`triangle_affines`).  ``exact=True`` uses :func:`triangle_index_map`
-    (pixel centres inside the mesh only; several times slower).
+_GRID = np.zeros((0, 0, 6), np.float32)
+
+
+def homogeneous_grid(h: int, w: int) -> np.ndarray:
+    """The pixel centres of an ``(h, w)`` image in homogeneous form, twice:
+    ``(h, w, 6)`` float32 with ``[x, y, 1, x, y, 1]`` at pixel ``(row y, col x)``.
+
+    A read-only view of one module-level array that grows to the largest size asked for, so
+    the per-frame warps of a video do not rebuild it.
+    """
+    global _GRID
+    if _GRID.shape[0] < h or _GRID.shape[1] < w:
+        hh, ww = max(h, _GRID.shape[0]), max(w, _GRID.shape[1])
+        g = np.empty((hh, ww, 6), np.float32)
+        g[..., 0] = np.arange(ww, dtype=np.float32)
+        g[..., 1] = np.arange(hh, dtype=np.float32)[:, None]
+        g[..., 2] = 1.0
+        g[..., 3:] = g[..., :3]
+        g.flags.writeable = False
+        _GRID = g
+    return _GRID[:h, :w]
+
+
+def affine_lut(affines) -> np.ndarray:
+    """Per-triangle affine maps ``(M, 2, 3)`` as a lookup table ``(M + 1, 6)`` float32, row ``m`` =
+    ``[a00 a01 a02 a10 a11 a12]`` of triangle ``m``; the last row ``[0 0 -1 0 0 -1]`` (index ``-1``,
+    "outside the mesh") sends every pixel to ``(-1, -1)``, which ``cv2.remap`` with a constant
+    border reads as the border value.  NaN maps (degenerate triangles) also become the outside row."""
+    a = np.asarray(affines, dtype=np.float64).reshape(-1, 6)
+    lut = np.empty((len(a) + 1, 6), np.float32)
+    lut[:-1] = a
+    lut[-1] = (0.0, 0.0, -1.0, 0.0, 0.0, -1.0)
+    lut[:-1][~np.isfinite(a).all(axis=1)] = lut[-1]
+    return lut
+
+
+def apply_affine_lut(tri_index, lut) -> np.ndarray:
+    """Evaluate the piecewise-affine map at every pixel centre: ``tri_index (h, w)`` int (-1
+    outside) and ``lut (M + 1, 6)`` (:func:`affine_lut`) -> ``(h, w, 2)`` float32 positions
+    ``A_m [x, y, 1]ᵀ`` with ``m = tri_index[y, x]`` — a ``cv2.remap`` map (``(-1, -1)`` outside).
+
+    Dense over the box: one gather of the 6 coefficients per pixel (``np.take``, where index
+    -1 wraps to the outside row), one element-wise product with :func:`homogeneous_grid`, and
+    one ``cv2.transform`` summing each triple — no per-pixel Python and no masked scatter.
+    """
+    t = np.asarray(tri_index)
+    h, w = t.shape
+    c = np.take(lut, t, axis=0, mode="wrap")                  # (h, w, 6)
+    np.multiply(c, homogeneous_grid(h, w), out=c)             # [a00 x, a01 y, a02, a10 x, a11 y, a12]
+    xy = cv2.transform(c.reshape(h, 2 * w, 3), np.ones((1, 3), np.float32))   # sum of each triple
+    return xy.reshape(h, w, 2)
+
+
+def warp_map_xy(src_shape, dst_shape, triangles, size, exact: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """A two-channel ``cv2.remap`` map that pulls a ``src_shape`` image into ``dst_shape``.
+
+    For each pixel of a destination image of ``size = (H, W)`` inside the destination mesh,
+    its position in the source image under the piecewise-affine map ``dst -> src``
+    (Cootes & Taylor, Sec. 7: inside each triangle the affine map fixed by its three vertex
+    pairs, :func:`triangle_affines`).  Returns ``(xy (H, W, 2) float32, mask (H, W) bool)``;
+    ``xy = (-1, -1)`` outside the mesh, so ``cv2.remap(src_img, xy, None, cv2.INTER_LINEAR,
+    borderMode=cv2.BORDER_CONSTANT)`` gives the warped image with the border value outside.
+
+    Work is limited to the mesh's bounding box.  By default the mesh is rasterised with
+    :func:`raster_index_map` (``cv2.fillConvexPoly``; the mask may exceed the exact one by about
+    a pixel along the border, where the map extrapolates the border triangle's affine map);
+    ``exact=True`` uses :func:`triangle_index_map` (pixel centres inside the mesh only; slower).
+    The maps are evaluated by :func:`apply_affine_lut` in the box's own coordinates.
     """
     src, tri = _check_mesh(src_shape, triangles)
     dst, _ = _check_mesh(dst_shape, triangles)
     if src.shape != dst.shape:
         raise AAMError(f"source and destination shapes differ: {src.shape} vs {dst.shape}")
     h, w = int(size[0]), int(size[1])
-    map_x = np.full((h, w), -1.0, np.float32)
-    map_y = np.full((h, w), -1.0, np.float32)
-    mask = np.zeros((h, w), bool)
-    # work in the mesh's bounding box only
-    x0, y0 = (max(int(np.floor(v)) - 1, 0) for v in dst.min(axis=0))
-    x1, y1 = min(int(np.ceil(dst[:, 0].max())) + 1, w - 1), min(int(np.ceil(dst[:, 1].max())) + 1, h - 1)
-    if x1 < x0 or y1 < y0:
-        return map_x, map_y, mask
-    box = (y1 - y0 + 1, x1 - x0 + 1)
+    box = _mesh_box(dst, h, w)
+    if box is None:
+        return np.full((h, w, 2), -1.0, np.float32), np.zeros((h, w), bool)
+    x0, y0, x1, y1 = box
     local = dst - (x0, y0)
-    tmap = triangle_index_map(local, tri, box) if exact else raster_index_map(local, tri, box)
-    inside = tmap >= 0
-    ys, xs = np.nonzero(inside)
-    coef = triangle_affines(src, dst, tri).reshape(len(tri), 6).T.astype(np.float32)   # (6, M)
-    c = coef[:, tmap[ys, xs]]                                                           # (6, P)
-    xf = (xs + x0).astype(np.float32)
-    yf = (ys + y0).astype(np.float32)
-    lx = np.full(box, -1.0, np.float32)
-    ly = np.full(box, -1.0, np.float32)
-    lx[ys, xs] = c[0] * xf + c[1] * yf + c[2]
-    ly[ys, xs] = c[3] * xf + c[4] * yf + c[5]
-    map_x[y0:y1 + 1, x0:x1 + 1] = lx
-    map_y[y0:y1 + 1, x0:x1 + 1] = ly
-    mask[y0:y1 + 1, x0:x1 + 1] = inside
-    return map_x, map_y, mask
+    bh, bw = y1 - y0 + 1, x1 - x0 + 1
+    tmap = triangle_index_map(local, tri, (bh, bw)) if exact else raster_index_map(local, tri, (bh, bw))
+    xy_box = apply_affine_lut(tmap, affine_lut(triangle_affines(src, local, tri)))
+    if (bh, bw) == (h, w):
+        return xy_box, tmap >= 0
+    xy = np.full((h, w, 2), -1.0, np.float32)
+    mask = np.zeros((h, w), bool)
+    xy[y0:y1 + 1, x0:x1 + 1] = xy_box
+    mask[y0:y1 + 1, x0:x1 + 1] = tmap >= 0
+    return xy, mask
+
+
+def warp_maps(src_shape, dst_shape, triangles, size, exact: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`warp_map_xy` as separate ``cv2.remap`` maps: ``(map_x, map_y)`` float32 ``(H, W)``
+    (``-1`` outside the mesh) and ``mask (H, W)`` bool; ``cv2.remap(src_img, map_x, map_y, ...)``
+    gives the warped image, valid where ``mask``."""
+    xy, mask = warp_map_xy(src_shape, dst_shape, triangles, size, exact)
+    return np.ascontiguousarray(xy[..., 0]), np.ascontiguousarray(xy[..., 1]), mask
 
 
 class PiecewiseAffineWarp:

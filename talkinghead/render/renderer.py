@@ -8,8 +8,8 @@ For output frame ``t`` with appearance vector ``v_t`` and background frame ``b =
 2. un-normalise the shape with the background frame's head pose:
    ``S_t = T_b⁻¹(s_t)`` where ``T_b = aam.pose(L_b)`` maps frame ``b`` to the normalised frame;
 3. warp the texture from the mean shape ``s̄`` (where the texture lives) onto ``S_t``: the
-   piecewise-affine maps of :func:`talkinghead.aam.warp.warp_maps`, evaluated only in the
-   bounding box of ``S_t``, and one bilinear ``cv2.remap`` of RGB + blend weight (RGBA uint8);
+   piecewise-affine map of :func:`talkinghead.aam.warp.warp_map_xy`, evaluated only in the
+   bounding box of ``S_t``, and bilinear ``cv2.remap`` of the colours and the blend weights;
 4. stitch the patch into background frame ``b`` with a :class:`~talkinghead.render.composite.Compositor`.
 
 The blend weights are computed once, in the reference frame, from the AAM's mesh mask
@@ -27,7 +27,7 @@ from typing import Iterator
 import cv2
 import numpy as np
 
-from talkinghead.aam.warp import warp_maps
+from talkinghead.aam.warp import warp_map_xy
 from talkinghead.errors import LandmarkError, RenderError
 from talkinghead.render.background import Background
 from talkinghead.render.composite import Compositor, patch_box
@@ -114,7 +114,6 @@ class Renderer:
         self.alpha_ref_ = self.compositor.alpha(mask)
         self._fill = nearest_fill_index(mask)
         self._fill_flat = self._fill.ravel()
-        self._alpha8 = np.clip(self.alpha_ref_ * 255.0 + 0.5, 0, 255).astype(np.uint8)
         self.poses_ = [aam.pose(background.landmarks[b]) for b in range(background.n_frames)]
 
     # ------------------------------------------------------------------ geometry
@@ -124,29 +123,27 @@ class Renderer:
         return self.poses_[b].inverse().apply(shape)
 
     def source_image(self, texture: np.ndarray) -> np.ndarray:
-        """Texture ``(P, 3)`` + blend weight as one RGBA uint8 reference image ``(H_ref, W_ref, 4)``
-        (colours rounded and clipped, weight × 255); pixels outside the mesh take their nearest
-        texture pixel's colour (their weight stays 0)."""
+        """Texture ``(P, 3)`` as an RGB uint8 reference image ``(H_ref, W_ref, 3)`` (colours rounded
+        and clipped); pixels outside the mesh take their nearest texture pixel's colour, so
+        bilinear sampling at the rim never mixes in black."""
         tex8 = np.clip(np.asarray(texture, np.float32) + 0.5, 0, 255).astype(np.uint8)
-        img = np.empty(self._fill.shape + (4,), np.uint8)
-        img[..., :3] = np.take(tex8, self._fill_flat, axis=0).reshape(self._fill.shape + (3,))
-        img[..., 3] = self._alpha8
-        return img
+        return np.take(tex8, self._fill_flat, axis=0, mode="clip").reshape(self._fill.shape + (3,))
 
     def warp_patch(self, texture: np.ndarray, target: np.ndarray, frame_hw: tuple[int, int]):
         """Step 3: warp ``texture (P, 3)`` from the mean shape onto ``target (N, 2)`` (frame pixels).
 
         Returns ``(patch (h, w, 3) uint8, alpha (h, w) float32, origin (x0, y0))`` for the face's
-        bounding box; alpha is 0 outside the target mesh.  Colour and blend weight are sampled
-        together by one bilinear ``cv2.remap`` of the RGBA reference image.
+        bounding box.  One piecewise-affine map (:func:`talkinghead.aam.warp.warp_map_xy`) drives
+        two bilinear ``cv2.remap`` calls: the colours from :meth:`source_image` and the blend
+        weights from ``alpha_ref_``.  Outside the target mesh the map points at (-1, -1), which
+        the constant border reads as 0, so alpha is exactly 0 there.
         """
         x0, y0, x1, y1 = patch_box(target, frame_hw, self.margin)
-        mx, my, inside = warp_maps(self.aam.mean_shape_, target - (x0, y0), self.aam.triangles_, (y1 - y0, x1 - x0))
-        rgba = cv2.remap(self.source_image(texture), mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                         borderValue=0)
-        alpha = rgba[..., 3].astype(np.float32) * np.float32(1.0 / 255.0)
-        alpha[~inside] = 0.0
-        return cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB), alpha, (x0, y0)
+        xy, _ = warp_map_xy(self.aam.mean_shape_, target - (x0, y0), self.aam.triangles_, (y1 - y0, x1 - x0))
+        patch = cv2.remap(self.source_image(texture), xy, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                          borderValue=0)
+        alpha = cv2.remap(self.alpha_ref_, xy, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        return patch, alpha, (x0, y0)
 
     # ------------------------------------------------------------------ frames
 
