@@ -44,7 +44,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from talkinghead.errors import AAMError, CorpusError, ModelFileError, TrainingError
+from talkinghead.errors import AAMError, CorpusError, FileFormatError, ModelFileError, TrainingError
 from talkinghead.fileio import write_json
 
 log = logging.getLogger(__name__)
@@ -244,6 +244,15 @@ def _run_settings(topology, n_hidden, opt, batch_size, patience, seed, labels_ke
             "patience": patience, "seed": seed, "labels": labels_key, "aam_fingerprint": aam_fp}
 
 
+def _output_dir(path) -> Path:
+    """Create the output directory ``path`` (with parents); a file of that name is a :class:`FileFormatError`."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise FileFormatError("exists and is not a directory (expected an output directory)", out)
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
 def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer="adam", lr: float | None = None,
           momentum: float = 0.9, batch_size: int = 8, epochs: int = 50, patience: int = 8, seed: int = 0,
           aam=None, aam_params: Mapping | None = None, aam_sample: int | None = 20000, labels=None,
@@ -271,8 +280,8 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer="adam"
 
     t0 = time.perf_counter()
     c = open_corpus(corpus)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    Network.from_topology(topology, 1, n_hidden, 1)  # a bad topology / size fails now, not after the features
+    out = _output_dir(out_dir)
     aam_path = out / "aam.npz"
     if aam is None:
         aam_obj = build_or_load_aam(c, aam_path, aam_sample, aam_params, seed, progress)
@@ -403,20 +412,23 @@ class SynthesisResult:
 def synthesize(model, aam, source, background, out, audio=None, fps: float | None = None, labels=None,
                tts: str = "auto", truth=None, captions: Sequence[str] | None = None, blend: str = "feather",
                crf: int = 18, progress: bool = False) -> SynthesisResult:
-    """Photo-real synthesis (Section 2): ``source`` -> alignment -> L -> V̂ -> frames -> ``out`` (mp4).
+    """Photo-real synthesis (Section 2): ``source`` -> alignment -> L -> V̂ -> frames -> ``out``.
 
     ``source`` is text (spoken by Festival, whose audio is muxed in; see :func:`text_to_alignment`),
     an :class:`~talkinghead.labels.Alignment`, or a path to an alignment file (natural speech:
     give its recording as ``audio``).  ``background`` is a :class:`~talkinghead.render.Background`,
     a corpus :class:`~talkinghead.corpus.format.Utterance`, or a video/image path with landmarks
     beside it.  ``truth`` (frames or a video path) adds a left panel for side-by-side viewing.
-    ``model`` / ``aam``: objects or files; the AAM must be the model's own.
+    ``model`` / ``aam``: objects or files; the AAM must be the model's own.  ``out`` is a
+    ``.mp4`` / ``.mkv`` / ``.mov`` (audio muxed), a ``.gif`` or a directory of PNG frames
+    (:func:`talkinghead.video.output_kind`).
     """
     from talkinghead.corpus.features import LabelSettings
     from talkinghead.labels import Alignment, encode, frame_count, read_alignment
     from talkinghead.render import Compositor, Renderer, side_by_side
-    from talkinghead.video import iter_frames, write_video
+    from talkinghead.video import iter_frames, output_kind, write_output
 
+    output_kind(out)  # a bad output name fails before any work
     model, aam = _load_model(model), _load_aam(aam)
     _check_model_aam(model, aam)
     pipe = (model.meta or {}).get("pipeline") or {}
@@ -440,7 +452,7 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
     if truth is not None:
         tstream = iter_frames(truth) if isinstance(truth, (str, Path)) else truth
         frames = side_by_side([tstream, frames], list(captions or ("recorded", "synthesised")))
-    written = write_video(out, frames, fps=fps, audio=audio, crf=crf)
+    written = write_output(out, frames, fps=fps, audio=audio, crf=crf)
     return SynthesisResult(Path(out), written, V, alignment, audio is not None)
 
 
@@ -555,8 +567,7 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
     from talkinghead.labels import festival_available
 
     s = settings or DemoSettings()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _output_dir(out_dir)
     timings: dict[str, float] = {}
     use_festival = festival_available() if s.festival == "auto" else bool(s.festival)
 

@@ -62,7 +62,8 @@ def register(subparsers) -> None:
     s.add_argument("--tts", choices=("auto", "festival", "durations"), default="auto")
     s.add_argument("--truth", type=Path, help="a video shown as a left panel (side by side)")
     s.add_argument("--blend", default="feather", choices=("feather", "colour", "poisson", "paste"))
-    s.add_argument("-o", "--output", required=True, type=Path, help="output .mp4")
+    s.add_argument("-o", "--output", required=True, type=Path,
+                   help="output .mp4/.mkv/.mov (with audio), .gif, or a directory for PNG frames")
     s.add_argument("--save-params", type=Path, help="also write the predicted V (T, n_a) as .npy")
     s.set_defaults(func=_synthesize)
 
@@ -140,6 +141,10 @@ def _synthesize(args) -> int:
         background = args.background
     else:
         c = open_corpus(_run_corpus(model, args.corpus))
+        if args.utterance and args.utterance not in {u.id for u in c}:
+            from talkinghead.errors import CorpusError
+
+            raise CorpusError(f"the corpus has no utterance {args.utterance!r}", c.root)
         background = c[args.utterance] if args.utterance else max(c.split("train") or list(c),
                                                                    key=lambda u: u.n_frames)
     source = args.text if args.text is not None else args.alignment

@@ -427,3 +427,35 @@ def media_duration(path) -> tuple[int, float]:
     except (RuntimeError, OSError) as exc:
         raise VideoError(f"{path}: ffmpeg cannot count its frames ({exc})") from exc
     return int(n), float(secs)
+
+
+# ---------------------------------------------------------------------------
+# Output by name: video file, GIF or PNG directory
+# ---------------------------------------------------------------------------
+
+VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov")
+
+
+def output_kind(path) -> str:
+    """``"video"``, ``"gif"`` or ``"frames"`` from an output name."""
+    p = str(path)
+    suffix = Path(p).suffix.lower()
+    if suffix in VIDEO_SUFFIXES:
+        return "video"
+    if suffix == ".gif":
+        return "gif"
+    if suffix == "" or p.endswith(("/", "\\")) or Path(p).is_dir():
+        return "frames"
+    raise VideoError(f"{path}: unknown output type {suffix!r} (use .mp4, .mkv, .mov, .gif or a directory)")
+
+
+def write_output(path, frames, fps: float, audio=None, crf: int = 18) -> int:
+    """Write a frame stream to ``path`` by :func:`output_kind`; returns the frame count."""
+    kind = output_kind(path)
+    if kind == "video":
+        return write_video(path, frames, fps=fps, audio=audio, crf=crf)
+    if audio is not None:
+        logger.warning("%s: audio is only muxed into video files; ignored for %s output", path, kind)
+    if kind == "gif":
+        return write_gif(path, frames, fps=fps)
+    return write_frames_png(path, frames)

@@ -169,3 +169,30 @@ def test_cli_synthesize_default_background_and_params(demo_dir, tmp_path, capsys
                  "--save-params", str(params)]) == 0
     V = np.load(params)
     assert _frames(out)[0] == len(V) and "without audio" in capsys.readouterr().out
+
+
+def test_bad_outputs_and_topology_fail_before_any_work(demo_dir, tmp_path, capsys):
+    from talkinghead.errors import FileFormatError, NetworkError, RenderError
+
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    with pytest.raises(FileFormatError, match="exists and is not a directory"):
+        train(demo_dir / "corpus", afile, progress=False)
+    with pytest.raises(NetworkError, match="unknown letter"):
+        train(demo_dir / "corpus", tmp_path / "r", topology="FXB", progress=False)
+    assert not (tmp_path / "r").exists()  # refused before the run directory was made
+    with pytest.raises(RenderError, match="unknown output type '.avi'"):
+        synthesize(demo_dir / "run" / "model.npz", demo_dir / "run" / "aam.npz", TEXT, None, tmp_path / "x.avi")
+    capsys.readouterr()
+    assert main(["synthesize", str(demo_dir / "run"), "--text", TEXT, "--utterance", "nope",
+                 "-o", str(tmp_path / "y.mp4")]) == 2
+    assert "no utterance 'nope'" in capsys.readouterr().err
+
+
+def test_synthesize_writes_a_gif_by_name(demo_dir, tmp_path):
+    model, aam = load_run(demo_dir / "run")
+    r = synthesize(model, aam, TEXT, open_corpus(demo_dir / "corpus").split("train")[0], tmp_path / "s.gif",
+                   tts="durations")
+    from talkinghead.video import read_frames
+
+    assert read_frames(r.path).shape[0] == r.n_frames == len(r.V)

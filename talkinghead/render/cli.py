@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from talkinghead.errors import FileFormatError, RenderError
+from talkinghead.video import output_kind, write_output  # noqa: F401  (output_kind: public here too)
 
 logger = logging.getLogger(__name__)
 
-VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov")
 
 
 def load_params(path) -> np.ndarray:
@@ -52,33 +52,6 @@ def load_params(path) -> np.ndarray:
         raise FileFormatError(f"appearance parameters must be a numeric (T, n_a) array, got {arr.dtype} {arr.shape}",
                               path)
     return arr.astype(np.float64)
-
-
-def output_kind(path) -> str:
-    """``"video"``, ``"gif"`` or ``"frames"`` from an output name."""
-    p = str(path)
-    suffix = Path(p).suffix.lower()
-    if suffix in VIDEO_SUFFIXES:
-        return "video"
-    if suffix == ".gif":
-        return "gif"
-    if suffix == "" or p.endswith(("/", "\\")) or Path(p).is_dir():
-        return "frames"
-    raise RenderError(f"{path}: unknown output type {suffix!r} (use .mp4, .mkv, .mov, .gif or a directory)")
-
-
-def write_output(path, frames, fps: float, audio=None, crf: int = 18) -> int:
-    """Write a frame stream to ``path`` by :func:`output_kind`; returns the frame count."""
-    from talkinghead.video import write_frames_png, write_gif, write_video
-
-    kind = output_kind(path)
-    if kind == "video":
-        return write_video(path, frames, fps=fps, audio=audio, crf=crf)
-    if audio is not None:
-        logger.warning("%s: audio is only muxed into video files; ignored for %s output", path, kind)
-    if kind == "gif":
-        return write_gif(path, frames, fps=fps)
-    return write_frames_png(path, frames)
 
 
 def register(subparsers) -> None:
