@@ -163,7 +163,8 @@ def _evaluate(args) -> int:
     from talkinghead.pipeline import evaluate, load_run
 
     model, aam = load_run(args.run)
-    rows = evaluate(model, aam, _run_corpus(model, args.corpus), args.split, baselines=not args.no_baselines)
+    rows = evaluate(model, aam, _run_corpus(model, args.corpus), args.split, baselines=not args.no_baselines,
+                    progress=True)
     if args.output:
         write_json(args.output, rows)
     if args.json:

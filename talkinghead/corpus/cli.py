@@ -99,7 +99,7 @@ def _ingest(args) -> int:
         return 0
     rep = ingest(args.videos, args.output, args.alignments, landmarks_dir=args.landmarks, tracker=args.tracker,
                  time_scale=args.time_scale, fps=args.fps, name=args.name, seed=args.seed,
-                 overwrite=args.overwrite)
+                 overwrite=args.overwrite, progress=True)
     for line in rep.notes:
         print(line)
     print(f"wrote {len(rep.manifest['utterances'])} utterances to {args.output}")

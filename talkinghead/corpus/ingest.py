@@ -122,13 +122,16 @@ class IngestReport:
 
 def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=None, time_scale: float = 1.0,
            fps: float | None = None, name: str = "recording", seed: int = 0,
-           tolerance_frames: int = DEFAULT_TOLERANCE_FRAMES, overwrite: bool = False) -> IngestReport:
+           tolerance_frames: int = DEFAULT_TOLERANCE_FRAMES, overwrite: bool = False,
+           progress: bool = False) -> IngestReport:
     """Build a corpus at ``out`` from ``videos`` (one utterance each) with their alignments and landmarks.
 
     Returns an :class:`IngestReport`.  Raises :class:`CorpusError` (naming the
     files) when counts disagree or pieces are missing; nothing is left under
-    ``out/corpus.json`` then.
+    ``out/corpus.json`` then.  ``progress`` shows a tqdm bar over the videos.
     """
+    from tqdm.auto import tqdm
+
     from talkinghead.video import video_info
 
     videos = [Path(v) for v in videos]
@@ -144,7 +147,7 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
     entries, notes = [], []
     size = None
     rate = fps
-    for video, uid in zip(videos, ids):
+    for video, uid in tqdm(list(zip(videos, ids)), desc="ingest", unit="utt", disable=not progress, leave=False):
         try:
             info = video_info(video)
         except VideoError as exc:

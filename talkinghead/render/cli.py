@@ -85,7 +85,10 @@ def register(subparsers) -> None:
     p.add_argument("--compare", action="append", default=[], metavar="PARAMS",
                    help="another system's appearance parameters, rendered as an extra panel (repeatable)")
     p.add_argument("--captions", help="comma-separated panel captions for side-by-side output")
-    p.add_argument("--progress", action="store_true", help="show a progress bar")
+    bar = p.add_mutually_exclusive_group()
+    bar.add_argument("--progress", dest="progress", action="store_true", default=True,
+                     help="show a progress bar (the default)")
+    bar.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
     p.set_defaults(func=run)
 
 
@@ -126,7 +129,7 @@ def run(args) -> int:
         if len(W) != len(V):
             raise RenderError(f"{other}: {len(W)} frames, but {args.params} has {len(V)}")
         streams.append(Renderer(aam, bg, Compositor(args.blend, args.erode, args.feather),
-                                selection=args.selection).render(W))
+                                selection=args.selection).render(W, progress=args.progress))
         names.append(f"system {i + 2}")
     if args.truth:
         streams.insert(0, iter_frames(args.truth))
