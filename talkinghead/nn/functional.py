@@ -118,6 +118,52 @@ def _check_activation(name: str) -> None:
 
 
 # ---------------------------------------------------------------------------------------------
+# Work space: scratch arrays reused from call to call
+# ---------------------------------------------------------------------------------------------
+
+
+class Workspace:
+    """Named scratch arrays that survive between calls, so that repeated forward / backward passes
+    allocate nothing.
+
+    Why: a training step of FBB-128 on 16 × 150 frames needs ~100 MB of temporaries (gate caches,
+    reordering copies).  Fresh arrays of that size are served by ``mmap`` and unmapped on free, so
+    every step page-faults them in again (~8,500 minor faults, ~25 ms of system time per step).
+    ``get(name, shape, dtype)`` returns a view of a flat buffer that only grows (to the largest
+    size asked for under that name), so minibatches of different lengths T share it too.  Content
+    is **not** initialised (like ``np.empty``), and an array handed out under a name is
+    overwritten by the next ``get`` of that name: only results that do not escape the caller may
+    live here.  ``nbytes`` is the memory held; :meth:`clear` releases it.
+    """
+
+    def __init__(self):
+        self._bufs: dict[str, np.ndarray] = {}
+
+    def get(self, name: str, shape: tuple, dtype) -> np.ndarray:
+        dtype = np.dtype(dtype)
+        n = 1
+        for d in shape:
+            n *= int(d)
+        buf = self._bufs.get(name)
+        if buf is None or buf.dtype != dtype or buf.size < n:
+            buf = np.empty(n, dtype=dtype)
+            self._bufs[name] = buf
+        return buf[:n].reshape(shape)
+
+    @property
+    def nbytes(self) -> int:
+        return sum(b.nbytes for b in self._bufs.values())
+
+    def clear(self) -> None:
+        self._bufs.clear()
+
+
+def _buf(ws: Workspace | None, name: str, shape: tuple, dtype) -> np.ndarray:
+    """``ws.get(name, shape, dtype)``, or a fresh ``np.empty`` when there is no work space."""
+    return np.empty(shape, dtype=dtype) if ws is None else ws.get(name, shape, dtype)
+
+
+# ---------------------------------------------------------------------------------------------
 # Padding
 # ---------------------------------------------------------------------------------------------
 
@@ -172,41 +218,47 @@ def _mask_array(mask, T: int, B: int, dtype) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 
 
-def dense_forward(X: np.ndarray, params: dict, activation: str = "tanh") -> tuple[np.ndarray, tuple]:
+def dense_forward(X: np.ndarray, params: dict, activation: str = "tanh",
+                  ws: Workspace | None = None) -> tuple[np.ndarray, tuple]:
     """Feed-forward layer y = f(W x + b) applied to every frame (the F layers; with
     ``activation="identity"`` the linear output layer of Eq. 12).
 
     ``X (..., D)``, ``params["weight"] (H, D)``, ``params["bias"] (H,)`` -> ``Y (..., H)`` and a
-    cache for :func:`dense_backward`.
+    cache for :func:`dense_backward`.  With a :class:`Workspace` ``ws`` the output lives in it.
     """
     _check_activation(activation)
     W, b = params["weight"], params["bias"]
     if X.shape[-1] != W.shape[1]:
         raise NetworkError(f"dense layer expects {W.shape[1]} input features, got {X.shape[-1]}")
     X2 = X.reshape(-1, X.shape[-1])
-    A = np.matmul(X2, W.T)              # a = W x        (one GEMM over all frames)
+    A = np.matmul(X2, W.T, out=_buf(ws, "dense_Y", (X2.shape[0], W.shape[0]), np.result_type(X, W)))
+    #                                   # a = W x        (one GEMM over all frames)
     A += b                              #     + b
     ACTIVATIONS[activation](A, out=A)   # y = f(a), in place
     return A.reshape(X.shape[:-1] + (W.shape[0],)), (X, A, W, activation)
 
 
 def dense_backward(dY: np.ndarray, cache: tuple, out: dict | None = None,
-                   need_dX: bool = True) -> tuple[np.ndarray | None, dict]:
+                   need_dX: bool = True, ws: Workspace | None = None) -> tuple[np.ndarray | None, dict]:
     """Back-propagation through :func:`dense_forward`.
 
     δ = f'(a) ⊙ dE/dy;  dE/dW = Σ_frames δ xᵀ;  dE/db = Σ_frames δ;  dE/dx = Wᵀ δ
     (for the identity output layer δ = ŷ - v, Eqs. 13-15).  ``dY (..., H)`` -> ``dX (..., D)`` and
     ``{"weight": (H, D), "bias": (H,)}``; when ``out`` holds arrays of those shapes the gradients
-    are written into them.  ``need_dX=False`` skips dE/dx (the first layer of a network).
+    are written into them.  ``need_dX=False`` skips dE/dx (the first layer of a network).  With a
+    :class:`Workspace` ``ws`` the temporaries and dX live in it.
     """
     X, Y2, W, activation = cache
     X2 = X.reshape(-1, X.shape[-1])
-    dA = activation_grad(activation, Y2, dY.reshape(Y2.shape))
+    dA_out = None if (ws is None or activation == "identity") else ws.get("dense_dA", Y2.shape, Y2.dtype)
+    dA = activation_grad(activation, Y2, dY.reshape(Y2.shape), out=dA_out)
     if out is None:
         out = {"weight": np.empty_like(W), "bias": np.empty(W.shape[0], dtype=W.dtype)}
     np.matmul(dA.T, X2, out=out["weight"])
     np.sum(dA, axis=0, out=out["bias"])
-    dX = np.matmul(dA, W).reshape(X.shape) if need_dX else None
+    dX = None
+    if need_dX:
+        dX = np.matmul(dA, W, out=_buf(ws, "dense_dX", (dA.shape[0], W.shape[1]), dA.dtype)).reshape(X.shape)
     return dX, out
 
 
@@ -234,7 +286,7 @@ def _gate_constants(H: int, dtype, lead: tuple = ()) -> tuple[np.ndarray, np.nda
     return s, c, q
 
 
-def _scan_forward(Zt, bias, M, W_hh, peep, reverse):
+def _scan_forward(Zt, bias, M, W_hh, peep, reverse, ws=None):
     """Run the LSTM recursion (L1)-(L6) for K directions stacked, with the masking rule (L7).
 
     ``Zt (T, B, K, 4, H)``: input projections s ⊙ W_ih x_t in **time** order and ``bias (K, 4, H)``
@@ -245,27 +297,28 @@ def _scan_forward(Zt, bias, M, W_hh, peep, reverse):
     Returns the cache (step order): ``A (T, 4, K, B, H)`` activated gates, ``Hs, Cs (T+1, K, B, H)``
     states (step 0 is the zero initial state), ``TC (T, K, B, H)`` tanh of the candidate cell,
     ``Ct`` the candidate cell (with peepholes or padding only), ``Y (T, K, B, H)`` outputs (zero
-    on padding).
+    on padding).  ``ws``: optional :class:`Workspace` for all of these arrays.
     """
     T, B, K, _, H = Zt.shape
     dt = Zt.dtype
     S, C, _ = _gate_constants(H, dt, (K, B))
     # s ⊙ (W_ih x_t + b) in step order, gate-major: the bias is added by the reordering pass
-    A = np.empty((T, 4, K, B, H), dtype=dt)
+    A = _buf(ws, "A", (T, 4, K, B, H), dt)
     for k, rev in enumerate(reverse):
         Zk = Zt[::-1, :, k] if rev else Zt[:, :, k]                 # (T, B, 4, H) in step order
         np.add(Zk.transpose(0, 2, 1, 3), bias[k][None, :, None, :], out=A[:, :, k])
     # recurrent weights per gate, scaled and transposed: Wg[j, k] = (s_j W_hh[k, gate j])ᵀ (H, H)
-    Wg = np.ascontiguousarray(W_hh.reshape(K, 4, H, H).transpose(1, 0, 3, 2) * S[:, :, :1, :1])
-    Hs = np.empty((T + 1, K, B, H), dtype=dt)
-    Cs = np.empty((T + 1, K, B, H), dtype=dt)
+    Wg = np.multiply(W_hh.reshape(K, 4, H, H).transpose(1, 0, 3, 2), S[:, :, :1, :1],
+                     out=_buf(ws, "Wg", (4, K, H, H), dt))
+    Hs = _buf(ws, "Hs", (T + 1, K, B, H), dt)
+    Cs = _buf(ws, "Cs", (T + 1, K, B, H), dt)
     Hs[0] = 0.0                                         # zero initial state h_0 = c_0 = 0
     Cs[0] = 0.0
-    TC = np.empty((T, K, B, H), dtype=dt)
-    Y = np.empty((T, K, B, H), dtype=dt) if M is not None else None
-    Ct = np.empty((T, K, B, H), dtype=dt) if (peep is not None or M is not None) else None
-    rec = np.empty((4, K, B, H), dtype=dt)
-    tmp = np.empty((K, B, H), dtype=dt)
+    TC = _buf(ws, "TC", (T, K, B, H), dt)
+    Y = _buf(ws, "Ys", (T, K, B, H), dt) if M is not None else None
+    Ct = _buf(ws, "Ct", (T, K, B, H), dt) if (peep is not None or M is not None) else None
+    rec = _buf(ws, "rec", (4, K, B, H), dt)
+    tmp = _buf(ws, "tmp", (K, B, H), dt)
     if peep is not None:   # ½ w (the pre-scale), broadcast once to (K, B, H)
         w_ci, w_cf, w_co = (np.broadcast_to(0.5 * peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
     full = None if M is None else M.reshape(T, -1).all(axis=1)
@@ -324,29 +377,32 @@ def _scan_forward(Zt, bias, M, W_hh, peep, reverse):
             "W_hh": W_hh, "peep": peep, "reverse": reverse}
 
 
-def _scan_backward(dYs, sc):
+def _scan_backward(dYs, sc, ws=None):
     """Back-propagation through time for :func:`_scan_forward`, equations (B1)-(B9).
 
     ``dYs (T, K, B, H)`` errors arriving at the outputs, in step order.  Returns
     ``dZ (T, 4, K, B, H)`` (errors at the gate pre-activations, step order) and the peephole
     gradients ``dpeep (K, 3, H)`` or None; the weight gradients are GEMMs in
     :func:`_multi_backward`.  Nothing of the forward pass is recomputed: the gates, tanh(c̃) and
-    the states come from the cache.
+    the states come from the cache.  ``ws``: optional :class:`Workspace` for the temporaries.
     """
     A, Cs, TC, Ct, M, full = sc["A"], sc["Cs"], sc["TC"], sc["Ct"], sc["M"], sc["full"]
     W_hh, peep = sc["W_hh"], sc["peep"]
     T, _, K, B, H = A.shape
     dt = A.dtype
     Q = _gate_constants(H, dt, (K, B))[2]
-    Wb = np.ascontiguousarray(W_hh.reshape(K, 4, H, H).transpose(1, 0, 2, 3))   # Wb[j, k] = W_hh[k, gate j]
-    dZ = np.empty_like(A)
-    dh = np.zeros((K, B, H), dtype=dt)      # δh_t: dE/dh_t carried from step t+1 (through W_hh)
-    dc = np.zeros((K, B, H), dtype=dt)      # δc_t: dE/dc_t carried from step t+1
-    dht = np.empty((K, B, H), dtype=dt)     # δh̃_t
-    dct = np.empty((K, B, H), dtype=dt)     # δc̃_t
-    dact = np.empty_like(A[0])
-    rec = np.empty_like(A[0])
-    tmp = np.empty((K, B, H), dtype=dt)
+    Wb = _buf(ws, "Wb", (4, K, H, H), dt)                       # Wb[j, k] = W_hh[k, gate j]
+    np.copyto(Wb, W_hh.reshape(K, 4, H, H).transpose(1, 0, 2, 3))
+    dZ = _buf(ws, "dZ", A.shape, dt)
+    dh = _buf(ws, "dh", (K, B, H), dt)      # δh_t: dE/dh_t carried from step t+1 (through W_hh)
+    dc = _buf(ws, "dc", (K, B, H), dt)      # δc_t: dE/dc_t carried from step t+1
+    dh[...] = 0.0
+    dc[...] = 0.0
+    dht = _buf(ws, "dht", (K, B, H), dt)    # δh̃_t
+    dct = _buf(ws, "dct", (K, B, H), dt)    # δc̃_t
+    dact = _buf(ws, "dact", A.shape[1:], dt)
+    rec = _buf(ws, "rec", A.shape[1:], dt)
+    tmp = _buf(ws, "tmp", (K, B, H), dt)
     if peep is not None:
         w_ci, w_cf, w_co = (np.broadcast_to(peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
     for s in range(T - 1, -1, -1):
@@ -413,11 +469,12 @@ def _scan_backward(dYs, sc):
     return dZ, dpeep
 
 
-def _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse):
+def _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse, ws=None):
     """Shared body of :func:`lstm_forward` and :func:`blstm_forward` for K = len(reverse) directions.
 
     ``X (T, B, D)``, ``W_ih (K*4H, D)``, ``W_hh (K, 4H, H)``, ``bias (K*4H,)``, ``peep (K, 3, H)`` or
-    None -> ``Y (T, B, K*H)`` (directions concatenated) and the cache.
+    None -> ``Y (T, B, K*H)`` (directions concatenated) and the cache.  With a :class:`Workspace`
+    ``ws``, Y and the cache live in it (valid until the next call with the same ``ws``).
     """
     if X.ndim != 3:
         raise NetworkError(f"LSTM input must be time-major (T, B, D); got shape {X.shape}")
@@ -429,24 +486,29 @@ def _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse):
         raise NetworkError(f"LSTM expects {W_ih.shape[1]} input features, got {D}")
     m = _mask_array(mask, T, B, X.dtype)
     s_ = np.tile(_gate_constants(H, X.dtype)[0].reshape(-1), K)    # gate pre-scale (see _scan_forward)
-    WsT = (W_ih * s_[:, None]).T                                    # (D, K*4H), a transposed view
-    Zt = np.matmul(X.reshape(T * B, D), WsT)    # ONE GEMM: s ⊙ W_ih x_t for all t, gates, directions
+    WsT = np.multiply(W_ih, s_[:, None], out=_buf(ws, "Ws", W_ih.shape, X.dtype)).T   # (D, K*4H) view
+    Zt = np.matmul(X.reshape(T * B, D), WsT,    # ONE GEMM: s ⊙ W_ih x_t for all t, gates, directions
+                   out=_buf(ws, "Zt", (T * B, K * G4), X.dtype))
     M = None
     if not m.all():
-        M = np.empty((T, K, B, H), dtype=X.dtype)
+        M = _buf(ws, "M", (T, K, B, H), X.dtype)
         for k, rev in enumerate(reverse):
             M[:, k] = (m[::-1] if rev else m)[:, :, None]
-    sc = _scan_forward(Zt.reshape(T, B, K, 4, H), (bias * s_).reshape(K, 4, H), M, W_hh, peep, reverse)
-    Y = np.empty((T, B, K, H), dtype=X.dtype)
+    sc = _scan_forward(Zt.reshape(T, B, K, 4, H), (bias * s_).reshape(K, 4, H), M, W_hh, peep, reverse, ws)
+    Y = _buf(ws, "Y", (T, B, K, H), X.dtype)
     for k, rev in enumerate(reverse):
         np.copyto(Y[:, :, k], sc["Y"][::-1, k] if rev else sc["Y"][:, k])
     cache = {"X": X, "scan": sc, "W_ih": W_ih}
     return Y.reshape(T, B, K * H), cache
 
 
-def _multi_backward(dY, cache, need_dX: bool = True):
+def _multi_backward(dY, cache, need_dX: bool = True, ws=None, out=None):
     """Shared body of :func:`lstm_backward` / :func:`blstm_backward`: returns ``dX (T, B, D)`` (None
-    if not ``need_dX``), ``dW_ih (K*4H, D)``, ``dW_hh (K, 4H, H)``, ``dbias (K*4H,)``, ``dpeep``."""
+    if not ``need_dX``), ``dW_ih (K*4H, D)``, ``dW_hh (K, 4H, H)``, ``dbias (K*4H,)``, ``dpeep``.
+
+    ``ws``: optional :class:`Workspace` for the temporaries and dX.  ``out``: optional dict with
+    arrays ``weight_ih (K*4H, D)``, ``weight_hh (K, 4H, H)``, ``bias (K*4H,)`` the weight gradients
+    are written into (the layer's gradient views: no copy)."""
     X, sc, W_ih = cache["X"], cache["scan"], cache["W_ih"]
     reverse = sc["reverse"]
     T, B, D = X.shape
@@ -454,25 +516,149 @@ def _multi_backward(dY, cache, need_dX: bool = True):
     if dY.shape != (T, B, K * H):
         raise NetworkError(f"LSTM output gradient has shape {dY.shape}; expected {(T, B, K * H)}")
     dY4 = dY.reshape(T, B, K, H)
-    dYs = np.empty((T, K, B, H), dtype=sc["A"].dtype)
+    dt = sc["A"].dtype
+    dYs = _buf(ws, "dYs", (T, K, B, H), dt)
     for k, rev in enumerate(reverse):
         np.copyto(dYs[:, k], dY4[::-1, :, k] if rev else dY4[:, :, k])
-    dZ, dpeep = _scan_backward(dYs, sc)
-    dZt = np.empty((T, B, K, 4, H), dtype=dZ.dtype)                  # back to time order
+    dZ, dpeep = _scan_backward(dYs, sc, ws)
+    dZt = _buf(ws, "dZt", (T, B, K, 4, H), dt)                        # back to time order
     for k, rev in enumerate(reverse):
         np.copyto(dZt[:, :, k], (dZ[::-1, :, k] if rev else dZ[:, :, k]).transpose(0, 2, 1, 3))
     # weight gradients as GEMMs after the loop, per direction: dW_hh = Σ_t δz_t h_{t-1}ᵀ, where
     # h_{t-1} is the state the direction had before time t (for the reverse one: after t+1)
     Hs = sc["Hs"]
-    dW_hh = np.empty((K, 4 * H, H), dtype=dZ.dtype)
+    out = {} if out is None else out
+    dW_hh = out.get("weight_hh")
+    if dW_hh is None:
+        dW_hh = np.empty((K, 4 * H, H), dtype=dt)
+    h_before = _buf(ws, "h_before", (T, B, H), dt)
     for k, rev in enumerate(reverse):
-        h_before = np.ascontiguousarray(Hs[:T, k][::-1] if rev else Hs[:T, k]).reshape(T * B, H)
-        np.matmul(dZt[:, :, k].reshape(T * B, 4 * H).T, h_before, out=dW_hh[k])   # Σ_t δz_t h_{t-1}ᵀ
+        np.copyto(h_before, Hs[:T, k][::-1] if rev else Hs[:T, k])
+        np.matmul(dZt[:, :, k].reshape(T * B, 4 * H).T, h_before.reshape(T * B, H),
+                  out=dW_hh[k])                      # Σ_t δz_t h_{t-1}ᵀ
     dZt = dZt.reshape(T * B, K * 4 * H)
-    dW_ih = np.matmul(dZt.T, X.reshape(T * B, D))    # dW_ih = Σ_t δz_t x_tᵀ   (GEMM after the loop)
-    dbias = dZt.sum(axis=0)                          # db    = Σ_t δz_t
-    dX = np.matmul(dZt, W_ih).reshape(T, B, D) if need_dX else None   # δx_t = W_ihᵀ δz_t (one GEMM)
+    dW_ih = np.matmul(dZt.T, X.reshape(T * B, D),   # dW_ih = Σ_t δz_t x_tᵀ   (GEMM after the loop)
+                      out=out.get("weight_ih"))
+    dbias = np.sum(dZt, axis=0, out=out.get("bias"))   # db = Σ_t δz_t
+    dX = None
+    if need_dX:                                      # δx_t = W_ihᵀ δz_t (one GEMM)
+        dX = np.matmul(dZt, W_ih, out=_buf(ws, "dX", (T * B, D), dt)).reshape(T, B, D)
     return dX, dW_ih, dW_hh, dbias, dpeep
+
+
+# ---------------------------------------------------------------------------------------------
+# Inference (synthesis): the same recursion (L1)-(L7) with no cache and the fewest numpy calls
+# per step.  Used by Network.predict; tests compare it with _multi_forward (the reference).
+#
+# Layout: step-major and gate-major, G[s] = (5, K, B, H) = [i, f, o, g, c_prev]: the gates are
+# reordered from torch's i, f, g, o to i, f, o, g so that the three sigmoid gates are one
+# contiguous block, and the previous cell state sits right after g, so that
+# [i, f] ⊙ [g, c_{t-1}] is ONE multiply and c̃_t = i ⊙ g + f ⊙ c_{t-1} one add of its halves.
+# ---------------------------------------------------------------------------------------------
+
+_IFOG = (0, 1, 3, 2)   # torch gate blocks i, f, g, o -> i, f, o, g
+
+
+def _infer_weights(W_ih, W_hh, bias, K: int, H: int):
+    """Reorder the gates to i, f, o, g and pre-scale the sigmoid gates by ½ (σ(z) = ½ tanh(½ z) + ½).
+
+    ``W_ih (K*4H, D)``, ``W_hh (K, 4H, H)``, ``bias (K*4H,)`` -> ``Wx (K*4H, D)``, ``Wh (K, 4H, H)``,
+    ``b (K, 4H)``, all C-contiguous copies (the network's own parameters are not touched)."""
+    s = np.array([0.5, 0.5, 0.5, 1.0], dtype=W_hh.dtype)[None, :, None]          # (1, 4, 1)
+    D = W_ih.shape[1]
+    Wx = (W_ih.reshape(K, 4, H, D)[:, _IFOG] * s[..., None]).reshape(K * 4 * H, D)
+    Wh = (W_hh.reshape(K, 4, H, H)[:, _IFOG] * s[..., None]).reshape(K, 4 * H, H)
+    b = (bias.reshape(K, 4, H)[:, _IFOG] * s).reshape(K, 4 * H)
+    return Wx, Wh, b
+
+
+def _scan_infer(G, Wh, M, full):
+    """The LSTM recursion (L1)-(L7) for K stacked directions, outputs only (no cache).
+
+    ``G (T+1, 5, K, B, H)``: on entry ``G[s, :4]`` = s ⊙ (W_ih x + b) of step s, gates in the
+    i, f, o, g order of :func:`_infer_weights`; overwritten by the activated gates (``G[s, 4]``,
+    the c slot, and the last row are work space).  ``Wh (K, 4H, H)`` from :func:`_infer_weights`.
+    ``M (T, K, B, 1)`` 0/1 mask in step order or None, ``full (T,)`` True where step s is
+    unpadded for all sequences.  Returns ``Ys (T+1, K, B, H)``: ``Ys[0] = 0`` and ``Ys[s+1]`` the
+    state h after step s (frozen on padding, not zeroed).
+
+    Per unpadded step: one batched matmul (4·K products ``(B, H) @ (H, H)``, which OpenBLAS runs
+    faster than K products ``(B, H) @ (H, 4H)`` for H = 128), one add and seven element-wise
+    calls, all on contiguous blocks, with positional ``out`` arguments and a pre-built constant
+    array (at these sizes numpy's per-call overhead, not arithmetic, is the cost).
+    """
+    T1, _, K, B, H = G.shape
+    T = T1 - 1
+    dt = G.dtype
+    Ys = np.empty((T + 1, K, B, H), dtype=dt)
+    Ys[0] = 0.0                                        # h_0 = 0
+    G[0, 4] = 0.0                                      # c_0 = 0
+    Wg = np.ascontiguousarray(Wh.reshape(K, 4, H, H).transpose(1, 0, 3, 2))   # Wg[j, k] = W_hh[k, gate j]ᵀ
+    rec = np.empty((4, K, B, H), dtype=dt)
+    prod = np.empty((2, K, B, H), dtype=dt)
+    tc = np.empty((K, B, H), dtype=dt)
+    half = np.full((3, K, B, H), 0.5, dtype=dt)
+    matmul, tanh, mul, add, sub = np.matmul, np.tanh, np.multiply, np.add, np.subtract
+    for s in range(T):
+        g, h_prev, h = G[s], Ys[s], Ys[s + 1]
+        a = g[:4]
+        matmul(h_prev, Wg, rec)                        # s ⊙ W_hh h_{t-1}, all gates and directions
+        add(a, rec, a)                                 # z = s ⊙ (W_ih x_t + b + W_hh h_{t-1})
+        tanh(a, a)                                     # (L1)-(L4): g = tanh(z), and for i, f, o
+        sg = g[:3]
+        mul(sg, half, sg)                              #   σ(z) = ½ tanh(½ z) + ½
+        add(sg, half, sg)
+        mul(g[:2], g[3:], prod)                        # [i ⊙ g, f ⊙ c_{t-1}]
+        c = G[s + 1, 4]
+        add(prod[0], prod[1], c)                       # (L5) c̃_t = i ⊙ g + f ⊙ c_{t-1}
+        tanh(c, tc)
+        mul(g[2], tc, h)                               # (L6) h̃_t = o ⊙ tanh(c̃_t)
+        if M is not None and not full[s]:              # (L7) padding: h, c frozen
+            m = M[s]
+            c_prev = g[4]
+            sub(c, c_prev, c)
+            mul(c, m, c)
+            add(c, c_prev, c)                          # c_t = c_{t-1} + m (c̃_t - c_{t-1})
+            sub(h, h_prev, h)
+            mul(h, m, h)
+            add(h, h_prev, h)                          # h_t = h_{t-1} + m (h̃_t - h_{t-1})
+    return Ys
+
+
+def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse):
+    """Forward pass of :func:`_multi_forward` for synthesis: same arguments, returns only
+    ``Y (T, B, K*H)`` (zero on padded frames) and keeps no cache.  Falls back to the reference
+    :func:`_multi_forward` for peephole LSTMs."""
+    if peep is not None:
+        return _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse)[0]
+    if X.ndim != 3:
+        raise NetworkError(f"LSTM input must be time-major (T, B, D); got shape {X.shape}")
+    T, B, D = X.shape
+    K, G4 = len(reverse), W_hh.shape[1]
+    H = G4 // 4
+    if W_ih.shape != (K * G4, D):
+        raise NetworkError(f"LSTM expects {W_ih.shape[1]} input features, got {D}")
+    m = _mask_array(mask, T, B, X.dtype)
+    Wx, Wh, b = _infer_weights(W_ih, W_hh, bias, K, H)
+    Z = np.matmul(X.reshape(T * B, D), Wx.T).reshape(T, B, K, G4)   # ONE GEMM for all t, gates, directions
+    G = np.empty((T + 1, 5, K, B, H), dtype=X.dtype)
+    M = full = None
+    if not m.all():
+        M = np.empty((T, K, B, 1), dtype=X.dtype)
+        ft = m.all(axis=1)                             # (T,) time order
+        full = np.logical_and.reduce([ft[::-1] if rev else ft for rev in reverse])
+    for k, rev in enumerate(reverse):                  # step order, + bias
+        Zk = (Z[::-1, :, k] if rev else Z[:, :, k]).reshape(T, B, 4, H).transpose(0, 2, 1, 3)
+        np.add(Zk, b[k].reshape(4, 1, H), out=G[:T, :4, k])
+        if M is not None:
+            M[:, k, :, 0] = m[::-1] if rev else m
+    Ys = _scan_infer(G, Wh, M, full)
+    Y = np.empty((T, B, K, H), dtype=X.dtype)
+    for k, rev in enumerate(reverse):
+        np.copyto(Y[:, :, k], Ys[:0:-1, k] if rev else Ys[1:, k])
+    if M is not None:
+        Y *= m[:, :, None, None]                       # zero output on padded frames
+    return Y.reshape(T, B, K * H)
 
 
 def _peep_stack(params: dict, H: int, dtype, suffix: str = "") -> np.ndarray | None:

@@ -64,6 +64,14 @@ class Layer:
             self.grads[name] = grad[off : off + size].reshape(shape)
             off += size
         self._cache = None
+        self._ws = None
+
+    def use_workspace(self, on: bool = True) -> None:
+        """Keep scratch arrays between calls (:class:`functional.Workspace`): repeated passes then
+        allocate nothing.  The layer's outputs then live in the work space too and are
+        overwritten by its next forward/backward, so :class:`Network` turns this on for its hidden
+        layers only, whose outputs never escape."""
+        self._ws = Fn.Workspace() if on else None
 
     def init_params(self, rng: np.random.Generator, std: float | None = None) -> None:
         """Gaussian initialisation (the paper: "Gaussian initial weights"): every weight matrix
@@ -80,6 +88,12 @@ class Layer:
 
     def forward(self, X: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
         raise NotImplementedError
+
+    def infer(self, X: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
+        """Forward pass for synthesis: the output of :meth:`forward`, but nothing is cached."""
+        Y = self.forward(X, mask)
+        self._cache = None
+        return Y
 
     def backward(self, dY: np.ndarray, need_dX: bool = True) -> np.ndarray | None:
         """Write the parameter gradients into :attr:`grads`; return ∂E/∂X (None if not ``need_dX``)."""
@@ -106,11 +120,11 @@ class Dense(Layer):
 
     def forward(self, X, mask=None):
         """``X (T, B, D)`` -> ``(T, B, H)``; padded frames are computed too (they carry no error)."""
-        Y, self._cache = Fn.dense_forward(X, self.params, self.activation)
+        Y, self._cache = Fn.dense_forward(X, self.params, self.activation, ws=self._ws)
         return Y
 
     def backward(self, dY, need_dX=True):
-        dX, _ = Fn.dense_backward(dY, self._need_cache(), out=self.grads, need_dX=need_dX)
+        dX, _ = Fn.dense_backward(dY, self._need_cache(), out=self.grads, need_dX=need_dX, ws=self._ws)
         return dX
 
 
@@ -169,15 +183,18 @@ class _LSTMBase(Layer):
         """``X (T, B, D)``, ``mask (T, B)`` -> ``(T, B, K·H)`` (zero on padded frames)."""
         p = self._p
         Y, self._cache = Fn._multi_forward(X, mask, p["weight_ih"], p["weight_hh"], p["bias"],
-                                           p.get("peephole"), self._reverse)
+                                           p.get("peephole"), self._reverse, ws=self._ws)
         return Y
 
+    def infer(self, X, mask=None):
+        """Synthesis pass: :func:`functional._multi_infer` (no cache, fewest numpy calls per step)."""
+        p = self._p
+        return Fn._multi_infer(X, mask, p["weight_ih"], p["weight_hh"], p["bias"], p.get("peephole"),
+                               self._reverse)
+
     def backward(self, dY, need_dX=True):
-        dX, dW_ih, dW_hh, db, dpeep = Fn._multi_backward(dY, self._need_cache(), need_dX)
         g = self._g
-        np.copyto(g["weight_ih"], dW_ih)
-        np.copyto(g["weight_hh"], dW_hh)
-        np.copyto(g["bias"], db)
+        dX, dW_ih, dW_hh, db, dpeep = Fn._multi_backward(dY, self._need_cache(), need_dX, ws=self._ws, out=g)
         if self.peepholes:
             np.copyto(g["peephole"], dpeep)
         return dX

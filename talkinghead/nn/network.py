@@ -115,6 +115,8 @@ class Network:
         rng = np.random.default_rng(seed)
         for layer in self.layers:
             layer.init_params(rng, self.init_std)
+        for layer in self.layers[:-1]:      # hidden outputs never escape: reuse their scratch arrays
+            layer.use_workspace(True)
         self._mask = None
 
     # ----------------------------------------------------------------------------- construction
@@ -189,6 +191,25 @@ class Network:
         self._mask = (m, full)
         return H
 
+    def infer(self, X: np.ndarray, mask=None) -> np.ndarray:
+        """The output of :meth:`forward` (same shapes and masking) computed by the layers'
+        cache-free synthesis kernels (:meth:`Layer.infer`); nothing is kept for :meth:`backward`."""
+        X = np.asarray(X)
+        if X.ndim != 3 or X.shape[2] != self.n_in:
+            raise NetworkError(f"network input must have shape (T, B, {self.n_in}); got {X.shape}")
+        if X.dtype != self.dtype:
+            X = X.astype(self.dtype)
+        T, B = X.shape[:2]
+        m = Fn._mask_array(mask, T, B, self.dtype)
+        full = bool(m.all())
+        layer_mask = None if full else m
+        H = X
+        for layer in self.layers:
+            H = layer.infer(H, layer_mask)
+        if not full:
+            H *= m[..., None]
+        return H
+
     def backward(self, dY: np.ndarray, need_input_grad: bool = True) -> np.ndarray | None:
         """Back-propagate ``dY = ∂E/∂Y (T, B, n_out)`` after :meth:`forward`: fills :attr:`grad`
         (overwriting it) and returns ``∂E/∂X (T, B, n_in)`` (None with ``need_input_grad=False``,
@@ -203,6 +224,8 @@ class Network:
             dY = dY * m[..., None]
         for k in range(len(self.layers) - 1, -1, -1):
             dY = self.layers[k].backward(dY, need_dX=(k > 0 or need_input_grad))
+        if dY is not None and len(self.layers) > 1:
+            dY = dY.copy()                  # the first layer's dX lives in its work space
         return dY
 
     # ----------------------------------------------------------------------------- list API
@@ -230,10 +253,9 @@ class Network:
         for start in range(0, len(xs), int(batch_size)):
             idx = order[start : start + int(batch_size)]
             X, mask = Fn.pad_batch([xs[k] for k in idx], dtype=self.dtype)
-            Y = self.forward(X, mask)
+            Y = self.infer(X, mask)
             for k, y in zip(idx, Fn.unpad(Y, mask)):
                 out[k] = y
-            self._drop_caches()
         return out
 
     def loss_and_grad(self, list_of_X, list_of_Y) -> tuple[float, dict]:
