@@ -114,6 +114,11 @@ class Renderer:
         self.alpha_ref_ = self.compositor.alpha(mask)
         self._fill = nearest_fill_index(mask)
         self._fill_flat = self._fill.ravel()
+        # the blend weights as RGBA words (colour bytes 0xFF, alpha byte = weight; see source_image)
+        alpha8 = np.clip(self.alpha_ref_ * 255.0 + 0.5, 0, 255).astype(np.uint8)
+        self._alpha_words = np.full(alpha8.shape + (4,), 255, np.uint8)
+        self._alpha_words[..., 3] = alpha8
+        self._alpha_words = self._alpha_words.reshape(-1, 4).view(np.uint32)[:, 0]
         self.poses_ = [aam.pose(background.landmarks[b]) for b in range(background.n_frames)]
 
     # ------------------------------------------------------------------ geometry
@@ -123,27 +128,36 @@ class Renderer:
         return self.poses_[b].inverse().apply(shape)
 
     def source_image(self, texture: np.ndarray) -> np.ndarray:
-        """Texture ``(P, 3)`` as an RGB uint8 reference image ``(H_ref, W_ref, 3)`` (colours rounded
-        and clipped); pixels outside the mesh take their nearest texture pixel's colour, so
-        bilinear sampling at the rim never mixes in black."""
-        tex8 = np.clip(np.asarray(texture, np.float32) + 0.5, 0, 255).astype(np.uint8)
-        return np.take(tex8, self._fill_flat, axis=0, mode="clip").reshape(self._fill.shape + (3,))
+        """Texture ``(P, 3)`` + blend weight as one RGBA uint8 reference image ``(H_ref, W_ref, 4)``
+        (colours rounded and clipped, weight × 255); pixels outside the mesh take their nearest
+        texture pixel's colour (so bilinear sampling at the rim never mixes in black) and keep
+        their own weight (0 outside the mesh).
+
+        Each RGBA pixel is handled as one 32-bit word: the texture pixels (alpha byte 255) are
+        gathered into the image by one ``np.take`` of words, then AND-ed with precomputed words
+        whose colour bytes are 0xFF and whose alpha byte is the weight.
+        """
+        tex8 = np.clip(np.asarray(texture, np.float32) + 0.5, 0, 255).astype(np.uint8)   # round, clip
+        rgba = cv2.cvtColor(tex8.reshape(-1, 1, 3), cv2.COLOR_RGB2RGBA)                   # (P, 1, 4)
+        words = np.take(rgba.view(np.uint32).ravel(), self._fill_flat, mode="clip")
+        np.bitwise_and(words, self._alpha_words, out=words)
+        return words.view(np.uint8).reshape(self._fill.shape + (4,))
 
     def warp_patch(self, texture: np.ndarray, target: np.ndarray, frame_hw: tuple[int, int]):
         """Step 3: warp ``texture (P, 3)`` from the mean shape onto ``target (N, 2)`` (frame pixels).
 
         Returns ``(patch (h, w, 3) uint8, alpha (h, w) float32, origin (x0, y0))`` for the face's
-        bounding box.  One piecewise-affine map (:func:`talkinghead.aam.warp.warp_map_xy`) drives
-        two bilinear ``cv2.remap`` calls: the colours from :meth:`source_image` and the blend
-        weights from ``alpha_ref_``.  Outside the target mesh the map points at (-1, -1), which
-        the constant border reads as 0, so alpha is exactly 0 there.
+        bounding box.  Colour and blend weight are sampled together by one bilinear ``cv2.remap``
+        of the RGBA reference image (:meth:`source_image`) with the two-channel piecewise-affine
+        map of :func:`talkinghead.aam.warp.warp_map_xy`.  Outside the target mesh the map points
+        at (-1, -1), which the constant border reads as 0, so alpha is exactly 0 there.
         """
         x0, y0, x1, y1 = patch_box(target, frame_hw, self.margin)
         xy, _ = warp_map_xy(self.aam.mean_shape_, target - (x0, y0), self.aam.triangles_, (y1 - y0, x1 - x0))
-        patch = cv2.remap(self.source_image(texture), xy, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                          borderValue=0)
-        alpha = cv2.remap(self.alpha_ref_, xy, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-        return patch, alpha, (x0, y0)
+        rgba = cv2.remap(self.source_image(texture), xy, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                         borderValue=0)
+        alpha = np.multiply(rgba[..., 3], np.float32(1.0 / 255.0), dtype=np.float32)
+        return cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB), alpha, (x0, y0)
 
     # ------------------------------------------------------------------ frames
 
