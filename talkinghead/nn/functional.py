@@ -168,11 +168,12 @@ def _buf(ws: Workspace | None, name: str, shape: tuple, dtype) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 
 
-def pad_batch(seqs, dtype=None) -> tuple[np.ndarray, np.ndarray]:
+def pad_batch(seqs, dtype=None, ws: "Workspace | None" = None, name: str = "X") -> tuple[np.ndarray, np.ndarray]:
     """Stack a list of B sequences ``(T_k, D)`` into a zero-padded time-major batch.
 
     Returns ``X (T, B, D)`` with T = max T_k and ``mask (T, B)`` bool, True on real frames.
-    ``dtype`` defaults to the result type of the inputs.
+    ``dtype`` defaults to the result type of the inputs.  With a :class:`Workspace` ``ws`` both
+    arrays live in it under ``name`` (valid until the next call with that name).
     """
     seqs = list(seqs)
     if not seqs:
@@ -187,8 +188,10 @@ def pad_batch(seqs, dtype=None) -> tuple[np.ndarray, np.ndarray]:
             raise NetworkError(f"sequence {k} has {a.shape[1]} features; sequence 0 has {arrs[0].shape[1]}")
     dtype = np.result_type(*arrs) if dtype is None else np.dtype(dtype)
     T = max(a.shape[0] for a in arrs)
-    X = np.zeros((T, len(arrs), arrs[0].shape[1]), dtype=dtype)
-    mask = np.zeros((T, len(arrs)), dtype=bool)
+    X = _buf(ws, "pad_" + name, (T, len(arrs), arrs[0].shape[1]), dtype)
+    mask = _buf(ws, "pad_mask_" + name, (T, len(arrs)), bool)
+    X[...] = 0
+    mask[...] = False
     for b, a in enumerate(arrs):
         X[: a.shape[0], b] = a
         mask[: a.shape[0], b] = True
@@ -318,14 +321,16 @@ def _scan_forward(Zt, bias, M, W_hh, peep, reverse, ws=None):
     Y = _buf(ws, "Ys", (T, K, B, H), dt) if M is not None else None
     Ct = _buf(ws, "Ct", (T, K, B, H), dt) if (peep is not None or M is not None) else None
     rec = _buf(ws, "rec", (4, K, B, H), dt)
-    tmp = _buf(ws, "tmp", (K, B, H), dt)
+    h4 = _buf(ws, "h4", (4, K, B, H), dt)   # h_{t-1} once per gate: numpy's matmul runs a broadcast
+    tmp = _buf(ws, "tmp", (K, B, H), dt)    # (stride-0) operand without BLAS, ~1.5x slower
     if peep is not None:   # ½ w (the pre-scale), broadcast once to (K, B, H)
         w_ci, w_cf, w_co = (np.broadcast_to(0.5 * peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
     full = None if M is None else M.reshape(T, -1).all(axis=1)
     for s in range(T):
         a = A[s]                                        # (4, K, B, H): gates i, f, g, o of step s
         h_prev, c_prev = Hs[s], Cs[s]
-        np.matmul(h_prev, Wg, out=rec)                  # s ⊙ W_hh h_{t-1}  (all gates, both directions)
+        np.copyto(h4, h_prev)
+        np.matmul(h4, Wg, out=rec)                      # s ⊙ W_hh h_{t-1}  (all gates, both directions)
         a += rec                                        # s ⊙ z,  z = W_ih x_t + b + W_hh h_{t-1}
         i, f, g, o = a[0], a[1], a[2], a[3]             # (unpacking by iteration is slower)
         if peep is None:

@@ -28,18 +28,21 @@ def _check(Yhat: np.ndarray, Y: np.ndarray, mask) -> np.ndarray | None:
     return m.astype(Yhat.dtype)[..., None]
 
 
-def sse_and_grad(Yhat: np.ndarray, Y: np.ndarray, mask=None) -> tuple[float, np.ndarray]:
+def sse_and_grad(Yhat: np.ndarray, Y: np.ndarray, mask=None, out: np.ndarray | None = None) -> tuple[float, np.ndarray]:
     """E = ½ Σ_{real t} ||ŷ_t − v_t||² (Eq. 10) and δ = m ⊙ (ŷ − v) (Eq. 13).
 
     ``Yhat, Y (T, B, N)`` (or any ``(..., N)``), ``mask (T, B)`` 0/1 or None -> (float E, δ like Yhat).
-    E is accumulated in float64 whatever the dtype.
+    E is accumulated in float64 whatever the dtype.  δ is written into ``out`` when given.
     """
     m = _check(Yhat, Y, mask)
-    D = np.subtract(Yhat, Y)
+    D = np.subtract(Yhat, Y, out=out)
     if m is not None:
         D *= m
     flat = D.reshape(-1)
-    E = 0.5 * float(np.dot(flat.astype(np.float64, copy=False), flat.astype(np.float64, copy=False)))
+    if flat.dtype == np.float64:
+        E = 0.5 * float(np.dot(flat, flat))
+    else:   # cast while summing, in buffered chunks: no float64 copy of δ is allocated
+        E = 0.5 * float(np.einsum("i,i->", flat, flat, dtype=np.float64))
     return E, D
 
 

@@ -115,8 +115,9 @@ class Network:
         rng = np.random.default_rng(seed)
         for layer in self.layers:
             layer.init_params(rng, self.init_std)
-        for layer in self.layers[:-1]:      # hidden outputs never escape: reuse their scratch arrays
+        for layer in self.layers:           # scratch arrays reused from call to call (see forward)
             layer.use_workspace(True)
+        self._ws = Fn.Workspace()           # padded minibatch and loss gradient of loss_and_grad
         self._mask = None
 
     # ----------------------------------------------------------------------------- construction
@@ -174,6 +175,11 @@ class Network:
     def forward(self, X: np.ndarray, mask=None) -> np.ndarray:
         """``X (T, B, n_in)``, ``mask (T, B)`` bool/0-1 (None: all real) -> ``Y (T, B, n_out)``,
         zero on padded frames.  Caches what :meth:`backward` needs."""
+        return self._forward(X, mask).copy()    # the output layer's result lives in its work space
+
+    def _forward(self, X: np.ndarray, mask=None) -> np.ndarray:
+        """:meth:`forward` returning the output layer's work-space array itself (no copy): valid
+        until the next forward; for :meth:`loss_and_grad`."""
         X = np.asarray(X)
         if X.ndim != 3 or X.shape[2] != self.n_in:
             raise NetworkError(f"network input must have shape (T, B, {self.n_in}); got {X.shape}")
@@ -270,10 +276,10 @@ class Network:
         for k, (x, y) in enumerate(zip(xs, ys)):
             if x.shape[0] != y.shape[0]:
                 raise NetworkError(f"sequence {k}: input has {x.shape[0]} frames, target {y.shape[0]}")
-        X, mask = Fn.pad_batch(xs, dtype=self.dtype)
-        Yt, _ = Fn.pad_batch(ys, dtype=self.dtype)
-        Yhat = self.forward(X, mask)
-        E, dY = sse_and_grad(Yhat, Yt, mask)
+        X, mask = Fn.pad_batch(xs, dtype=self.dtype, ws=self._ws, name="X")
+        Yt, _ = Fn.pad_batch(ys, dtype=self.dtype, ws=self._ws, name="Y")
+        Yhat = self._forward(X, mask)
+        E, dY = sse_and_grad(Yhat, Yt, mask, out=self._ws.get("dY", Yhat.shape, Yhat.dtype))
         self.backward(dY, need_input_grad=False)
         self._drop_caches()
         return E, self.grads
