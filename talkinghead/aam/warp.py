@@ -119,12 +119,15 @@ def raster_index_map(shape, triangles, size, shift: int = 4) -> np.ndarray:
     edge goes to the triangle drawn last.  Degenerate (zero-area) triangles are skipped.
     """
     s, tri = _check_mesh(shape, triangles)
-    h, w = int(size[0]), int(size[1])
+    return _raster(s, tri, int(size[0]), int(size[1]), shift)
+
+
+def _raster(s: np.ndarray, tri: np.ndarray, h: int, w: int, shift: int = 4) -> np.ndarray:
+    """:func:`raster_index_map` on an already checked mesh."""
     out = np.full((h, w), -1, np.int32)
-    area = _signed_areas(s, tri)
-    pts = np.rint(s * (1 << shift)).astype(np.int32)
-    for m in np.flatnonzero(np.abs(area) > 1e-9):
-        cv2.fillConvexPoly(out, pts[tri[m]], int(m), lineType=cv2.LINE_8, shift=shift)
+    polys = np.rint(s[tri] * (1 << shift)).astype(np.int32)              # (M, 3, 2) fixed point
+    for m in np.flatnonzero(np.abs(_signed_areas(s, tri)) > 1e-9).tolist():
+        cv2.fillConvexPoly(out, polys[m], m, lineType=cv2.LINE_8, shift=shift)
     return out
 
 
@@ -134,6 +137,11 @@ def triangle_affines(src_shape, dst_shape, triangles) -> np.ndarray:
     piecewise-affine warp ``dst -> src`` inside that triangle."""
     src, tri = _check_mesh(src_shape, triangles)
     dst, _ = _check_mesh(dst_shape, triangles)
+    return _affines(src, dst, tri)
+
+
+def _affines(src: np.ndarray, dst: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """:func:`triangle_affines` on already checked meshes."""
     d = np.concatenate([dst[tri], np.ones(tri.shape + (1,))], axis=2)     # (M, 3, 3) rows [x y 1]
     ok = np.abs(np.linalg.det(d)) > 1e-9
     a = np.full((len(tri), 2, 3), np.nan)
@@ -259,8 +267,8 @@ def warp_map_xy(src_shape, dst_shape, triangles, size, exact: bool = False) -> t
     x0, y0, x1, y1 = box
     local = dst - (x0, y0)
     bh, bw = y1 - y0 + 1, x1 - x0 + 1
-    tmap = triangle_index_map(local, tri, (bh, bw)) if exact else raster_index_map(local, tri, (bh, bw))
-    xy_box = apply_affine_lut(tmap, affine_lut(triangle_affines(src, local, tri)))
+    tmap = triangle_index_map(local, tri, (bh, bw)) if exact else _raster(local, tri, bh, bw)
+    xy_box = apply_affine_lut(tmap, affine_lut(_affines(src, local, tri)))
     if (bh, bw) == (h, w):
         return xy_box, tmap >= 0
     xy = np.full((h, w, 2), -1.0, np.float32)

@@ -13,6 +13,7 @@ from talkinghead.aam import (
     triangulate,
     warp_maps,
 )
+from talkinghead.aam.warp import affine_lut, apply_affine_lut, warp_map_xy
 from talkinghead.errors import AAMError
 
 SQUARE = np.array([[2.0, 2.0], [20.0, 2.0], [20.0, 15.0], [2.0, 15.0]])
@@ -136,3 +137,37 @@ def test_fast_raster_warp_maps_agree_with_exact(frame_mesh):
     inv = Similarity(1.4, 0.2, (30.0, -10.0))
     ys, xs = np.nonzero(em)
     np.testing.assert_allclose(np.stack([ex[em], ey[em]], 1), inv.apply(np.stack([xs, ys], 1)), atol=2e-3)
+
+
+def test_dense_warp_map_equals_barycentric_interpolation(rng, frame_mesh):
+    """warp_map_xy (per-triangle affine LUT evaluated densely) == sum_k lambda_k src_k at every exact pixel."""
+    img, shape, tri = frame_mesh
+    src = shape + rng.normal(0.0, 1.5, shape.shape)   # a non-affine deformation of the mesh
+    xy, mask = warp_map_xy(src, shape, tri, img.shape[:2], exact=True)
+    ys, xs = np.nonzero(mask)
+    ti = triangle_index_map(shape, tri, img.shape[:2])[ys, xs]
+    lam = barycentric_coords(np.stack([xs, ys], 1).astype(float), shape, tri, ti)
+    expected = np.einsum("pk,pkd->pd", lam, src[tri[ti]])
+    np.testing.assert_allclose(xy[ys, xs], expected, atol=2e-3)
+    assert (xy[~mask] == -1).all()
+    # warp_maps is the same map split into two channels
+    mx, my, m2 = warp_maps(src, shape, tri, img.shape[:2], exact=True)
+    np.testing.assert_array_equal(m2, mask)
+    np.testing.assert_array_equal(np.stack([mx, my], -1), xy)
+    # outside pixels point at (-1, -1): a constant-border remap reads exactly the border value there
+    out = cv2.remap(np.full(img.shape[:2], 7.0, np.float32), xy, None, cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    assert (out[~mask] == 0).all() and (out[mask] > 0).any()
+
+
+def test_affine_lut_outside_row_and_degenerate_triangles():
+    a = np.array([[[1.0, 0.0, 5.0], [0.0, 1.0, -2.0]], [[np.nan] * 3] * 2])
+    lut = affine_lut(a)
+    assert lut.shape == (3, 6) and lut.dtype == np.float32
+    np.testing.assert_array_equal(lut[1], [0, 0, -1, 0, 0, -1])   # NaN map -> outside
+    tmap = np.array([[0, -1], [1, 0]])
+    xy = apply_affine_lut(tmap, lut)
+    np.testing.assert_array_equal(xy[0, 0], [5.0, -2.0])          # pixel (x=0, y=0) -> (5, -2)
+    np.testing.assert_array_equal(xy[1, 1], [6.0, -1.0])          # pixel (x=1, y=1) -> (6, -1)
+    np.testing.assert_array_equal(xy[0, 1], [-1.0, -1.0])
+    np.testing.assert_array_equal(xy[1, 0], [-1.0, -1.0])

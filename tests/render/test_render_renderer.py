@@ -159,3 +159,24 @@ def test_face_partly_outside_the_frame(grid, blend):
     assert out.shape == crop[2].shape
     # resynthesising frame 2 on itself: the visible part is reproduced
     assert np.abs(out.astype(int) - crop[2]).mean() < 1.0
+
+
+def test_source_image_and_patch_alpha(grid):
+    """The RGBA reference image holds the rounded texture + weights; the warped alpha is 0 off the mesh."""
+    aam, frames, lm, V = grid
+    r = Renderer(aam, Background(frames[:2], lm[:2]), Compositor("feather"))
+    _, tex = reconstruct_batch(aam, V[1:2])
+    img = r.source_image(tex[0])
+    m = aam.warp_.mask_
+    assert img.shape == m.shape + (4,) and img.dtype == np.uint8
+    np.testing.assert_array_equal(img[m][:, :3], np.clip(np.rint(tex[0]), 0, 255).astype(np.uint8))
+    np.testing.assert_array_equal(img[..., 3], np.clip(np.rint(r.alpha_ref_ * 255), 0, 255).astype(np.uint8))
+    assert (img[~m][:, 3] == 0).all()
+    target = r.target_shape(aam.reconstruct(V[1])[0], 1)
+    patch, alpha, (x0, y0) = r.warp_patch(tex[0], target, frames.shape[1:3])
+    from talkinghead.aam.warp import triangle_index_map
+    grown = cv2.dilate((triangle_index_map(target - (x0, y0), aam.triangles_, alpha.shape) >= 0).astype(np.uint8),
+                       np.ones((3, 3), np.uint8))
+    assert alpha.dtype == np.float32 and alpha.max() > 0.99
+    assert (alpha[grown == 0] == 0).all()          # nothing outside the (rasterised) mesh
+    assert patch.shape == alpha.shape + (3,)
