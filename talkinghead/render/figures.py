@@ -75,7 +75,6 @@ def make_doc_figures(out_dir, clip=GRID_CLIP, columns=(6, 18, 30, 42, 54, 66)) -
     V_full = full.project_sequence(frames, lm)
     V_small = small.project_sequence(frames, lm)
     lower = full.model_indices_
-    box = np.concatenate([lm[:, lower].min(axis=1), lm[:, lower].max(axis=1)])  # (2T, 2) extremes
 
     def crops(fs, pts_per_frame):
         return [face_crop(fs[k], pts_per_frame[k]) for k in range(len(fs))]
