@@ -8,7 +8,8 @@ into it, cycling through the clip for ``--frames`` frames.
 Printed, per frame, in one process:
 
 * stages of :class:`talkinghead.render.Renderer`: reconstruction (Eqs. 7–8, batched), warp
-  (``aam.warp.warp_maps`` in the face box + ``cv2.remap``), composite (feathered alpha);
+  (``aam.warp.warp_map_xy`` in the face box + the RGBA reference image + one ``cv2.remap``),
+  composite (feathered alpha);
 * the whole render loop (excluding encoding) as ``N fps``;
 * the same warp (mean-shape texture -> target mesh in the frame) by scikit-image's
   ``PiecewiseAffineTransform`` + ``warp`` and by menpo's ``PiecewiseAffine`` + ``warp_to_mask``
@@ -114,7 +115,7 @@ def _run(args) -> int:
     t_total = _best_of(lambda: sum(1 for _ in r.render(Vn))) / n
     fps = 1.0 / t_total
     print(f"  reconstruct  {1e3 * t_rec:7.3f} ms/frame")
-    print(f"  warp         {1e3 * t_warp:7.3f} ms/frame  (warp_maps in the face box + cv2.remap)")
+    print(f"  warp         {1e3 * t_warp:7.3f} ms/frame  (warp_map_xy in the face box + RGBA image + cv2.remap)")
     print(f"  composite    {1e3 * t_comp:7.3f} ms/frame  (feathered alpha)")
     print(f"  total        {1e3 * t_total:7.3f} ms/frame  -> {fps:.0f} fps (reconstruct + warp + composite, no encoding)")
 
@@ -125,9 +126,9 @@ def _run(args) -> int:
     m = min(int(args.peer_frames), n)
     ref_shape = aam.mean_shape_
     tri = np.asarray(aam.triangles_)
-    src_imgs = [r.source_image(tex[k])[..., :3].astype(np.float32) for k in range(m)]
+    src_imgs = [r.source_image(tex[k])[..., :3].astype(np.float32) for k in range(m)]  # RGB of the RGBA
     boxes = [patch_box(targets[k], (H, W), r.margin) for k in range(m)]
-    warps = {"ours (aam.warp.warp_maps + cv2.remap)": lambda k: r.warp_patch(tex[k], targets[k], (H, W)),
+    warps = {"ours (aam.warp.warp_map_xy + cv2.remap)": lambda k: r.warp_patch(tex[k], targets[k], (H, W)),
              "ours, warp + composite": lambda k: r._compose(shapes[k], tex[k], int(idx[k]))}
     try:
         from skimage.transform import PiecewiseAffineTransform, warp as sk_warp
