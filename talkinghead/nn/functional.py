@@ -587,10 +587,12 @@ def _scan_infer(G, Wh, M, full):
     unpadded for all sequences.  Returns ``Ys (T+1, K, B, H)``: ``Ys[0] = 0`` and ``Ys[s+1]`` the
     state h after step s (frozen on padding, not zeroed).
 
-    Per unpadded step: one batched matmul (4·K products ``(B, H) @ (H, H)``, which OpenBLAS runs
-    faster than K products ``(B, H) @ (H, 4H)`` for H = 128), one add and seven element-wise
-    calls, all on contiguous blocks, with positional ``out`` arguments and a pre-built constant
-    array (at these sizes numpy's per-call overhead, not arithmetic, is the cost).
+    Per unpadded step: one batched matmul, one add and seven element-wise calls, all on contiguous
+    blocks, with positional ``out`` arguments and a pre-built constant array (at these sizes
+    numpy's per-call overhead, not arithmetic, is the cost).  The matmul is the faster of two
+    forms (measured, OpenBLAS, H = 128): for B = 1, K products ``(1, H) @ (H, 4H)``; for B > 1,
+    4·K products ``(B, H) @ (H, H)`` with h_{t-1} copied once per gate (a broadcast operand
+    makes numpy's matmul skip BLAS).
     """
     T1, _, K, B, H = G.shape
     T = T1 - 1
@@ -598,8 +600,14 @@ def _scan_infer(G, Wh, M, full):
     Ys = np.empty((T + 1, K, B, H), dtype=dt)
     Ys[0] = 0.0                                        # h_0 = 0
     G[0, 4] = 0.0                                      # c_0 = 0
-    Wg = np.ascontiguousarray(Wh.reshape(K, 4, H, H).transpose(1, 0, 3, 2))   # Wg[j, k] = W_hh[k, gate j]ᵀ
-    rec = np.empty((4, K, B, H), dtype=dt)
+    if B == 1:
+        Wg = np.ascontiguousarray(Wh.transpose(0, 2, 1))                  # (K, H, 4H) = W_hhᵀ
+        rec_k = np.empty((K, B, 4 * H), dtype=dt)
+        rec = rec_k.reshape(K, B, 4, H).transpose(2, 0, 1, 3)             # (4, K, B, H) view
+    else:
+        Wg = np.ascontiguousarray(Wh.reshape(K, 4, H, H).transpose(1, 0, 3, 2))   # Wg[j, k] = W_hh[k, gate j]ᵀ
+        rec = np.empty((4, K, B, H), dtype=dt)
+        h4 = np.empty((4, K, B, H), dtype=dt)
     prod = np.empty((2, K, B, H), dtype=dt)
     tc = np.empty((K, B, H), dtype=dt)
     half = np.full((3, K, B, H), 0.5, dtype=dt)
@@ -607,7 +615,11 @@ def _scan_infer(G, Wh, M, full):
     for s in range(T):
         g, h_prev, h = G[s], Ys[s], Ys[s + 1]
         a = g[:4]
-        matmul(h_prev, Wg, rec)                        # s ⊙ W_hh h_{t-1}, all gates and directions
+        if B == 1:                                     # s ⊙ W_hh h_{t-1}, all gates and directions
+            matmul(h_prev, Wg, rec_k)
+        else:
+            np.copyto(h4, h_prev)
+            matmul(h4, Wg, rec)
         add(a, rec, a)                                 # z = s ⊙ (W_ih x_t + b + W_hh h_{t-1})
         tanh(a, a)                                     # (L1)-(L4): g = tanh(z), and for i, f, o
         sg = g[:3]

@@ -90,10 +90,9 @@ class Layer:
         raise NotImplementedError
 
     def infer(self, X: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
-        """Forward pass for synthesis: the output of :meth:`forward`, but nothing is cached."""
-        Y = self.forward(X, mask)
-        self._cache = None
-        return Y
+        """Forward pass for synthesis: the output of :meth:`forward` in a fresh array (never the
+        work space), and nothing is cached."""
+        raise NotImplementedError
 
     def backward(self, dY: np.ndarray, need_dX: bool = True) -> np.ndarray | None:
         """Write the parameter gradients into :attr:`grads`; return ∂E/∂X (None if not ``need_dX``)."""
@@ -122,6 +121,9 @@ class Dense(Layer):
         """``X (T, B, D)`` -> ``(T, B, H)``; padded frames are computed too (they carry no error)."""
         Y, self._cache = Fn.dense_forward(X, self.params, self.activation, ws=self._ws)
         return Y
+
+    def infer(self, X, mask=None):
+        return Fn.dense_forward(X, self.params, self.activation)[0]
 
     def backward(self, dY, need_dX=True):
         dX, _ = Fn.dense_backward(dY, self._need_cache(), out=self.grads, need_dX=need_dX, ws=self._ws)
