@@ -33,3 +33,19 @@ def int_range(low: int, high: int | None = None):
 
     parse.__name__ = "int"
     return parse
+
+
+def positive_float(text: str) -> float:
+    """argparse type for a rate or scale that must be > 0 (``--fps``, ``--time-scale``)."""
+    import argparse
+
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not x > 0 or x == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return x
+
+
+positive_float.__name__ = "float"

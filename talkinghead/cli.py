@@ -6,8 +6,10 @@ sets ``func`` (a callable taking the parsed ``args`` and returning an exit code)
 Benchmarks are subcommands of ``talkinghead bench``: each module in
 :data:`BENCHMARKS` defines ``add_arguments(parser)`` and ``run(args) -> int``.
 
-Errors of the library (:class:`talkinghead.errors.TalkingHeadError`) are printed
-as one readable line and exit with status 2; ``--debug`` shows the traceback.
+Errors of the library (:class:`talkinghead.errors.TalkingHeadError`) and of the
+file system (:class:`OSError`: a directory where a file was expected, no permission,
+disk full) are printed as one readable line and exit with status 2; ``--debug``
+shows the traceback.
 """
 
 from __future__ import annotations
@@ -83,6 +85,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.debug:
             raise
         print(f"talkinghead: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # the file system refused: a directory given as a file, no permission, disk full
+        if args.debug:
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"talkinghead: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("talkinghead: interrupted", file=sys.stderr)

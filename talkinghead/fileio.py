@@ -12,6 +12,7 @@ array under the key ``__meta__`` with a ``format`` name and a ``version``.
 from __future__ import annotations
 
 import contextlib
+import errno
 import io
 import json
 import os
@@ -36,6 +37,16 @@ def public_mode(path) -> None:
     os.chmod(path, (0o777 if os.path.isdir(path) else 0o666) & ~umask)
 
 
+def _file_target(path) -> Path:
+    """``Path(path)`` with its parent directories made; an existing directory of that name
+    raises :class:`IsADirectoryError` naming it (before any temporary file exists)."""
+    path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(errno.EISDIR, "is a directory, expected a file name", str(path))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
+
+
 @contextlib.contextmanager
 def atomic_write(path, mode: str = "wb") -> Iterator[io.IOBase]:
     """Open a temporary file beside ``path``; on success rename it to ``path``.
@@ -43,8 +54,7 @@ def atomic_write(path, mode: str = "wb") -> Iterator[io.IOBase]:
     On any exception (including ``KeyboardInterrupt``) the temporary file is
     removed and ``path`` is left as it was.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = _file_target(path)
     fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, mode) as fh:
@@ -67,8 +77,7 @@ def atomic_path(path, suffix: str | None = None) -> Iterator[Path]:
     ``suffix`` defaults to the suffix of ``path`` so tools that infer the
     format from the extension still work.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = _file_target(path)
     suffix = path.suffix if suffix is None else suffix
     fd, tmp = tempfile.mkstemp(prefix="." + path.stem + ".", suffix=".tmp" + suffix, dir=path.parent)
     os.close(fd)

@@ -47,6 +47,9 @@ def test_count_or_fraction_argument_type(capsys):
     (["corpus", "synth", "-o", "c", "--crf", "52"], "--crf"),
     (["train", "corpus", "-o", "run", "--epochs", "-1"], "--epochs"),
     (["demo", "--jobs", "0"], "--jobs"),
+    (["labels", "x.lab", "--fps", "0"], "--fps"),
+    (["corpus", "ingest", "v.mp4", "-o", "c", "--alignments", "a", "--landmarks", "l", "--time-scale", "-4"],
+     "--time-scale"),
 ])
 def test_out_of_range_counts_are_usage_errors(argv, name, capsys):
     with pytest.raises(SystemExit) as exc:
@@ -54,3 +57,13 @@ def test_out_of_range_counts_are_usage_errors(argv, name, capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert name in err and "must be" in err and "Traceback" not in err
+
+
+def test_a_directory_given_as_output_file_is_one_line_exit_2(tmp_path, capsys):
+    lab = tmp_path / "a.lab"
+    lab.write_text("0 1000000 sil\n1000000 3000000 aa\n")
+    (tmp_path / "L.npy").mkdir()
+    assert main(["labels", str(lab), "--npy", str(tmp_path / "L.npy")]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == f"talkinghead: error: {tmp_path / 'L.npy'}: is a directory, expected a file name"
+    assert sorted(tmp_path.iterdir()) == [lab, tmp_path / "L.npy"]  # no temporary file left behind

@@ -6,7 +6,7 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import int_range
+from talkinghead._cliutil import int_range, positive_float
 
 
 def register(subparsers) -> None:
@@ -40,11 +40,11 @@ def register(subparsers) -> None:
     src = i.add_mutually_exclusive_group(required=True)
     src.add_argument("--landmarks", type=Path, help="directory of <id>.npy (T, 68, 2) or <id>/ of per-frame .pts")
     src.add_argument("--tracker", choices=["mediapipe"], help="compute landmarks (optional extra)")
-    i.add_argument("--time-scale", type=float, default=1.0,
+    i.add_argument("--time-scale", type=positive_float, default=1.0,
                    help="multiply alignment times by this to get 100 ns units (GRID .align: 400)")
     i.add_argument("--cut", action="store_true",
                    help="one long video: cut it into one utterance per alignment file (absolute times)")
-    i.add_argument("--fps", type=float, default=None, help="override the video frame rate")
+    i.add_argument("--fps", type=positive_float, default=None, help="override the video frame rate")
     i.add_argument("--name", default="recording", help="corpus name in the manifest")
     i.add_argument("--seed", type=int_range(0), default=0, help="seed of the stored train/valid/test split")
     i.add_argument("--overwrite", action="store_true", help="replace an existing corpus in the directory")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import warnings
 
+from talkinghead._cliutil import positive_float
 from talkinghead.fileio import save_npy
 from talkinghead.labels.encode import LabelWarning, encode_frame_labels, frame_count, frame_labels
 from talkinghead.labels.phoneset import ALPHABETS, get_phone_set
@@ -24,7 +25,7 @@ def register(subparsers) -> None:
         "MLF), print a summary (phones, frames, warnings) and optionally write the (T, 3K+3) label matrix L.",
     )
     p.add_argument("file", help="alignment file")
-    p.add_argument("--fps", type=float, default=25.0, help="video frame rate (default 25)")
+    p.add_argument("--fps", type=positive_float, default=25.0, help="video frame rate (default 25)")
     p.add_argument("--frames", type=int, default=None,
                    help="number of video frames T (default: from the alignment by --frame-rule)")
     p.add_argument("--frame-rule", choices=("ceil", "centres"), default="ceil",
@@ -36,7 +37,7 @@ def register(subparsers) -> None:
     p.add_argument("--encoding", default=None, help="text encoding (default: UTF-8 / UTF-16 detection)")
     p.add_argument("--phone-set", default="arpabet", help="'arpabet' (default) or a phone-set file")
     p.add_argument("--alphabet", choices=ALPHABETS, default="auto", help="symbol alphabet (default: detect)")
-    p.add_argument("--map", action="append", default=[], metavar="SYM=PHONE",
+    p.add_argument("--map", action="append", default=[], metavar="SYM=PHONE", type=_map_item,
                    help="explicit symbol mapping, repeatable (e.g. --map 'xx=sil')")
     p.add_argument("--states", choices=("auto", "thirds", "hts"), default="auto", help="state rule")
     p.add_argument("--keep-short-phones", action="store_true", help="give phones shorter than a frame one frame")
@@ -44,14 +45,12 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _parse_map(items) -> dict:
-    out = {}
-    for it in items:
-        if "=" not in it:
-            raise argparse.ArgumentTypeError(f"--map expects SYM=PHONE, got {it!r}")
-        k, v = it.split("=", 1)
-        out[k] = v
-    return out
+def _map_item(text: str) -> tuple[str, str]:
+    """argparse type of ``--map``: ``"SYM=PHONE"`` -> ``("SYM", "PHONE")``."""
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"expected SYM=PHONE, got {text!r}")
+    k, v = text.split("=", 1)
+    return k, v
 
 
 def run(args) -> int:
@@ -61,7 +60,7 @@ def run(args) -> int:
     n = args.frames if args.frames is not None else frame_count(al, args.fps, args.frame_rule)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LabelWarning)
-        fl = frame_labels(al, n, args.fps, ps, alphabet=args.alphabet, mapping=_parse_map(args.map),
+        fl = frame_labels(al, n, args.fps, ps, alphabet=args.alphabet, mapping=dict(args.map),
                           states=args.states, keep_short_phones=args.keep_short_phones, tolerance=args.tolerance)
     L = encode_frame_labels(fl)
     phones = [s.phone for s in fl.segments]

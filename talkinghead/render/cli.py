@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from talkinghead._cliutil import positive_float
 from talkinghead.errors import FileFormatError, RenderError
 from talkinghead.video import output_kind, write_output  # noqa: F401  (output_kind: public here too)
 
@@ -77,7 +78,7 @@ def register(subparsers) -> None:
     p.add_argument("--feather", type=float, default=6.0, help="feather half-width in reference pixels (default 6)")
     p.add_argument("--selection", default="auto", choices=("auto", "segment", "pingpong", "loop"),
                    help="which background frames to use (default auto: stillest segment, else ping-pong)")
-    p.add_argument("--fps", type=float, default=25.0,
+    p.add_argument("--fps", type=positive_float, default=25.0,
                    help="frame rate of the parameters = of the output (default 25, the label frame rate)")
     p.add_argument("--crf", type=int, default=18, help="x264 constant rate factor (default 18)")
     p.add_argument("--max-background-frames", type=int, help="read at most this many background frames")

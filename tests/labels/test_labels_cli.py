@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from talkinghead.cli import main
 from talkinghead.labels import encode, frame_count, read_alignment
@@ -43,3 +44,11 @@ def test_labels_command_errors_are_one_line(tmp_path, capsys):
     assert main(["labels", str(unk), "--frames", "1"]) == 2
     assert "'qq'" in capsys.readouterr().err
     assert main(["labels", str(unk), "--frames", "1", "--map", "qq=k"]) == 0
+
+
+def test_bad_map_item_is_a_usage_error(tmp_path, capsys):
+    lab = tmp_path / "a.lab"
+    lab.write_text("0 1000000 sil\n1000000 3000000 aa\n")
+    with pytest.raises(SystemExit) as exc:
+        main(["labels", str(lab), "--map", "qq"])
+    assert exc.value.code == 2 and "expected SYM=PHONE, got 'qq'" in capsys.readouterr().err
