@@ -66,4 +66,4 @@ def test_a_directory_given_as_output_file_is_one_line_exit_2(tmp_path, capsys):
     assert main(["labels", str(lab), "--npy", str(tmp_path / "L.npy")]) == 2
     err = capsys.readouterr().err
     assert err.strip() == f"talkinghead: error: {tmp_path / 'L.npy'}: is a directory, expected a file name"
-    assert sorted(tmp_path.iterdir()) == [lab, tmp_path / "L.npy"]  # no temporary file left behind
+    assert sorted(tmp_path.iterdir()) == sorted([lab, tmp_path / "L.npy"])  # no temporary file left behind
