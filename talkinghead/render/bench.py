@@ -27,6 +27,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from talkinghead._cliutil import int_range, positive_float
 from talkinghead.errors import RenderError
 
 DEFAULT_CLIP = Path(__file__).resolve().parents[2] / "tests" / "data" / "faces" / "grid" / "bbaf2n.mpg"
@@ -34,9 +35,9 @@ DEFAULT_CLIP = Path(__file__).resolve().parents[2] / "tests" / "data" / "faces" 
 
 def add_arguments(parser) -> None:
     parser.add_argument("--clip", default=str(DEFAULT_CLIP), help="GRID-like clip with a <stem>/ directory of .pts")
-    parser.add_argument("--frames", type=int, default=300, help="frames to render per timing (default 300)")
-    parser.add_argument("--upscale", type=float, default=2.0, help="frame upscaling (2: 360x288 -> 720x576)")
-    parser.add_argument("--peer-frames", type=int, default=40, help="frames for the (slow) peer warps")
+    parser.add_argument("--frames", type=int_range(1), default=300, help="frames to render per timing (default 300)")
+    parser.add_argument("--upscale", type=positive_float, default=2.0, help="frame upscaling (2: 360x288 -> 720x576)")
+    parser.add_argument("--peer-frames", type=int_range(1), default=40, help="frames for the (slow) peer warps")
     parser.add_argument("--no-encode", action="store_true", help="skip the encoding measurement")
 
 
