@@ -240,7 +240,8 @@ def apply_affine_lut(tri_index, lut) -> np.ndarray:
     return xy.reshape(h, w, 2)
 
 
-def warp_map_xy(src_shape, dst_shape, triangles, size, exact: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def warp_map_xy(src_shape, dst_shape, triangles, size, exact: bool = False,
+                crop: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """A two-channel ``cv2.remap`` map that pulls a ``src_shape`` image into ``dst_shape``.
 
     For each pixel of a destination image of ``size = (H, W)`` inside the destination mesh,
@@ -250,7 +251,10 @@ def warp_map_xy(src_shape, dst_shape, triangles, size, exact: bool = False) -> t
     ``xy = (-1, -1)`` outside the mesh, so ``cv2.remap(src_img, xy, None, cv2.INTER_LINEAR,
     borderMode=cv2.BORDER_CONSTANT)`` gives the warped image with the border value outside.
 
-    Work is limited to the mesh's bounding box.  By default the mesh is rasterised with
+    With ``crop`` (default) the work is limited to the mesh's bounding box (plus one pixel)
+    and pasted into the ``(H, W)`` result; ``crop=False`` evaluates the whole ``(H, W)`` image
+    directly — faster when ``size`` is already a tight box around the mesh (the renderer's face
+    patch), since nothing is allocated twice or copied.  By default the mesh is rasterised with
     :func:`raster_index_map` (``cv2.fillConvexPoly``; the mask may exceed the exact one by about
     a pixel along the border, where the map extrapolates the border triangle's affine map);
     ``exact=True`` uses :func:`triangle_index_map` (pixel centres inside the mesh only; slower).
@@ -261,7 +265,7 @@ def warp_map_xy(src_shape, dst_shape, triangles, size, exact: bool = False) -> t
     if src.shape != dst.shape:
         raise AAMError(f"source and destination shapes differ: {src.shape} vs {dst.shape}")
     h, w = int(size[0]), int(size[1])
-    box = _mesh_box(dst, h, w)
+    box = _mesh_box(dst, h, w) if crop else (0, 0, w - 1, h - 1)
     if box is None:
         return np.full((h, w, 2), -1.0, np.float32), np.zeros((h, w), bool)
     x0, y0, x1, y1 = box

@@ -153,7 +153,8 @@ class Renderer:
         at (-1, -1), which the constant border reads as 0, so alpha is exactly 0 there.
         """
         x0, y0, x1, y1 = patch_box(target, frame_hw, self.margin)
-        xy, _ = warp_map_xy(self.aam.mean_shape_, target - (x0, y0), self.aam.triangles_, (y1 - y0, x1 - x0))
+        xy, _ = warp_map_xy(self.aam.mean_shape_, target - (x0, y0), self.aam.triangles_, (y1 - y0, x1 - x0),
+                            crop=False)  # the patch box is already tight around the mesh
         rgba = cv2.remap(self.source_image(texture), xy, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
                          borderValue=0)
         alpha = np.multiply(rgba[..., 3], np.float32(1.0 / 255.0), dtype=np.float32)

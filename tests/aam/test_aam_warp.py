@@ -154,6 +154,10 @@ def test_dense_warp_map_equals_barycentric_interpolation(rng, frame_mesh):
     mx, my, m2 = warp_maps(src, shape, tri, img.shape[:2], exact=True)
     np.testing.assert_array_equal(m2, mask)
     np.testing.assert_array_equal(np.stack([mx, my], -1), xy)
+    # crop=False (evaluate the whole image, no bounding box) gives the same map
+    xy_full, mask_full = warp_map_xy(src, shape, tri, img.shape[:2], exact=True, crop=False)
+    np.testing.assert_array_equal(mask_full, mask)
+    np.testing.assert_allclose(xy_full, xy, atol=1e-3)
     # outside pixels point at (-1, -1): a constant-border remap reads exactly the border value there
     out = cv2.remap(np.full(img.shape[:2], 7.0, np.float32), xy, None, cv2.INTER_LINEAR,
                     borderMode=cv2.BORDER_CONSTANT, borderValue=0)
