@@ -14,7 +14,7 @@ From them:
 
 * :func:`arctic_alignment` — the exact Festival alignment of a prompt
   (``"arctic_a0001"``), with its word tier;
-* :func:`lexicon` — word -> phones (Festival radio set) for the ~1900 words of
+* :func:`lexicon` — word -> phones (Festival radio set) for the ~1800 words of
   those prompts, the most frequent pronunciation of each;
 * :func:`mean_durations` — per-phone mean durations (seconds) over all
   prompts, by canonical phone of a phone set; utterance-initial, inner and
