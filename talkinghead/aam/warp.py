@@ -122,9 +122,10 @@ def raster_index_map(shape, triangles, size, shift: int = 4) -> np.ndarray:
     return _raster(s, tri, int(size[0]), int(size[1]), shift)
 
 
-def _raster(s: np.ndarray, tri: np.ndarray, h: int, w: int, shift: int = 4) -> np.ndarray:
-    """:func:`raster_index_map` on an already checked mesh."""
-    out = np.full((h, w), -1, np.int32)
+def _raster(s: np.ndarray, tri: np.ndarray, h: int, w: int, shift: int = 4, dtype=np.int32) -> np.ndarray:
+    """:func:`raster_index_map` on an already checked mesh; ``dtype=np.uint8`` (fewer bytes to
+    fill and gather; needs fewer than 255 triangles) marks outside pixels 255 instead of -1."""
+    out = np.full((h, w), -1 if dtype == np.int32 else np.iinfo(dtype).max, dtype)
     polys = np.rint(s[tri] * (1 << shift)).astype(np.int32)              # (M, 3, 2) fixed point
     for m in np.flatnonzero(np.abs(_signed_areas(s, tri)) > 1e-9).tolist():
         cv2.fillConvexPoly(out, polys[m], m, lineType=cv2.LINE_8, shift=shift)
@@ -210,22 +211,28 @@ def homogeneous_grid(h: int, w: int) -> np.ndarray:
     return _GRID[:h, :w]
 
 
-def affine_lut(affines) -> np.ndarray:
-    """Per-triangle affine maps ``(M, 2, 3)`` as a lookup table ``(M + 1, 6)`` float32, row ``m`` =
-    ``[a00 a01 a02 a10 a11 a12]`` of triangle ``m``; the last row ``[0 0 -1 0 0 -1]`` (index ``-1``,
-    "outside the mesh") sends every pixel to ``(-1, -1)``, which ``cv2.remap`` with a constant
-    border reads as the border value.  NaN maps (degenerate triangles) also become the outside row."""
+def affine_lut(affines, n_rows: int | None = None) -> np.ndarray:
+    """Per-triangle affine maps ``(M, 2, 3)`` as a lookup table ``(n_rows, 6)`` float32 (default
+    ``n_rows = M + 1``): row ``m < M`` = ``[a00 a01 a02 a10 a11 a12]`` of triangle ``m``; rows
+    ``M ..`` are "outside the mesh", ``[0 0 -1 0 0 -1]``, sending every pixel to ``(-1, -1)``, which
+    ``cv2.remap`` with a constant border reads as the border value.  Index ``-1`` (and, with
+    ``n_rows = 256``, the uint8 index 255) wraps to the last, outside row.  NaN maps (degenerate
+    triangles) also become outside rows."""
     a = np.asarray(affines, dtype=np.float64).reshape(-1, 6)
-    lut = np.empty((len(a) + 1, 6), np.float32)
-    lut[:-1] = a
-    lut[-1] = (0.0, 0.0, -1.0, 0.0, 0.0, -1.0)
-    lut[:-1][~np.isfinite(a).all(axis=1)] = lut[-1]
+    n_rows = len(a) + 1 if n_rows is None else int(n_rows)
+    if n_rows <= len(a):
+        raise AAMError(f"a lookup table for {len(a)} triangles needs more than {len(a)} rows, got {n_rows}")
+    lut = np.empty((n_rows, 6), np.float32)
+    lut[:] = (0.0, 0.0, -1.0, 0.0, 0.0, -1.0)
+    ok = np.isfinite(a).all(axis=1)
+    lut[: len(a)][ok] = a[ok]
     return lut
 
 
 def apply_affine_lut(tri_index, lut) -> np.ndarray:
     """Evaluate the piecewise-affine map at every pixel centre: ``tri_index (h, w)`` int (-1
-    outside) and ``lut (M + 1, 6)`` (:func:`affine_lut`) -> ``(h, w, 2)`` float32 positions
+    outside; or uint8, 255 outside, with a 256-row table) and ``lut (n_rows, 6)``
+    (:func:`affine_lut`) -> ``(h, w, 2)`` float32 positions
     ``A_m [x, y, 1]ᵀ`` with ``m = tri_index[y, x]`` — a ``cv2.remap`` map (``(-1, -1)`` outside).
 
     Dense over the box: one gather of the 6 coefficients per pixel (``np.take``, where index
@@ -271,14 +278,22 @@ def warp_map_xy(src_shape, dst_shape, triangles, size, exact: bool = False,
     x0, y0, x1, y1 = box
     local = dst - (x0, y0)
     bh, bw = y1 - y0 + 1, x1 - x0 + 1
-    tmap = triangle_index_map(local, tri, (bh, bw)) if exact else _raster(local, tri, bh, bw)
-    xy_box = apply_affine_lut(tmap, affine_lut(_affines(src, local, tri)))
+    if exact:
+        tmap = triangle_index_map(local, tri, (bh, bw))
+        lut, outside = affine_lut(_affines(src, local, tri)), -1
+    elif len(tri) < 255:   # uint8 triangle indices: fewer bytes to fill and to gather
+        tmap = _raster(local, tri, bh, bw, dtype=np.uint8)
+        lut, outside = affine_lut(_affines(src, local, tri), 256), 255
+    else:
+        tmap = _raster(local, tri, bh, bw)
+        lut, outside = affine_lut(_affines(src, local, tri)), -1
+    xy_box = apply_affine_lut(tmap, lut)
     if (bh, bw) == (h, w):
-        return xy_box, tmap >= 0
+        return xy_box, tmap != outside
     xy = np.full((h, w, 2), -1.0, np.float32)
     mask = np.zeros((h, w), bool)
     xy[y0:y1 + 1, x0:x1 + 1] = xy_box
-    mask[y0:y1 + 1, x0:x1 + 1] = tmap >= 0
+    mask[y0:y1 + 1, x0:x1 + 1] = tmap != outside
     return xy, mask
 
 

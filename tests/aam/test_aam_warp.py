@@ -175,3 +175,16 @@ def test_affine_lut_outside_row_and_degenerate_triangles():
     np.testing.assert_array_equal(xy[1, 1], [6.0, -1.0])          # pixel (x=1, y=1) -> (6, -1)
     np.testing.assert_array_equal(xy[0, 1], [-1.0, -1.0])
     np.testing.assert_array_equal(xy[1, 0], [-1.0, -1.0])
+
+
+def test_uint8_and_int32_triangle_indices_give_the_same_map(frame_mesh):
+    """The default (raster, < 255 triangles: uint8 indices + 256-row table) equals the int32 path."""
+    img, shape, tri = frame_mesh
+    src = Similarity(1.2, -0.1, (5.0, 3.0)).apply(shape)
+    xy, mask = warp_map_xy(src, shape, tri, img.shape[:2])
+    t32 = raster_index_map(shape, tri, img.shape[:2])
+    np.testing.assert_array_equal(mask, t32 >= 0)
+    ref = apply_affine_lut(t32, affine_lut(triangle_affines(src, shape, tri)))
+    np.testing.assert_allclose(xy, ref, atol=2e-3)  # float32: box vs image pixel coordinates
+    with pytest.raises(AAMError, match="more than"):
+        affine_lut(triangle_affines(src, shape, tri), len(tri))
