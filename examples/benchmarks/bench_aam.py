@@ -6,12 +6,9 @@ time / peak memory at 720x576, with menpo / menpofit / scikit-image as peers whe
     python examples/benchmarks/bench_aam.py --warp-frames 0 --frames 20000 --methods em --peer-build-frames 0
 """
 
-import argparse
 import sys
 
-from talkinghead.aam import bench
+from talkinghead.cli import main
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=bench.__doc__.splitlines()[0])
-    bench.add_arguments(parser)
-    sys.exit(bench.run(parser.parse_args()))
+    sys.exit(main(["bench", "aam", *sys.argv[1:]]))

@@ -13,20 +13,11 @@ import logging
 
 import numpy as np
 
+from talkinghead._cliutil import count_or_fraction
 from talkinghead.errors import AAMError
-from talkinghead.fileio import atomic_path, atomic_write
+from talkinghead.fileio import atomic_path, save_npy
 
 log = logging.getLogger(__name__)
-
-
-def _count_or_fraction(text: str):
-    """``"66"`` -> 66, ``"0.99"`` -> 0.99, ``"all"`` -> None."""
-    if text.lower() in ("all", "none"):
-        return None
-    try:
-        return int(text)
-    except ValueError:
-        return float(text)
 
 
 def register(subparsers) -> None:
@@ -41,9 +32,9 @@ def register(subparsers) -> None:
                    help="directory of per-frame .pts files or a (T, 68, 2) .npy")
     b.add_argument("-o", "--output", required=True, help="output model file (.npz)")
     b.add_argument("--sample", type=int, default=None, help="build from this many random frames (paper: 20000)")
-    b.add_argument("--n-shape", type=_count_or_fraction, default=66, help="count, energy fraction or 'all' (66)")
-    b.add_argument("--n-texture", type=_count_or_fraction, default=100, help="count, fraction or 'all' (100)")
-    b.add_argument("--n-appearance", type=_count_or_fraction, default=87, help="count, fraction or 'all' (87)")
+    b.add_argument("--n-shape", type=count_or_fraction, default=66, help="count, energy fraction or 'all' (66)")
+    b.add_argument("--n-texture", type=count_or_fraction, default=100, help="count, fraction or 'all' (100)")
+    b.add_argument("--n-appearance", type=count_or_fraction, default=87, help="count, fraction or 'all' (87)")
     b.add_argument("--texture-method", choices=("auto", "exact", "em"), default="auto")
     b.add_argument("--photometric", choices=("none", "channel"), default="none",
                    help="per-channel photometric normalisation of textures (default: none)")
@@ -121,7 +112,6 @@ def _project(args) -> int:
     aam = AAM.load(args.model)
     lm = read_landmark_sequence(args.landmarks)
     v = aam.project_sequence(iter_frames(args.frames), lm)
-    with atomic_write(args.output, "wb") as fh:
-        np.save(fh, v, allow_pickle=False)
+    save_npy(args.output, v)
     print(f"{args.output}: V {v.shape}")
     return 0

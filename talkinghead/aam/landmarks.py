@@ -27,7 +27,7 @@ from typing import Mapping
 import numpy as np
 
 from talkinghead.errors import LandmarkError
-from talkinghead.fileio import atomic_write
+from talkinghead.fileio import atomic_write, save_npy
 
 __all__ = [
     "LandmarkScheme",
@@ -322,5 +322,4 @@ def write_landmark_sequence(path, landmarks) -> None:
     arr = np.asarray(landmarks, dtype=np.float64)
     if arr.ndim != 3 or arr.shape[2] != 2:
         raise LandmarkError(f"expected landmarks of shape (T, N, 2), got {arr.shape}", path)
-    with atomic_write(path, "wb") as fh:
-        np.save(fh, arr, allow_pickle=False)
+    save_npy(path, arr)
