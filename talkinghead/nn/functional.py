@@ -410,6 +410,7 @@ def _scan_backward(dYs, sc, ws=None):
     tmp = _buf(ws, "tmp", (K, B, H), dt)
     if peep is not None:
         w_ci, w_cf, w_co = (np.broadcast_to(peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
+    one = dt.type(1)                        # a numpy scalar: a Python 1 costs a conversion per call
     for s in range(T - 1, -1, -1):
         a = A[s]
         i, f, g, o = a[0], a[1], a[2], a[3]             # (unpacking by iteration is slower)
@@ -422,11 +423,11 @@ def _scan_backward(dYs, sc, ws=None):
         if masked:
             m = M[s]
             dht *= m                                    #      ... times m_t (no error on padding)
-        np.subtract(1, a, out=dact)                     # (B2) gate derivatives from the outputs:
+        np.subtract(one, a, out=dact)                   # (B2) gate derivatives from the outputs:
         np.add(a, Q, out=dz)                            #      σ' = y(1-y), tanh' = (1-y)(1+y)
         dact *= dz
         np.multiply(tc, tc, out=dct)                    # (B4) δc̃ = δh̃ ⊙ o ⊙ (1 - tanh²c̃)
-        np.subtract(1, dct, out=dct)
+        np.subtract(one, dct, out=dct)
         dct *= o
         dct *= dht
         if masked:
@@ -564,25 +565,45 @@ def _multi_backward(dY, cache, need_dX: bool = True, ws=None, out=None):
 _IFOG = (0, 1, 3, 2)   # torch gate blocks i, f, g, o -> i, f, o, g
 
 
-def _infer_weights(W_ih, W_hh, bias, K: int, H: int):
-    """Reorder the gates to i, f, o, g and pre-scale the sigmoid gates by ½ (σ(z) = ½ tanh(½ z) + ½).
+def _infer_weights(W_ih, W_hh, bias, K: int, H: int, batched: bool) -> dict:
+    """Weights of the synthesis kernel: gates reordered to i, f, o, g, the sigmoid gates pre-scaled
+    by ½ (σ(z) = ½ tanh(½ z) + ½), and W_hh laid out for the recurrent product of
+    :func:`_scan_infer`.
 
-    ``W_ih (K*4H, D)``, ``W_hh (K, 4H, H)``, ``bias (K*4H,)`` -> ``Wx (K*4H, D)``, ``Wh (K, 4H, H)``,
-    ``b (K, 4H)``, all C-contiguous copies (the network's own parameters are not touched)."""
-    s = np.array([0.5, 0.5, 0.5, 1.0], dtype=W_hh.dtype)[None, :, None]          # (1, 4, 1)
+    ``W_ih (K*4H, D)``, ``W_hh (K, 4H, H)``, ``bias (K*4H,)`` -> dict of fresh arrays (the network's
+    parameters are not touched): ``Wx (K*4H, D)``, ``b (K, 4H)`` and ``Wg``, which is
+    ``(K, H, 4H)`` (``Wg[k] = W_hh[k]ᵀ``) for B = 1 and ``(4, K, H, H)`` (``Wg[j, k]`` = gate j of
+    ``W_hh[k]``, transposed) for ``batched`` (B > 1)."""
+    dt = W_hh.dtype
     D = W_ih.shape[1]
-    Wx = (W_ih.reshape(K, 4, H, D)[:, _IFOG] * s[..., None]).reshape(K * 4 * H, D)
-    Wh = (W_hh.reshape(K, 4, H, H)[:, _IFOG] * s[..., None]).reshape(K, 4 * H, H)
-    b = (bias.reshape(K, 4, H)[:, _IFOG] * s).reshape(K, 4 * H)
-    return Wx, Wh, b
+    half = dt.type(0.5)
+    Wx = np.empty((K, 4, H, D), dtype=dt)
+    Wi = W_ih.reshape(K, 4, H, D)
+    Wh = W_hh.reshape(K, 4, H, H)
+    if batched:
+        Wg = np.empty((4, K, H, H), dtype=dt)
+        Wg_gate = [Wg[j] for j in range(4)]                                  # (K, H, H) each
+    else:
+        Wg = np.empty((K, H, 4, H), dtype=dt)
+        Wg_gate = [Wg[:, :, j] for j in range(4)]
+    b = np.empty((K, 4, H), dtype=dt)
+    b4 = bias.reshape(K, 4, H)
+    for j_new, j_old in enumerate(_IFOG):             # block copies: no fancy-index temporaries
+        sc = half if j_new < 3 else dt.type(1)
+        np.multiply(Wi[:, j_old], sc, out=Wx[:, j_new])
+        np.multiply(Wh[:, j_old].transpose(0, 2, 1), sc, out=Wg_gate[j_new])
+        np.multiply(b4[:, j_old], sc, out=b[:, j_new])
+    return {"Wx": Wx.reshape(K * 4 * H, D), "b": b.reshape(K, 4 * H),
+            "Wg": Wg if batched else Wg.reshape(K, H, 4 * H)}
 
 
-def _scan_infer(G, Wh, M, full):
+def _scan_infer(G, Wg, M, full):
     """The LSTM recursion (L1)-(L7) for K stacked directions, outputs only (no cache).
 
     ``G (T+1, 5, K, B, H)``: on entry ``G[s, :4]`` = s ⊙ (W_ih x + b) of step s, gates in the
     i, f, o, g order of :func:`_infer_weights`; overwritten by the activated gates (``G[s, 4]``,
-    the c slot, and the last row are work space).  ``Wh (K, 4H, H)`` from :func:`_infer_weights`.
+    the c slot, and the last row are work space).  ``Wg``: the recurrent weights laid out by
+    :func:`_infer_weights` (``batched`` iff B > 1).
     ``M (T, K, B, 1)`` 0/1 mask in step order or None, ``full (T,)`` True where step s is
     unpadded for all sequences.  Returns ``Ys (T+1, K, B, H)``: ``Ys[0] = 0`` and ``Ys[s+1]`` the
     state h after step s (frozen on padding, not zeroed).
@@ -600,12 +621,10 @@ def _scan_infer(G, Wh, M, full):
     Ys = np.empty((T + 1, K, B, H), dtype=dt)
     Ys[0] = 0.0                                        # h_0 = 0
     G[0, 4] = 0.0                                      # c_0 = 0
-    if B == 1:
-        Wg = np.ascontiguousarray(Wh.transpose(0, 2, 1))                  # (K, H, 4H) = W_hhᵀ
+    if B == 1:                                         # Wg (K, H, 4H) = W_hhᵀ
         rec_k = np.empty((K, B, 4 * H), dtype=dt)
         rec = rec_k.reshape(K, B, 4, H).transpose(2, 0, 1, 3)             # (4, K, B, H) view
-    else:
-        Wg = np.ascontiguousarray(Wh.reshape(K, 4, H, H).transpose(1, 0, 3, 2))   # Wg[j, k] = W_hh[k, gate j]ᵀ
+    else:                                              # Wg (4, K, H, H), Wg[j, k] = W_hh[k, gate j]ᵀ
         rec = np.empty((4, K, B, H), dtype=dt)
         h4 = np.empty((4, K, B, H), dtype=dt)
     prod = np.empty((2, K, B, H), dtype=dt)
@@ -642,10 +661,12 @@ def _scan_infer(G, Wh, M, full):
     return Ys
 
 
-def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse):
+def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse, prepared: dict | None = None):
     """Forward pass of :func:`_multi_forward` for synthesis: same arguments, returns only
     ``Y (T, B, K*H)`` (zero on padded frames) and keeps no cache.  Falls back to the reference
-    :func:`_multi_forward` for peephole LSTMs."""
+    :func:`_multi_forward` for peephole LSTMs.  ``prepared``: optional dict, keyed by ``batched``
+    (B > 1), of :func:`_infer_weights` results for these very weights; missing entries are added
+    (the caller keeps it while the weights do not change)."""
     if peep is not None:
         return _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse)[0]
     if X.ndim != 3:
@@ -656,7 +677,11 @@ def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse):
     if W_ih.shape != (K * G4, D):
         raise NetworkError(f"LSTM expects {W_ih.shape[1]} input features, got {D}")
     m = _mask_array(mask, T, B, X.dtype)
-    Wx, Wh, b = _infer_weights(W_ih, W_hh, bias, K, H)
+    batched = B > 1
+    prepared = {} if prepared is None else prepared
+    if batched not in prepared:
+        prepared[batched] = _infer_weights(W_ih, W_hh, bias, K, H, batched)
+    Wx, b, Wg = prepared[batched]["Wx"], prepared[batched]["b"], prepared[batched]["Wg"]
     Z = np.matmul(X.reshape(T * B, D), Wx.T).reshape(T, B, K, G4)   # ONE GEMM for all t, gates, directions
     G = np.empty((T + 1, 5, K, B, H), dtype=X.dtype)
     M = full = None
@@ -669,7 +694,7 @@ def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse):
         np.add(Zk, b[k].reshape(4, 1, H), out=G[:T, :4, k])
         if M is not None:
             M[:, k, :, 0] = m[::-1] if rev else m
-    Ys = _scan_infer(G, Wh, M, full)
+    Ys = _scan_infer(G, Wg, M, full)
     Y = np.empty((T, B, K, H), dtype=X.dtype)
     for k, rev in enumerate(reverse):
         np.copyto(Y[:, :, k], Ys[:0:-1, k] if rev else Ys[1:, k])

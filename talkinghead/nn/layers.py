@@ -189,10 +189,18 @@ class _LSTMBase(Layer):
         return Y
 
     def infer(self, X, mask=None):
-        """Synthesis pass: :func:`functional._multi_infer` (no cache, fewest numpy calls per step)."""
+        """Synthesis pass: :func:`functional._multi_infer` (no cache, fewest numpy calls per step).
+
+        The kernel's reordered, pre-scaled weights are kept between calls together with a copy of
+        the parameters they were made from, and rebuilt when the parameters differ (an exact
+        comparison, ~10x cheaper than the rebuild), so training in between is safe."""
         p = self._p
+        kept = getattr(self, "_infer_kept", None)
+        if kept is None or not np.array_equal(kept[0], self.flat):
+            kept = (self.flat.copy(), {})
+            self._infer_kept = kept
         return Fn._multi_infer(X, mask, p["weight_ih"], p["weight_hh"], p["bias"], p.get("peephole"),
-                               self._reverse)
+                               self._reverse, prepared=kept[1])
 
     def backward(self, dY, need_dX=True):
         g = self._g

@@ -112,3 +112,19 @@ def test_training_step_reuses_memory():
     assert all(n > 0 for n in held)
     net.loss_and_grad(xs, ys)
     assert [layer._ws.nbytes for layer in net.layers] == held
+
+
+def test_infer_weights_follow_parameter_changes():
+    """The synthesis kernel keeps its re-laid-out weights between calls; changing the parameters
+    in place (what an optimiser does) must be seen by the next call."""
+    rng = np.random.default_rng(9)
+    net = Network.from_topology("BB", 6, 5, 3, seed=0, dtype=np.float64)
+    x = rng.standard_normal((7, 6))
+    before = net.predict([x])[0]
+    np.testing.assert_array_equal(net.predict([x])[0], before)     # kept weights: same result
+    net.flat[...] += 0.01 * rng.standard_normal(net.n_params)
+    after = net.predict([x])[0]
+    assert np.abs(after - before).max() > 1e-4
+    np.testing.assert_allclose(after, net.forward(x[:, None])[:, 0], rtol=0, atol=1e-12)
+    X, m = pad_batch([x, x[:4]])                                    # the B > 1 layout as well
+    np.testing.assert_allclose(net.infer(X, m), net.forward(X, m), rtol=0, atol=1e-12)
