@@ -597,7 +597,7 @@ def _infer_weights(W_ih, W_hh, bias, K: int, H: int, batched: bool) -> dict:
             "Wg": Wg if batched else Wg.reshape(K, H, 4 * H)}
 
 
-def _scan_infer(G, Wg, M, full):
+def _scan_infer(G, Wg, M, full, ws=None):
     """The LSTM recursion (L1)-(L7) for K stacked directions, outputs only (no cache).
 
     ``G (T+1, 5, K, B, H)``: on entry ``G[s, :4]`` = s ⊙ (W_ih x + b) of step s, gates in the
@@ -606,7 +606,7 @@ def _scan_infer(G, Wg, M, full):
     :func:`_infer_weights` (``batched`` iff B > 1).
     ``M (T, K, B, 1)`` 0/1 mask in step order or None, ``full (T,)`` True where step s is
     unpadded for all sequences.  Returns ``Ys (T+1, K, B, H)``: ``Ys[0] = 0`` and ``Ys[s+1]`` the
-    state h after step s (frozen on padding, not zeroed).
+    state h after step s (frozen on padding, not zeroed), in ``ws`` (a :class:`Workspace`) if given.
 
     Per unpadded step: one batched matmul, one add and seven element-wise calls, all on contiguous
     blocks, with positional ``out`` arguments and a pre-built constant array (at these sizes
@@ -618,7 +618,7 @@ def _scan_infer(G, Wg, M, full):
     T1, _, K, B, H = G.shape
     T = T1 - 1
     dt = G.dtype
-    Ys = np.empty((T + 1, K, B, H), dtype=dt)
+    Ys = _buf(ws, "inf_Ys", (T + 1, K, B, H), dt)
     Ys[0] = 0.0                                        # h_0 = 0
     G[0, 4] = 0.0                                      # c_0 = 0
     if B == 1:                                         # Wg (K, H, 4H) = W_hhᵀ
@@ -661,12 +661,14 @@ def _scan_infer(G, Wg, M, full):
     return Ys
 
 
-def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse, prepared: dict | None = None):
+def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse, prepared: dict | None = None,
+                 ws: Workspace | None = None):
     """Forward pass of :func:`_multi_forward` for synthesis: same arguments, returns only
     ``Y (T, B, K*H)`` (zero on padded frames) and keeps no cache.  Falls back to the reference
     :func:`_multi_forward` for peephole LSTMs.  ``prepared``: optional dict, keyed by ``batched``
     (B > 1), of :func:`_infer_weights` results for these very weights; missing entries are added
-    (the caller keeps it while the weights do not change)."""
+    (the caller keeps it while the weights do not change).  ``ws``: optional :class:`Workspace`
+    for the temporaries (the returned Y is always a fresh array)."""
     if peep is not None:
         return _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse)[0]
     if X.ndim != 3:
@@ -682,8 +684,9 @@ def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse, prepared: dict | None
     if batched not in prepared:
         prepared[batched] = _infer_weights(W_ih, W_hh, bias, K, H, batched)
     Wx, b, Wg = prepared[batched]["Wx"], prepared[batched]["b"], prepared[batched]["Wg"]
-    Z = np.matmul(X.reshape(T * B, D), Wx.T).reshape(T, B, K, G4)   # ONE GEMM for all t, gates, directions
-    G = np.empty((T + 1, 5, K, B, H), dtype=X.dtype)
+    Z = np.matmul(X.reshape(T * B, D), Wx.T,          # ONE GEMM for all t, gates, directions
+                  out=_buf(ws, "inf_Z", (T * B, K * G4), X.dtype)).reshape(T, B, K, G4)
+    G = _buf(ws, "inf_G", (T + 1, 5, K, B, H), X.dtype)
     M = full = None
     if not m.all():
         M = np.empty((T, K, B, 1), dtype=X.dtype)
@@ -694,7 +697,7 @@ def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse, prepared: dict | None
         np.add(Zk, b[k].reshape(4, 1, H), out=G[:T, :4, k])
         if M is not None:
             M[:, k, :, 0] = m[::-1] if rev else m
-    Ys = _scan_infer(G, Wg, M, full)
+    Ys = _scan_infer(G, Wg, M, full, ws)
     Y = np.empty((T, B, K, H), dtype=X.dtype)
     for k, rev in enumerate(reverse):
         np.copyto(Y[:, :, k], Ys[:0:-1, k] if rev else Ys[1:, k])

@@ -200,7 +200,7 @@ class _LSTMBase(Layer):
             kept = (self.flat.copy(), {})
             self._infer_kept = kept
         return Fn._multi_infer(X, mask, p["weight_ih"], p["weight_hh"], p["bias"], p.get("peephole"),
-                               self._reverse, prepared=kept[1])
+                               self._reverse, prepared=kept[1], ws=self._ws)
 
     def backward(self, dY, need_dX=True):
         g = self._g
