@@ -190,11 +190,12 @@ def pad_batch(seqs, dtype=None, ws: "Workspace | None" = None, name: str = "X") 
     T = max(a.shape[0] for a in arrs)
     X = _buf(ws, "pad_" + name, (T, len(arrs), arrs[0].shape[1]), dtype)
     mask = _buf(ws, "pad_mask_" + name, (T, len(arrs)), bool)
-    X[...] = 0
-    mask[...] = False
-    for b, a in enumerate(arrs):
-        X[: a.shape[0], b] = a
-        mask[: a.shape[0], b] = True
+    for b, a in enumerate(arrs):      # every element written once: frames, then zero padding
+        n = a.shape[0]
+        X[:n, b] = a
+        X[n:, b] = 0
+        mask[:n, b] = True
+        mask[n:, b] = False
     return X, mask
 
 
@@ -330,37 +331,37 @@ def _scan_forward(Zt, bias, M, W_hh, peep, reverse, ws=None):
         a = A[s]                                        # (4, K, B, H): gates i, f, g, o of step s
         h_prev, c_prev = Hs[s], Cs[s]
         np.copyto(h4, h_prev)
-        np.matmul(h4, Wg, out=rec)                      # s ⊙ W_hh h_{t-1}  (all gates, both directions)
+        np.matmul(h4, Wg, rec)                          # s ⊙ W_hh h_{t-1}  (all gates, both directions)
         a += rec                                        # s ⊙ z,  z = W_ih x_t + b + W_hh h_{t-1}
         i, f, g, o = a[0], a[1], a[2], a[3]             # (unpacking by iteration is slower)
         if peep is None:
-            np.tanh(a, out=a)                           # (L1)-(L4): i, f, o = σ(z) = ½ tanh(½ z) + ½,
+            np.tanh(a, a)                               # (L1)-(L4): i, f, o = σ(z) = ½ tanh(½ z) + ½,
             a *= S                                      #            g = tanh(z)
             a += C
         else:
-            np.multiply(w_ci, c_prev, out=tmp)          # (L1) peephole: z_i += w_ci ⊙ c_{t-1}
+            np.multiply(w_ci, c_prev, tmp)              # (L1) peephole: z_i += w_ci ⊙ c_{t-1}
             i += tmp
-            np.multiply(w_cf, c_prev, out=tmp)          # (L2) peephole: z_f += w_cf ⊙ c_{t-1}
+            np.multiply(w_cf, c_prev, tmp)              # (L2) peephole: z_f += w_cf ⊙ c_{t-1}
             f += tmp
             a3 = a[:3]
-            np.tanh(a3, out=a3)                         # i, f = σ(z), g = tanh(z)
+            np.tanh(a3, a3)                             # i, f = σ(z), g = tanh(z)
             a3 *= S[:3]
             a3 += C[:3]
         ct = Cs[s + 1] if Ct is None else Ct[s]
-        np.multiply(f, c_prev, out=ct)                  # (L5) c̃_t = f ⊙ c_{t-1}
-        np.multiply(i, g, out=tmp)
+        np.multiply(f, c_prev, ct)                      # (L5) c̃_t = f ⊙ c_{t-1}
+        np.multiply(i, g, tmp)
         ct += tmp                                       #            + i ⊙ g
         if peep is not None:
-            np.multiply(w_co, ct, out=tmp)              # (L4) peephole: z_o += w_co ⊙ c̃_t
+            np.multiply(w_co, ct, tmp)                  # (L4) peephole: z_o += w_co ⊙ c̃_t
             o += tmp
-            np.tanh(o, out=o)                           # o = σ(z_o) = ½ tanh(½ z_o) + ½
+            np.tanh(o, o)                               # o = σ(z_o) = ½ tanh(½ z_o) + ½
             o *= 0.5
             o += 0.5
         tc = TC[s]
-        np.tanh(ct, out=tc)
+        np.tanh(ct, tc)
         if M is None or full[s]:
             h = Hs[s + 1]
-            np.multiply(o, tc, out=h)                   # (L6) h_t = o ⊙ tanh(c̃_t)
+            np.multiply(o, tc, h)                       # (L6) h_t = o ⊙ tanh(c̃_t)
             if Ct is not None:
                 np.copyto(Cs[s + 1], ct)
             if Y is not None:
@@ -368,13 +369,13 @@ def _scan_forward(Zt, bias, M, W_hh, peep, reverse, ws=None):
         else:                                           # (L7) masking: frozen state, zero output
             m = M[s]                                    # (K, B, H)
             y = Y[s]
-            np.multiply(o, tc, out=y)
+            np.multiply(o, tc, y)
             y *= m                                      # y_t = m h̃_t
             h, c = Hs[s + 1], Cs[s + 1]
-            np.subtract(h_prev, np.multiply(m, h_prev, out=tmp), out=h)
+            np.subtract(h_prev, np.multiply(m, h_prev, tmp), h)
             h += y                                      # h_t = m h̃_t + (1 - m) h_{t-1}
-            np.subtract(c_prev, np.multiply(m, c_prev, out=tmp), out=c)
-            np.multiply(m, ct, out=tmp)
+            np.subtract(c_prev, np.multiply(m, c_prev, tmp), c)
+            np.multiply(m, ct, tmp)
             c += tmp                                    # c_t = m c̃_t + (1 - m) c_{t-1}
     if Y is None:
         Y = Hs[1:]
@@ -419,49 +420,49 @@ def _scan_backward(dYs, sc, ws=None):
         dz = dZ[s]
         dz_i, dz_f, dz_g, dz_o = dz[0], dz[1], dz[2], dz[3]
         masked = M is not None and not full[s]
-        np.add(dYs[s], dh, out=dht)                     # (B1) δh̃_t = δy_t + δh_t
+        np.add(dYs[s], dh, dht)                         # (B1) δh̃_t = δy_t + δh_t
         if masked:
             m = M[s]
             dht *= m                                    #      ... times m_t (no error on padding)
-        np.subtract(one, a, out=dact)                   # (B2) gate derivatives from the outputs:
-        np.add(a, Q, out=dz)                            #      σ' = y(1-y), tanh' = (1-y)(1+y)
+        np.subtract(one, a, dact)                       # (B2) gate derivatives from the outputs:
+        np.add(a, Q, dz)                                #      σ' = y(1-y), tanh' = (1-y)(1+y)
         dact *= dz
-        np.multiply(tc, tc, out=dct)                    # (B4) δc̃ = δh̃ ⊙ o ⊙ (1 - tanh²c̃)
-        np.subtract(one, dct, out=dct)
+        np.multiply(tc, tc, dct)                        # (B4) δc̃ = δh̃ ⊙ o ⊙ (1 - tanh²c̃)
+        np.subtract(one, dct, dct)
         dct *= o
         dct *= dht
         if masked:
-            np.multiply(dc, m, out=tmp)                 #        + m δc_t
+            np.multiply(dc, m, tmp)                     #        + m δc_t
             dct += tmp
         else:
             dct += dc                                   #        + m δc_t  (m = 1)
-        np.multiply(dht, tc, out=dz_o)                  # (B3) δz_o = δh̃ ⊙ tanh(c̃) ⊙ σ'(z_o)
+        np.multiply(dht, tc, dz_o)                      # (B3) δz_o = δh̃ ⊙ tanh(c̃) ⊙ σ'(z_o)
         if peep is not None:
             dz_o *= dact[3]
-            np.multiply(dz_o, w_co, out=tmp)            #        δc̃ += w_co ⊙ δz_o  (peephole)
+            np.multiply(dz_o, w_co, tmp)                #        δc̃ += w_co ⊙ δz_o  (peephole)
             dct += tmp
-        np.multiply(dct, g, out=dz_i)                   # (B5) δz_i = δc̃ ⊙ g ⊙ σ'(z_i)
-        np.multiply(dct, c_prev, out=dz_f)              # (B6) δz_f = δc̃ ⊙ c_{t-1} ⊙ σ'(z_f)
-        np.multiply(dct, i, out=dz_g)                   # (B7) δz_g = δc̃ ⊙ i ⊙ tanh'(z_g)
+        np.multiply(dct, g, dz_i)                       # (B5) δz_i = δc̃ ⊙ g ⊙ σ'(z_i)
+        np.multiply(dct, c_prev, dz_f)                  # (B6) δz_f = δc̃ ⊙ c_{t-1} ⊙ σ'(z_f)
+        np.multiply(dct, i, dz_g)                       # (B7) δz_g = δc̃ ⊙ i ⊙ tanh'(z_g)
         if peep is None:
             dz *= dact                                  #      (the σ', tanh' factors of B3, B5-B7)
         else:
             dz[:3] *= dact[:3]
         if masked:                                      # (B8) δc_{t-1} = (1-m) δc_t + δc̃ ⊙ f (+ peepholes)
-            np.multiply(dc, m, out=tmp)
+            np.multiply(dc, m, tmp)
             dc -= tmp
-            np.multiply(dct, f, out=tmp)
+            np.multiply(dct, f, tmp)
             dc += tmp
         else:
-            np.multiply(dct, f, out=dc)                 # (B8) δc_{t-1} = δc̃ ⊙ f  (m = 1)
+            np.multiply(dct, f, dc)                     # (B8) δc_{t-1} = δc̃ ⊙ f  (m = 1)
         if peep is not None:
-            np.multiply(dz_i, w_ci, out=tmp)            #        + w_ci ⊙ δz_i + w_cf ⊙ δz_f
+            np.multiply(dz_i, w_ci, tmp)                #        + w_ci ⊙ δz_i + w_cf ⊙ δz_f
             dc += tmp
-            np.multiply(dz_f, w_cf, out=tmp)
+            np.multiply(dz_f, w_cf, tmp)
             dc += tmp
-        np.matmul(dz, Wb, out=rec)                      # (B9) δh_{t-1} = (1-m) δh_t + Σ_gates W_hhᵀ δz
+        np.matmul(dz, Wb, rec)                          # (B9) δh_{t-1} = (1-m) δh_t + Σ_gates W_hhᵀ δz
         if masked:
-            np.multiply(dh, m, out=tmp)
+            np.multiply(dh, m, tmp)
             dh -= tmp
             dh += np.add.reduce(rec, axis=0, out=tmp)
         else:
