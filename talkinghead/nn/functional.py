@@ -566,36 +566,29 @@ def _multi_backward(dY, cache, need_dX: bool = True, ws=None, out=None):
 _IFOG = (0, 1, 3, 2)   # torch gate blocks i, f, g, o -> i, f, o, g
 
 
-def _infer_weights(W_ih, W_hh, bias, K: int, H: int, batched: bool) -> dict:
+def _infer_weights(W_ih, W_hh, bias, K: int, H: int) -> dict:
     """Weights of the synthesis kernel: gates reordered to i, f, o, g, the sigmoid gates pre-scaled
     by ½ (σ(z) = ½ tanh(½ z) + ½), and W_hh laid out for the recurrent product of
     :func:`_scan_infer`.
 
     ``W_ih (K*4H, D)``, ``W_hh (K, 4H, H)``, ``bias (K*4H,)`` -> dict of fresh arrays (the network's
-    parameters are not touched): ``Wx (K*4H, D)``, ``b (K, 4H)`` and ``Wg``, which is
-    ``(K, H, 4H)`` (``Wg[k] = W_hh[k]ᵀ``) for B = 1 and ``(4, K, H, H)`` (``Wg[j, k]`` = gate j of
-    ``W_hh[k]``, transposed) for ``batched`` (B > 1)."""
+    parameters are not touched): ``Wx (K*4H, D)``, ``b (K, 4H)`` and ``Wg (4, K, H, H)``, where
+    ``Wg[j, k]`` is gate j of ``W_hh[k]``, transposed."""
     dt = W_hh.dtype
     D = W_ih.shape[1]
     half = dt.type(0.5)
     Wx = np.empty((K, 4, H, D), dtype=dt)
     Wi = W_ih.reshape(K, 4, H, D)
     Wh = W_hh.reshape(K, 4, H, H)
-    if batched:
-        Wg = np.empty((4, K, H, H), dtype=dt)
-        Wg_gate = [Wg[j] for j in range(4)]                                  # (K, H, H) each
-    else:
-        Wg = np.empty((K, H, 4, H), dtype=dt)
-        Wg_gate = [Wg[:, :, j] for j in range(4)]
+    Wg = np.empty((4, K, H, H), dtype=dt)
     b = np.empty((K, 4, H), dtype=dt)
     b4 = bias.reshape(K, 4, H)
     for j_new, j_old in enumerate(_IFOG):             # block copies: no fancy-index temporaries
         sc = half if j_new < 3 else dt.type(1)
         np.multiply(Wi[:, j_old], sc, out=Wx[:, j_new])
-        np.multiply(Wh[:, j_old].transpose(0, 2, 1), sc, out=Wg_gate[j_new])
+        np.multiply(Wh[:, j_old].transpose(0, 2, 1), sc, out=Wg[j_new])
         np.multiply(b4[:, j_old], sc, out=b[:, j_new])
-    return {"Wx": Wx.reshape(K * 4 * H, D), "b": b.reshape(K, 4 * H),
-            "Wg": Wg if batched else Wg.reshape(K, H, 4 * H)}
+    return {"Wx": Wx.reshape(K * 4 * H, D), "b": b.reshape(K, 4 * H), "Wg": Wg}
 
 
 def _scan_infer(G, Wg, M, full, ws=None):
@@ -603,18 +596,19 @@ def _scan_infer(G, Wg, M, full, ws=None):
 
     ``G (T+1, 5, K, B, H)``: on entry ``G[s, :4]`` = s ⊙ (W_ih x + b) of step s, gates in the
     i, f, o, g order of :func:`_infer_weights`; overwritten by the activated gates (``G[s, 4]``,
-    the c slot, and the last row are work space).  ``Wg``: the recurrent weights laid out by
-    :func:`_infer_weights` (``batched`` iff B > 1).
+    the c slot, and the last row are work space).  ``Wg (4, K, H, H)``: the recurrent weights
+    laid out by :func:`_infer_weights`.
     ``M (T, K, B, 1)`` 0/1 mask in step order or None, ``full (T,)`` True where step s is
     unpadded for all sequences.  Returns ``Ys (T+1, K, B, H)``: ``Ys[0] = 0`` and ``Ys[s+1]`` the
     state h after step s (frozen on padding, not zeroed), in ``ws`` (a :class:`Workspace`) if given.
 
     Per unpadded step: one batched matmul, one add and seven element-wise calls, all on contiguous
     blocks, with positional ``out`` arguments and a pre-built constant array (at these sizes
-    numpy's per-call overhead, not arithmetic, is the cost).  The matmul is the faster of two
-    forms (measured, OpenBLAS, H = 128): for B = 1, K products ``(1, H) @ (H, 4H)``; for B > 1,
-    4·K products ``(B, H) @ (H, H)`` with h_{t-1} copied once per gate (a broadcast operand
-    makes numpy's matmul skip BLAS).
+    numpy's per-call overhead, not arithmetic, is the cost).  The matmul is 4·K products
+    ``(B, H) @ (H, H)``; for B > 1 h_{t-1} is first copied once per gate, because with a
+    broadcast operand numpy's matmul skips BLAS (~1.5x slower at B = 16), while for B = 1 the
+    broadcast form is the fastest one measured (vs the copy, and vs K products
+    ``(1, H) @ (H, 4H)`` whose result must be added through a strided view).
     """
     T1, _, K, B, H = G.shape
     T = T1 - 1
@@ -622,12 +616,8 @@ def _scan_infer(G, Wg, M, full, ws=None):
     Ys = _buf(ws, "inf_Ys", (T + 1, K, B, H), dt)
     Ys[0] = 0.0                                        # h_0 = 0
     G[0, 4] = 0.0                                      # c_0 = 0
-    if B == 1:                                         # Wg (K, H, 4H) = W_hhᵀ
-        rec_k = np.empty((K, B, 4 * H), dtype=dt)
-        rec = rec_k.reshape(K, B, 4, H).transpose(2, 0, 1, 3)             # (4, K, B, H) view
-    else:                                              # Wg (4, K, H, H), Wg[j, k] = W_hh[k, gate j]ᵀ
-        rec = np.empty((4, K, B, H), dtype=dt)
-        h4 = np.empty((4, K, B, H), dtype=dt)
+    rec = np.empty((4, K, B, H), dtype=dt)
+    h4 = np.empty((4, K, B, H), dtype=dt) if B > 1 else None
     prod = np.empty((2, K, B, H), dtype=dt)
     tc = np.empty((K, B, H), dtype=dt)
     half = np.full((3, K, B, H), 0.5, dtype=dt)
@@ -635,8 +625,8 @@ def _scan_infer(G, Wg, M, full, ws=None):
     for s in range(T):
         g, h_prev, h = G[s], Ys[s], Ys[s + 1]
         a = g[:4]
-        if B == 1:                                     # s ⊙ W_hh h_{t-1}, all gates and directions
-            matmul(h_prev, Wg, rec_k)
+        if h4 is None:                                 # s ⊙ W_hh h_{t-1}, all gates and directions
+            matmul(h_prev, Wg, rec)
         else:
             np.copyto(h4, h_prev)
             matmul(h4, Wg, rec)
@@ -666,9 +656,9 @@ def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse, prepared: dict | None
                  ws: Workspace | None = None):
     """Forward pass of :func:`_multi_forward` for synthesis: same arguments, returns only
     ``Y (T, B, K*H)`` (zero on padded frames) and keeps no cache.  Falls back to the reference
-    :func:`_multi_forward` for peephole LSTMs.  ``prepared``: optional dict, keyed by ``batched``
-    (B > 1), of :func:`_infer_weights` results for these very weights; missing entries are added
-    (the caller keeps it while the weights do not change).  ``ws``: optional :class:`Workspace`
+    :func:`_multi_forward` for peephole LSTMs.  ``prepared``: optional dict holding (or, when
+    empty, receiving) the :func:`_infer_weights` result for these very weights (the caller keeps
+    it while the weights do not change).  ``ws``: optional :class:`Workspace`
     for the temporaries (the returned Y is always a fresh array)."""
     if peep is not None:
         return _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse)[0]
@@ -680,11 +670,10 @@ def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse, prepared: dict | None
     if W_ih.shape != (K * G4, D):
         raise NetworkError(f"LSTM expects {W_ih.shape[1]} input features, got {D}")
     m = _mask_array(mask, T, B, X.dtype)
-    batched = B > 1
     prepared = {} if prepared is None else prepared
-    if batched not in prepared:
-        prepared[batched] = _infer_weights(W_ih, W_hh, bias, K, H, batched)
-    Wx, b, Wg = prepared[batched]["Wx"], prepared[batched]["b"], prepared[batched]["Wg"]
+    if not prepared:
+        prepared.update(_infer_weights(W_ih, W_hh, bias, K, H))
+    Wx, b, Wg = prepared["Wx"], prepared["b"], prepared["Wg"]
     Z = np.matmul(X.reshape(T * B, D), Wx.T,          # ONE GEMM for all t, gates, directions
                   out=_buf(ws, "inf_Z", (T * B, K * G4), X.dtype)).reshape(T, B, K, G4)
     G = _buf(ws, "inf_G", (T + 1, 5, K, B, H), X.dtype)
