@@ -327,6 +327,7 @@ def _scan_forward(Zt, bias, M, W_hh, peep, reverse, ws=None):
     if peep is not None:   # ½ w (the pre-scale), broadcast once to (K, B, H)
         w_ci, w_cf, w_co = (np.broadcast_to(0.5 * peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
     full = None if M is None else M.reshape(T, -1).all(axis=1)
+    half = dt.type(0.5)
     for s in range(T):
         a = A[s]                                        # (4, K, B, H): gates i, f, g, o of step s
         h_prev, c_prev = Hs[s], Cs[s]
@@ -334,10 +335,13 @@ def _scan_forward(Zt, bias, M, W_hh, peep, reverse, ws=None):
         np.matmul(h4, Wg, rec)                          # s ⊙ W_hh h_{t-1}  (all gates, both directions)
         a += rec                                        # s ⊙ z,  z = W_ih x_t + b + W_hh h_{t-1}
         i, f, g, o = a[0], a[1], a[2], a[3]             # (unpacking by iteration is slower)
+        if_ = a[:2]
         if peep is None:
             np.tanh(a, a)                               # (L1)-(L4): i, f, o = σ(z) = ½ tanh(½ z) + ½,
-            a *= S                                      #            g = tanh(z)
-            a += C
+            np.multiply(if_, half, if_)                 #            g = tanh(z)
+            np.add(if_, half, if_)
+            np.multiply(o, half, o)
+            np.add(o, half, o)
         else:
             np.multiply(w_ci, c_prev, tmp)              # (L1) peephole: z_i += w_ci ⊙ c_{t-1}
             i += tmp
