@@ -10,8 +10,8 @@ Printed, per frame, in one process:
 * stages of :class:`talkinghead.render.Renderer`: reconstruction (Eqs. 7–8, batched), warp
   (``aam.warp.warp_map_xy`` in the face box + the RGBA reference image + one ``cv2.remap``),
   composite (feathered alpha);
-* the whole render loop (excluding encoding) as ``N fps``, with the default thread pools and
-  again limited to one thread (OpenCV, and BLAS when threadpoolctl is installed);
+* the whole render loop (excluding encoding) as ``N fps``, and again with one BLAS thread
+  while reconstructing (``Renderer(blas_threads=1)``, when threadpoolctl is installed);
 * the same warp (mean-shape texture -> target mesh in the frame) by scikit-image's
   ``PiecewiseAffineTransform`` + ``warp`` and by menpo's ``PiecewiseAffine`` + ``warp_to_mask``
   when installed, with ratios;
@@ -82,7 +82,7 @@ def run(args) -> int:
 def _run(args) -> int:
     from talkinghead.render.background import Background
     from talkinghead.render.composite import Compositor
-    from talkinghead.render.renderer import Renderer, reconstruct_batch
+    from talkinghead.render.renderer import Renderer, blas_threads, reconstruct_batch
 
     frames, lm, aam, V = _setup(Path(args.clip), args.upscale)
     T = len(frames)
@@ -98,7 +98,12 @@ def _run(args) -> int:
     idx = r.indices(n)
     targets = [r.target_shape(shapes[k], int(idx[k])) for k in range(n)]
 
-    t_rec = _best_of(lambda: [reconstruct_batch(aam, Vn[s:s + r.chunk]) for s in range(0, n, r.chunk)]) / n
+    def rec_all():
+        for s in range(0, n, r.chunk):
+            with blas_threads(r.blas_threads):
+                reconstruct_batch(aam, Vn[s:s + r.chunk])
+
+    t_rec = _best_of(rec_all) / n
     patches = []
 
     def warp_all():
@@ -120,13 +125,12 @@ def _run(args) -> int:
     print(f"  warp         {1e3 * t_warp:7.3f} ms/frame  (warp_map_xy in the face box + RGBA image + cv2.remap)")
     print(f"  composite    {1e3 * t_comp:7.3f} ms/frame  (feathered alpha)")
     print(f"  total        {1e3 * t_total:7.3f} ms/frame  -> {fps:.0f} fps (reconstruct + warp + composite, no encoding)")
-    # the same loop in one thread: on a shared machine OpenBLAS's worker threads (the chunked
-    # reconstruction GEMM) can be descheduled and stall the loop; one thread is the robust figure
-    from talkinghead.aam.bench import limit_threads
-
-    with limit_threads(1) as how:
-        t_one = _best_of(lambda: sum(1 for _ in r.render(Vn))) / n
-    print(f"  total        {1e3 * t_one:7.3f} ms/frame  -> {1 / t_one:.0f} fps in {how}")
+    # the same loop with one BLAS thread while reconstructing: OpenBLAS's idle workers spin on
+    # the cores the single-threaded per-frame work needs, which stalls the loop on a busy machine
+    r_one = Renderer(aam, bg, Compositor("feather"), selection="loop", blas_threads=1)
+    t_one = _best_of(lambda: sum(1 for _ in r_one.render(Vn))) / n
+    print(f"  total        {1e3 * t_one:7.3f} ms/frame  -> {1 / t_one:.0f} fps with one BLAS thread while reconstructing "
+          "(blas_threads=1)")
 
     # ---- peers: the same warp (reference texture image -> target mesh in the frame box), timed
     # frame by frame in turn with ours so that all see the same machine load

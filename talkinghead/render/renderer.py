@@ -21,6 +21,7 @@ black.  Everything is deterministic: the same inputs give the same frames, bit f
 
 from __future__ import annotations
 
+import contextlib
 import logging
 from typing import Iterator
 
@@ -45,6 +46,29 @@ def reconstruct_batch(aam, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     shapes = aam.mean_shape_.reshape(-1) + b_s @ aam.shape_components_.T
     tex = aam.texture_mean_.astype(np.float32) + b_t.astype(np.float32) @ aam.texture_components_.T
     return shapes.reshape(len(V), -1, 2), tex.reshape(len(V), -1, 3)
+
+
+_THREADPOOLS = None
+
+
+def blas_threads(n: int | None):
+    """A context manager limiting BLAS to ``n`` threads (threadpoolctl, when installed); a no-op
+    when ``n`` is None or threadpoolctl is missing.  Results do not change: OpenBLAS splits a
+    product by output blocks, so each entry is summed in the same order (tested)."""
+    global _THREADPOOLS
+    if n is None:
+        return contextlib.nullcontext()
+    if _THREADPOOLS is None:
+        try:
+            from threadpoolctl import ThreadpoolController
+        except ImportError:
+            _THREADPOOLS = False
+            logger.debug("threadpoolctl not installed: BLAS keeps its own thread count")
+        else:
+            _THREADPOOLS = ThreadpoolController()   # inspecting the loaded libraries once is the slow part
+    if _THREADPOOLS is False:
+        return contextlib.nullcontext()
+    return _THREADPOOLS.limit(limits=int(n), user_api="blas")
 
 
 def nearest_fill_index(mask: np.ndarray) -> np.ndarray:
@@ -82,6 +106,14 @@ class Renderer:
         Frames reconstructed per matrix product.
     margin : int
         Pixels added around the face box before warping.
+    blas_threads : int or None
+        BLAS threads while a chunk is reconstructed (:func:`blas_threads`; needs threadpoolctl,
+        else ignored); ``None`` (default) leaves BLAS alone.  ``1`` is the robust choice on a
+        busy machine: the per-frame work after each chunk is single-threaded, and OpenBLAS's
+        idle workers spin on the cores it needs — at load ~2 on 2 cores some runs of the loop
+        dropped to 340–490 fps with 2 BLAS threads, never below ~530 with one; on a quieter
+        machine 2 threads are ~10 % faster (``talkinghead bench render`` prints both).  The
+        frames are the same either way.
 
     Attributes after construction: ``alpha_ref_ (H_ref, W_ref)`` float32 blend weights in the
     reference frame, ``poses_`` (one :class:`~talkinghead.aam.procrustes.Similarity` per
@@ -89,7 +121,7 @@ class Renderer:
     """
 
     def __init__(self, aam, background: Background, compositor: Compositor | None = None,
-                 selection: str = "auto", chunk: int = 64, margin: int = 2):
+                 selection: str = "auto", chunk: int = 64, margin: int = 2, blas_threads: int | None = None):
         if not hasattr(aam, "appearance_components_"):
             raise RenderError("the AAM is not built: call AAM.fit()/build() or AAM.load() first")
         if not isinstance(background, Background):
@@ -110,6 +142,7 @@ class Renderer:
         self.selection = selection
         self.chunk = int(chunk)
         self.margin = int(margin)
+        self.blas_threads = blas_threads
         mask = aam.warp_.mask_
         self.alpha_ref_ = self.compositor.alpha(mask)
         self._fill = nearest_fill_index(mask)
@@ -187,7 +220,8 @@ class Renderer:
             bar = tqdm(total=len(V), desc="render", unit="frame")
         try:
             for start in range(0, len(V), self.chunk):
-                shapes, tex = reconstruct_batch(self.aam, V[start:start + self.chunk])
+                with blas_threads(self.blas_threads):
+                    shapes, tex = reconstruct_batch(self.aam, V[start:start + self.chunk])
                 for k in range(len(shapes)):
                     yield self._compose(shapes[k], tex[k], int(idx[start + k]))
                     if bar is not None:
