@@ -21,6 +21,12 @@ Conventions
   batched matmul over a stacked ``(K, B, H)`` state; buffers are pre-allocated and ufuncs write
   with ``out=``; the backward pass reuses the cached activations (nothing is recomputed); the
   weight gradients are GEMMs after the time loop.
+* **Work spaces.**  With a :class:`Workspace` (what :class:`~talkinghead.nn.network.Network` gives
+  each layer) the scratch arrays survive between calls, so repeated training steps allocate
+  nothing (no page faults); without one every function allocates fresh arrays.
+* **Synthesis.**  :func:`_multi_infer` / :func:`_scan_infer` run the same recursion with no cache
+  and the fewest numpy calls per step (gates reordered to i, f, o, g, the previous cell state
+  next to g); :func:`_multi_forward` stays the reference the tests compare it with.
 
 Parameter dictionaries
 ----------------------
@@ -37,6 +43,7 @@ import numpy as np
 from talkinghead.errors import NetworkError
 
 __all__ = [
+    "Workspace",
     "ACTIVATIONS",
     "sigmoid",
     "tanh",
