@@ -10,8 +10,9 @@ Printed, per frame, in one process:
 * stages of :class:`talkinghead.render.Renderer`: reconstruction (Eqs. 7–8, batched), warp
   (``aam.warp.warp_map_xy`` in the face box + the RGBA reference image + one ``cv2.remap``),
   composite (feathered alpha);
-* the whole render loop (excluding encoding) as ``N fps``, and again with one BLAS thread
-  while reconstructing (``Renderer(blas_threads=1)``, when threadpoolctl is installed);
+* the whole render loop (excluding encoding) as ``N fps`` (the renderer's default: one BLAS
+  thread while reconstructing, when threadpoolctl is installed), and again with BLAS at its own
+  thread count (``Renderer(blas_threads=None)``);
 * the same warp (mean-shape texture -> target mesh in the frame) by scikit-image's
   ``PiecewiseAffineTransform`` + ``warp`` and by menpo's ``PiecewiseAffine`` + ``warp_to_mask``
   when installed, with ratios;
@@ -125,12 +126,12 @@ def _run(args) -> int:
     print(f"  warp         {1e3 * t_warp:7.3f} ms/frame  (warp_map_xy in the face box + RGBA image + cv2.remap)")
     print(f"  composite    {1e3 * t_comp:7.3f} ms/frame  (feathered alpha)")
     print(f"  total        {1e3 * t_total:7.3f} ms/frame  -> {fps:.0f} fps (reconstruct + warp + composite, no encoding)")
-    # the same loop with one BLAS thread while reconstructing: OpenBLAS's idle workers spin on
-    # the cores the single-threaded per-frame work needs, which stalls the loop on a busy machine
-    r_one = Renderer(aam, bg, Compositor("feather"), selection="loop", blas_threads=1)
-    t_one = _best_of(lambda: sum(1 for _ in r_one.render(Vn))) / n
-    print(f"  total        {1e3 * t_one:7.3f} ms/frame  -> {1 / t_one:.0f} fps with one BLAS thread while reconstructing "
-          "(blas_threads=1)")
+    # the same loop with BLAS at its own thread count (the renderer's default limits it to one
+    # while reconstructing: OpenBLAS's idle workers spin on the cores the per-frame work needs)
+    r_free = Renderer(aam, bg, Compositor("feather"), selection="loop", blas_threads=None)
+    t_free = _best_of(lambda: sum(1 for _ in r_free.render(Vn))) / n
+    print(f"  total        {1e3 * t_free:7.3f} ms/frame  -> {1 / t_free:.0f} fps with BLAS at its own thread count "
+          "(blas_threads=None)")
 
     # ---- peers: the same warp (reference texture image -> target mesh in the frame box), timed
     # frame by frame in turn with ours so that all see the same machine load

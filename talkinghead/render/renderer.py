@@ -108,12 +108,11 @@ class Renderer:
         Pixels added around the face box before warping.
     blas_threads : int or None
         BLAS threads while a chunk is reconstructed (:func:`blas_threads`; needs threadpoolctl,
-        else ignored); ``None`` (default) leaves BLAS alone.  ``1`` is the robust choice on a
-        busy machine: the per-frame work after each chunk is single-threaded, and OpenBLAS's
-        idle workers spin on the cores it needs — at load ~2 on 2 cores some runs of the loop
-        dropped to 340–490 fps with 2 BLAS threads, never below ~530 with one; on a quieter
-        machine 2 threads are ~10 % faster (``talkinghead bench render`` prints both).  The
-        frames are the same either way.
+        else ignored); ``None`` leaves BLAS alone.  Default 1: the per-frame work after each
+        chunk is single-threaded, and OpenBLAS's idle workers spin on the cores it needs — on
+        the shared 2-core test machine the loop ran at 375–490 fps in most runs under load with
+        2 BLAS threads against 590–680 with one; with no other load 2 threads were ~10 % faster
+        (``talkinghead bench render`` prints both).  The frames are the same either way.
 
     Attributes after construction: ``alpha_ref_ (H_ref, W_ref)`` float32 blend weights in the
     reference frame, ``poses_`` (one :class:`~talkinghead.aam.procrustes.Similarity` per
@@ -121,7 +120,7 @@ class Renderer:
     """
 
     def __init__(self, aam, background: Background, compositor: Compositor | None = None,
-                 selection: str = "auto", chunk: int = 64, margin: int = 2, blas_threads: int | None = None):
+                 selection: str = "auto", chunk: int = 64, margin: int = 2, blas_threads: int | None = 1):
         if not hasattr(aam, "appearance_components_"):
             raise RenderError("the AAM is not built: call AAM.fit()/build() or AAM.load() first")
         if not isinstance(background, Background):

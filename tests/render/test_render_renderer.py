@@ -186,6 +186,6 @@ def test_blas_thread_limit_does_not_change_the_frames(grid):
     pytest.importorskip("threadpoolctl")
     aam, frames, lm, V = grid
     bg = Background(frames[:5], lm[:5])
-    a = np.stack(list(Renderer(aam, bg, selection="loop").render(V[:5])))
+    a = np.stack(list(Renderer(aam, bg, selection="loop", blas_threads=None).render(V[:5])))
     b = np.stack(list(Renderer(aam, bg, selection="loop", blas_threads=1).render(V[:5])))
     np.testing.assert_array_equal(a, b)
