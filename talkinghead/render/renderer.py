@@ -109,10 +109,11 @@ class Renderer:
     blas_threads : int or None
         BLAS threads while a chunk is reconstructed (:func:`blas_threads`; needs threadpoolctl,
         else ignored); ``None`` leaves BLAS alone.  Default 1: the per-frame work after each
-        chunk is single-threaded, and OpenBLAS's idle workers spin on the cores it needs — on
-        the shared 2-core test machine the loop ran at 375–490 fps in most runs under load with
-        2 BLAS threads against 590–680 with one; with no other load 2 threads were ~10 % faster
-        (``talkinghead bench render`` prints both).  The frames are the same either way.
+        chunk is single-threaded, and OpenBLAS's idle workers spin on the cores it needs.  On the
+        shared 2-core test machine the loop ran at 340–710 fps with 2 BLAS threads (dropping to
+        340–490 whenever another process kept a core busy) and at 530–680 fps with one; with
+        little other load 2 threads were ~10 % faster (``talkinghead bench render`` prints
+        both).  The frames are the same either way.
 
     Attributes after construction: ``alpha_ref_ (H_ref, W_ref)`` float32 blend weights in the
     reference frame, ``poses_`` (one :class:`~talkinghead.aam.procrustes.Similarity` per
