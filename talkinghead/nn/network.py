@@ -177,21 +177,23 @@ class Network:
         zero on padded frames.  Caches what :meth:`backward` needs."""
         return self._forward(X, mask).copy()    # the output layer's result lives in its work space
 
-    def _forward(self, X: np.ndarray, mask=None) -> np.ndarray:
-        """:meth:`forward` returning the output layer's work-space array itself (no copy): valid
-        until the next forward; for :meth:`loss_and_grad`."""
+    def _checked_input(self, X, mask) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Validate ``X (T, B, n_in)`` and cast it to the network's dtype; the mask as a
+        ``(T, B)`` 0/1 array of that dtype, and whether every frame is real."""
         X = np.asarray(X)
         if X.ndim != 3 or X.shape[2] != self.n_in:
             raise NetworkError(f"network input must have shape (T, B, {self.n_in}); got {X.shape}")
         if X.dtype != self.dtype:
             X = X.astype(self.dtype)
-        T, B = X.shape[:2]
-        m = Fn._mask_array(mask, T, B, self.dtype)
-        full = bool(m.all())
-        layer_mask = None if full else m
-        H = X
+        m = Fn._mask_array(mask, X.shape[0], X.shape[1], self.dtype)
+        return X, m, bool(m.all())
+
+    def _forward(self, X: np.ndarray, mask=None) -> np.ndarray:
+        """:meth:`forward` returning the output layer's work-space array itself (no copy): valid
+        until the next forward; for :meth:`loss_and_grad`."""
+        H, m, full = self._checked_input(X, mask)
         for layer in self.layers:
-            H = layer.forward(H, layer_mask)
+            H = layer.forward(H, None if full else m)
         if not full:
             H *= m[..., None]
         self._mask = (m, full)
@@ -200,18 +202,9 @@ class Network:
     def infer(self, X: np.ndarray, mask=None) -> np.ndarray:
         """The output of :meth:`forward` (same shapes and masking) computed by the layers'
         cache-free synthesis kernels (:meth:`Layer.infer`); nothing is kept for :meth:`backward`."""
-        X = np.asarray(X)
-        if X.ndim != 3 or X.shape[2] != self.n_in:
-            raise NetworkError(f"network input must have shape (T, B, {self.n_in}); got {X.shape}")
-        if X.dtype != self.dtype:
-            X = X.astype(self.dtype)
-        T, B = X.shape[:2]
-        m = Fn._mask_array(mask, T, B, self.dtype)
-        full = bool(m.all())
-        layer_mask = None if full else m
-        H = X
+        H, m, full = self._checked_input(X, mask)
         for layer in self.layers:
-            H = layer.infer(H, layer_mask)
+            H = layer.infer(H, None if full else m)
         if not full:
             H *= m[..., None]
         return H
