@@ -1,7 +1,7 @@
 """AAM benchmark: warp + projection frames/s and build time / peak memory at 720x576 (peers: menpo, scikit-image).
 
 (a) warp to the mean shape + projection onto 100 texture components, frames/s, one
-    thread (BLAS limited with threadpoolctl when installed, ``cv2.setNumThreads(1)``),
+    thread (:func:`talkinghead.threads.limit_threads`: BLAS and ``cv2.setNumThreads(1)``),
     against a bare precomputed ``cv2.remap``, menpo's cached piecewise-affine warp and
     scikit-image's ``PiecewiseAffineTransform`` + ``warp`` in the same process.
 (b) building an AAM from ``--build-frames`` frames: wall time and peak traced memory
@@ -15,7 +15,6 @@ brightness gain, generated on the fly so no large data set is needed.
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import os
 import resource
@@ -27,6 +26,7 @@ import cv2
 import numpy as np
 
 from talkinghead.errors import AAMError
+from talkinghead.threads import limit_threads
 
 log = logging.getLogger(__name__)
 
@@ -89,26 +89,6 @@ class SyntheticFaces:
     def frames(self):
         for i in range(self.n):
             yield self.frame(i)
-
-
-@contextlib.contextmanager
-def limit_threads(n: int = 1):
-    """Limit OpenCV and (when threadpoolctl is installed) BLAS to ``n`` threads.
-
-    On a shared, oversubscribed machine OpenBLAS's spinning worker threads can make
-    small products 10-100x slower; one thread per process is the robust setting."""
-    old = cv2.getNumThreads()
-    cv2.setNumThreads(n)
-    try:
-        try:
-            from threadpoolctl import threadpool_limits
-        except ImportError:
-            yield f"{n} thread(s): cv2 only (pip install threadpoolctl to also limit BLAS)"
-        else:
-            with threadpool_limits(n):
-                yield f"{n} thread(s): cv2 + BLAS"
-    finally:
-        cv2.setNumThreads(old)
 
 
 def one_thread():

@@ -15,7 +15,6 @@ matrix-multiply peak of this machine measured with a large square ``numpy`` prod
 
 from __future__ import annotations
 
-import ctypes
 import logging
 import os
 import platform
@@ -26,6 +25,7 @@ from typing import Callable
 import numpy as np
 
 from talkinghead.errors import MissingDependencyError, NetworkError
+from talkinghead.threads import get_blas_threads, set_blas_threads
 
 log = logging.getLogger(__name__)
 
@@ -103,57 +103,6 @@ def gemm_flops_train_step(config: dict, n_frames: int) -> int:
 # ---------------------------------------------------------------------------
 # Timing helpers
 # ---------------------------------------------------------------------------
-
-
-def _openblas_handles() -> list:
-    """ctypes handles of the OpenBLAS libraries loaded in this process (numpy's, scipy's)."""
-    try:
-        with open("/proc/self/maps") as fh:
-            libs = sorted({line.split()[-1] for line in fh if "openblas" in line.lower() and ".so" in line})
-    except OSError:
-        libs = []
-    handles = []
-    for lib in libs:
-        try:
-            handles.append(ctypes.CDLL(lib))
-        except OSError:
-            continue
-    return handles
-
-
-def _blas_symbol(handle, verb: str):
-    for name in (f"scipy_openblas_{verb}_num_threads64_", f"scipy_openblas_{verb}_num_threads",
-                 f"openblas_{verb}_num_threads64_", f"openblas_{verb}_num_threads"):
-        fn = getattr(handle, name, None)
-        if fn is not None:
-            return fn
-    return None
-
-
-def get_blas_threads() -> int | None:
-    """The thread count of the first loaded OpenBLAS, or None if there is none."""
-    for h in _openblas_handles():
-        fn = _blas_symbol(h, "get")
-        if fn is not None:
-            fn.restype = ctypes.c_int
-            return int(fn())
-    return None
-
-
-def set_blas_threads(n: int) -> bool:
-    """Set the thread count of the OpenBLAS that numpy uses (via its C API); True if it worked.
-
-    Needed because the environment variable ``OPENBLAS_NUM_THREADS`` is only read at import.
-    """
-    done = False
-    for h in _openblas_handles():
-        fn = _blas_symbol(h, "set")
-        if fn is not None:
-            fn(ctypes.c_int(int(n)))
-            done = True
-    if not done:
-        log.warning("could not set the BLAS thread count (no OpenBLAS found); numpy uses its default")
-    return done
 
 
 def median_time(fn: Callable[[], object], repeats: int, warmup: int = 1) -> tuple[float, list[float]]:

@@ -11,7 +11,7 @@ Printed, per frame, in one process:
   (``aam.warp.warp_map_xy`` in the face box + the RGBA reference image + one ``cv2.remap``),
   composite (feathered alpha);
 * the whole render loop (excluding encoding) as ``N fps`` (the renderer's default: one BLAS
-  thread while reconstructing, when threadpoolctl is installed), and again with BLAS at its own
+  thread while reconstructing, :func:`talkinghead.threads.blas_threads`), and again with BLAS at its own
   thread count (``Renderer(blas_threads=None)``);
 * the same warp (mean-shape texture -> target mesh in the frame) by scikit-image's
   ``PiecewiseAffineTransform`` + ``warp`` and by menpo's ``PiecewiseAffine`` + ``warp_to_mask``

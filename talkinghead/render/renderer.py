@@ -21,7 +21,6 @@ black.  Everything is deterministic: the same inputs give the same frames, bit f
 
 from __future__ import annotations
 
-import contextlib
 import logging
 from typing import Iterator
 
@@ -32,6 +31,7 @@ from talkinghead.aam.warp import warp_map_xy
 from talkinghead.errors import LandmarkError, RenderError
 from talkinghead.render.background import Background
 from talkinghead.render.composite import Compositor, patch_box
+from talkinghead.threads import blas_threads
 
 logger = logging.getLogger(__name__)
 
@@ -46,29 +46,6 @@ def reconstruct_batch(aam, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     shapes = aam.mean_shape_.reshape(-1) + b_s @ aam.shape_components_.T
     tex = aam.texture_mean_.astype(np.float32) + b_t.astype(np.float32) @ aam.texture_components_.T
     return shapes.reshape(len(V), -1, 2), tex.reshape(len(V), -1, 3)
-
-
-_THREADPOOLS = None
-
-
-def blas_threads(n: int | None):
-    """A context manager limiting BLAS to ``n`` threads (threadpoolctl, when installed); a no-op
-    when ``n`` is None or threadpoolctl is missing.  Results do not change: OpenBLAS splits a
-    product by output blocks, so each entry is summed in the same order (tested)."""
-    global _THREADPOOLS
-    if n is None:
-        return contextlib.nullcontext()
-    if _THREADPOOLS is None:
-        try:
-            from threadpoolctl import ThreadpoolController
-        except ImportError:
-            _THREADPOOLS = False
-            logger.debug("threadpoolctl not installed: BLAS keeps its own thread count")
-        else:
-            _THREADPOOLS = ThreadpoolController()   # inspecting the loaded libraries once is the slow part
-    if _THREADPOOLS is False:
-        return contextlib.nullcontext()
-    return _THREADPOOLS.limit(limits=int(n), user_api="blas")
 
 
 def nearest_fill_index(mask: np.ndarray) -> np.ndarray:
@@ -107,8 +84,8 @@ class Renderer:
     margin : int
         Pixels added around the face box before warping.
     blas_threads : int or None
-        BLAS threads while a chunk is reconstructed (:func:`blas_threads`; needs threadpoolctl,
-        else ignored); ``None`` leaves BLAS alone.  Default 1: the per-frame work after each
+        BLAS threads while a chunk is reconstructed (:func:`talkinghead.threads.blas_threads`:
+        threadpoolctl when installed, else OpenBLAS's C API); ``None`` leaves BLAS alone.  Default 1: the per-frame work after each
         chunk is single-threaded, and OpenBLAS's idle workers spin on the cores it needs.  On the
         shared 2-core test machine the loop ran at 340–710 fps with 2 BLAS threads (dropping to
         340–490 whenever another process kept a core busy) and at 530–680 fps with one; with

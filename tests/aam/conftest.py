@@ -46,12 +46,9 @@ def rng():
 
 @pytest.fixture(autouse=True, scope="session")
 def _one_blas_thread():
-    """Run the aam tests with one BLAS thread when threadpoolctl is installed: on a shared,
-    oversubscribed machine OpenBLAS's spinning threads make small products many times slower."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        yield
-        return
-    with threadpool_limits(1):
+    """Run the aam tests with one BLAS thread: on a shared, oversubscribed machine OpenBLAS's
+    spinning threads make small products many times slower."""
+    from talkinghead.threads import blas_threads
+
+    with blas_threads(1):
         yield

@@ -183,7 +183,6 @@ def test_source_image_and_patch_alpha(grid):
 
 
 def test_blas_thread_limit_does_not_change_the_frames(grid):
-    pytest.importorskip("threadpoolctl")
     aam, frames, lm, V = grid
     bg = Background(frames[:5], lm[:5])
     a = np.stack(list(Renderer(aam, bg, selection="loop", blas_threads=None).render(V[:5])))
