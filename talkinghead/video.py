@@ -191,7 +191,6 @@ def write_wav(path, wave, sr: int) -> None:
     _check_writable(path)
     with atomic_path(path, suffix=".wav") as tmp:
         wavfile.write(str(tmp), sr, pcm)
-        public_mode(tmp)
 
 
 def _ffmpeg_exe() -> str:
@@ -340,7 +339,6 @@ def write_video(path, frames: Iterable, fps: float = 25.0, audio=None, crf: int 
                      "-c:a", "aac", "-b:a", audio_bitrate, "-movflags", "+faststart", str(tmp)],
                     f"{path}: muxing audio",
                 )
-        public_mode(tmp)
     logger.info("wrote %s: %d frames at %g fps%s", path, n, fps, " with audio" if wave_sr else "")
     return n
 
@@ -371,7 +369,6 @@ def write_gif(path, frames: Iterable, fps: float = 25.0, loop: int = 0) -> int:
     duration_ms = 10 * round(100.0 / fps)
     with atomic_path(path, suffix=".gif") as tmp:
         iio.imwrite(tmp, np.stack(checked), extension=".gif", duration=duration_ms, loop=loop)
-        public_mode(tmp)
     return len(checked)
 
 
@@ -381,9 +378,12 @@ def write_image(path, image) -> None:
     img = _check_frame(image, 0, None)
     _check_writable(path)
     with atomic_path(path) as tmp:
-        if not cv2.imwrite(str(tmp), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):
-            raise VideoError(f"{path}: cv2 could not write this image format")
-        public_mode(tmp)
+        try:
+            ok = cv2.imwrite(str(tmp), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+        except cv2.error:           # OpenCV raises (rather than returning False) for an unknown suffix
+            ok = False
+        if not ok:
+            raise VideoError(f"{path}: cv2 could not write this image format ({path.suffix or 'no suffix'})")
 
 
 def write_frames_png(directory, frames: Iterable, pattern: str = "frame_{:06d}.png") -> int:

@@ -223,3 +223,11 @@ def test_read_audio_resamples(tmp_path):
     # the 440 Hz tone survives: its spectral peak is at 440 Hz
     spec = np.abs(np.fft.rfft(wave[1000:7000]))
     assert abs(np.argmax(spec) * 8000 / 6000 - 440) < 3
+
+
+def test_write_image_unknown_suffix_is_a_clear_error_and_leaves_nothing(tmp_path):
+    from talkinghead.video import write_image
+
+    with pytest.raises(VideoError, match=r"could not write this image format \(\.bogus\)"):
+        write_image(tmp_path / "x.bogus", np.zeros((4, 4, 3), np.uint8))
+    assert list(tmp_path.iterdir()) == []
