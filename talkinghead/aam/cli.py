@@ -15,7 +15,7 @@ import numpy as np
 
 from talkinghead._cliutil import count_or_fraction
 from talkinghead.errors import AAMError
-from talkinghead.fileio import atomic_path, save_npy
+from talkinghead.fileio import save_npy
 
 log = logging.getLogger(__name__)
 
@@ -89,16 +89,13 @@ def _checked(frames, n, path):
 
 
 def _show(args) -> int:
-    import cv2
-
     from talkinghead.aam.model import AAM
     from talkinghead.aam.viz import modes_grid
+    from talkinghead.video import write_image
 
     aam = AAM.load(args.model)
     grid = modes_grid(aam, n_modes=args.modes, sd=args.sd)
-    with atomic_path(args.output) as tmp:
-        if not cv2.imwrite(str(tmp), cv2.cvtColor(grid, cv2.COLOR_RGB2BGR)):
-            raise AAMError(f"{args.output}: could not write the image (unknown extension?)")
+    write_image(args.output, grid)
     print(f"{args.output}: {grid.shape[1]}x{grid.shape[0]}, mean and -/+{args.sd:g} sd of "
           f"{min(args.modes, aam.n_appearance_)} appearance modes")
     return 0
