@@ -215,20 +215,6 @@ def write_manifest(root, name: str, fps: float, frame_size: tuple[int, int], pho
 
 # ----------------------------------------------------------------------------- checks
 
-def _container_frame_count(path: Path) -> int | None:
-    """Frame count from the container header (cheap; exact for mp4), ``None`` if unknown."""
-    import cv2
-
-    cap = cv2.VideoCapture(str(path))
-    try:
-        if not cap.isOpened():
-            return None
-        n = int(round(cap.get(cv2.CAP_PROP_FRAME_COUNT)))
-        return n if n > 0 else None
-    finally:
-        cap.release()
-
-
 def count_video_frames(path, decode: bool = False) -> int:
     """Frames of a video file or frame directory.
 
@@ -245,10 +231,11 @@ def count_video_frames(path, decode: bool = False) -> int:
             return video_info(path).n_frames
         except TalkingHeadError as exc:
             raise CorpusError(f"cannot read video ({exc})", path) from exc
-    n = _container_frame_count(path)
-    if n is None:
-        return count_video_frames(path, decode=True)
-    return n
+    try:
+        n = video_info(path, count_frames=False).n_frames     # the container header: cheap
+    except TalkingHeadError:
+        n = 0
+    return n if n > 0 else count_video_frames(path, decode=True)
 
 
 def alignment_end_frames(alignment, fps: float) -> float:
