@@ -118,23 +118,33 @@ def median_time(fn: Callable[[], object], repeats: int, warmup: int = 1) -> tupl
 
 
 def interleaved_median_times(cases: dict[str, dict[str, Callable[[], object]]], repeats: int,
-                             warmup: int = 1) -> dict[str, dict[str, float]]:
-    """Median seconds of each ``cases[who][case]`` callable, timed in alternation.
+                             warmup: int = 1, rounds: int = 3, settle: float = 0.25) -> dict[str, dict[str, float]]:
+    """Median seconds of each ``cases[who][case]`` callable, timed in alternating **blocks**.
 
-    Every round runs each implementation's case once, one after the other, so a change of
-    machine load during the measurement hits both alike and their ratio stays meaningful.
+    The ``repeats`` timed runs of each case are split over ``rounds`` rounds; in every round each
+    implementation (``who``) runs one block: untimed calls of its cases (at least ``warmup`` of
+    each, and for at least ``settle`` seconds in all), then its share of timed calls.
+    Alternating blocks spreads a change of machine load over both implementations, so their
+    ratio stays meaningful.  Blocks, and the settling calls, are needed because with more than
+    one thread the *other* library's idle workers keep spinning for ~0.1 s after its last call:
+    timed call by call, turn about, torch's FBB-128 synthesis pass took 17.7 ms right after ours
+    against 6.4 ms alone (2 threads), and its first call after ours 60–120 ms.
     """
-    for _ in range(warmup):
-        for fns in cases.values():
-            for fn in fns.values():
-                fn()
+    rounds = max(1, min(int(rounds), max(1, int(repeats))))
+    shares = [len(range(r, max(1, int(repeats)), rounds)) for r in range(rounds)]
     samples = {who: {case: [] for case in fns} for who, fns in cases.items()}
-    for _ in range(max(1, repeats)):
-        for case in next(iter(cases.values())):
-            for who, fns in cases.items():
-                if case in fns:
+    for share in shares:
+        for who, fns in cases.items():
+            t_end = time.perf_counter() + float(settle)
+            n = 0
+            while n < int(warmup) or time.perf_counter() < t_end:
+                for fn in fns.values():
+                    fn()
+                n += 1
+            for case, fn in fns.items():
+                for _ in range(share):
                     t0 = time.perf_counter()
-                    fns[case]()
+                    fn()
                     samples[who][case].append(time.perf_counter() - t0)
     return {who: {case: statistics.median(ts) for case, ts in d.items()} for who, d in samples.items()}
 
@@ -315,7 +325,7 @@ def format_report(res: dict) -> str:
         lines.append(f"same function: max |y_ours - y_torch| = {res['max_abs_output_diff']:.2e} (float32)")
     if "torch_skipped" in res:
         lines.append(f"torch comparison skipped: {res['torch_skipped']}")
-    lines.append(f"times are medians of {res['repeats']} runs after a warm-up, ours and torch's alternating; "
+    lines.append(f"times are medians of {res['repeats']} runs, in 3 rounds of alternating blocks (ours, torch), each block after >= 0.25 s of untimed runs; "
                  "GFLOP/s count matrix products only")
     load = res.get("loadavg_before")
     if load is not None:
