@@ -205,7 +205,20 @@ def _torch_case(net, xs, ys, x_synth, lr, momentum, threads):
         with torch.no_grad():
             return module(torch.from_numpy(xb).to(tdt)).numpy()
 
+    def aten(fn):
+        """``fn`` with torch's oneDNN (mkldnn) kernels switched off: its own ATen per-step LSTM."""
+        def run():
+            before = torch.backends.mkldnn.enabled
+            torch.backends.mkldnn.enabled = False
+            try:
+                return fn()
+            finally:
+                torch.backends.mkldnn.enabled = before
+        return run
+
     return {"train_step": train_step, "synth": synth, "outputs": outputs, "version": torch.__version__,
+            "aten": {"train_step": aten(train_step), "synth": aten(synth)},
+            "mkldnn": bool(torch.backends.mkldnn.is_available()),
             "threads": torch.get_num_threads(), "restore": lambda: torch.set_num_threads(previous_threads)}
 
 
@@ -280,6 +293,9 @@ def _measure(topology, n_in, n_hidden, n_out, batch, frames, synth_frames, repea
     cases = {"ours": {"train_step": ours_train_step, "synth": ours_synth}}
     if twin is not None:
         cases["torch"] = {"train_step": twin["train_step"], "synth": twin["synth"]}
+        res["torch_mkldnn"] = twin["mkldnn"]
+        if twin["mkldnn"]:             # a second peer: the same torch without its oneDNN kernels
+            cases["torch_aten"] = twin["aten"]
     res["loadavg_before"] = _loadavg()
     try:
         times = interleaved_median_times(cases, repeats)
@@ -291,6 +307,8 @@ def _measure(topology, n_in, n_hidden, n_out, batch, frames, synth_frames, repea
     res["seconds"] = times
     res["gflops"] = {who: {case: res["flops"][case] / t / 1e9 for case, t in d.items()} for who, d in times.items()}
     res["ratio"] = {case: times["ours"][case] / times["torch"][case] for case in times["torch"]}
+    if "torch_aten" in times:
+        res["ratio_aten"] = {case: times["ours"][case] / times["torch_aten"][case] for case in times["torch_aten"]}
     return res
 
 
@@ -305,7 +323,7 @@ def format_report(res: dict) -> str:
         f"float32 matmul peak (numpy, 2n^3 FLOPs of a large square product): {res['matmul_peak_gflops']:.1f} GFLOP/s",
         "",
         f"{'case':<28}{'ours ms':>10}{'torch ms':>10}{'ours/torch':>12}{'ours GF/s':>11}{'torch GF/s':>12}"
-        f"{'GEMM GFLOP':>12}",
+        f"{'GEMM GFLOP':>12}" + (f"{'ATen ms':>10}{'ours/ATen':>11}" if "ratio_aten" in res else ""),
     ]
     names = {"train_step": f"train step ({res['batch']} x {res['frames']})",
              "synth": f"synthesis (1 x {res['synth_frames']})"}
@@ -319,13 +337,18 @@ def format_report(res: dict) -> str:
             + (f"{1e3 * t_t:>10.2f}{res['ratio'][case]:>12.2f}" if t_t is not None else f"{'-':>10}{'-':>12}")
             + f"{g_o:>11.2f}" + (f"{g_t:>12.2f}" if g_t is not None else f"{'-':>12}")
             + f"{res['flops'][case] / 1e9:>12.3f}"
+            + (f"{1e3 * res['seconds']['torch_aten'][case]:>10.2f}{res['ratio_aten'][case]:>11.2f}"
+               if "ratio_aten" in res else "")
         )
     lines.append("")
+    if "ratio_aten" in res:
+        lines.append("torch = its default CPU path, which runs LSTMs through oneDNN's fused RNN kernels; "
+                     "ATen = the same torch with oneDNN switched off (its own per-step LSTM kernels)")
     if "max_abs_output_diff" in res:
         lines.append(f"same function: max |y_ours - y_torch| = {res['max_abs_output_diff']:.2e} (float32)")
     if "torch_skipped" in res:
         lines.append(f"torch comparison skipped: {res['torch_skipped']}")
-    lines.append(f"times are medians of {res['repeats']} runs, in 3 rounds of alternating blocks (ours, torch), each block after >= 0.25 s of untimed runs; "
+    lines.append(f"times are medians of {res['repeats']} runs, in 3 rounds of alternating blocks (ours, torch[, ATen]), each block after >= 0.25 s of untimed runs; "
                  "GFLOP/s count matrix products only")
     load = res.get("loadavg_before")
     if load is not None:

@@ -583,8 +583,9 @@ def _infer_weights(W_ih, W_hh, bias, K: int, H: int) -> dict:
     :func:`_scan_infer`.
 
     ``W_ih (K*4H, D)``, ``W_hh (K, 4H, H)``, ``bias (K*4H,)`` -> dict of fresh arrays (the network's
-    parameters are not touched): ``Wx (K*4H, D)``, ``b (K, 4H)`` and ``Wg (4, K, H, H)``, where
-    ``Wg[j, k]`` is gate j of ``W_hh[k]``, transposed."""
+    parameters are not touched): ``Wx (K*4H, D)``, ``b (K, 4H)``, ``Wg (4, K, H, H)`` where
+    ``Wg[j, k]`` is gate j of ``W_hh[k]`` transposed (for B > 1), and ``Wk (K, H, 4H)`` with
+    ``Wk[k] = W_hh[k]ᵀ``, the four gates side by side (for B = 1)."""
     dt = W_hh.dtype
     D = W_ih.shape[1]
     half = dt.type(0.5)
@@ -599,27 +600,32 @@ def _infer_weights(W_ih, W_hh, bias, K: int, H: int) -> dict:
         np.multiply(Wi[:, j_old], sc, out=Wx[:, j_new])
         np.multiply(Wh[:, j_old].transpose(0, 2, 1), sc, out=Wg[j_new])
         np.multiply(b4[:, j_old], sc, out=b[:, j_new])
-    return {"Wx": Wx.reshape(K * 4 * H, D), "b": b.reshape(K, 4 * H), "Wg": Wg}
+    Wk = np.ascontiguousarray(Wg.transpose(1, 2, 0, 3)).reshape(K, H, 4 * H)
+    return {"Wx": Wx.reshape(K * 4 * H, D), "b": b.reshape(K, 4 * H), "Wg": Wg, "Wk": Wk}
 
 
-def _scan_infer(G, Wg, M, full, ws=None):
+def _scan_infer(G, Wg, M, full, ws=None, Wk=None):
     """The LSTM recursion (L1)-(L7) for K stacked directions, outputs only (no cache).
 
     ``G (T+1, 5, K, B, H)``: on entry ``G[s, :4]`` = s ⊙ (W_ih x + b) of step s, gates in the
     i, f, o, g order of :func:`_infer_weights`; overwritten by the activated gates (``G[s, 4]``,
-    the c slot, and the last row are work space).  ``Wg (4, K, H, H)``: the recurrent weights
-    laid out by :func:`_infer_weights`.
+    the c slot, and the last row are work space).  ``Wg (4, K, H, H)`` and ``Wk (K, H, 4H)``:
+    the recurrent weights laid out by :func:`_infer_weights` (``Wk`` optional, used for B = 1).
     ``M (T, K, B, 1)`` 0/1 mask in step order or None, ``full (T,)`` True where step s is
     unpadded for all sequences.  Returns ``Ys (T+1, K, B, H)``: ``Ys[0] = 0`` and ``Ys[s+1]`` the
     state h after step s (frozen on padding, not zeroed), in ``ws`` (a :class:`Workspace`) if given.
 
-    Per unpadded step: one batched matmul, one add and seven element-wise calls, all on contiguous
-    blocks, with positional ``out`` arguments and a pre-built constant array (at these sizes
-    numpy's per-call overhead, not arithmetic, is the cost).  The matmul is 4·K products
-    ``(B, H) @ (H, H)``; for B > 1 h_{t-1} is first copied once per gate, because with a
-    broadcast operand numpy's matmul skips BLAS (~1.5x slower at B = 16), while for B = 1 the
-    broadcast form is the fastest one measured (vs the copy, and vs K products
-    ``(1, H) @ (H, 4H)`` whose result must be added through a strided view).
+    Per unpadded step: one batched matmul, one add and seven element-wise calls, all writing
+    contiguous blocks, with positional ``out`` arguments, pre-built constants, and the per-step
+    views made by iterating over stacked views rather than by indexing (at these sizes numpy's
+    per-call overhead, not arithmetic, is the cost).  The recurrent product:
+
+    * B = 1 (synthesis of one utterance): K products ``(1, H) @ (H, 4H)``, one per direction,
+      added to the gate-major ``G[s]`` through a strided view; measured against 4·K products
+      ``(1, H) @ (H, H)`` it is one BLAS call per direction instead of four (a step ~1 µs faster).
+    * B > 1: 4·K products ``(B, H) @ (H, H)`` with h_{t-1} first copied once per gate (with a
+      broadcast operand numpy's matmul skips BLAS, ~1.5x slower at B = 16); here the K wider
+      products lose, because their strided add costs more than the extra BLAS calls save.
     """
     T1, _, K, B, H = G.shape
     T = T1 - 1
@@ -627,33 +633,37 @@ def _scan_infer(G, Wg, M, full, ws=None):
     Ys = _buf(ws, "inf_Ys", (T + 1, K, B, H), dt)
     Ys[0] = 0.0                                        # h_0 = 0
     G[0, 4] = 0.0                                      # c_0 = 0
-    rec = np.empty((4, K, B, H), dtype=dt)
-    h4 = np.empty((4, K, B, H), dtype=dt) if B > 1 else None
+    wide = B == 1 and Wk is not None
+    if wide:
+        rec = np.empty((K, B, 4 * H), dtype=dt)        # the K products, direction-major
+        rec_g = rec.reshape(K, B, 4, H).transpose(2, 0, 1, 3)   # ... seen gate-major (4, K, B, H)
+        h4 = None
+    else:
+        rec = rec_g = np.empty((4, K, B, H), dtype=dt)
+        h4 = np.empty((4, K, B, H), dtype=dt)
     prod = np.empty((2, K, B, H), dtype=dt)
+    p0, p1 = prod[0], prod[1]
     tc = np.empty((K, B, H), dtype=dt)
     half = np.full((3, K, B, H), 0.5, dtype=dt)
-    matmul, tanh, mul, add, sub = np.matmul, np.tanh, np.multiply, np.add, np.subtract
-    for s in range(T):
-        g, h_prev, h = G[s], Ys[s], Ys[s + 1]
-        a = g[:4]
-        if h4 is None:                                 # s ⊙ W_hh h_{t-1}, all gates and directions
-            matmul(h_prev, Wg, rec)
+    matmul, tanh, mul, add, sub, copyto = np.matmul, np.tanh, np.multiply, np.add, np.subtract, np.copyto
+    steps = zip(G[:T, :4], G[:T, :3], G[:T, :2], G[:T, 3:], G[:T, 2], G[1:, 4], G[:T, 4], Ys[:-1], Ys[1:])
+    for s, (a, sg, if_, gc, o, c, c_prev, h_prev, h) in enumerate(steps):
+        # a = [i f o g] pre-activations of step s, gc = [g, c_{t-1}], c = the next step's c slot
+        if wide:                                       # s ⊙ W_hh h_{t-1}, all gates and directions
+            matmul(h_prev, Wk, rec)
         else:
-            np.copyto(h4, h_prev)
+            copyto(h4, h_prev)
             matmul(h4, Wg, rec)
-        add(a, rec, a)                                 # z = s ⊙ (W_ih x_t + b + W_hh h_{t-1})
+        add(a, rec_g, a)                               # z = s ⊙ (W_ih x_t + b + W_hh h_{t-1})
         tanh(a, a)                                     # (L1)-(L4): g = tanh(z), and for i, f, o
-        sg = g[:3]
         mul(sg, half, sg)                              #   σ(z) = ½ tanh(½ z) + ½
         add(sg, half, sg)
-        mul(g[:2], g[3:], prod)                        # [i ⊙ g, f ⊙ c_{t-1}]
-        c = G[s + 1, 4]
-        add(prod[0], prod[1], c)                       # (L5) c̃_t = i ⊙ g + f ⊙ c_{t-1}
+        mul(if_, gc, prod)                             # [i ⊙ g, f ⊙ c_{t-1}]
+        add(p0, p1, c)                                 # (L5) c̃_t = i ⊙ g + f ⊙ c_{t-1}
         tanh(c, tc)
-        mul(g[2], tc, h)                               # (L6) h̃_t = o ⊙ tanh(c̃_t)
+        mul(o, tc, h)                                  # (L6) h̃_t = o ⊙ tanh(c̃_t)
         if M is not None and not full[s]:              # (L7) padding: h, c frozen
             m = M[s]
-            c_prev = g[4]
             sub(c, c_prev, c)
             mul(c, m, c)
             add(c, c_prev, c)                          # c_t = c_{t-1} + m (c̃_t - c_{t-1})
@@ -684,7 +694,7 @@ def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse, prepared: dict | None
     prepared = {} if prepared is None else prepared
     if not prepared:
         prepared.update(_infer_weights(W_ih, W_hh, bias, K, H))
-    Wx, b, Wg = prepared["Wx"], prepared["b"], prepared["Wg"]
+    Wx, b, Wg, Wk = prepared["Wx"], prepared["b"], prepared["Wg"], prepared["Wk"]
     Z = np.matmul(X.reshape(T * B, D), Wx.T,          # ONE GEMM for all t, gates, directions
                   out=_buf(ws, "inf_Z", (T * B, K * G4), X.dtype)).reshape(T, B, K, G4)
     G = _buf(ws, "inf_G", (T + 1, 5, K, B, H), X.dtype)
@@ -698,7 +708,7 @@ def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse, prepared: dict | None
         np.add(Zk, b[k].reshape(4, 1, H), out=G[:T, :4, k])
         if M is not None:
             M[:, k, :, 0] = m[::-1] if rev else m
-    Ys = _scan_infer(G, Wg, M, full, ws)
+    Ys = _scan_infer(G, Wg, M, full, ws, Wk)
     Y = np.empty((T, B, K, H), dtype=X.dtype)
     for k, rev in enumerate(reverse):
         np.copyto(Y[:, :, k], Ys[:0:-1, k] if rev else Ys[1:, k])

@@ -10,6 +10,7 @@ from talkinghead.nn.bench import (
     gemm_flops_forward,
     gemm_flops_train_step,
     get_blas_threads,
+    interleaved_median_times,
     layer_dims,
     median_time,
     run_benchmark,
@@ -44,6 +45,32 @@ def test_median_time_runs_warmup_and_repeats():
     assert len(calls) == 5 and len(times) == 3 and t >= 0
 
 
+def test_interleaved_times_run_in_blocks_with_settling_calls():
+    """Each implementation runs a block (untimed settling calls of all its cases, then its timed
+    calls) before the other one starts; the timed calls are split over the rounds."""
+    log = []
+    cases = {who: {case: (lambda w=who, c=case: log.append((w, c))) for case in ("a", "b")}
+             for who in ("ours", "peer")}
+    times = interleaved_median_times(cases, repeats=5, warmup=2, rounds=2, settle=0.0)
+    assert set(times) == {"ours", "peer"} and set(times["ours"]) == {"a", "b"}
+    who_order = [w for k, (w, _) in enumerate(log) if k == 0 or log[k - 1][0] != w]
+    assert who_order == ["ours", "peer", "ours", "peer"]          # 2 rounds of alternating blocks
+    # per block: 2 settling calls of each case, then the round's share (3 then 2) of timed calls
+    first = log[: 2 * 2 + 3 * 2]
+    assert first == [("ours", "a"), ("ours", "b")] * 2 + [("ours", "a")] * 3 + [("ours", "b")] * 3
+    assert len(log) == 2 * (2 * 2 * 2) + 2 * 5 * 2
+    assert sum(1 for w, c in log if (w, c) == ("peer", "b")) == 2 * 2 + 5
+
+
+def test_settling_lasts_at_least_the_given_time():
+    import time
+
+    calls = []
+    t0 = time.perf_counter()
+    interleaved_median_times({"ours": {"a": lambda: calls.append(1)}}, repeats=1, warmup=1, rounds=1, settle=0.05)
+    assert time.perf_counter() - t0 >= 0.05 and len(calls) > 2
+
+
 @pytest.mark.parametrize("use_torch", [False, True])
 def test_tiny_benchmark_code_path(use_torch):
     if use_torch:
@@ -63,6 +90,8 @@ def test_tiny_benchmark_code_path(use_torch):
         assert res["max_abs_output_diff"] < 1e-5          # both compute the same function
         assert set(res["ratio"]) == {"train_step", "synth"}
         assert "ours/torch" in text
+        if res["torch_mkldnn"]:                            # the second peer: torch without oneDNN
+            assert set(res["ratio_aten"]) == {"train_step", "synth"} and "ours/ATen" in text
     else:
         assert res["ratio"] == {}
 

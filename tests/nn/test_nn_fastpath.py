@@ -29,6 +29,9 @@ def test_infer_equals_reference_forward(topology, peepholes):
     assert np.all(got[~m] == 0)
     X1 = X[:, :1]
     np.testing.assert_allclose(net.infer(X1), net.forward(X1), rtol=0, atol=1e-12)
+    X1, m1 = X[:, 2:3], m[:, 2:3]                   # B = 1 with padding: the wide product, masked
+    assert not m1.all()
+    np.testing.assert_allclose(net.infer(X1, m1), net.forward(X1, m1), rtol=0, atol=1e-12)
 
 
 def test_infer_float32_matches_float64():
