@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import logging
+import sys
 from typing import Iterator
 
 import cv2
@@ -23,8 +24,19 @@ log = logging.getLogger(__name__)
 _THREADPOOLS = None     # threadpoolctl controller, False when threadpoolctl is missing
 
 
+_HANDLES: tuple[int, list] | None = None   # (len(sys.modules) when scanned, ctypes handles)
+
+
 def _openblas_handles() -> list:
-    """ctypes handles of the OpenBLAS libraries loaded in this process (numpy's, scipy's)."""
+    """ctypes handles of the OpenBLAS libraries loaded in this process (numpy's, scipy's).
+
+    Reading ``/proc/self/maps`` costs ~1 ms (more with torch loaded), so the result is kept and
+    the maps are read again only after new modules were imported (the only way another OpenBLAS
+    can appear)."""
+    global _HANDLES
+    n_modules = len(sys.modules)
+    if _HANDLES is not None and _HANDLES[0] == n_modules:
+        return _HANDLES[1]
     try:
         with open("/proc/self/maps") as fh:
             libs = sorted({line.split()[-1] for line in fh if "openblas" in line.lower() and ".so" in line})
@@ -36,6 +48,7 @@ def _openblas_handles() -> list:
             handles.append(ctypes.CDLL(lib))
         except OSError:
             continue
+    _HANDLES = (n_modules, handles)
     return handles
 
 

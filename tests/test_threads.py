@@ -34,3 +34,12 @@ def test_limit_threads_sets_cv2_and_blas_and_restores():
         assert cv2.getNumThreads() == 1
         assert how.startswith("1 thread(s): cv2 + BLAS")
     assert cv2.getNumThreads() == old
+
+
+def test_openblas_handles_are_kept_until_new_modules_are_imported(monkeypatch):
+    first = th._openblas_handles()
+    assert th._openblas_handles() is first                    # no second read of /proc/self/maps
+    monkeypatch.setitem(__import__("sys").modules, "talkinghead_fake_module_for_test", object())
+    again = th._openblas_handles()                            # a new import: scanned again
+    assert again is not first
+    assert [h._name for h in again] == [h._name for h in first]
