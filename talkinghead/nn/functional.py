@@ -584,8 +584,9 @@ def _infer_weights(W_ih, W_hh, bias, K: int, H: int) -> dict:
 
     ``W_ih (K*4H, D)``, ``W_hh (K, 4H, H)``, ``bias (K*4H,)`` -> dict of fresh arrays (the network's
     parameters are not touched): ``Wx (K*4H, D)``, ``b (K, 4H)``, ``Wg (4, K, H, H)`` where
-    ``Wg[j, k]`` is gate j of ``W_hh[k]`` transposed (for B > 1), and ``Wk (K, H, 4H)`` with
-    ``Wk[k] = W_hh[k]ᵀ``, the four gates side by side (for B = 1)."""
+    ``Wg[j, k]`` is gate j of ``W_hh[k]`` transposed (for :func:`_scan_infer`), and
+    ``Wk (K, H, 4H)`` with ``Wk[k] = W_hh[k]ᵀ``, the four gates side by side (for
+    :func:`_scan_infer_one`)."""
     dt = W_hh.dtype
     D = W_ih.shape[1]
     half = dt.type(0.5)
@@ -604,28 +605,24 @@ def _infer_weights(W_ih, W_hh, bias, K: int, H: int) -> dict:
     return {"Wx": Wx.reshape(K * 4 * H, D), "b": b.reshape(K, 4 * H), "Wg": Wg, "Wk": Wk}
 
 
-def _scan_infer(G, Wg, M, full, ws=None, Wk=None):
+def _scan_infer(G, Wg, M, full, ws=None):
     """The LSTM recursion (L1)-(L7) for K stacked directions, outputs only (no cache).
 
     ``G (T+1, 5, K, B, H)``: on entry ``G[s, :4]`` = s ⊙ (W_ih x + b) of step s, gates in the
     i, f, o, g order of :func:`_infer_weights`; overwritten by the activated gates (``G[s, 4]``,
-    the c slot, and the last row are work space).  ``Wg (4, K, H, H)`` and ``Wk (K, H, 4H)``:
-    the recurrent weights laid out by :func:`_infer_weights` (``Wk`` optional, used for B = 1).
+    the c slot, and the last row are work space).  ``Wg (4, K, H, H)``: the recurrent weights
+    laid out by :func:`_infer_weights`.
     ``M (T, K, B, 1)`` 0/1 mask in step order or None, ``full (T,)`` True where step s is
     unpadded for all sequences.  Returns ``Ys (T+1, K, B, H)``: ``Ys[0] = 0`` and ``Ys[s+1]`` the
     state h after step s (frozen on padding, not zeroed), in ``ws`` (a :class:`Workspace`) if given.
 
-    Per unpadded step: one batched matmul, one add and seven element-wise calls, all writing
-    contiguous blocks, with positional ``out`` arguments, pre-built constants, and the per-step
-    views made by iterating over stacked views rather than by indexing (at these sizes numpy's
-    per-call overhead, not arithmetic, is the cost).  The recurrent product:
-
-    * B = 1 (synthesis of one utterance): K products ``(1, H) @ (H, 4H)``, one per direction,
-      added to the gate-major ``G[s]`` through a strided view; measured against 4·K products
-      ``(1, H) @ (H, H)`` it is one BLAS call per direction instead of four (a step ~1 µs faster).
-    * B > 1: 4·K products ``(B, H) @ (H, H)`` with h_{t-1} first copied once per gate (with a
-      broadcast operand numpy's matmul skips BLAS, ~1.5x slower at B = 16); here the K wider
-      products lose, because their strided add costs more than the extra BLAS calls save.
+    Per unpadded step: one batched matmul, one add and seven element-wise calls, all on contiguous
+    blocks, with positional ``out`` arguments, a pre-built constant array, and the per-step views
+    made by iterating over stacked views instead of by indexing (at these sizes numpy's per-call
+    overhead, not arithmetic, is the cost).  The matmul is 4·K products ``(B, H) @ (H, H)``; for
+    B > 1 h_{t-1} is first copied once per gate, because with a broadcast (stride-0) operand
+    numpy's matmul skips BLAS (~1.5x slower at B = 16).  One unpadded BLSTM sequence (B = 1,
+    K = 2: synthesis) has its own loop, :func:`_scan_infer_one`.
     """
     T1, _, K, B, H = G.shape
     T = T1 - 1
@@ -633,28 +630,22 @@ def _scan_infer(G, Wg, M, full, ws=None, Wk=None):
     Ys = _buf(ws, "inf_Ys", (T + 1, K, B, H), dt)
     Ys[0] = 0.0                                        # h_0 = 0
     G[0, 4] = 0.0                                      # c_0 = 0
-    wide = B == 1 and Wk is not None
-    if wide:
-        rec = np.empty((K, B, 4 * H), dtype=dt)        # the K products, direction-major
-        rec_g = rec.reshape(K, B, 4, H).transpose(2, 0, 1, 3)   # ... seen gate-major (4, K, B, H)
-        h4 = None
-    else:
-        rec = rec_g = np.empty((4, K, B, H), dtype=dt)
-        h4 = np.empty((4, K, B, H), dtype=dt)
+    rec = np.empty((4, K, B, H), dtype=dt)
+    h4 = np.empty((4, K, B, H), dtype=dt) if B > 1 else None
     prod = np.empty((2, K, B, H), dtype=dt)
     p0, p1 = prod[0], prod[1]
     tc = np.empty((K, B, H), dtype=dt)
     half = np.full((3, K, B, H), 0.5, dtype=dt)
-    matmul, tanh, mul, add, sub, copyto = np.matmul, np.tanh, np.multiply, np.add, np.subtract, np.copyto
+    matmul, tanh, mul, add, sub = np.matmul, np.tanh, np.multiply, np.add, np.subtract
     steps = zip(G[:T, :4], G[:T, :3], G[:T, :2], G[:T, 3:], G[:T, 2], G[1:, 4], G[:T, 4], Ys[:-1], Ys[1:])
     for s, (a, sg, if_, gc, o, c, c_prev, h_prev, h) in enumerate(steps):
         # a = [i f o g] pre-activations of step s, gc = [g, c_{t-1}], c = the next step's c slot
-        if wide:                                       # s ⊙ W_hh h_{t-1}, all gates and directions
-            matmul(h_prev, Wk, rec)
+        if h4 is None:                                 # s ⊙ W_hh h_{t-1}, all gates and directions
+            matmul(h_prev, Wg, rec)
         else:
-            copyto(h4, h_prev)
+            np.copyto(h4, h_prev)
             matmul(h4, Wg, rec)
-        add(a, rec_g, a)                               # z = s ⊙ (W_ih x_t + b + W_hh h_{t-1})
+        add(a, rec, a)                                 # z = s ⊙ (W_ih x_t + b + W_hh h_{t-1})
         tanh(a, a)                                     # (L1)-(L4): g = tanh(z), and for i, f, o
         mul(sg, half, sg)                              #   σ(z) = ½ tanh(½ z) + ½
         add(sg, half, sg)
@@ -670,6 +661,46 @@ def _scan_infer(G, Wg, M, full, ws=None, Wk=None):
             sub(h, h_prev, h)
             mul(h, m, h)
             add(h, h_prev, h)                          # h_t = h_{t-1} + m (h̃_t - h_{t-1})
+    return Ys
+
+
+def _scan_infer_one(G, Wk, ws=None):
+    """:func:`_scan_infer` for the synthesis of ONE unpadded sequence by a BLSTM (B = 1, K = 2).
+
+    Same arguments (``G (T+1, 5, 2, 1, H)``, no mask) except the recurrent weights:
+    ``Wk (2, H, 4H)`` with ``Wk[k] = (s ⊙ W_hh[k])ᵀ``, gates i, f, o, g side by side
+    (:func:`_infer_weights`).  The recurrent product of a step is then two vector-matrix
+    products ``(H,) @ (H, 4H)`` (one BLAS gemv per direction, added to the gate-major ``G[s]``
+    through a strided view) instead of eight ``(1, H) @ (H, H)`` products, and the loop body has
+    no branches: together ~10 % faster for FBB-128 on 250 frames than the general loop.
+    """
+    T1, _, K, B, H = G.shape
+    T = T1 - 1
+    dt = G.dtype
+    Ys = _buf(ws, "inf_Ys", (T + 1, K, B, H), dt)
+    Ys[0] = 0.0                                        # h_0 = 0
+    G[0, 4] = 0.0                                      # c_0 = 0
+    rec = np.empty((K, 4 * H), dtype=dt)               # the two products, direction-major ...
+    rec_g = rec.reshape(K, 4, 1, H).transpose(1, 0, 2, 3)   # ... seen gate-major (4, K, 1, H)
+    r0, r1, W0, W1 = rec[0], rec[1], Wk[0], Wk[1]
+    prod = np.empty((2, K, B, H), dtype=dt)
+    p0, p1 = prod[0], prod[1]
+    tc = np.empty((K, B, H), dtype=dt)
+    half = np.full((3, K, B, H), 0.5, dtype=dt)
+    matmul, tanh, mul, add = np.matmul, np.tanh, np.multiply, np.add
+    steps = zip(G[:T, :4], G[:T, :3], G[:T, :2], G[:T, 3:], G[:T, 2], G[1:, 4], Ys[:-1, 0, 0], Ys[:-1, 1, 0],
+                Ys[1:])
+    for a, sg, if_, gc, o, c, h0, h1, h in steps:      # h0, h1: h_{t-1} of each direction (H,)
+        matmul(h0, W0, r0)                             # s ⊙ W_hh h_{t-1}, forward direction
+        matmul(h1, W1, r1)                             #   ... and reverse direction
+        add(a, rec_g, a)                               # z = s ⊙ (W_ih x_t + b + W_hh h_{t-1})
+        tanh(a, a)                                     # (L1)-(L4): g = tanh(z), and for i, f, o
+        mul(sg, half, sg)                              #   σ(z) = ½ tanh(½ z) + ½
+        add(sg, half, sg)
+        mul(if_, gc, prod)                             # [i ⊙ g, f ⊙ c_{t-1}]
+        add(p0, p1, c)                                 # (L5) c̃_t = i ⊙ g + f ⊙ c_{t-1}
+        tanh(c, tc)
+        mul(o, tc, h)                                  # (L6) h̃_t = o ⊙ tanh(c̃_t)
     return Ys
 
 
@@ -708,7 +739,10 @@ def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse, prepared: dict | None
         np.add(Zk, b[k].reshape(4, 1, H), out=G[:T, :4, k])
         if M is not None:
             M[:, k, :, 0] = m[::-1] if rev else m
-    Ys = _scan_infer(G, Wg, M, full, ws, Wk)
+    if B == 1 and K == 2 and M is None:
+        Ys = _scan_infer_one(G, Wk, ws)
+    else:
+        Ys = _scan_infer(G, Wg, M, full, ws)
     Y = np.empty((T, B, K, H), dtype=X.dtype)
     for k, rev in enumerate(reverse):
         np.copyto(Y[:, :, k], Ys[:0:-1, k] if rev else Ys[1:, k])
