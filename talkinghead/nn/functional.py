@@ -583,10 +583,8 @@ def _infer_weights(W_ih, W_hh, bias, K: int, H: int) -> dict:
     :func:`_scan_infer`.
 
     ``W_ih (K*4H, D)``, ``W_hh (K, 4H, H)``, ``bias (K*4H,)`` -> dict of fresh arrays (the network's
-    parameters are not touched): ``Wx (K*4H, D)``, ``b (K, 4H)``, ``Wg (4, K, H, H)`` where
-    ``Wg[j, k]`` is gate j of ``W_hh[k]`` transposed (for :func:`_scan_infer`), and
-    ``Wk (K, H, 4H)`` with ``Wk[k] = W_hh[k]ᵀ``, the four gates side by side (for
-    :func:`_scan_infer_one`)."""
+    parameters are not touched): ``Wx (K*4H, D)``, ``b (K, 4H)`` and ``Wg (4, K, H, H)``, where
+    ``Wg[j, k]`` is gate j of ``W_hh[k]``, transposed."""
     dt = W_hh.dtype
     D = W_ih.shape[1]
     half = dt.type(0.5)
@@ -601,8 +599,7 @@ def _infer_weights(W_ih, W_hh, bias, K: int, H: int) -> dict:
         np.multiply(Wi[:, j_old], sc, out=Wx[:, j_new])
         np.multiply(Wh[:, j_old].transpose(0, 2, 1), sc, out=Wg[j_new])
         np.multiply(b4[:, j_old], sc, out=b[:, j_new])
-    Wk = np.ascontiguousarray(Wg.transpose(1, 2, 0, 3)).reshape(K, H, 4 * H)
-    return {"Wx": Wx.reshape(K * 4 * H, D), "b": b.reshape(K, 4 * H), "Wg": Wg, "Wk": Wk}
+    return {"Wx": Wx.reshape(K * 4 * H, D), "b": b.reshape(K, 4 * H), "Wg": Wg}
 
 
 def _scan_infer(G, Wg, M, full, ws=None):
@@ -621,8 +618,10 @@ def _scan_infer(G, Wg, M, full, ws=None):
     made by iterating over stacked views instead of by indexing (at these sizes numpy's per-call
     overhead, not arithmetic, is the cost).  The matmul is 4·K products ``(B, H) @ (H, H)``; for
     B > 1 h_{t-1} is first copied once per gate, because with a broadcast (stride-0) operand
-    numpy's matmul skips BLAS (~1.5x slower at B = 16).  One unpadded BLSTM sequence (B = 1,
-    K = 2: synthesis) has its own loop, :func:`_scan_infer_one`.
+    numpy's matmul skips BLAS (~1.5x slower at B = 16), while for B = 1 the broadcast form is
+    as fast as any measured: K vector-matrix products ``(H,) @ (H, 4H)`` (one gemv per direction,
+    added through a strided view), in a branch-free loop of their own, were 0–6 % faster, within
+    the noise of this machine, so the one loop serves every case.
     """
     T1, _, K, B, H = G.shape
     T = T1 - 1
@@ -664,46 +663,6 @@ def _scan_infer(G, Wg, M, full, ws=None):
     return Ys
 
 
-def _scan_infer_one(G, Wk, ws=None):
-    """:func:`_scan_infer` for the synthesis of ONE unpadded sequence by a BLSTM (B = 1, K = 2).
-
-    Same arguments (``G (T+1, 5, 2, 1, H)``, no mask) except the recurrent weights:
-    ``Wk (2, H, 4H)`` with ``Wk[k] = (s ⊙ W_hh[k])ᵀ``, gates i, f, o, g side by side
-    (:func:`_infer_weights`).  The recurrent product of a step is then two vector-matrix
-    products ``(H,) @ (H, 4H)`` (one BLAS gemv per direction, added to the gate-major ``G[s]``
-    through a strided view) instead of eight ``(1, H) @ (H, H)`` products, and the loop body has
-    no branches: together ~10 % faster for FBB-128 on 250 frames than the general loop.
-    """
-    T1, _, K, B, H = G.shape
-    T = T1 - 1
-    dt = G.dtype
-    Ys = _buf(ws, "inf_Ys", (T + 1, K, B, H), dt)
-    Ys[0] = 0.0                                        # h_0 = 0
-    G[0, 4] = 0.0                                      # c_0 = 0
-    rec = np.empty((K, 4 * H), dtype=dt)               # the two products, direction-major ...
-    rec_g = rec.reshape(K, 4, 1, H).transpose(1, 0, 2, 3)   # ... seen gate-major (4, K, 1, H)
-    r0, r1, W0, W1 = rec[0], rec[1], Wk[0], Wk[1]
-    prod = np.empty((2, K, B, H), dtype=dt)
-    p0, p1 = prod[0], prod[1]
-    tc = np.empty((K, B, H), dtype=dt)
-    half = np.full((3, K, B, H), 0.5, dtype=dt)
-    matmul, tanh, mul, add = np.matmul, np.tanh, np.multiply, np.add
-    steps = zip(G[:T, :4], G[:T, :3], G[:T, :2], G[:T, 3:], G[:T, 2], G[1:, 4], Ys[:-1, 0, 0], Ys[:-1, 1, 0],
-                Ys[1:])
-    for a, sg, if_, gc, o, c, h0, h1, h in steps:      # h0, h1: h_{t-1} of each direction (H,)
-        matmul(h0, W0, r0)                             # s ⊙ W_hh h_{t-1}, forward direction
-        matmul(h1, W1, r1)                             #   ... and reverse direction
-        add(a, rec_g, a)                               # z = s ⊙ (W_ih x_t + b + W_hh h_{t-1})
-        tanh(a, a)                                     # (L1)-(L4): g = tanh(z), and for i, f, o
-        mul(sg, half, sg)                              #   σ(z) = ½ tanh(½ z) + ½
-        add(sg, half, sg)
-        mul(if_, gc, prod)                             # [i ⊙ g, f ⊙ c_{t-1}]
-        add(p0, p1, c)                                 # (L5) c̃_t = i ⊙ g + f ⊙ c_{t-1}
-        tanh(c, tc)
-        mul(o, tc, h)                                  # (L6) h̃_t = o ⊙ tanh(c̃_t)
-    return Ys
-
-
 def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse, prepared: dict | None = None,
                  ws: Workspace | None = None):
     """Forward pass of :func:`_multi_forward` for synthesis: same arguments, returns only
@@ -725,7 +684,7 @@ def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse, prepared: dict | None
     prepared = {} if prepared is None else prepared
     if not prepared:
         prepared.update(_infer_weights(W_ih, W_hh, bias, K, H))
-    Wx, b, Wg, Wk = prepared["Wx"], prepared["b"], prepared["Wg"], prepared["Wk"]
+    Wx, b, Wg = prepared["Wx"], prepared["b"], prepared["Wg"]
     Z = np.matmul(X.reshape(T * B, D), Wx.T,          # ONE GEMM for all t, gates, directions
                   out=_buf(ws, "inf_Z", (T * B, K * G4), X.dtype)).reshape(T, B, K, G4)
     G = _buf(ws, "inf_G", (T + 1, 5, K, B, H), X.dtype)
@@ -739,10 +698,7 @@ def _multi_infer(X, mask, W_ih, W_hh, bias, peep, reverse, prepared: dict | None
         np.add(Zk, b[k].reshape(4, 1, H), out=G[:T, :4, k])
         if M is not None:
             M[:, k, :, 0] = m[::-1] if rev else m
-    if B == 1 and K == 2 and M is None:
-        Ys = _scan_infer_one(G, Wk, ws)
-    else:
-        Ys = _scan_infer(G, Wg, M, full, ws)
+    Ys = _scan_infer(G, Wg, M, full, ws)
     Y = np.empty((T, B, K, H), dtype=X.dtype)
     for k, rev in enumerate(reverse):
         np.copyto(Y[:, :, k], Ys[:0:-1, k] if rev else Ys[1:, k])
