@@ -106,3 +106,17 @@ def test_cli_bench_nn_writes_json(tmp_path, capsys):
     res = json.loads(out.read_text())
     assert res["network"]["n_hidden"] == [4, 4, 4] and res["batch"] == 2
     assert res["seconds"]["ours"]["train_step"] > 0
+
+
+def test_step_floor_script_measures_each_part():
+    """examples/benchmarks/bench_nn_floor.py: the parts of a BLSTM step, each timed (no bounds)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "examples" / "benchmarks" / "bench_nn_floor.py"
+    spec = importlib.util.spec_from_file_location("bench_nn_floor", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.best_us(lambda: None, n=10, rounds=2) >= 0
+    parts = mod.step_floor()
+    assert len(parts) == 5 and all(us > 0 for us in parts.values())
