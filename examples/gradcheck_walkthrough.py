@@ -6,9 +6,6 @@
 # those of `docs/nn.md`.  Every line ending in `[key]` is a number `tests/test_examples.py` checks.
 
 # %%
-import contextlib
-import inspect
-
 import numpy as np
 
 from talkinghead.nn import Network, pad_batch
@@ -123,74 +120,90 @@ print(report)
 show("check_network, FBB, lengths (5, 2, 4): worst relative error", "lib_worst", report.worst)
 
 # %% [markdown]
-# ## 4. A broken backward, caught
-# Bugs planted without touching the library (the module attribute is put back afterwards):
+# ## 4. BPTT by hand, and a broken backward caught
+# Back-propagation through time for the loop of section 1, Eqs. (B1)-(B9) of `docs/nn.md`,
+# written as plainly as the forward step: walk the steps backwards, carrying δh and δc from step
+# t+1 to step t.  It must give the library's `lstm_backward` gradients, and the central
+# differences of section 3 on every weight.  Then we plant two classic bugs in it:
 #
-# * **forget term dropped**: a local copy of `functional._scan_backward` whose (B8) lines
-#   δc_{t-1} = (1 − m) δc_t + δc̃_t ⊙ f_t lose the δc̃_t ⊙ f_t term: the cell error no longer
-#   flows back through time — a classic BPTT bug, and the outputs are still right;
-# * **gates swapped**: a wrapper that exchanges the errors of gates i and f after the time loop.
+# * **forget term dropped** (B8): δc_{t-1} = δc_t ⊙ f_t becomes 0, so the cell error no longer
+#   flows back through time — the outputs are still right, only the gradient is wrong;
+# * **gates swapped**: the errors of gates i and f exchanged.
 
 # %%
-@contextlib.contextmanager
-def patched_scan_backward(fn):
-    saved = Fn._scan_backward
-    Fn._scan_backward = fn          # _multi_backward looks the name up in the module at call time
-    try:
-        yield
-    finally:
-        Fn._scan_backward = saved
+def lstm_forward_by_hand(X, p):
+    """``X (T, D)`` -> ``Hs (T, H)`` and the per-step values BPTT needs (nothing recomputed)."""
+    h, c, hs, steps = np.zeros(H), np.zeros(H), [], []
+    for x in X:
+        z = p["weight_ih"] @ x + p["weight_hh"] @ h + p["bias"]
+        i, f, g, o = np.split(z, 4)
+        i, f, g, o = sigmoid(i), sigmoid(f), np.tanh(g), sigmoid(o)
+        c_new = f * c + i * g
+        tc = np.tanh(c_new)
+        steps.append((x, h, c, i, f, g, o, tc))
+        h, c = o * tc, c_new
+        hs.append(h)
+    return np.array(hs), steps
 
 
-# (line of the library, its broken replacement): (B8) on steps without / with padding
-UNPADDED = ("np.multiply(dct, f, dc)", "dc.fill(0.0)")     # δc_{t-1} = δc̃ ⊙ f  ->  0
-PADDED = ("np.multiply(dct, f, tmp)", "tmp.fill(0.0)")     # tmp = δc̃ ⊙ f (then dc += tmp)  ->  0
+def lstm_backward_by_hand(dHs, steps, p, bug=None):
+    """``dHs (T, H)`` = ∂E/∂h_t -> gradients of the three weight tensors (same names as p)."""
+    grads = {name: np.zeros_like(v) for name, v in p.items()}
+    dh_next, dc_next = np.zeros(H), np.zeros(H)          # δh, δc arriving from step t+1
+    for t in range(len(steps) - 1, -1, -1):
+        x, h_prev, c_prev, i, f, g, o, tc = steps[t]
+        dh = dHs[t] + dh_next                              # (B1)
+        dc = dh * o * (1 - tc ** 2) + dc_next              # (B4)
+        di, df, dg, do = dc * g, dc * c_prev, dc * i, dh * tc   # (B5)-(B7), (B3): before σ', tanh'
+        if bug == "swap":
+            di, df = df, di
+        dz = np.concatenate([di * i * (1 - i), df * f * (1 - f), dg * (1 - g ** 2), do * o * (1 - o)])
+        grads["weight_ih"] += np.outer(dz, x)              # weight gradients, summed over t
+        grads["weight_hh"] += np.outer(dz, h_prev)
+        grads["bias"] += dz
+        dh_next = p["weight_hh"].T @ dz                    # (B9) δh_{t-1}
+        dc_next = dc * f if bug != "forget" else np.zeros(H)   # (B8) δc_{t-1}
+    return grads
 
 
-def without_forget_term(*edits):
-    """A copy of _scan_backward with the given (B8) lines replaced."""
-    src = inspect.getsource(Fn._scan_backward)
-    for line, broken in edits:
-        assert src.count(line) == 1, "functional._scan_backward changed; update this cell"
-        src = src.replace(line, broken)
-    namespace = dict(vars(Fn))              # the copy sees np, _buf, ... as the original does
-    exec(compile(src, "<broken _scan_backward>", "exec"), namespace)
-    return namespace["_scan_backward"]
+def worst_error_against_differences(T, bug=None, eps=1e-5):
+    """Every weight of the hand LSTM on a T-step sequence: worst |a - n| / (|a| + |n|)."""
+    X_ = rng.standard_normal((T, D))
+    R_ = rng.standard_normal((T, H))
+    grads = lstm_backward_by_hand(R_, lstm_forward_by_hand(X_, params)[1], params, bug)
+    worst = 0.0
+    for name, w_ in params.items():
+        for idx in np.ndindex(w_.shape):
+            old = w_[idx]
+            w_[idx] = old + eps
+            e_plus = np.sum(lstm_forward_by_hand(X_, params)[0] * R_)
+            w_[idx] = old - eps
+            e_minus = np.sum(lstm_forward_by_hand(X_, params)[0] * R_)
+            w_[idx] = old
+            worst = max(worst, float(relative_error(grads[name][idx], (e_plus - e_minus) / (2 * eps))))
+    return worst
 
 
-original = Fn._scan_backward
-
-
-def gates_swapped(dYs, sc, ws=None):
-    dZ, dpeep = original(dYs, sc, ws)       # the correct BPTT ...
-    dZ[:, [0, 1]] = dZ[:, [1, 0]]           # ... then dZ (T, 4 gates, K, B, H): i <-> f
-    return dZ, dpeep
-
-
-def broken_check(key, fn, batch, label):
-    with patched_scan_backward(fn):
-        bad = check_network(net, batch, seed=2)
-    row = max(bad.checks, key=lambda c: c.worst)
-    print(f"  {key}: worst tensor {row.name} {row.worst_index}: "
-          f"analytic {row.analytic:.6e} vs numeric {row.numeric:.6e}")
-    show(label, key, bad.worst)
-
-
-broken_check("broken_forget", without_forget_term(UNPADDED, PADDED), seqs, "forget term dropped: worst rel. error")
-broken_check("broken_swap", gates_swapped, seqs, "gates i, f swapped: worst rel. error")
-show("library restored: worst relative error", "restored_worst", check_network(net, seqs, seed=2).worst)
+hand = lstm_backward_by_hand(R[:, 0], lstm_forward_by_hand(Xs[:, 0], params)[1], params)
+lib = Fn.lstm_backward(R, Fn.lstm_forward(Xs, None, params)[1])[1]
+show("BPTT by hand vs lstm_backward, max |difference|", "hand_vs_lib",
+     max(np.abs(hand[name] - lib[name]).max() for name in hand))
+show("BPTT by hand vs central differences, T=5: worst", "hand_fd", worst_error_against_differences(5))
+show("forget term dropped, T=5: worst rel. error", "broken_forget", worst_error_against_differences(5, "forget"))
+show("gates i, f swapped, T=5: worst rel. error", "broken_swap", worst_error_against_differences(5, "swap"))
 
 # %% [markdown]
-# **A check only tests the code it runs.**  Drop the term on unpadded steps only: the fused BLSTM
-# loop takes its padded branch at every step where any sequence is padding in *either*
-# direction — on lengths (5, 2, 4) that is every step — so the masked batch misses the bug, and
-# a batch of equal lengths (no padding) catches it.  Check both kinds of batch.
+# **A check only tests the code it runs.**  With T = 1 there is no step t+1: δh and δc from the
+# future are zero, and h_0 = c_0 = 0, so a bug in what flows back through time is invisible.
+# The same check on one frame passes the broken (B8):
 
 # %%
-only_unpadded = without_forget_term(UNPADDED)
-broken_check("hidden_masked", only_unpadded, seqs, "unpadded-branch bug, lengths (5, 2, 4)")
-equal = [rng.standard_normal((4, 3)) for _ in range(2)]
-broken_check("hidden_equal", only_unpadded, equal, "unpadded-branch bug, lengths (4, 4)")
+show("forget term dropped, T=1: worst rel. error", "hidden_T1", worst_error_against_differences(1, "forget"))
+
+# %% [markdown]
+# The library's own tests (`tests/nn/test_nn_gradcheck.py`) therefore check T = 1 *and* longer
+# sequences, and masked batches of unequal lengths *and* equal lengths, because its fused kernel
+# has separate branches for padded and unpadded steps.
 
 # %% [markdown]
 # ## 5. Masking: a padded batch = each sequence alone

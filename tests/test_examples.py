@@ -25,11 +25,11 @@ LIMITS = {
     "swap_R": (">", 1e-3),            # random-R loss: ... and visible
     "fd_relerr": ("<", 1e-6),         # central difference by hand vs lstm_backward
     "lib_worst": ("<", 1e-6),         # check_network on FBB, masked batch
-    "broken_forget": (">", 1e-3),     # forget term of (B8) dropped: caught
+    "hand_vs_lib": ("<", 1e-12),      # BPTT by hand == lstm_backward
+    "hand_fd": ("<", 1e-6),           # ... and == central differences, every weight
+    "broken_forget": (">", 1e-3),     # forget term of (B8) dropped: caught at T = 5
     "broken_swap": (">", 1e-3),       # gates i, f swapped: caught
-    "restored_worst": ("<", 1e-6),    # the library is intact afterwards
-    "hidden_masked": ("<", 1e-6),     # unpadded-branch bug missed by the padded batch (as the text says)
-    "hidden_equal": (">", 1e-3),      # ... and caught by the equal-length batch
+    "hidden_T1": ("<", 1e-6),         # the (B8) bug is invisible at T = 1 (as the text says)
     "mask_out_diff": ("<", 1e-12),    # padded batch == each sequence alone
     "mask_dx_diff": ("<", 1e-12),
     "mask_grad_diff": ("<", 1e-12),
