@@ -276,120 +276,127 @@ def dense_backward(dY: np.ndarray, cache: tuple, out: dict | None = None,
 # ---------------------------------------------------------------------------------------------
 # LSTM: the time loop over K stacked directions (K = 1: LSTM, K = 2: BLSTM)
 #
-# Layout inside the loop (chosen for speed, invisible outside): step-major and gate-major, so the
-# working arrays of one step are contiguous — gates A[s] (4, K, B, H) with gate j = A[s, j],
-# states Hs[s], Cs[s] (K, B, H).  Step s of direction k is time s (forward) or T-1-s (reverse).
+# Layout inside the loop (chosen for speed, invisible outside): direction-major and in STEP
+# order, so that every big array is K contiguous blocks and the GEMMs before and after the loop
+# read and write them in place: gates A (K, T, B, 4H) with gate j in columns jH:(j+1)H (torch
+# order i, f, g, o), states Hs, Cs (K, T+1, B, H).  Step s of direction k is time s (forward) or
+# T-1-s (reverse); the reverse direction's input X[::-1] is copied once so that its input GEMM,
+# and its weight-gradient GEMMs after the loop, need no reordering of the (.., 4H) arrays.  The
+# working arrays of one step are the (K, B, ·) views A[:, s], Hs[:, s], ...
 # ---------------------------------------------------------------------------------------------
 
 
 def _gate_constants(H: int, dtype, lead: tuple = ()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Constants for activating all four gates with ONE tanh call, shape ``(4,) + lead + (H,)``:
-    σ(a) = ½ tanh(½ a) + ½ for i, f, o and tanh(a) for g, so y = tanh(s ⊙ a) ⊙ s + c with
-    s = (½, ½, 1, ½) and c = (½, ½, 0, ½) per gate.  q = (0, 0, 1, 0) gives the derivative in the
-    output y as (1 - y)(y + q): y(1-y) for the sigmoids, (1-y)(1+y) = 1-y² for tanh."""
-    shape = (4,) + tuple(lead) + (H,)
+    """Constants for activating all four gates with ONE tanh call, shape ``lead + (4H,)`` (gate j
+    in columns jH:(j+1)H): σ(a) = ½ tanh(½ a) + ½ for i, f, o and tanh(a) for g, so
+    y = tanh(s ⊙ a) ⊙ s + c with s = (½, ½, 1, ½) and c = (½, ½, 0, ½) per gate.  q = (0, 0, 1, 0)
+    gives the derivative in the output y as (1 - y)(y + q): y(1-y) for the sigmoids,
+    (1-y)(1+y) = 1-y² for tanh."""
+    shape = tuple(lead) + (4, H)
     s = np.full(shape, 0.5, dtype=dtype)
-    s[2] = 1.0
+    s[..., 2, :] = 1.0
     c = np.full(shape, 0.5, dtype=dtype)
-    c[2] = 0.0
+    c[..., 2, :] = 0.0
     q = np.zeros(shape, dtype=dtype)
-    q[2] = 1.0
-    return s, c, q
+    q[..., 2, :] = 1.0
+    flat = tuple(lead) + (4 * H,)
+    return s.reshape(flat), c.reshape(flat), q.reshape(flat)
 
 
-def _scan_forward(Zt, bias, M, W_hh, peep, reverse, ws=None):
+def _scan_forward(A, M, W_hh, peep, reverse, ws=None):
     """Run the LSTM recursion (L1)-(L6) for K directions stacked, with the masking rule (L7).
 
-    ``Zt (T, B, K, 4, H)``: input projections s ⊙ W_ih x_t in **time** order and ``bias (K, 4, H)``
-    = s ⊙ b, pre-scaled by the gate constants ``s`` of :func:`_gate_constants` (½ on i, f, o) so
-    that one tanh activates all four gates.  ``M (T, K, B, H)`` 0/1 mask in step order, or None
-    when nothing is padded.  ``W_hh (K, 4H, H)`` and ``peep (K, 3, H)`` or None, unscaled.
+    ``A (K, T, B, 4H)``: on entry s ⊙ (W_ih x + b) in **step** order, pre-scaled by the gate
+    constants ``s`` of :func:`_gate_constants` (½ on i, f, o) so that one tanh activates all four
+    gates; overwritten in place by the activated gates.  ``M (K, T, B, H)`` 0/1 mask in step order,
+    or None when nothing is padded.  ``W_hh (K, 4H, H)`` and ``peep (K, 3, H)`` or None, unscaled.
 
-    Returns the cache (step order): ``A (T, 4, K, B, H)`` activated gates, ``Hs, Cs (T+1, K, B, H)``
-    states (step 0 is the zero initial state), ``TC (T, K, B, H)`` tanh of the candidate cell,
-    ``Ct`` the candidate cell (with peepholes or padding only), ``Y (T, K, B, H)`` outputs (zero
+    Returns the cache (step order): ``A (K, T, B, 4H)`` activated gates, ``Hs, Cs (K, T+1, B, H)``
+    states (step 0 is the zero initial state), ``TC (K, T, B, H)`` tanh of the candidate cell,
+    ``Ct`` the candidate cell (with peepholes or padding only), ``Y (K, T, B, H)`` outputs (zero
     on padding).  ``ws``: optional :class:`Workspace` for all of these arrays.
+
+    The recurrent product s ⊙ W_hh h_{t-1} is two batched matmuls per step, one per column half
+    [i f | g o]: OpenBLAS runs products of M·N·K <= 10⁶ with its small-matrix kernel, and
+    (16, 128) @ (128, 256) twice is ~1.4x faster than (16, 128) @ (128, 512) once (no packing).
     """
-    T, B, K, _, H = Zt.shape
-    dt = Zt.dtype
-    S, C, _ = _gate_constants(H, dt, (K, B))
-    # s ⊙ (W_ih x_t + b) in step order, gate-major: the bias is added by the reordering pass
-    A = _buf(ws, "A", (T, 4, K, B, H), dt)
-    for k, rev in enumerate(reverse):
-        Zk = Zt[::-1, :, k] if rev else Zt[:, :, k]                 # (T, B, 4, H) in step order
-        np.add(Zk.transpose(0, 2, 1, 3), bias[k][None, :, None, :], out=A[:, :, k])
-    # recurrent weights per gate, scaled and transposed: Wg[j, k] = (s_j W_hh[k, gate j])ᵀ (H, H)
-    Wg = np.multiply(W_hh.reshape(K, 4, H, H).transpose(1, 0, 3, 2), S[:, :, :1, :1],
-                     out=_buf(ws, "Wg", (4, K, H, H), dt))
-    Hs = _buf(ws, "Hs", (T + 1, K, B, H), dt)
-    Cs = _buf(ws, "Cs", (T + 1, K, B, H), dt)
-    Hs[0] = 0.0                                         # zero initial state h_0 = c_0 = 0
-    Cs[0] = 0.0
-    TC = _buf(ws, "TC", (T, K, B, H), dt)
-    Y = _buf(ws, "Ys", (T, K, B, H), dt) if M is not None else None
-    Ct = _buf(ws, "Ct", (T, K, B, H), dt) if (peep is not None or M is not None) else None
-    rec = _buf(ws, "rec", (4, K, B, H), dt)
-    h4 = _buf(ws, "h4", (4, K, B, H), dt)   # h_{t-1} once per gate: numpy's matmul runs a broadcast
-    tmp = _buf(ws, "tmp", (K, B, H), dt)    # (stride-0) operand without BLAS, ~1.5x slower
+    K, T, B, G4 = A.shape
+    H = G4 // 4
+    H2 = 2 * H
+    dt = A.dtype
+    S, C, _ = _gate_constants(H, dt, (K, B))                 # (K, B, 4H)
+    # recurrent weights, scaled and transposed, per column half: Wr[j, k] = (s ⊙ W_hh[k])ᵀ[:, half j]
+    Wr = _buf(ws, "Wr", (2, K, H, H2), dt)
+    Wt = W_hh.transpose(0, 2, 1)                              # (K, H, 4H) view
+    for j in range(2):
+        np.multiply(Wt[:, :, j * H2:(j + 1) * H2], S[0, 0, j * H2:(j + 1) * H2], out=Wr[j])
+    Hs = _buf(ws, "Hs", (K, T + 1, B, H), dt)
+    Cs = _buf(ws, "Cs", (K, T + 1, B, H), dt)
+    Hs[:, 0] = 0.0                                      # zero initial state h_0 = c_0 = 0
+    Cs[:, 0] = 0.0
+    TC = _buf(ws, "TC", (K, T, B, H), dt)
+    Y = _buf(ws, "Ys", (K, T, B, H), dt) if M is not None else None
+    Ct = _buf(ws, "Ct", (K, T, B, H), dt) if (peep is not None or M is not None) else None
+    rec = _buf(ws, "rec", (K, B, G4), dt)
+    rec_lo, rec_hi = rec[..., :H2], rec[..., H2:]
+    tmp = _buf(ws, "tmp", (K, B, H), dt)
     if peep is not None:   # ½ w (the pre-scale), broadcast once to (K, B, H)
         w_ci, w_cf, w_co = (np.broadcast_to(0.5 * peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
-    full = None if M is None else M.reshape(T, -1).all(axis=1)
-    half = dt.type(0.5)
+        S3, C3 = S[..., :3 * H], C[..., :3 * H]
+    full = None if M is None else M.all(axis=(0, 2, 3))
+    matmul, mul, add, tanh = np.matmul, np.multiply, np.add, np.tanh
     for s in range(T):
-        a = A[s]                                        # (4, K, B, H): gates i, f, g, o of step s
-        h_prev, c_prev = Hs[s], Cs[s]
-        np.copyto(h4, h_prev)
-        np.matmul(h4, Wg, rec)                          # s ⊙ W_hh h_{t-1}  (all gates, both directions)
-        a += rec                                        # s ⊙ z,  z = W_ih x_t + b + W_hh h_{t-1}
-        i, f, g, o = a[0], a[1], a[2], a[3]             # (unpacking by iteration is slower)
-        if_ = a[:2]
+        a = A[:, s]                                     # (K, B, 4H): gates i, f, g, o of step s
+        h_prev, c_prev = Hs[:, s], Cs[:, s]
+        matmul(h_prev, Wr[0], rec_lo)                   # s ⊙ W_hh h_{t-1}  (both directions)
+        matmul(h_prev, Wr[1], rec_hi)
+        add(a, rec, a)                                  # s ⊙ z,  z = W_ih x_t + b + W_hh h_{t-1}
+        i, f, g, o = a[..., :H], a[..., H:H2], a[..., H2:3 * H], a[..., 3 * H:]
         if peep is None:
-            np.tanh(a, a)                               # (L1)-(L4): i, f, o = σ(z) = ½ tanh(½ z) + ½,
-            np.multiply(if_, half, if_)                 #            g = tanh(z)
-            np.add(if_, half, if_)
-            np.multiply(o, half, o)
-            np.add(o, half, o)
+            tanh(a, a)                                  # (L1)-(L4): i, f, o = σ(z) = ½ tanh(½ z) + ½,
+            mul(a, S, a)                                #            g = tanh(z)
+            add(a, C, a)
         else:
-            np.multiply(w_ci, c_prev, tmp)              # (L1) peephole: z_i += w_ci ⊙ c_{t-1}
-            i += tmp
-            np.multiply(w_cf, c_prev, tmp)              # (L2) peephole: z_f += w_cf ⊙ c_{t-1}
-            f += tmp
-            a3 = a[:3]
-            np.tanh(a3, a3)                             # i, f = σ(z), g = tanh(z)
-            a3 *= S[:3]
-            a3 += C[:3]
-        ct = Cs[s + 1] if Ct is None else Ct[s]
-        np.multiply(f, c_prev, ct)                      # (L5) c̃_t = f ⊙ c_{t-1}
-        np.multiply(i, g, tmp)
-        ct += tmp                                       #            + i ⊙ g
+            mul(w_ci, c_prev, tmp)                      # (L1) peephole: z_i += w_ci ⊙ c_{t-1}
+            add(i, tmp, i)
+            mul(w_cf, c_prev, tmp)                      # (L2) peephole: z_f += w_cf ⊙ c_{t-1}
+            add(f, tmp, f)
+            a3 = a[..., :3 * H]
+            tanh(a3, a3)                                # i, f = σ(z), g = tanh(z)
+            mul(a3, S3, a3)
+            add(a3, C3, a3)
+        ct = Cs[:, s + 1] if Ct is None else Ct[:, s]
+        mul(f, c_prev, ct)                              # (L5) c̃_t = f ⊙ c_{t-1}
+        mul(i, g, tmp)
+        add(ct, tmp, ct)                                #            + i ⊙ g
         if peep is not None:
-            np.multiply(w_co, ct, tmp)                  # (L4) peephole: z_o += w_co ⊙ c̃_t
-            o += tmp
-            np.tanh(o, o)                               # o = σ(z_o) = ½ tanh(½ z_o) + ½
+            mul(w_co, ct, tmp)                          # (L4) peephole: z_o += w_co ⊙ c̃_t
+            add(o, tmp, o)
+            tanh(o, o)                                  # o = σ(z_o) = ½ tanh(½ z_o) + ½
             o *= 0.5
             o += 0.5
-        tc = TC[s]
-        np.tanh(ct, tc)
+        tc = TC[:, s]
+        tanh(ct, tc)
         if M is None or full[s]:
-            h = Hs[s + 1]
-            np.multiply(o, tc, h)                       # (L6) h_t = o ⊙ tanh(c̃_t)
+            h = Hs[:, s + 1]
+            mul(o, tc, h)                               # (L6) h_t = o ⊙ tanh(c̃_t)
             if Ct is not None:
-                np.copyto(Cs[s + 1], ct)
+                np.copyto(Cs[:, s + 1], ct)
             if Y is not None:
-                np.copyto(Y[s], h)
+                np.copyto(Y[:, s], h)
         else:                                           # (L7) masking: frozen state, zero output
-            m = M[s]                                    # (K, B, H)
-            y = Y[s]
-            np.multiply(o, tc, y)
+            m = M[:, s]                                 # (K, B, H)
+            y = Y[:, s]
+            mul(o, tc, y)
             y *= m                                      # y_t = m h̃_t
-            h, c = Hs[s + 1], Cs[s + 1]
-            np.subtract(h_prev, np.multiply(m, h_prev, tmp), h)
+            h, c = Hs[:, s + 1], Cs[:, s + 1]
+            np.subtract(h_prev, mul(m, h_prev, tmp), h)
             h += y                                      # h_t = m h̃_t + (1 - m) h_{t-1}
-            np.subtract(c_prev, np.multiply(m, c_prev, tmp), c)
-            np.multiply(m, ct, tmp)
+            np.subtract(c_prev, mul(m, c_prev, tmp), c)
+            mul(m, ct, tmp)
             c += tmp                                    # c_t = m c̃_t + (1 - m) c_{t-1}
     if Y is None:
-        Y = Hs[1:]
+        Y = Hs[:, 1:]
     return {"A": A, "Hs": Hs, "Cs": Cs, "TC": TC, "Ct": Ct, "Y": Y, "M": M, "full": full,
             "W_hh": W_hh, "peep": peep, "reverse": reverse}
 
@@ -397,19 +404,21 @@ def _scan_forward(Zt, bias, M, W_hh, peep, reverse, ws=None):
 def _scan_backward(dYs, sc, ws=None):
     """Back-propagation through time for :func:`_scan_forward`, equations (B1)-(B9).
 
-    ``dYs (T, K, B, H)`` errors arriving at the outputs, in step order.  Returns
-    ``dZ (T, 4, K, B, H)`` (errors at the gate pre-activations, step order) and the peephole
+    ``dYs (K, T, B, H)`` errors arriving at the outputs, in step order.  Returns
+    ``dZ (K, T, B, 4H)`` (errors at the gate pre-activations, step order) and the peephole
     gradients ``dpeep (K, 3, H)`` or None; the weight gradients are GEMMs in
     :func:`_multi_backward`.  Nothing of the forward pass is recomputed: the gates, tanh(c̃) and
     the states come from the cache.  ``ws``: optional :class:`Workspace` for the temporaries.
+    The recurrent product (B9) is split in two halves of the 4H gate rows, as in the forward.
     """
     A, Cs, TC, Ct, M, full = sc["A"], sc["Cs"], sc["TC"], sc["Ct"], sc["M"], sc["full"]
     W_hh, peep = sc["W_hh"], sc["peep"]
-    T, _, K, B, H = A.shape
+    K, T, B, G4 = A.shape
+    H = G4 // 4
+    H2 = 2 * H
     dt = A.dtype
-    Q = _gate_constants(H, dt, (K, B))[2]
-    Wb = _buf(ws, "Wb", (4, K, H, H), dt)                       # Wb[j, k] = W_hh[k, gate j]
-    np.copyto(Wb, W_hh.reshape(K, 4, H, H).transpose(1, 0, 2, 3))
+    Q = _gate_constants(H, dt, (K, B))[2]                       # (K, B, 4H)
+    W_lo, W_hi = W_hh[:, :H2], W_hh[:, H2:]                     # (K, 2H, H): rows of gates i, f | g, o
     dZ = _buf(ws, "dZ", A.shape, dt)
     dh = _buf(ws, "dh", (K, B, H), dt)      # δh_t: dE/dh_t carried from step t+1 (through W_hh)
     dc = _buf(ws, "dc", (K, B, H), dt)      # δc_t: dE/dc_t carried from step t+1
@@ -417,73 +426,76 @@ def _scan_backward(dYs, sc, ws=None):
     dc[...] = 0.0
     dht = _buf(ws, "dht", (K, B, H), dt)    # δh̃_t
     dct = _buf(ws, "dct", (K, B, H), dt)    # δc̃_t
-    dact = _buf(ws, "dact", A.shape[1:], dt)
-    rec = _buf(ws, "rec", A.shape[1:], dt)
+    dact = _buf(ws, "dact", (K, B, G4), dt)
     tmp = _buf(ws, "tmp", (K, B, H), dt)
     if peep is not None:
         w_ci, w_cf, w_co = (np.broadcast_to(peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
     one = dt.type(1)                        # a numpy scalar: a Python 1 costs a conversion per call
+    matmul, mul, add, sub = np.matmul, np.multiply, np.add, np.subtract
     for s in range(T - 1, -1, -1):
-        a = A[s]
-        i, f, g, o = a[0], a[1], a[2], a[3]             # (unpacking by iteration is slower)
-        tc = TC[s]
-        c_prev = Cs[s]
-        dz = dZ[s]
-        dz_i, dz_f, dz_g, dz_o = dz[0], dz[1], dz[2], dz[3]
+        a = A[:, s]
+        i, f, g, o = a[..., :H], a[..., H:H2], a[..., H2:3 * H], a[..., 3 * H:]
+        tc = TC[:, s]
+        c_prev = Cs[:, s]
+        dz = dZ[:, s]
+        dz_i, dz_f, dz_g, dz_o = dz[..., :H], dz[..., H:H2], dz[..., H2:3 * H], dz[..., 3 * H:]
         masked = M is not None and not full[s]
-        np.add(dYs[s], dh, dht)                         # (B1) δh̃_t = δy_t + δh_t
+        add(dYs[:, s], dh, dht)                         # (B1) δh̃_t = δy_t + δh_t
         if masked:
-            m = M[s]
+            m = M[:, s]
             dht *= m                                    #      ... times m_t (no error on padding)
-        np.subtract(one, a, dact)                       # (B2) gate derivatives from the outputs:
-        np.add(a, Q, dz)                                #      σ' = y(1-y), tanh' = (1-y)(1+y)
-        dact *= dz
-        np.multiply(tc, tc, dct)                        # (B4) δc̃ = δh̃ ⊙ o ⊙ (1 - tanh²c̃)
-        np.subtract(one, dct, dct)
-        dct *= o
-        dct *= dht
+        sub(one, a, dact)                               # (B2) gate derivatives from the outputs:
+        add(a, Q, dz)                                   #      σ' = y(1-y), tanh' = (1-y)(1+y)
+        mul(dact, dz, dact)
+        mul(tc, tc, dct)                                # (B4) δc̃ = δh̃ ⊙ o ⊙ (1 - tanh²c̃)
+        sub(one, dct, dct)
+        mul(dct, o, dct)
+        mul(dct, dht, dct)
         if masked:
-            np.multiply(dc, m, tmp)                     #        + m δc_t
-            dct += tmp
+            mul(dc, m, tmp)                             #        + m δc_t
+            add(dct, tmp, dct)
         else:
-            dct += dc                                   #        + m δc_t  (m = 1)
-        np.multiply(dht, tc, dz_o)                      # (B3) δz_o = δh̃ ⊙ tanh(c̃) ⊙ σ'(z_o)
+            add(dct, dc, dct)                           #        + m δc_t  (m = 1)
+        mul(dht, tc, dz_o)                              # (B3) δz_o = δh̃ ⊙ tanh(c̃) ⊙ σ'(z_o)
         if peep is not None:
-            dz_o *= dact[3]
-            np.multiply(dz_o, w_co, tmp)                #        δc̃ += w_co ⊙ δz_o  (peephole)
+            dz_o *= dact[..., 3 * H:]
+            mul(dz_o, w_co, tmp)                        #        δc̃ += w_co ⊙ δz_o  (peephole)
             dct += tmp
-        np.multiply(dct, g, dz_i)                       # (B5) δz_i = δc̃ ⊙ g ⊙ σ'(z_i)
-        np.multiply(dct, c_prev, dz_f)                  # (B6) δz_f = δc̃ ⊙ c_{t-1} ⊙ σ'(z_f)
-        np.multiply(dct, i, dz_g)                       # (B7) δz_g = δc̃ ⊙ i ⊙ tanh'(z_g)
+        mul(dct, g, dz_i)                               # (B5) δz_i = δc̃ ⊙ g ⊙ σ'(z_i)
+        mul(dct, c_prev, dz_f)                          # (B6) δz_f = δc̃ ⊙ c_{t-1} ⊙ σ'(z_f)
+        mul(dct, i, dz_g)                               # (B7) δz_g = δc̃ ⊙ i ⊙ tanh'(z_g)
         if peep is None:
-            dz *= dact                                  #      (the σ', tanh' factors of B3, B5-B7)
+            mul(dz, dact, dz)                           #      (the σ', tanh' factors of B3, B5-B7)
         else:
-            dz[:3] *= dact[:3]
+            dz3 = dz[..., :3 * H]
+            dz3 *= dact[..., :3 * H]
         if masked:                                      # (B8) δc_{t-1} = (1-m) δc_t + δc̃ ⊙ f (+ peepholes)
-            np.multiply(dc, m, tmp)
+            mul(dc, m, tmp)
             dc -= tmp
-            np.multiply(dct, f, tmp)
+            mul(dct, f, tmp)
             dc += tmp
         else:
-            np.multiply(dct, f, dc)                     # (B8) δc_{t-1} = δc̃ ⊙ f  (m = 1)
+            mul(dct, f, dc)                             # (B8) δc_{t-1} = δc̃ ⊙ f  (m = 1)
         if peep is not None:
-            np.multiply(dz_i, w_ci, tmp)                #        + w_ci ⊙ δz_i + w_cf ⊙ δz_f
+            mul(dz_i, w_ci, tmp)                        #        + w_ci ⊙ δz_i + w_cf ⊙ δz_f
             dc += tmp
-            np.multiply(dz_f, w_cf, tmp)
+            mul(dz_f, w_cf, tmp)
             dc += tmp
-        np.matmul(dz, Wb, rec)                          # (B9) δh_{t-1} = (1-m) δh_t + Σ_gates W_hhᵀ δz
-        if masked:
-            np.multiply(dh, m, tmp)
+        if masked:                                      # (B9) δh_{t-1} = (1-m) δh_t + W_hhᵀ δz
+            mul(dh, m, tmp)
             dh -= tmp
-            dh += np.add.reduce(rec, axis=0, out=tmp)
-        else:
-            np.add.reduce(rec, axis=0, out=dh)          #      (m = 1)
+            matmul(dz[..., :H2], W_lo, tmp)
+            dh += tmp
+        else:                                           #      (m = 1)
+            matmul(dz[..., :H2], W_lo, dh)
+        matmul(dz[..., H2:], W_hi, tmp)
+        add(dh, tmp, dh)
     dpeep = None
     if peep is not None:
         dpeep = np.empty((K, 3, H), dtype=dt)
-        dpeep[:, 0] = np.einsum("tkbh,tkbh->kh", dZ[:, 0], Cs[:T])     # Σ δz_i ⊙ c_{t-1}
-        dpeep[:, 1] = np.einsum("tkbh,tkbh->kh", dZ[:, 1], Cs[:T])     # Σ δz_f ⊙ c_{t-1}
-        dpeep[:, 2] = np.einsum("tkbh,tkbh->kh", dZ[:, 3], Ct)         # Σ δz_o ⊙ c̃_t
+        dpeep[:, 0] = np.einsum("ktbh,ktbh->kh", dZ[..., :H], Cs[:, :T])      # Σ δz_i ⊙ c_{t-1}
+        dpeep[:, 1] = np.einsum("ktbh,ktbh->kh", dZ[..., H:H2], Cs[:, :T])    # Σ δz_f ⊙ c_{t-1}
+        dpeep[:, 2] = np.einsum("ktbh,ktbh->kh", dZ[..., 3 * H:], Ct)         # Σ δz_o ⊙ c̃_t
     return dZ, dpeep
 
 
@@ -503,20 +515,30 @@ def _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse, ws=None):
     if W_ih.shape != (K * G4, D):
         raise NetworkError(f"LSTM expects {W_ih.shape[1]} input features, got {D}")
     m = _mask_array(mask, T, B, X.dtype)
-    s_ = np.tile(_gate_constants(H, X.dtype)[0].reshape(-1), K)    # gate pre-scale (see _scan_forward)
-    WsT = np.multiply(W_ih, s_[:, None], out=_buf(ws, "Ws", W_ih.shape, X.dtype)).T   # (D, K*4H) view
-    Zt = np.matmul(X.reshape(T * B, D), WsT,    # ONE GEMM: s ⊙ W_ih x_t for all t, gates, directions
-                   out=_buf(ws, "Zt", (T * B, K * G4), X.dtype))
+    s_ = _gate_constants(H, X.dtype)[0]                         # (4H,) gate pre-scale (see _scan_forward)
+    Ws = np.multiply(W_ih.reshape(K, G4, D), s_[:, None], out=_buf(ws, "Ws", (K, G4, D), X.dtype))
+    sb = np.multiply(bias.reshape(K, G4), s_, out=_buf(ws, "sb", (K, G4), X.dtype))
+    # inputs in step order: X itself, or X[::-1] copied once for a reverse direction
+    Xs = []
+    for k, rev in enumerate(reverse):
+        if rev:
+            Xr = _buf(ws, f"Xrev{k}", X.shape, X.dtype)
+            np.copyto(Xr, X[::-1])
+        Xs.append(Xr if rev else X)
+    A = _buf(ws, "A", (K, T, B, G4), X.dtype)
+    for k in range(K):                          # one GEMM per direction: s ⊙ W_ih x_t for all steps
+        np.matmul(Xs[k].reshape(T * B, D), Ws[k].T, out=A[k].reshape(T * B, G4))
+        A[k] += sb[k]                           #   + s ⊙ b
     M = None
     if not m.all():
-        M = _buf(ws, "M", (T, K, B, H), X.dtype)
+        M = _buf(ws, "M", (K, T, B, H), X.dtype)
         for k, rev in enumerate(reverse):
-            M[:, k] = (m[::-1] if rev else m)[:, :, None]
-    sc = _scan_forward(Zt.reshape(T, B, K, 4, H), (bias * s_).reshape(K, 4, H), M, W_hh, peep, reverse, ws)
+            M[k] = (m[::-1] if rev else m)[:, :, None]
+    sc = _scan_forward(A, M, W_hh, peep, reverse, ws)
     Y = _buf(ws, "Y", (T, B, K, H), X.dtype)
     for k, rev in enumerate(reverse):
-        np.copyto(Y[:, :, k], sc["Y"][::-1, k] if rev else sc["Y"][:, k])
-    cache = {"X": X, "scan": sc, "W_ih": W_ih}
+        np.copyto(Y[:, :, k], sc["Y"][k, ::-1] if rev else sc["Y"][k])
+    cache = {"X": X, "Xs": Xs, "scan": sc, "W_ih": W_ih}
     return Y.reshape(T, B, K * H), cache
 
 
@@ -527,40 +549,54 @@ def _multi_backward(dY, cache, need_dX: bool = True, ws=None, out=None):
     ``ws``: optional :class:`Workspace` for the temporaries and dX.  ``out``: optional dict with
     arrays ``weight_ih (K*4H, D)``, ``weight_hh (K, 4H, H)``, ``bias (K*4H,)`` the weight gradients
     are written into (the layer's gradient views: no copy)."""
-    X, sc, W_ih = cache["X"], cache["scan"], cache["W_ih"]
+    X, Xs, sc, W_ih = cache["X"], cache["Xs"], cache["scan"], cache["W_ih"]
     reverse = sc["reverse"]
     T, B, D = X.shape
-    _, _, K, _, H = sc["A"].shape
+    K, _, _, G4 = sc["A"].shape
+    H = G4 // 4
     if dY.shape != (T, B, K * H):
         raise NetworkError(f"LSTM output gradient has shape {dY.shape}; expected {(T, B, K * H)}")
     dY4 = dY.reshape(T, B, K, H)
     dt = sc["A"].dtype
-    dYs = _buf(ws, "dYs", (T, K, B, H), dt)
+    dYs = _buf(ws, "dYs", (K, T, B, H), dt)                     # to step order
     for k, rev in enumerate(reverse):
-        np.copyto(dYs[:, k], dY4[::-1, :, k] if rev else dY4[:, :, k])
+        np.copyto(dYs[k], dY4[::-1, :, k] if rev else dY4[:, :, k])
     dZ, dpeep = _scan_backward(dYs, sc, ws)
-    dZt = _buf(ws, "dZt", (T, B, K, 4, H), dt)                        # back to time order
-    for k, rev in enumerate(reverse):
-        np.copyto(dZt[:, :, k], (dZ[::-1, :, k] if rev else dZ[:, :, k]).transpose(0, 2, 1, 3))
-    # weight gradients as GEMMs after the loop, per direction: dW_hh = Σ_t δz_t h_{t-1}ᵀ, where
-    # h_{t-1} is the state the direction had before time t (for the reverse one: after t+1)
+    # weight gradients as GEMMs after the loop, per direction, all in step order (a sum over
+    # steps is a sum over times): dW_hh = Σ_t δz_t h_{t-1}ᵀ with h_{t-1} = Hs[k, s] the state
+    # the direction had before step s, dW_ih = Σ_t δz_t x_tᵀ with x_t = Xs[k][s]
     Hs = sc["Hs"]
     out = {} if out is None else out
     dW_hh = out.get("weight_hh")
     if dW_hh is None:
-        dW_hh = np.empty((K, 4 * H, H), dtype=dt)
-    h_before = _buf(ws, "h_before", (T, B, H), dt)
-    for k, rev in enumerate(reverse):
-        np.copyto(h_before, Hs[:T, k][::-1] if rev else Hs[:T, k])
-        np.matmul(dZt[:, :, k].reshape(T * B, 4 * H).T, h_before.reshape(T * B, H),
-                  out=dW_hh[k])                      # Σ_t δz_t h_{t-1}ᵀ
-    dZt = dZt.reshape(T * B, K * 4 * H)
-    dW_ih = np.matmul(dZt.T, X.reshape(T * B, D),   # dW_ih = Σ_t δz_t x_tᵀ   (GEMM after the loop)
-                      out=out.get("weight_ih"))
-    dbias = np.sum(dZt, axis=0, out=out.get("bias"))   # db = Σ_t δz_t
+        dW_hh = np.empty((K, G4, H), dtype=dt)
+    dW_ih = out.get("weight_ih")
+    if dW_ih is None:
+        dW_ih = np.empty((K * G4, D), dtype=dt)
+    dbias = out.get("bias")
+    if dbias is None:
+        dbias = np.empty(K * G4, dtype=dt)
+    for k in range(K):
+        dZk = dZ[k].reshape(T * B, G4)
+        np.matmul(dZk.T, Hs[k, :T].reshape(T * B, H), out=dW_hh[k])                    # Σ_t δz_t h_{t-1}ᵀ
+        np.matmul(dZk.T, Xs[k].reshape(T * B, D), out=dW_ih[k * G4:(k + 1) * G4])      # Σ_t δz_t x_tᵀ
+        np.sum(dZk, axis=0, out=dbias[k * G4:(k + 1) * G4])                            # Σ_t δz_t
     dX = None
-    if need_dX:                                      # δx_t = W_ihᵀ δz_t (one GEMM)
-        dX = np.matmul(dZt, W_ih, out=_buf(ws, "dX", (T * B, D), dt)).reshape(T, B, D)
+    if need_dX:                                 # δx_t = Σ_k W_ih[k]ᵀ δz_t[k], back in time order
+        dX = _buf(ws, "dX", (T, B, D), dt)
+        first = True
+        for k, rev in enumerate(reverse):
+            Wk = W_ih[k * G4:(k + 1) * G4]
+            if first and not rev:
+                np.matmul(dZ[k].reshape(T * B, G4), Wk, out=dX.reshape(T * B, D))
+            else:
+                P = np.matmul(dZ[k].reshape(T * B, G4), Wk, out=_buf(ws, "dXk", (T * B, D), dt)).reshape(T, B, D)
+                P = P[::-1] if rev else P
+                if first:
+                    np.copyto(dX, P)
+                else:
+                    dX += P
+            first = False
     return dX, dW_ih, dW_hh, dbias, dpeep
 
 
