@@ -303,7 +303,7 @@ def _gate_constants(H: int, dtype, lead: tuple = ()) -> tuple[np.ndarray, np.nda
     return s.reshape(flat), c.reshape(flat), q.reshape(flat)
 
 
-def _scan_forward(A, M, W_hh, peep, reverse, ws=None):
+def _scan_forward(A, M, W_hh, peep, reverse, ws=None, Hs=None):
     """Run the LSTM recursion (L1)-(L6) for K directions stacked, with the masking rule (L7).
 
     ``A (K, T, B, 4H)``: on entry s ⊙ (W_ih x + b) in **step** order, pre-scaled by the gate
@@ -314,7 +314,8 @@ def _scan_forward(A, M, W_hh, peep, reverse, ws=None):
     Returns the cache (step order): ``A (K, T, B, 4H)`` activated gates, ``Hs, Cs (K, T+1, B, H)``
     states (step 0 is the zero initial state), ``TC (K, T, B, H)`` tanh of the candidate cell,
     ``Ct`` the candidate cell (with peepholes or padding only), ``Y (K, T, B, H)`` outputs (zero
-    on padding).  ``ws``: optional :class:`Workspace` for all of these arrays.
+    on padding).  ``ws``: optional :class:`Workspace` for all of these arrays.  ``Hs``: optional
+    ``(K, T+1, B, H)`` array (any row stride) the states h are written into.
 
     The recurrent product s ⊙ W_hh h_{t-1} is two batched matmuls per step, one per column half
     [i f | g o]: OpenBLAS runs products of M·N·K <= 10⁶ with its small-matrix kernel, and
@@ -330,7 +331,8 @@ def _scan_forward(A, M, W_hh, peep, reverse, ws=None):
     Wt = W_hh.transpose(0, 2, 1)                              # (K, H, 4H) view
     for j in range(2):
         np.multiply(Wt[:, :, j * H2:(j + 1) * H2], S[0, 0, j * H2:(j + 1) * H2], out=Wr[j])
-    Hs = _buf(ws, "Hs", (K, T + 1, B, H), dt)
+    if Hs is None:
+        Hs = _buf(ws, "Hs", (K, T + 1, B, H), dt)
     Cs = _buf(ws, "Cs", (K, T + 1, B, H), dt)
     Hs[:, 0] = 0.0                                      # zero initial state h_0 = c_0 = 0
     Cs[:, 0] = 0.0
@@ -515,30 +517,34 @@ def _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse, ws=None):
     if W_ih.shape != (K * G4, D):
         raise NetworkError(f"LSTM expects {W_ih.shape[1]} input features, got {D}")
     m = _mask_array(mask, T, B, X.dtype)
-    s_ = _gate_constants(H, X.dtype)[0]                         # (4H,) gate pre-scale (see _scan_forward)
-    Ws = np.multiply(W_ih.reshape(K, G4, D), s_[:, None], out=_buf(ws, "Ws", (K, G4, D), X.dtype))
-    sb = np.multiply(bias.reshape(K, G4), s_, out=_buf(ws, "sb", (K, G4), X.dtype))
-    # inputs in step order: X itself, or X[::-1] copied once for a reverse direction
-    Xs = []
+    # The GEMM operands of direction k side by side, in step order: XH[k, s] = [x | 1 | h_{t-1}]
+    # (B, D+1+H): x of step s (X, or X[::-1] for a reverse direction), a column of ones for the
+    # bias, and the state before step s (the scan writes h there; row T holds the last state).
+    # The input GEMM reads [x | 1] and the weight-gradient GEMM all of it, so x is copied once,
+    # and the bias is added by the GEMM and its gradient comes out of one.
+    E = D + 1 + H
+    XH = _buf(ws, "XH", (K, T + 1, B, E), X.dtype)
     for k, rev in enumerate(reverse):
-        if rev:
-            Xr = _buf(ws, f"Xrev{k}", X.shape, X.dtype)
-            np.copyto(Xr, X[::-1])
-        Xs.append(Xr if rev else X)
+        np.copyto(XH[k, :T, :, :D], X[::-1] if rev else X)
+    XH[:, :, :, D] = 1.0
+    XH[:, T, :, :D] = 0.0
+    s_ = _gate_constants(H, X.dtype)[0]                         # (4H,) gate pre-scale (see _scan_forward)
+    Wsb = _buf(ws, "Wsb", (K, G4, D + 1), X.dtype)              # [s ⊙ W_ih | s ⊙ b]
+    np.multiply(W_ih.reshape(K, G4, D), s_[:, None], out=Wsb[:, :, :D])
+    np.multiply(bias.reshape(K, G4), s_, out=Wsb[:, :, D])
     A = _buf(ws, "A", (K, T, B, G4), X.dtype)
-    for k in range(K):                          # one GEMM per direction: s ⊙ W_ih x_t for all steps
-        np.matmul(Xs[k].reshape(T * B, D), Ws[k].T, out=A[k].reshape(T * B, G4))
-        A[k] += sb[k]                           #   + s ⊙ b
+    for k in range(K):                          # one GEMM per direction: s ⊙ (W_ih x_t + b), all steps
+        np.matmul(XH[k, :T, :, :D + 1].reshape(T * B, D + 1), Wsb[k].T, out=A[k].reshape(T * B, G4))
     M = None
     if not m.all():
         M = _buf(ws, "M", (K, T, B, H), X.dtype)
         for k, rev in enumerate(reverse):
             M[k] = (m[::-1] if rev else m)[:, :, None]
-    sc = _scan_forward(A, M, W_hh, peep, reverse, ws)
+    sc = _scan_forward(A, M, W_hh, peep, reverse, ws, Hs=XH[..., D + 1:])
     Y = _buf(ws, "Y", (T, B, K, H), X.dtype)
     for k, rev in enumerate(reverse):
         np.copyto(Y[:, :, k], sc["Y"][k, ::-1] if rev else sc["Y"][k])
-    cache = {"X": X, "Xs": Xs, "scan": sc, "W_ih": W_ih}
+    cache = {"X": X, "XH": XH, "scan": sc, "W_ih": W_ih}
     return Y.reshape(T, B, K * H), cache
 
 
@@ -549,7 +555,7 @@ def _multi_backward(dY, cache, need_dX: bool = True, ws=None, out=None):
     ``ws``: optional :class:`Workspace` for the temporaries and dX.  ``out``: optional dict with
     arrays ``weight_ih (K*4H, D)``, ``weight_hh (K, 4H, H)``, ``bias (K*4H,)`` the weight gradients
     are written into (the layer's gradient views: no copy)."""
-    X, Xs, sc, W_ih = cache["X"], cache["Xs"], cache["scan"], cache["W_ih"]
+    X, XH, sc, W_ih = cache["X"], cache["XH"], cache["scan"], cache["W_ih"]
     reverse = sc["reverse"]
     T, B, D = X.shape
     K, _, _, G4 = sc["A"].shape
@@ -562,10 +568,9 @@ def _multi_backward(dY, cache, need_dX: bool = True, ws=None, out=None):
     for k, rev in enumerate(reverse):
         np.copyto(dYs[k], dY4[::-1, :, k] if rev else dY4[:, :, k])
     dZ, dpeep = _scan_backward(dYs, sc, ws)
-    # weight gradients as GEMMs after the loop, per direction, all in step order (a sum over
-    # steps is a sum over times): dW_hh = Σ_t δz_t h_{t-1}ᵀ with h_{t-1} = Hs[k, s] the state
-    # the direction had before step s, dW_ih = Σ_t δz_t x_tᵀ with x_t = Xs[k][s]
-    Hs = sc["Hs"]
+    # weight gradients as ONE GEMM per direction after the loop, in step order (a sum over steps
+    # is a sum over times): Σ_t δz_t [x_t | 1 | h_{t-1}]ᵀ = [dW_ih | db | dW_hh] (4H, D+1+H), with
+    # the operands side by side in XH (see _multi_forward)
     out = {} if out is None else out
     dW_hh = out.get("weight_hh")
     if dW_hh is None:
@@ -576,11 +581,13 @@ def _multi_backward(dY, cache, need_dX: bool = True, ws=None, out=None):
     dbias = out.get("bias")
     if dbias is None:
         dbias = np.empty(K * G4, dtype=dt)
+    E = XH.shape[-1]
+    G = _buf(ws, "dWx", (G4, E), dt)
     for k in range(K):
-        dZk = dZ[k].reshape(T * B, G4)
-        np.matmul(dZk.T, Hs[k, :T].reshape(T * B, H), out=dW_hh[k])                    # Σ_t δz_t h_{t-1}ᵀ
-        np.matmul(dZk.T, Xs[k].reshape(T * B, D), out=dW_ih[k * G4:(k + 1) * G4])      # Σ_t δz_t x_tᵀ
-        np.sum(dZk, axis=0, out=dbias[k * G4:(k + 1) * G4])                            # Σ_t δz_t
+        np.matmul(dZ[k].reshape(T * B, G4).T, XH[k, :T].reshape(T * B, E), out=G)
+        np.copyto(dW_ih[k * G4:(k + 1) * G4], G[:, :D])           # Σ_t δz_t x_tᵀ
+        np.copyto(dbias[k * G4:(k + 1) * G4], G[:, D])             # Σ_t δz_t
+        np.copyto(dW_hh[k], G[:, D + 1:])                          # Σ_t δz_t h_{t-1}ᵀ
     dX = None
     if need_dX:                                 # δx_t = Σ_k W_ih[k]ᵀ δz_t[k], back in time order
         dX = _buf(ws, "dX", (T, B, D), dt)
