@@ -38,6 +38,9 @@ diagonal peepholes ``weight_ci, weight_cf, weight_co (H,)``.  The fused K-direct
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+
 import numpy as np
 
 from talkinghead.errors import NetworkError
@@ -168,6 +171,36 @@ class Workspace:
 def _buf(ws: Workspace | None, name: str, shape: tuple, dtype) -> np.ndarray:
     """``ws.get(name, shape, dtype)``, or a fresh ``np.empty`` when there is no work space."""
     return np.empty(shape, dtype=dtype) if ws is None else ws.get(name, shape, dtype)
+
+
+_OPENBLAS_FNS = None   # [(get, set)] ctypes functions of the loaded OpenBLAS libraries, found once
+
+
+@contextlib.contextmanager
+def _one_blas_thread():
+    """Run the block with OpenBLAS limited to one thread, for the time loops: their products are
+    tiny (16 x 128 x 256), and with 2 threads OpenBLAS makes them ~30 % slower (hand-off to its
+    worker) instead of faster.  The ctypes handles are looked up once, so a use costs ~2 µs
+    (:func:`talkinghead.threads.blas_threads` inspects the process's libraries every time)."""
+    global _OPENBLAS_FNS
+    if _OPENBLAS_FNS is None:
+        from talkinghead import threads
+        fns = []
+        for handle in threads._openblas_handles():
+            get, set_ = threads._blas_symbol(handle, "get"), threads._blas_symbol(handle, "set")
+            if get is not None and set_ is not None:
+                get.restype = ctypes.c_int
+                fns.append((get, set_))
+        _OPENBLAS_FNS = fns
+    before = [(set_, int(get())) for get, set_ in _OPENBLAS_FNS]
+    changed = [(set_, n) for set_, n in before if n != 1]
+    for set_, _ in changed:
+        set_(ctypes.c_int(1))
+    try:
+        yield
+    finally:
+        for set_, n in changed:
+            set_(ctypes.c_int(n))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -340,12 +373,29 @@ def _scan_forward(A, M, W_hh, peep, reverse, ws=None, Hs=None):
     Y = _buf(ws, "Ys", (K, T, B, H), dt) if M is not None else None
     Ct = _buf(ws, "Ct", (K, T, B, H), dt) if (peep is not None or M is not None) else None
     rec = _buf(ws, "rec", (K, B, G4), dt)
-    rec_lo, rec_hi = rec[..., :H2], rec[..., H2:]
     tmp = _buf(ws, "tmp", (K, B, H), dt)
     if peep is not None:   # ½ w (the pre-scale), broadcast once to (K, B, H)
         w_ci, w_cf, w_co = (np.broadcast_to(0.5 * peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
         S3, C3 = S[..., :3 * H], C[..., :3 * H]
     full = None if M is None else M.all(axis=(0, 2, 3))
+    with _one_blas_thread():
+        _forward_steps(A, Hs, Cs, TC, Ct, Y, M, full, Wr, rec, tmp, S, C,
+                       None if peep is None else (w_ci, w_cf, w_co, S3, C3))
+    if Y is None:
+        Y = Hs[:, 1:]
+    return {"A": A, "Hs": Hs, "Cs": Cs, "TC": TC, "Ct": Ct, "Y": Y, "M": M, "full": full,
+            "W_hh": W_hh, "peep": peep, "reverse": reverse}
+
+
+def _forward_steps(A, Hs, Cs, TC, Ct, Y, M, full, Wr, rec, tmp, S, C, peep):
+    """The time loop of :func:`_scan_forward` (arguments: its arrays; ``peep`` is None or the
+    tuple ``(½ w_ci, ½ w_cf, ½ w_co, S[..., :3H], C[..., :3H])``)."""
+    K, T, B, G4 = A.shape
+    H = G4 // 4
+    H2 = 2 * H
+    rec_lo, rec_hi = rec[..., :H2], rec[..., H2:]
+    if peep is not None:
+        w_ci, w_cf, w_co, S3, C3 = peep
     matmul, mul, add, tanh = np.matmul, np.multiply, np.add, np.tanh
     for s in range(T):
         a = A[:, s]                                     # (K, B, 4H): gates i, f, g, o of step s
@@ -397,10 +447,6 @@ def _scan_forward(A, M, W_hh, peep, reverse, ws=None, Hs=None):
             np.subtract(c_prev, mul(m, c_prev, tmp), c)
             mul(m, ct, tmp)
             c += tmp                                    # c_t = m c̃_t + (1 - m) c_{t-1}
-    if Y is None:
-        Y = Hs[:, 1:]
-    return {"A": A, "Hs": Hs, "Cs": Cs, "TC": TC, "Ct": Ct, "Y": Y, "M": M, "full": full,
-            "W_hh": W_hh, "peep": peep, "reverse": reverse}
 
 
 def _scan_backward(dYs, sc, ws=None):
@@ -420,7 +466,6 @@ def _scan_backward(dYs, sc, ws=None):
     H2 = 2 * H
     dt = A.dtype
     Q = _gate_constants(H, dt, (K, B))[2]                       # (K, B, 4H)
-    W_lo, W_hi = W_hh[:, :H2], W_hh[:, H2:]                     # (K, 2H, H): rows of gates i, f | g, o
     dZ = _buf(ws, "dZ", A.shape, dt)
     dh = _buf(ws, "dh", (K, B, H), dt)      # δh_t: dE/dh_t carried from step t+1 (through W_hh)
     dc = _buf(ws, "dc", (K, B, H), dt)      # δc_t: dE/dc_t carried from step t+1
@@ -430,9 +475,31 @@ def _scan_backward(dYs, sc, ws=None):
     dct = _buf(ws, "dct", (K, B, H), dt)    # δc̃_t
     dact = _buf(ws, "dact", (K, B, G4), dt)
     tmp = _buf(ws, "tmp", (K, B, H), dt)
+    w_ci = w_cf = w_co = None
     if peep is not None:
         w_ci, w_cf, w_co = (np.broadcast_to(peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
-    one = dt.type(1)                        # a numpy scalar: a Python 1 costs a conversion per call
+    with _one_blas_thread():
+        _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact, tmp,
+                        None if peep is None else (w_ci, w_cf, w_co))
+    dpeep = None
+    if peep is not None:
+        dpeep = np.empty((K, 3, H), dtype=dt)
+        dpeep[:, 0] = np.einsum("ktbh,ktbh->kh", dZ[..., :H], Cs[:, :T])      # Σ δz_i ⊙ c_{t-1}
+        dpeep[:, 1] = np.einsum("ktbh,ktbh->kh", dZ[..., H:H2], Cs[:, :T])    # Σ δz_f ⊙ c_{t-1}
+        dpeep[:, 2] = np.einsum("ktbh,ktbh->kh", dZ[..., 3 * H:], Ct)         # Σ δz_o ⊙ c̃_t
+    return dZ, dpeep
+
+
+def _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact, tmp, peep):
+    """The time loop of :func:`_scan_backward` (arguments: its arrays; ``peep`` is None or the
+    tuple ``(w_ci, w_cf, w_co)`` broadcast to (K, B, H))."""
+    K, T, B, G4 = A.shape
+    H = G4 // 4
+    H2 = 2 * H
+    W_lo, W_hi = W_hh[:, :H2], W_hh[:, H2:]                     # (K, 2H, H): rows of gates i, f | g, o
+    if peep is not None:
+        w_ci, w_cf, w_co = peep
+    one = A.dtype.type(1)          # a numpy scalar: a Python 1 costs a conversion per call
     matmul, mul, add, sub = np.matmul, np.multiply, np.add, np.subtract
     for s in range(T - 1, -1, -1):
         a = A[:, s]
@@ -492,13 +559,6 @@ def _scan_backward(dYs, sc, ws=None):
             matmul(dz[..., :H2], W_lo, dh)
         matmul(dz[..., H2:], W_hi, tmp)
         add(dh, tmp, dh)
-    dpeep = None
-    if peep is not None:
-        dpeep = np.empty((K, 3, H), dtype=dt)
-        dpeep[:, 0] = np.einsum("ktbh,ktbh->kh", dZ[..., :H], Cs[:, :T])      # Σ δz_i ⊙ c_{t-1}
-        dpeep[:, 1] = np.einsum("ktbh,ktbh->kh", dZ[..., H:H2], Cs[:, :T])    # Σ δz_f ⊙ c_{t-1}
-        dpeep[:, 2] = np.einsum("ktbh,ktbh->kh", dZ[..., 3 * H:], Ct)         # Σ δz_o ⊙ c̃_t
-    return dZ, dpeep
 
 
 def _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse, ws=None):
