@@ -449,7 +449,7 @@ def _forward_steps(A, Hs, Cs, TC, Ct, Y, M, full, Wr, rec, tmp, S, C, peep):
             c += tmp                                    # c_t = m c̃_t + (1 - m) c_{t-1}
 
 
-def _scan_backward(dYs, sc, ws=None):
+def _scan_backward(dYs, sc, ws=None, overwrite=False):
     """Back-propagation through time for :func:`_scan_forward`, equations (B1)-(B9).
 
     ``dYs (K, T, B, H)`` errors arriving at the outputs, in step order.  Returns
@@ -457,6 +457,9 @@ def _scan_backward(dYs, sc, ws=None):
     gradients ``dpeep (K, 3, H)`` or None; the weight gradients are GEMMs in
     :func:`_multi_backward`.  Nothing of the forward pass is recomputed: the gates, tanh(c̃) and
     the states come from the cache.  ``ws``: optional :class:`Workspace` for the temporaries.
+    ``overwrite=True`` writes dZ over the cached gates ``A`` (the cache is then used up): the
+    step's block is then written where it was just read, instead of into a second 20 MB array
+    (FBB-128, 16 x 150) that every step would first have to fetch from memory.
     The recurrent product (B9) is split in two halves of the 4H gate rows, as in the forward.
     """
     A, Cs, TC, Ct, M, full = sc["A"], sc["Cs"], sc["TC"], sc["Ct"], sc["M"], sc["full"]
@@ -466,7 +469,7 @@ def _scan_backward(dYs, sc, ws=None):
     H2 = 2 * H
     dt = A.dtype
     Q = _gate_constants(H, dt, (K, B))[2]                       # (K, B, 4H)
-    dZ = _buf(ws, "dZ", A.shape, dt)
+    dZ = A if overwrite else _buf(ws, "dZ", A.shape, dt)
     dh = _buf(ws, "dh", (K, B, H), dt)      # δh_t: dE/dh_t carried from step t+1 (through W_hh)
     dc = _buf(ws, "dc", (K, B, H), dt)      # δc_t: dE/dc_t carried from step t+1
     dh[...] = 0.0
@@ -474,12 +477,13 @@ def _scan_backward(dYs, sc, ws=None):
     dht = _buf(ws, "dht", (K, B, H), dt)    # δh̃_t
     dct = _buf(ws, "dct", (K, B, H), dt)    # δc̃_t
     dact = _buf(ws, "dact", (K, B, G4), dt)
+    dq = _buf(ws, "dq", (K, B, G4), dt)
     tmp = _buf(ws, "tmp", (K, B, H), dt)
     w_ci = w_cf = w_co = None
     if peep is not None:
         w_ci, w_cf, w_co = (np.broadcast_to(peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
     with _one_blas_thread():
-        _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact, tmp,
+        _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact, dq, tmp,
                         None if peep is None else (w_ci, w_cf, w_co))
     dpeep = None
     if peep is not None:
@@ -490,9 +494,10 @@ def _scan_backward(dYs, sc, ws=None):
     return dZ, dpeep
 
 
-def _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact, tmp, peep):
+def _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact, dq, tmp, peep):
     """The time loop of :func:`_scan_backward` (arguments: its arrays; ``peep`` is None or the
-    tuple ``(w_ci, w_cf, w_co)`` broadcast to (K, B, H))."""
+    tuple ``(w_ci, w_cf, w_co)`` broadcast to (K, B, H)).  ``dZ`` may be ``A`` itself: every gate
+    value of step s is read before δz of step s is written over it."""
     K, T, B, G4 = A.shape
     H = G4 // 4
     H2 = 2 * H
@@ -514,8 +519,8 @@ def _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact
             m = M[:, s]
             dht *= m                                    #      ... times m_t (no error on padding)
         sub(one, a, dact)                               # (B2) gate derivatives from the outputs:
-        add(a, Q, dz)                                   #      σ' = y(1-y), tanh' = (1-y)(1+y)
-        mul(dact, dz, dact)
+        add(a, Q, dq)                                   #      σ' = y(1-y), tanh' = (1-y)(1+y)
+        mul(dact, dq, dact)
         mul(tc, tc, dct)                                # (B4) δc̃ = δh̃ ⊙ o ⊙ (1 - tanh²c̃)
         sub(one, dct, dct)
         mul(dct, o, dct)
@@ -530,14 +535,6 @@ def _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact
             dz_o *= dact[..., 3 * H:]
             mul(dz_o, w_co, tmp)                        #        δc̃ += w_co ⊙ δz_o  (peephole)
             dct += tmp
-        mul(dct, g, dz_i)                               # (B5) δz_i = δc̃ ⊙ g ⊙ σ'(z_i)
-        mul(dct, c_prev, dz_f)                          # (B6) δz_f = δc̃ ⊙ c_{t-1} ⊙ σ'(z_f)
-        mul(dct, i, dz_g)                               # (B7) δz_g = δc̃ ⊙ i ⊙ tanh'(z_g)
-        if peep is None:
-            mul(dz, dact, dz)                           #      (the σ', tanh' factors of B3, B5-B7)
-        else:
-            dz3 = dz[..., :3 * H]
-            dz3 *= dact[..., :3 * H]
         if masked:                                      # (B8) δc_{t-1} = (1-m) δc_t + δc̃ ⊙ f (+ peepholes)
             mul(dc, m, tmp)
             dc -= tmp
@@ -545,8 +542,16 @@ def _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact
             dc += tmp
         else:
             mul(dct, f, dc)                             # (B8) δc_{t-1} = δc̃ ⊙ f  (m = 1)
-        if peep is not None:
-            mul(dz_i, w_ci, tmp)                        #        + w_ci ⊙ δz_i + w_cf ⊙ δz_f
+        mul(dct, c_prev, dz_f)                          # (B6) δz_f = δc̃ ⊙ c_{t-1} ⊙ σ'(z_f)
+        mul(dct, i, tmp)                                # (B7) δz_g = δc̃ ⊙ i ⊙ tanh'(z_g)
+        mul(dct, g, dz_i)                               # (B5) δz_i = δc̃ ⊙ g ⊙ σ'(z_i)
+        np.copyto(dz_g, tmp)                            #      (i and g are read before δz overwrites them)
+        if peep is None:
+            mul(dz, dact, dz)                           #      (the σ', tanh' factors of B3, B5-B7)
+        else:
+            dz3 = dz[..., :3 * H]
+            dz3 *= dact[..., :3 * H]
+            mul(dz_i, w_ci, tmp)                        # (B8) + w_ci ⊙ δz_i + w_cf ⊙ δz_f
             dc += tmp
             mul(dz_f, w_cf, tmp)
             dc += tmp
@@ -608,13 +613,14 @@ def _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse, ws=None):
     return Y.reshape(T, B, K * H), cache
 
 
-def _multi_backward(dY, cache, need_dX: bool = True, ws=None, out=None):
+def _multi_backward(dY, cache, need_dX: bool = True, ws=None, out=None, overwrite: bool = False):
     """Shared body of :func:`lstm_backward` / :func:`blstm_backward`: returns ``dX (T, B, D)`` (None
     if not ``need_dX``), ``dW_ih (K*4H, D)``, ``dW_hh (K, 4H, H)``, ``dbias (K*4H,)``, ``dpeep``.
 
     ``ws``: optional :class:`Workspace` for the temporaries and dX.  ``out``: optional dict with
     arrays ``weight_ih (K*4H, D)``, ``weight_hh (K, 4H, H)``, ``bias (K*4H,)`` the weight gradients
-    are written into (the layer's gradient views: no copy)."""
+    are written into (the layer's gradient views: no copy).  ``overwrite=True`` lets the
+    backward pass write over the cache (see :func:`_scan_backward`): it cannot be used again."""
     X, XH, sc, W_ih = cache["X"], cache["XH"], cache["scan"], cache["W_ih"]
     reverse = sc["reverse"]
     T, B, D = X.shape
@@ -627,7 +633,7 @@ def _multi_backward(dY, cache, need_dX: bool = True, ws=None, out=None):
     dYs = _buf(ws, "dYs", (K, T, B, H), dt)                     # to step order
     for k, rev in enumerate(reverse):
         np.copyto(dYs[k], dY4[::-1, :, k] if rev else dY4[:, :, k])
-    dZ, dpeep = _scan_backward(dYs, sc, ws)
+    dZ, dpeep = _scan_backward(dYs, sc, ws, overwrite)
     # weight gradients as ONE GEMM per direction after the loop, in step order (a sum over steps
     # is a sum over times): Σ_t δz_t [x_t | 1 | h_{t-1}]ᵀ = [dW_ih | db | dW_hh] (4H, D+1+H), with
     # the operands side by side in XH (see _multi_forward)

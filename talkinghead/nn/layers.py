@@ -202,9 +202,15 @@ class _LSTMBase(Layer):
         return Fn._multi_infer(X, mask, p["weight_ih"], p["weight_hh"], p["bias"], p.get("peephole"),
                                self._reverse, prepared=kept[1], ws=self._ws)
 
-    def backward(self, dY, need_dX=True):
+    def backward(self, dY, need_dX=True, consume=False):
+        """See :meth:`Layer.backward`.  ``consume=True`` lets BPTT write over the cache (faster;
+        :meth:`Network.loss_and_grad` does this): the cache is dropped, so a second backward
+        without a new forward raises."""
         g = self._g
-        dX, dW_ih, dW_hh, db, dpeep = Fn._multi_backward(dY, self._need_cache(), need_dX, ws=self._ws, out=g)
+        cache = self._need_cache()
+        if consume:
+            self._cache = None
+        dX, dW_ih, dW_hh, db, dpeep = Fn._multi_backward(dY, cache, need_dX, ws=self._ws, out=g, overwrite=consume)
         if self.peepholes:
             np.copyto(g["peephole"], dpeep)
         return dX

@@ -213,6 +213,11 @@ class Network:
         """Back-propagate ``dY = ∂E/∂Y (T, B, n_out)`` after :meth:`forward`: fills :attr:`grad`
         (overwriting it) and returns ``∂E/∂X (T, B, n_in)`` (None with ``need_input_grad=False``,
         which saves the first layer's input-gradient GEMM during training)."""
+        return self._backward(dY, need_input_grad, consume=False)
+
+    def _backward(self, dY, need_input_grad: bool, consume: bool) -> np.ndarray | None:
+        """:meth:`backward`; with ``consume=True`` the recurrent layers write their errors over
+        their caches (no second backward without a new forward; for :meth:`loss_and_grad`)."""
         if self._mask is None:
             raise NetworkError("Network.backward called before forward")
         m, full = self._mask
@@ -222,7 +227,11 @@ class Network:
         if not full:
             dY = dY * m[..., None]
         for k in range(len(self.layers) - 1, -1, -1):
-            dY = self.layers[k].backward(dY, need_dX=(k > 0 or need_input_grad))
+            layer = self.layers[k]
+            if consume and isinstance(layer, (LSTM, BLSTM)):
+                dY = layer.backward(dY, need_dX=(k > 0 or need_input_grad), consume=True)
+            else:
+                dY = layer.backward(dY, need_dX=(k > 0 or need_input_grad))
         if dY is not None and len(self.layers) > 1:
             dY = dY.copy()                  # the first layer's dX lives in its work space
         return dY
@@ -273,7 +282,7 @@ class Network:
         Yt, _ = Fn.pad_batch(ys, dtype=self.dtype, ws=self._ws, name="Y")
         Yhat = self._forward(X, mask)
         E, dY = sse_and_grad(Yhat, Yt, mask, out=self._ws.get("dY", Yhat.shape, Yhat.dtype))
-        self.backward(dY, need_input_grad=False)
+        self._backward(dY, need_input_grad=False, consume=True)
         self._drop_caches()
         return E, self.grads
 

@@ -93,3 +93,22 @@ def test_blstm_layer_backward_fills_every_gradient_and_overwrites():
     layer.forward(X, np.array([[1, 1]] * 3 + [[1, 0]] * 2))
     layer.backward(rng.standard_normal((5, 2, 4)))
     assert np.all(np.isfinite(layer.grad))
+
+
+def test_lstm_backward_consume_drops_the_cache():
+    """backward(consume=True) writes BPTT's errors over the cache, so the cache is gone: a second
+    backward without a new forward is refused instead of silently using overwritten gates."""
+    rng = np.random.default_rng(5)
+    layer = BLSTM(3, 2)
+    layer.bind()
+    layer.flat[:] = rng.standard_normal(layer.n_params) * 0.5
+    X = rng.standard_normal((4, 2, 3))
+    dY = rng.standard_normal((4, 2, 4))
+    layer.forward(X)
+    dX = layer.backward(dY)
+    g = layer.grad.copy()
+    layer.forward(X)
+    np.testing.assert_array_equal(layer.backward(dY, consume=True), dX)
+    np.testing.assert_array_equal(layer.grad, g)
+    with pytest.raises(NetworkError, match="before forward"):
+        layer.backward(dY)

@@ -95,6 +95,25 @@ def test_loss_is_half_sse_over_real_frames_and_grads_are_summed():
 
 @pytest.mark.parametrize("topology", ["B", "L", "FBB", "BLF"])
 @pytest.mark.parametrize("peepholes", [False, True])
+def test_loss_and_grad_equals_forward_then_backward(topology, peepholes):
+    """loss_and_grad lets BPTT write its errors over the gate cache (consume=True); its gradient
+    is exactly that of forward + backward, which keeps the cache, on a padded batch."""
+    rng = np.random.default_rng(11)
+    net = Network.from_topology(topology, 3, 4, 2, seed=5, dtype=np.float64, peepholes=peepholes)
+    net.flat[:] += 0.3 * rng.standard_normal(net.n_params)
+    xs, ys = _data(rng, [6, 2, 5], 3, 2)
+    E, _ = net.loss_and_grad(xs, ys)
+    g_consumed = net.grad.copy()
+    X, mask = pad_batch(xs)
+    Yt, _ = pad_batch(ys)
+    Y = net.forward(X, mask)
+    net.backward((Y - Yt) * mask[..., None])
+    np.testing.assert_array_equal(g_consumed, net.grad)
+    assert E == pytest.approx(0.5 * float(np.sum(((Y - Yt) * mask[..., None]) ** 2)), rel=1e-12)
+
+
+@pytest.mark.parametrize("topology", ["B", "L", "FBB", "BLF"])
+@pytest.mark.parametrize("peepholes", [False, True])
 def test_padded_batch_equals_each_sequence_alone(topology, peepholes):
     """The masking rule: outputs and gradients of a padded batch are those of the sequences run
     one by one (forward AND reverse directions start at each sequence's own ends)."""
