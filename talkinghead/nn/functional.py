@@ -16,11 +16,12 @@ Conventions
   padded batch, so its zero initial state stays frozen through the padding at the end of a short
   sequence and the recursion really starts at that sequence's own last frame.  A padded batch
   therefore gives exactly the outputs and gradients of each sequence run alone.
-* **Speed (cuDNN / CURRENNT style).**  The input projections of all gates of all directions of a
-  layer are one GEMM before the time loop; the directions of a BLSTM are stepped together as one
-  batched matmul over a stacked ``(K, B, H)`` state; buffers are pre-allocated and ufuncs write
-  with ``out=``; the backward pass reuses the cached activations (nothing is recomputed); the
-  weight gradients are GEMMs after the time loop.
+* **Speed (cuDNN / CURRENNT style).**  The input projections of all gates and steps of a
+  direction are one GEMM before the time loop (bias included); the directions of a BLSTM are
+  stepped together, two batched matmuls per step over a stacked ``(K, B, H)`` state; buffers are
+  pre-allocated and ufuncs write with ``out=``; the backward pass reuses the cached activations
+  (nothing is recomputed); the weight gradients are one GEMM per direction after the time loop.
+  The arrays are direction-major and in step order, so nothing is reordered around the loops.
 * **Work spaces.**  With a :class:`Workspace` (what :class:`~talkinghead.nn.network.Network` gives
   each layer) the scratch arrays survive between calls, so repeated training steps allocate
   nothing (no page faults); without one every function allocates fresh arrays.
