@@ -157,7 +157,7 @@ class Workspace:
             n *= int(d)
         buf = self._bufs.get(name)
         if buf is None or buf.dtype != dtype or buf.size < n:
-            buf = np.empty(n, dtype=dtype)
+            buf = _aligned_empty(n, dtype)
             self._bufs[name] = buf
         return buf[:n].reshape(shape)
 
@@ -167,6 +167,14 @@ class Workspace:
 
     def clear(self) -> None:
         self._bufs.clear()
+
+
+def _aligned_empty(n: int, dtype, align: int = 4096) -> np.ndarray:
+    """``np.empty(n, dtype)`` starting on an ``align``-byte (page) boundary."""
+    dtype = np.dtype(dtype)
+    raw = np.empty(n * dtype.itemsize + align, dtype=np.uint8)
+    start = (-raw.__array_interface__["data"][0]) % align
+    return raw[start:start + n * dtype.itemsize].view(dtype)
 
 
 def _buf(ws: Workspace | None, name: str, shape: tuple, dtype) -> np.ndarray:
