@@ -16,11 +16,12 @@ Conventions
   padded batch, so its zero initial state stays frozen through the padding at the end of a short
   sequence and the recursion really starts at that sequence's own last frame.  A padded batch
   therefore gives exactly the outputs and gradients of each sequence run alone.
-* **Speed (cuDNN / CURRENNT style).**  The input projections of all gates of all directions of a
-  layer are one GEMM before the time loop; the directions of a BLSTM are stepped together as one
-  batched matmul over a stacked ``(K, B, H)`` state; buffers are pre-allocated and ufuncs write
-  with ``out=``; the backward pass reuses the cached activations (nothing is recomputed); the
-  weight gradients are GEMMs after the time loop.
+* **Speed (cuDNN / CURRENNT style).**  The input projections of all gates and steps of a
+  direction are one GEMM before the time loop (bias included); the directions of a BLSTM are
+  stepped together, two batched matmuls per step over a stacked ``(K, B, H)`` state; buffers are
+  pre-allocated and ufuncs write with ``out=``; the backward pass reuses the cached activations
+  (nothing is recomputed); the weight gradients are one GEMM per direction after the time loop.
+  The arrays are direction-major and in step order, so nothing is reordered around the loops.
 * **Work spaces.**  With a :class:`Workspace` (what :class:`~talkinghead.nn.network.Network` gives
   each layer) the scratch arrays survive between calls, so repeated training steps allocate
   nothing (no page faults); without one every function allocates fresh arrays.
@@ -37,6 +38,9 @@ diagonal peepholes ``weight_ci, weight_cf, weight_co (H,)``.  The fused K-direct
 """
 
 from __future__ import annotations
+
+import contextlib
+import ctypes
 
 import numpy as np
 
@@ -153,7 +157,7 @@ class Workspace:
             n *= int(d)
         buf = self._bufs.get(name)
         if buf is None or buf.dtype != dtype or buf.size < n:
-            buf = np.empty(n, dtype=dtype)
+            buf = _aligned_empty(n, dtype)
             self._bufs[name] = buf
         return buf[:n].reshape(shape)
 
@@ -165,9 +169,47 @@ class Workspace:
         self._bufs.clear()
 
 
+def _aligned_empty(n: int, dtype, align: int = 4096) -> np.ndarray:
+    """``np.empty(n, dtype)`` starting on an ``align``-byte (page) boundary."""
+    dtype = np.dtype(dtype)
+    raw = np.empty(n * dtype.itemsize + align, dtype=np.uint8)
+    start = (-raw.__array_interface__["data"][0]) % align
+    return raw[start:start + n * dtype.itemsize].view(dtype)
+
+
 def _buf(ws: Workspace | None, name: str, shape: tuple, dtype) -> np.ndarray:
     """``ws.get(name, shape, dtype)``, or a fresh ``np.empty`` when there is no work space."""
     return np.empty(shape, dtype=dtype) if ws is None else ws.get(name, shape, dtype)
+
+
+_OPENBLAS_FNS = None   # [(get, set)] ctypes functions of the loaded OpenBLAS libraries, found once
+
+
+@contextlib.contextmanager
+def _one_blas_thread():
+    """Run the block with OpenBLAS limited to one thread, for the time loops: their products are
+    tiny (16 x 128 x 256), and with 2 threads OpenBLAS makes them ~30 % slower (hand-off to its
+    worker) instead of faster.  The ctypes handles are looked up once, so a use costs ~2 µs
+    (:func:`talkinghead.threads.blas_threads` inspects the process's libraries every time)."""
+    global _OPENBLAS_FNS
+    if _OPENBLAS_FNS is None:
+        from talkinghead import threads
+        fns = []
+        for handle in threads._openblas_handles():
+            get, set_ = threads._blas_symbol(handle, "get"), threads._blas_symbol(handle, "set")
+            if get is not None and set_ is not None:
+                get.restype = ctypes.c_int
+                fns.append((get, set_))
+        _OPENBLAS_FNS = fns
+    before = [(set_, int(get())) for get, set_ in _OPENBLAS_FNS]
+    changed = [(set_, n) for set_, n in before if n != 1]
+    for set_, _ in changed:
+        set_(ctypes.c_int(1))
+    try:
+        yield
+    finally:
+        for set_, n in changed:
+            set_(ctypes.c_int(n))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -276,215 +318,261 @@ def dense_backward(dY: np.ndarray, cache: tuple, out: dict | None = None,
 # ---------------------------------------------------------------------------------------------
 # LSTM: the time loop over K stacked directions (K = 1: LSTM, K = 2: BLSTM)
 #
-# Layout inside the loop (chosen for speed, invisible outside): step-major and gate-major, so the
-# working arrays of one step are contiguous — gates A[s] (4, K, B, H) with gate j = A[s, j],
-# states Hs[s], Cs[s] (K, B, H).  Step s of direction k is time s (forward) or T-1-s (reverse).
+# Layout inside the loop (chosen for speed, invisible outside): direction-major and in STEP
+# order, so that every big array is K contiguous blocks and the GEMMs before and after the loop
+# read and write them in place: gates A (K, T, B, 4H) with gate j in columns jH:(j+1)H (torch
+# order i, f, g, o), states Hs, Cs (K, T+1, B, H).  Step s of direction k is time s (forward) or
+# T-1-s (reverse); the reverse direction's input X[::-1] is copied once so that its input GEMM,
+# and its weight-gradient GEMMs after the loop, need no reordering of the (.., 4H) arrays.  The
+# working arrays of one step are the (K, B, ·) views A[:, s], Hs[:, s], ...
 # ---------------------------------------------------------------------------------------------
 
 
 def _gate_constants(H: int, dtype, lead: tuple = ()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Constants for activating all four gates with ONE tanh call, shape ``(4,) + lead + (H,)``:
-    σ(a) = ½ tanh(½ a) + ½ for i, f, o and tanh(a) for g, so y = tanh(s ⊙ a) ⊙ s + c with
-    s = (½, ½, 1, ½) and c = (½, ½, 0, ½) per gate.  q = (0, 0, 1, 0) gives the derivative in the
-    output y as (1 - y)(y + q): y(1-y) for the sigmoids, (1-y)(1+y) = 1-y² for tanh."""
-    shape = (4,) + tuple(lead) + (H,)
+    """Constants for activating all four gates with ONE tanh call, shape ``lead + (4H,)`` (gate j
+    in columns jH:(j+1)H): σ(a) = ½ tanh(½ a) + ½ for i, f, o and tanh(a) for g, so
+    y = tanh(s ⊙ a) ⊙ s + c with s = (½, ½, 1, ½) and c = (½, ½, 0, ½) per gate.  q = (0, 0, 1, 0)
+    gives the derivative in the output y as (1 - y)(y + q): y(1-y) for the sigmoids,
+    (1-y)(1+y) = 1-y² for tanh."""
+    shape = tuple(lead) + (4, H)
     s = np.full(shape, 0.5, dtype=dtype)
-    s[2] = 1.0
+    s[..., 2, :] = 1.0
     c = np.full(shape, 0.5, dtype=dtype)
-    c[2] = 0.0
+    c[..., 2, :] = 0.0
     q = np.zeros(shape, dtype=dtype)
-    q[2] = 1.0
-    return s, c, q
+    q[..., 2, :] = 1.0
+    flat = tuple(lead) + (4 * H,)
+    return s.reshape(flat), c.reshape(flat), q.reshape(flat)
 
 
-def _scan_forward(Zt, bias, M, W_hh, peep, reverse, ws=None):
+def _scan_forward(A, M, W_hh, peep, reverse, ws=None, Hs=None):
     """Run the LSTM recursion (L1)-(L6) for K directions stacked, with the masking rule (L7).
 
-    ``Zt (T, B, K, 4, H)``: input projections s ⊙ W_ih x_t in **time** order and ``bias (K, 4, H)``
-    = s ⊙ b, pre-scaled by the gate constants ``s`` of :func:`_gate_constants` (½ on i, f, o) so
-    that one tanh activates all four gates.  ``M (T, K, B, H)`` 0/1 mask in step order, or None
-    when nothing is padded.  ``W_hh (K, 4H, H)`` and ``peep (K, 3, H)`` or None, unscaled.
+    ``A (K, T, B, 4H)``: on entry s ⊙ (W_ih x + b) in **step** order, pre-scaled by the gate
+    constants ``s`` of :func:`_gate_constants` (½ on i, f, o) so that one tanh activates all four
+    gates; overwritten in place by the activated gates.  ``M (K, T, B, H)`` 0/1 mask in step order,
+    or None when nothing is padded.  ``W_hh (K, 4H, H)`` and ``peep (K, 3, H)`` or None, unscaled.
 
-    Returns the cache (step order): ``A (T, 4, K, B, H)`` activated gates, ``Hs, Cs (T+1, K, B, H)``
-    states (step 0 is the zero initial state), ``TC (T, K, B, H)`` tanh of the candidate cell,
-    ``Ct`` the candidate cell (with peepholes or padding only), ``Y (T, K, B, H)`` outputs (zero
-    on padding).  ``ws``: optional :class:`Workspace` for all of these arrays.
+    Returns the cache (step order): ``A (K, T, B, 4H)`` activated gates, ``Hs, Cs (K, T+1, B, H)``
+    states (step 0 is the zero initial state), ``TC (K, T, B, H)`` tanh of the candidate cell,
+    ``Ct`` the candidate cell (with peepholes or padding only), ``Y (K, T, B, H)`` outputs (zero
+    on padding).  ``ws``: optional :class:`Workspace` for all of these arrays.  ``Hs``: optional
+    ``(K, T+1, B, H)`` array (any row stride) the states h are written into.
+
+    The recurrent product s ⊙ W_hh h_{t-1} is two batched matmuls per step, one per column half
+    [i f | g o]: OpenBLAS runs products of M·N·K <= 10⁶ with its small-matrix kernel, and
+    (16, 128) @ (128, 256) twice is ~1.4x faster than (16, 128) @ (128, 512) once (no packing).
     """
-    T, B, K, _, H = Zt.shape
-    dt = Zt.dtype
-    S, C, _ = _gate_constants(H, dt, (K, B))
-    # s ⊙ (W_ih x_t + b) in step order, gate-major: the bias is added by the reordering pass
-    A = _buf(ws, "A", (T, 4, K, B, H), dt)
-    for k, rev in enumerate(reverse):
-        Zk = Zt[::-1, :, k] if rev else Zt[:, :, k]                 # (T, B, 4, H) in step order
-        np.add(Zk.transpose(0, 2, 1, 3), bias[k][None, :, None, :], out=A[:, :, k])
-    # recurrent weights per gate, scaled and transposed: Wg[j, k] = (s_j W_hh[k, gate j])ᵀ (H, H)
-    Wg = np.multiply(W_hh.reshape(K, 4, H, H).transpose(1, 0, 3, 2), S[:, :, :1, :1],
-                     out=_buf(ws, "Wg", (4, K, H, H), dt))
-    Hs = _buf(ws, "Hs", (T + 1, K, B, H), dt)
-    Cs = _buf(ws, "Cs", (T + 1, K, B, H), dt)
-    Hs[0] = 0.0                                         # zero initial state h_0 = c_0 = 0
-    Cs[0] = 0.0
-    TC = _buf(ws, "TC", (T, K, B, H), dt)
-    Y = _buf(ws, "Ys", (T, K, B, H), dt) if M is not None else None
-    Ct = _buf(ws, "Ct", (T, K, B, H), dt) if (peep is not None or M is not None) else None
-    rec = _buf(ws, "rec", (4, K, B, H), dt)
-    h4 = _buf(ws, "h4", (4, K, B, H), dt)   # h_{t-1} once per gate: numpy's matmul runs a broadcast
-    tmp = _buf(ws, "tmp", (K, B, H), dt)    # (stride-0) operand without BLAS, ~1.5x slower
+    K, T, B, G4 = A.shape
+    H = G4 // 4
+    H2 = 2 * H
+    dt = A.dtype
+    S, C, _ = _gate_constants(H, dt, (K, B))                 # (K, B, 4H)
+    # recurrent weights, scaled and transposed, per column half: Wr[j, k] = (s ⊙ W_hh[k])ᵀ[:, half j]
+    Wr = _buf(ws, "Wr", (2, K, H, H2), dt)
+    Wt = W_hh.transpose(0, 2, 1)                              # (K, H, 4H) view
+    for j in range(2):
+        np.multiply(Wt[:, :, j * H2:(j + 1) * H2], S[0, 0, j * H2:(j + 1) * H2], out=Wr[j])
+    if Hs is None:
+        Hs = _buf(ws, "Hs", (K, T + 1, B, H), dt)
+    Cs = _buf(ws, "Cs", (K, T + 1, B, H), dt)
+    Hs[:, 0] = 0.0                                      # zero initial state h_0 = c_0 = 0
+    Cs[:, 0] = 0.0
+    TC = _buf(ws, "TC", (K, T, B, H), dt)
+    Y = _buf(ws, "Ys", (K, T, B, H), dt) if M is not None else None
+    Ct = _buf(ws, "Ct", (K, T, B, H), dt) if (peep is not None or M is not None) else None
+    rec = _buf(ws, "rec", (K, B, G4), dt)
+    tmp = _buf(ws, "tmp", (K, B, H), dt)
     if peep is not None:   # ½ w (the pre-scale), broadcast once to (K, B, H)
         w_ci, w_cf, w_co = (np.broadcast_to(0.5 * peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
-    full = None if M is None else M.reshape(T, -1).all(axis=1)
-    half = dt.type(0.5)
-    for s in range(T):
-        a = A[s]                                        # (4, K, B, H): gates i, f, g, o of step s
-        h_prev, c_prev = Hs[s], Cs[s]
-        np.copyto(h4, h_prev)
-        np.matmul(h4, Wg, rec)                          # s ⊙ W_hh h_{t-1}  (all gates, both directions)
-        a += rec                                        # s ⊙ z,  z = W_ih x_t + b + W_hh h_{t-1}
-        i, f, g, o = a[0], a[1], a[2], a[3]             # (unpacking by iteration is slower)
-        if_ = a[:2]
-        if peep is None:
-            np.tanh(a, a)                               # (L1)-(L4): i, f, o = σ(z) = ½ tanh(½ z) + ½,
-            np.multiply(if_, half, if_)                 #            g = tanh(z)
-            np.add(if_, half, if_)
-            np.multiply(o, half, o)
-            np.add(o, half, o)
-        else:
-            np.multiply(w_ci, c_prev, tmp)              # (L1) peephole: z_i += w_ci ⊙ c_{t-1}
-            i += tmp
-            np.multiply(w_cf, c_prev, tmp)              # (L2) peephole: z_f += w_cf ⊙ c_{t-1}
-            f += tmp
-            a3 = a[:3]
-            np.tanh(a3, a3)                             # i, f = σ(z), g = tanh(z)
-            a3 *= S[:3]
-            a3 += C[:3]
-        ct = Cs[s + 1] if Ct is None else Ct[s]
-        np.multiply(f, c_prev, ct)                      # (L5) c̃_t = f ⊙ c_{t-1}
-        np.multiply(i, g, tmp)
-        ct += tmp                                       #            + i ⊙ g
-        if peep is not None:
-            np.multiply(w_co, ct, tmp)                  # (L4) peephole: z_o += w_co ⊙ c̃_t
-            o += tmp
-            np.tanh(o, o)                               # o = σ(z_o) = ½ tanh(½ z_o) + ½
-            o *= 0.5
-            o += 0.5
-        tc = TC[s]
-        np.tanh(ct, tc)
-        if M is None or full[s]:
-            h = Hs[s + 1]
-            np.multiply(o, tc, h)                       # (L6) h_t = o ⊙ tanh(c̃_t)
-            if Ct is not None:
-                np.copyto(Cs[s + 1], ct)
-            if Y is not None:
-                np.copyto(Y[s], h)
-        else:                                           # (L7) masking: frozen state, zero output
-            m = M[s]                                    # (K, B, H)
-            y = Y[s]
-            np.multiply(o, tc, y)
-            y *= m                                      # y_t = m h̃_t
-            h, c = Hs[s + 1], Cs[s + 1]
-            np.subtract(h_prev, np.multiply(m, h_prev, tmp), h)
-            h += y                                      # h_t = m h̃_t + (1 - m) h_{t-1}
-            np.subtract(c_prev, np.multiply(m, c_prev, tmp), c)
-            np.multiply(m, ct, tmp)
-            c += tmp                                    # c_t = m c̃_t + (1 - m) c_{t-1}
+        S3, C3 = S[..., :3 * H], C[..., :3 * H]
+    full = None if M is None else M.all(axis=(0, 2, 3))
+    with _one_blas_thread():
+        _forward_steps(A, Hs, Cs, TC, Ct, Y, M, full, Wr, rec, tmp, S, C,
+                       None if peep is None else (w_ci, w_cf, w_co, S3, C3))
     if Y is None:
-        Y = Hs[1:]
+        Y = Hs[:, 1:]
     return {"A": A, "Hs": Hs, "Cs": Cs, "TC": TC, "Ct": Ct, "Y": Y, "M": M, "full": full,
             "W_hh": W_hh, "peep": peep, "reverse": reverse}
 
 
-def _scan_backward(dYs, sc, ws=None):
+def _forward_steps(A, Hs, Cs, TC, Ct, Y, M, full, Wr, rec, tmp, S, C, peep):
+    """The time loop of :func:`_scan_forward` (arguments: its arrays; ``peep`` is None or the
+    tuple ``(½ w_ci, ½ w_cf, ½ w_co, S[..., :3H], C[..., :3H])``)."""
+    K, T, B, G4 = A.shape
+    H = G4 // 4
+    H2 = 2 * H
+    rec_lo, rec_hi = rec[..., :H2], rec[..., H2:]
+    if peep is not None:
+        w_ci, w_cf, w_co, S3, C3 = peep
+    matmul, mul, add, tanh = np.matmul, np.multiply, np.add, np.tanh
+    for s in range(T):
+        a = A[:, s]                                     # (K, B, 4H): gates i, f, g, o of step s
+        h_prev, c_prev = Hs[:, s], Cs[:, s]
+        matmul(h_prev, Wr[0], rec_lo)                   # s ⊙ W_hh h_{t-1}  (both directions)
+        matmul(h_prev, Wr[1], rec_hi)
+        add(a, rec, a)                                  # s ⊙ z,  z = W_ih x_t + b + W_hh h_{t-1}
+        i, f, g, o = a[..., :H], a[..., H:H2], a[..., H2:3 * H], a[..., 3 * H:]
+        if peep is None:
+            tanh(a, a)                                  # (L1)-(L4): i, f, o = σ(z) = ½ tanh(½ z) + ½,
+            mul(a, S, a)                                #            g = tanh(z)
+            add(a, C, a)
+        else:
+            mul(w_ci, c_prev, tmp)                      # (L1) peephole: z_i += w_ci ⊙ c_{t-1}
+            add(i, tmp, i)
+            mul(w_cf, c_prev, tmp)                      # (L2) peephole: z_f += w_cf ⊙ c_{t-1}
+            add(f, tmp, f)
+            a3 = a[..., :3 * H]
+            tanh(a3, a3)                                # i, f = σ(z), g = tanh(z)
+            mul(a3, S3, a3)
+            add(a3, C3, a3)
+        ct = Cs[:, s + 1] if Ct is None else Ct[:, s]
+        mul(f, c_prev, ct)                              # (L5) c̃_t = f ⊙ c_{t-1}
+        mul(i, g, tmp)
+        add(ct, tmp, ct)                                #            + i ⊙ g
+        if peep is not None:
+            mul(w_co, ct, tmp)                          # (L4) peephole: z_o += w_co ⊙ c̃_t
+            add(o, tmp, o)
+            tanh(o, o)                                  # o = σ(z_o) = ½ tanh(½ z_o) + ½
+            o *= 0.5
+            o += 0.5
+        tc = TC[:, s]
+        tanh(ct, tc)
+        if M is None or full[s]:
+            h = Hs[:, s + 1]
+            mul(o, tc, h)                               # (L6) h_t = o ⊙ tanh(c̃_t)
+            if Ct is not None:
+                np.copyto(Cs[:, s + 1], ct)
+            if Y is not None:
+                np.copyto(Y[:, s], h)
+        else:                                           # (L7) masking: frozen state, zero output
+            m = M[:, s]                                 # (K, B, H)
+            y = Y[:, s]
+            mul(o, tc, y)
+            y *= m                                      # y_t = m h̃_t
+            h, c = Hs[:, s + 1], Cs[:, s + 1]
+            np.subtract(h_prev, mul(m, h_prev, tmp), h)
+            h += y                                      # h_t = m h̃_t + (1 - m) h_{t-1}
+            np.subtract(c_prev, mul(m, c_prev, tmp), c)
+            mul(m, ct, tmp)
+            c += tmp                                    # c_t = m c̃_t + (1 - m) c_{t-1}
+
+
+def _scan_backward(dYs, sc, ws=None, overwrite=False):
     """Back-propagation through time for :func:`_scan_forward`, equations (B1)-(B9).
 
-    ``dYs (T, K, B, H)`` errors arriving at the outputs, in step order.  Returns
-    ``dZ (T, 4, K, B, H)`` (errors at the gate pre-activations, step order) and the peephole
+    ``dYs (K, T, B, H)`` errors arriving at the outputs, in step order.  Returns
+    ``dZ (K, T, B, 4H)`` (errors at the gate pre-activations, step order) and the peephole
     gradients ``dpeep (K, 3, H)`` or None; the weight gradients are GEMMs in
     :func:`_multi_backward`.  Nothing of the forward pass is recomputed: the gates, tanh(c̃) and
     the states come from the cache.  ``ws``: optional :class:`Workspace` for the temporaries.
+    ``overwrite=True`` writes dZ over the cached gates ``A`` (the cache is then used up): the
+    step's block is then written where it was just read, instead of into a second 20 MB array
+    (FBB-128, 16 x 150) that every step would first have to fetch from memory.
+    The recurrent product (B9) is split in two halves of the 4H gate rows, as in the forward.
     """
     A, Cs, TC, Ct, M, full = sc["A"], sc["Cs"], sc["TC"], sc["Ct"], sc["M"], sc["full"]
     W_hh, peep = sc["W_hh"], sc["peep"]
-    T, _, K, B, H = A.shape
+    K, T, B, G4 = A.shape
+    H = G4 // 4
+    H2 = 2 * H
     dt = A.dtype
-    Q = _gate_constants(H, dt, (K, B))[2]
-    Wb = _buf(ws, "Wb", (4, K, H, H), dt)                       # Wb[j, k] = W_hh[k, gate j]
-    np.copyto(Wb, W_hh.reshape(K, 4, H, H).transpose(1, 0, 2, 3))
-    dZ = _buf(ws, "dZ", A.shape, dt)
+    Q = _gate_constants(H, dt, (K, B))[2]                       # (K, B, 4H)
+    dZ = A if overwrite else _buf(ws, "dZ", A.shape, dt)
     dh = _buf(ws, "dh", (K, B, H), dt)      # δh_t: dE/dh_t carried from step t+1 (through W_hh)
     dc = _buf(ws, "dc", (K, B, H), dt)      # δc_t: dE/dc_t carried from step t+1
     dh[...] = 0.0
     dc[...] = 0.0
     dht = _buf(ws, "dht", (K, B, H), dt)    # δh̃_t
     dct = _buf(ws, "dct", (K, B, H), dt)    # δc̃_t
-    dact = _buf(ws, "dact", A.shape[1:], dt)
-    rec = _buf(ws, "rec", A.shape[1:], dt)
+    dact = _buf(ws, "dact", (K, B, G4), dt)
+    dq = _buf(ws, "dq", (K, B, G4), dt)
     tmp = _buf(ws, "tmp", (K, B, H), dt)
+    w_ci = w_cf = w_co = None
     if peep is not None:
         w_ci, w_cf, w_co = (np.broadcast_to(peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
-    one = dt.type(1)                        # a numpy scalar: a Python 1 costs a conversion per call
-    for s in range(T - 1, -1, -1):
-        a = A[s]
-        i, f, g, o = a[0], a[1], a[2], a[3]             # (unpacking by iteration is slower)
-        tc = TC[s]
-        c_prev = Cs[s]
-        dz = dZ[s]
-        dz_i, dz_f, dz_g, dz_o = dz[0], dz[1], dz[2], dz[3]
-        masked = M is not None and not full[s]
-        np.add(dYs[s], dh, dht)                         # (B1) δh̃_t = δy_t + δh_t
-        if masked:
-            m = M[s]
-            dht *= m                                    #      ... times m_t (no error on padding)
-        np.subtract(one, a, dact)                       # (B2) gate derivatives from the outputs:
-        np.add(a, Q, dz)                                #      σ' = y(1-y), tanh' = (1-y)(1+y)
-        dact *= dz
-        np.multiply(tc, tc, dct)                        # (B4) δc̃ = δh̃ ⊙ o ⊙ (1 - tanh²c̃)
-        np.subtract(one, dct, dct)
-        dct *= o
-        dct *= dht
-        if masked:
-            np.multiply(dc, m, tmp)                     #        + m δc_t
-            dct += tmp
-        else:
-            dct += dc                                   #        + m δc_t  (m = 1)
-        np.multiply(dht, tc, dz_o)                      # (B3) δz_o = δh̃ ⊙ tanh(c̃) ⊙ σ'(z_o)
-        if peep is not None:
-            dz_o *= dact[3]
-            np.multiply(dz_o, w_co, tmp)                #        δc̃ += w_co ⊙ δz_o  (peephole)
-            dct += tmp
-        np.multiply(dct, g, dz_i)                       # (B5) δz_i = δc̃ ⊙ g ⊙ σ'(z_i)
-        np.multiply(dct, c_prev, dz_f)                  # (B6) δz_f = δc̃ ⊙ c_{t-1} ⊙ σ'(z_f)
-        np.multiply(dct, i, dz_g)                       # (B7) δz_g = δc̃ ⊙ i ⊙ tanh'(z_g)
-        if peep is None:
-            dz *= dact                                  #      (the σ', tanh' factors of B3, B5-B7)
-        else:
-            dz[:3] *= dact[:3]
-        if masked:                                      # (B8) δc_{t-1} = (1-m) δc_t + δc̃ ⊙ f (+ peepholes)
-            np.multiply(dc, m, tmp)
-            dc -= tmp
-            np.multiply(dct, f, tmp)
-            dc += tmp
-        else:
-            np.multiply(dct, f, dc)                     # (B8) δc_{t-1} = δc̃ ⊙ f  (m = 1)
-        if peep is not None:
-            np.multiply(dz_i, w_ci, tmp)                #        + w_ci ⊙ δz_i + w_cf ⊙ δz_f
-            dc += tmp
-            np.multiply(dz_f, w_cf, tmp)
-            dc += tmp
-        np.matmul(dz, Wb, rec)                          # (B9) δh_{t-1} = (1-m) δh_t + Σ_gates W_hhᵀ δz
-        if masked:
-            np.multiply(dh, m, tmp)
-            dh -= tmp
-            dh += np.add.reduce(rec, axis=0, out=tmp)
-        else:
-            np.add.reduce(rec, axis=0, out=dh)          #      (m = 1)
+    with _one_blas_thread():
+        _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact, dq, tmp,
+                        None if peep is None else (w_ci, w_cf, w_co))
     dpeep = None
     if peep is not None:
         dpeep = np.empty((K, 3, H), dtype=dt)
-        dpeep[:, 0] = np.einsum("tkbh,tkbh->kh", dZ[:, 0], Cs[:T])     # Σ δz_i ⊙ c_{t-1}
-        dpeep[:, 1] = np.einsum("tkbh,tkbh->kh", dZ[:, 1], Cs[:T])     # Σ δz_f ⊙ c_{t-1}
-        dpeep[:, 2] = np.einsum("tkbh,tkbh->kh", dZ[:, 3], Ct)         # Σ δz_o ⊙ c̃_t
+        dpeep[:, 0] = np.einsum("ktbh,ktbh->kh", dZ[..., :H], Cs[:, :T])      # Σ δz_i ⊙ c_{t-1}
+        dpeep[:, 1] = np.einsum("ktbh,ktbh->kh", dZ[..., H:H2], Cs[:, :T])    # Σ δz_f ⊙ c_{t-1}
+        dpeep[:, 2] = np.einsum("ktbh,ktbh->kh", dZ[..., 3 * H:], Ct)         # Σ δz_o ⊙ c̃_t
     return dZ, dpeep
+
+
+def _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact, dq, tmp, peep):
+    """The time loop of :func:`_scan_backward` (arguments: its arrays; ``peep`` is None or the
+    tuple ``(w_ci, w_cf, w_co)`` broadcast to (K, B, H)).  ``dZ`` may be ``A`` itself: every gate
+    value of step s is read before δz of step s is written over it."""
+    K, T, B, G4 = A.shape
+    H = G4 // 4
+    H2 = 2 * H
+    W_lo, W_hi = W_hh[:, :H2], W_hh[:, H2:]                     # (K, 2H, H): rows of gates i, f | g, o
+    if peep is not None:
+        w_ci, w_cf, w_co = peep
+    one = A.dtype.type(1)          # a numpy scalar: a Python 1 costs a conversion per call
+    matmul, mul, add, sub = np.matmul, np.multiply, np.add, np.subtract
+    for s in range(T - 1, -1, -1):
+        a = A[:, s]
+        i, f, g, o = a[..., :H], a[..., H:H2], a[..., H2:3 * H], a[..., 3 * H:]
+        tc = TC[:, s]
+        c_prev = Cs[:, s]
+        dz = dZ[:, s]
+        dz_i, dz_f, dz_g, dz_o = dz[..., :H], dz[..., H:H2], dz[..., H2:3 * H], dz[..., 3 * H:]
+        masked = M is not None and not full[s]
+        add(dYs[:, s], dh, dht)                         # (B1) δh̃_t = δy_t + δh_t
+        if masked:
+            m = M[:, s]
+            dht *= m                                    #      ... times m_t (no error on padding)
+        sub(one, a, dact)                               # (B2) gate derivatives from the outputs:
+        add(a, Q, dq)                                   #      σ' = y(1-y), tanh' = (1-y)(1+y)
+        mul(dact, dq, dact)
+        mul(tc, tc, dct)                                # (B4) δc̃ = δh̃ ⊙ o ⊙ (1 - tanh²c̃)
+        sub(one, dct, dct)
+        mul(dct, o, dct)
+        mul(dct, dht, dct)
+        if masked:
+            mul(dc, m, tmp)                             #        + m δc_t
+            add(dct, tmp, dct)
+        else:
+            add(dct, dc, dct)                           #        + m δc_t  (m = 1)
+        mul(dht, tc, dz_o)                              # (B3) δz_o = δh̃ ⊙ tanh(c̃) ⊙ σ'(z_o)
+        if peep is not None:
+            dz_o *= dact[..., 3 * H:]
+            mul(dz_o, w_co, tmp)                        #        δc̃ += w_co ⊙ δz_o  (peephole)
+            dct += tmp
+        if masked:                                      # (B8) δc_{t-1} = (1-m) δc_t + δc̃ ⊙ f (+ peepholes)
+            mul(dc, m, tmp)
+            dc -= tmp
+            mul(dct, f, tmp)
+            dc += tmp
+        else:
+            mul(dct, f, dc)                             # (B8) δc_{t-1} = δc̃ ⊙ f  (m = 1)
+        mul(dct, c_prev, dz_f)                          # (B6) δz_f = δc̃ ⊙ c_{t-1} ⊙ σ'(z_f)
+        mul(dct, i, tmp)                                # (B7) δz_g = δc̃ ⊙ i ⊙ tanh'(z_g)
+        mul(dct, g, dz_i)                               # (B5) δz_i = δc̃ ⊙ g ⊙ σ'(z_i)
+        np.copyto(dz_g, tmp)                            #      (i and g are read before δz overwrites them)
+        if peep is None:
+            mul(dz, dact, dz)                           #      (the σ', tanh' factors of B3, B5-B7)
+        else:
+            dz3 = dz[..., :3 * H]
+            dz3 *= dact[..., :3 * H]
+            mul(dz_i, w_ci, tmp)                        # (B8) + w_ci ⊙ δz_i + w_cf ⊙ δz_f
+            dc += tmp
+            mul(dz_f, w_cf, tmp)
+            dc += tmp
+        if masked:                                      # (B9) δh_{t-1} = (1-m) δh_t + W_hhᵀ δz
+            mul(dh, m, tmp)
+            dh -= tmp
+            matmul(dz[..., :H2], W_lo, tmp)
+            dh += tmp
+        else:                                           #      (m = 1)
+            matmul(dz[..., :H2], W_lo, dh)
+        matmul(dz[..., H2:], W_hi, tmp)
+        add(dh, tmp, dh)
 
 
 def _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse, ws=None):
@@ -503,64 +591,94 @@ def _multi_forward(X, mask, W_ih, W_hh, bias, peep, reverse, ws=None):
     if W_ih.shape != (K * G4, D):
         raise NetworkError(f"LSTM expects {W_ih.shape[1]} input features, got {D}")
     m = _mask_array(mask, T, B, X.dtype)
-    s_ = np.tile(_gate_constants(H, X.dtype)[0].reshape(-1), K)    # gate pre-scale (see _scan_forward)
-    WsT = np.multiply(W_ih, s_[:, None], out=_buf(ws, "Ws", W_ih.shape, X.dtype)).T   # (D, K*4H) view
-    Zt = np.matmul(X.reshape(T * B, D), WsT,    # ONE GEMM: s ⊙ W_ih x_t for all t, gates, directions
-                   out=_buf(ws, "Zt", (T * B, K * G4), X.dtype))
+    # The GEMM operands of direction k side by side, in step order: XH[k, s] = [x | 1 | h_{t-1}]
+    # (B, D+1+H): x of step s (X, or X[::-1] for a reverse direction), a column of ones for the
+    # bias, and the state before step s (the scan writes h there; row T holds the last state).
+    # The input GEMM reads [x | 1] and the weight-gradient GEMM all of it, so x is copied once,
+    # and the bias is added by the GEMM and its gradient comes out of one.
+    E = D + 1 + H
+    XH = _buf(ws, "XH", (K, T + 1, B, E), X.dtype)
+    for k, rev in enumerate(reverse):
+        np.copyto(XH[k, :T, :, :D], X[::-1] if rev else X)
+    XH[:, :, :, D] = 1.0
+    XH[:, T, :, :D] = 0.0
+    s_ = _gate_constants(H, X.dtype)[0]                         # (4H,) gate pre-scale (see _scan_forward)
+    Wsb = _buf(ws, "Wsb", (K, G4, D + 1), X.dtype)              # [s ⊙ W_ih | s ⊙ b]
+    np.multiply(W_ih.reshape(K, G4, D), s_[:, None], out=Wsb[:, :, :D])
+    np.multiply(bias.reshape(K, G4), s_, out=Wsb[:, :, D])
+    A = _buf(ws, "A", (K, T, B, G4), X.dtype)
+    for k in range(K):                          # one GEMM per direction: s ⊙ (W_ih x_t + b), all steps
+        np.matmul(XH[k, :T, :, :D + 1].reshape(T * B, D + 1), Wsb[k].T, out=A[k].reshape(T * B, G4))
     M = None
     if not m.all():
-        M = _buf(ws, "M", (T, K, B, H), X.dtype)
+        M = _buf(ws, "M", (K, T, B, H), X.dtype)
         for k, rev in enumerate(reverse):
-            M[:, k] = (m[::-1] if rev else m)[:, :, None]
-    sc = _scan_forward(Zt.reshape(T, B, K, 4, H), (bias * s_).reshape(K, 4, H), M, W_hh, peep, reverse, ws)
+            M[k] = (m[::-1] if rev else m)[:, :, None]
+    sc = _scan_forward(A, M, W_hh, peep, reverse, ws, Hs=XH[..., D + 1:])
     Y = _buf(ws, "Y", (T, B, K, H), X.dtype)
     for k, rev in enumerate(reverse):
-        np.copyto(Y[:, :, k], sc["Y"][::-1, k] if rev else sc["Y"][:, k])
-    cache = {"X": X, "scan": sc, "W_ih": W_ih}
+        np.copyto(Y[:, :, k], sc["Y"][k, ::-1] if rev else sc["Y"][k])
+    cache = {"X": X, "XH": XH, "scan": sc, "W_ih": W_ih}
     return Y.reshape(T, B, K * H), cache
 
 
-def _multi_backward(dY, cache, need_dX: bool = True, ws=None, out=None):
+def _multi_backward(dY, cache, need_dX: bool = True, ws=None, out=None, overwrite: bool = False):
     """Shared body of :func:`lstm_backward` / :func:`blstm_backward`: returns ``dX (T, B, D)`` (None
     if not ``need_dX``), ``dW_ih (K*4H, D)``, ``dW_hh (K, 4H, H)``, ``dbias (K*4H,)``, ``dpeep``.
 
     ``ws``: optional :class:`Workspace` for the temporaries and dX.  ``out``: optional dict with
     arrays ``weight_ih (K*4H, D)``, ``weight_hh (K, 4H, H)``, ``bias (K*4H,)`` the weight gradients
-    are written into (the layer's gradient views: no copy)."""
-    X, sc, W_ih = cache["X"], cache["scan"], cache["W_ih"]
+    are written into (the layer's gradient views: no copy).  ``overwrite=True`` lets the
+    backward pass write over the cache (see :func:`_scan_backward`): it cannot be used again."""
+    X, XH, sc, W_ih = cache["X"], cache["XH"], cache["scan"], cache["W_ih"]
     reverse = sc["reverse"]
     T, B, D = X.shape
-    _, _, K, _, H = sc["A"].shape
+    K, _, _, G4 = sc["A"].shape
+    H = G4 // 4
     if dY.shape != (T, B, K * H):
         raise NetworkError(f"LSTM output gradient has shape {dY.shape}; expected {(T, B, K * H)}")
     dY4 = dY.reshape(T, B, K, H)
     dt = sc["A"].dtype
-    dYs = _buf(ws, "dYs", (T, K, B, H), dt)
+    dYs = _buf(ws, "dYs", (K, T, B, H), dt)                     # to step order
     for k, rev in enumerate(reverse):
-        np.copyto(dYs[:, k], dY4[::-1, :, k] if rev else dY4[:, :, k])
-    dZ, dpeep = _scan_backward(dYs, sc, ws)
-    dZt = _buf(ws, "dZt", (T, B, K, 4, H), dt)                        # back to time order
-    for k, rev in enumerate(reverse):
-        np.copyto(dZt[:, :, k], (dZ[::-1, :, k] if rev else dZ[:, :, k]).transpose(0, 2, 1, 3))
-    # weight gradients as GEMMs after the loop, per direction: dW_hh = Σ_t δz_t h_{t-1}ᵀ, where
-    # h_{t-1} is the state the direction had before time t (for the reverse one: after t+1)
-    Hs = sc["Hs"]
+        np.copyto(dYs[k], dY4[::-1, :, k] if rev else dY4[:, :, k])
+    dZ, dpeep = _scan_backward(dYs, sc, ws, overwrite)
+    # weight gradients as ONE GEMM per direction after the loop, in step order (a sum over steps
+    # is a sum over times): Σ_t δz_t [x_t | 1 | h_{t-1}]ᵀ = [dW_ih | db | dW_hh] (4H, D+1+H), with
+    # the operands side by side in XH (see _multi_forward)
     out = {} if out is None else out
     dW_hh = out.get("weight_hh")
     if dW_hh is None:
-        dW_hh = np.empty((K, 4 * H, H), dtype=dt)
-    h_before = _buf(ws, "h_before", (T, B, H), dt)
-    for k, rev in enumerate(reverse):
-        np.copyto(h_before, Hs[:T, k][::-1] if rev else Hs[:T, k])
-        np.matmul(dZt[:, :, k].reshape(T * B, 4 * H).T, h_before.reshape(T * B, H),
-                  out=dW_hh[k])                      # Σ_t δz_t h_{t-1}ᵀ
-    dZt = dZt.reshape(T * B, K * 4 * H)
-    dW_ih = np.matmul(dZt.T, X.reshape(T * B, D),   # dW_ih = Σ_t δz_t x_tᵀ   (GEMM after the loop)
-                      out=out.get("weight_ih"))
-    dbias = np.sum(dZt, axis=0, out=out.get("bias"))   # db = Σ_t δz_t
+        dW_hh = np.empty((K, G4, H), dtype=dt)
+    dW_ih = out.get("weight_ih")
+    if dW_ih is None:
+        dW_ih = np.empty((K * G4, D), dtype=dt)
+    dbias = out.get("bias")
+    if dbias is None:
+        dbias = np.empty(K * G4, dtype=dt)
+    E = XH.shape[-1]
+    G = _buf(ws, "dWx", (G4, E), dt)
+    for k in range(K):
+        np.matmul(dZ[k].reshape(T * B, G4).T, XH[k, :T].reshape(T * B, E), out=G)
+        np.copyto(dW_ih[k * G4:(k + 1) * G4], G[:, :D])           # Σ_t δz_t x_tᵀ
+        np.copyto(dbias[k * G4:(k + 1) * G4], G[:, D])             # Σ_t δz_t
+        np.copyto(dW_hh[k], G[:, D + 1:])                          # Σ_t δz_t h_{t-1}ᵀ
     dX = None
-    if need_dX:                                      # δx_t = W_ihᵀ δz_t (one GEMM)
-        dX = np.matmul(dZt, W_ih, out=_buf(ws, "dX", (T * B, D), dt)).reshape(T, B, D)
+    if need_dX:                                 # δx_t = Σ_k W_ih[k]ᵀ δz_t[k], back in time order
+        dX = _buf(ws, "dX", (T, B, D), dt)
+        first = True
+        for k, rev in enumerate(reverse):
+            Wk = W_ih[k * G4:(k + 1) * G4]
+            if first and not rev:
+                np.matmul(dZ[k].reshape(T * B, G4), Wk, out=dX.reshape(T * B, D))
+            else:
+                P = np.matmul(dZ[k].reshape(T * B, G4), Wk, out=_buf(ws, "dXk", (T * B, D), dt)).reshape(T, B, D)
+                P = P[::-1] if rev else P
+                if first:
+                    np.copyto(dX, P)
+                else:
+                    dX += P
+            first = False
     return dX, dW_ih, dW_hh, dbias, dpeep
 
 
