@@ -17,8 +17,6 @@ import logging
 import sys
 from typing import Iterator
 
-import cv2
-
 log = logging.getLogger(__name__)
 
 _THREADPOOLS = None     # threadpoolctl controller, False when threadpoolctl is missing
@@ -127,6 +125,8 @@ def blas_threads(n: int | None):
 def limit_threads(n: int = 1) -> Iterator[str]:
     """Limit OpenCV and BLAS to ``n`` threads for the block; yields a description of what was
     limited (for benchmark reports)."""
+    import cv2                      # here, so that the NumPy core (talkinghead.nn) never imports OpenCV
+
     old = cv2.getNumThreads()
     cv2.setNumThreads(n)
     try:

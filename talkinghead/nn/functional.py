@@ -39,12 +39,10 @@ diagonal peepholes ``weight_ci, weight_cf, weight_co (H,)``.  The fused K-direct
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
-
 import numpy as np
 
 from talkinghead.errors import NetworkError
+from talkinghead.threads import blas_threads
 
 __all__ = [
     "Workspace",
@@ -182,34 +180,11 @@ def _buf(ws: Workspace | None, name: str, shape: tuple, dtype) -> np.ndarray:
     return np.empty(shape, dtype=dtype) if ws is None else ws.get(name, shape, dtype)
 
 
-_OPENBLAS_FNS = None   # [(get, set)] ctypes functions of the loaded OpenBLAS libraries, found once
-
-
-@contextlib.contextmanager
 def _one_blas_thread():
-    """Run the block with OpenBLAS limited to one thread, for the time loops: their products are
+    """Run the block with BLAS limited to one thread, for the time loops: their products are
     tiny (16 x 128 x 256), and with 2 threads OpenBLAS makes them ~30 % slower (hand-off to its
-    worker) instead of faster.  The ctypes handles are looked up once, so a use costs ~2 µs
-    (:func:`talkinghead.threads.blas_threads` inspects the process's libraries every time)."""
-    global _OPENBLAS_FNS
-    if _OPENBLAS_FNS is None:
-        from talkinghead import threads
-        fns = []
-        for handle in threads._openblas_handles():
-            get, set_ = threads._blas_symbol(handle, "get"), threads._blas_symbol(handle, "set")
-            if get is not None and set_ is not None:
-                get.restype = ctypes.c_int
-                fns.append((get, set_))
-        _OPENBLAS_FNS = fns
-    before = [(set_, int(get())) for get, set_ in _OPENBLAS_FNS]
-    changed = [(set_, n) for set_, n in before if n != 1]
-    for set_, _ in changed:
-        set_(ctypes.c_int(1))
-    try:
-        yield
-    finally:
-        for set_, n in changed:
-            set_(ctypes.c_int(n))
+    worker) instead of faster.  A use costs ~3-20 µs (:func:`talkinghead.threads.blas_threads`)."""
+    return blas_threads(1)
 
 
 # ---------------------------------------------------------------------------------------------
