@@ -10,9 +10,7 @@ This script splits it into what every implementation must do per frame and what 
   and the bare Python loop — measured one by one, in this process.
 
 A step of our loop is the two products plus eight ufunc calls plus the loop; torch (oneDNN's
-fused RNN kernel) does the whole step in one compiled call.  Note the two products together
-cost more than twice one: alternating between the two directions' matrices (512 KB) streams
-them from cache at about half the rate of one matrix kept hot.  Run:
+fused RNN kernel) does the whole step in one compiled call.  Run:
 
     python examples/benchmarks/bench_nn_floor.py [--threads 1]
 """
