@@ -94,8 +94,12 @@ class Layer:
         work space), and nothing is cached."""
         raise NotImplementedError
 
-    def backward(self, dY: np.ndarray, need_dX: bool = True) -> np.ndarray | None:
-        """Write the parameter gradients into :attr:`grads`; return ∂E/∂X (None if not ``need_dX``)."""
+    def backward(self, dY: np.ndarray, need_dX: bool = True, consume: bool = False) -> np.ndarray | None:
+        """Write the parameter gradients into :attr:`grads`; return ∂E/∂X (None if not ``need_dX``).
+
+        ``consume=True`` allows the layer to use its forward cache up as work space (the recurrent
+        layers write BPTT's errors over it); the cache is then dropped, so a second backward without
+        a new forward raises.  Layers with nothing to gain ignore it."""
         raise NotImplementedError
 
     def _need_cache(self):
@@ -125,7 +129,7 @@ class Dense(Layer):
     def infer(self, X, mask=None):
         return Fn.dense_forward(X, self.params, self.activation)[0]
 
-    def backward(self, dY, need_dX=True):
+    def backward(self, dY, need_dX=True, consume=False):
         dX, _ = Fn.dense_backward(dY, self._need_cache(), out=self.grads, need_dX=need_dX, ws=self._ws)
         return dX
 
@@ -203,9 +207,8 @@ class _LSTMBase(Layer):
                                self._reverse, prepared=kept[1], ws=self._ws)
 
     def backward(self, dY, need_dX=True, consume=False):
-        """See :meth:`Layer.backward`.  ``consume=True`` lets BPTT write over the cache (faster;
-        :meth:`Network.loss_and_grad` does this): the cache is dropped, so a second backward
-        without a new forward raises."""
+        """See :meth:`Layer.backward`.  ``consume=True`` lets BPTT write δz over the cached gates
+        instead of into a second array (faster; :meth:`Network.loss_and_grad` does this)."""
         g = self._g
         cache = self._need_cache()
         if consume:

@@ -216,8 +216,8 @@ class Network:
         return self._backward(dY, need_input_grad, consume=False)
 
     def _backward(self, dY, need_input_grad: bool, consume: bool) -> np.ndarray | None:
-        """:meth:`backward`; with ``consume=True`` the recurrent layers write their errors over
-        their caches (no second backward without a new forward; for :meth:`loss_and_grad`)."""
+        """:meth:`backward`; with ``consume=True`` the layers may use their caches up
+        (:meth:`Layer.backward`; no second backward without a new forward; for :meth:`loss_and_grad`)."""
         if self._mask is None:
             raise NetworkError("Network.backward called before forward")
         m, full = self._mask
@@ -227,11 +227,7 @@ class Network:
         if not full:
             dY = dY * m[..., None]
         for k in range(len(self.layers) - 1, -1, -1):
-            layer = self.layers[k]
-            if consume and isinstance(layer, (LSTM, BLSTM)):
-                dY = layer.backward(dY, need_dX=(k > 0 or need_input_grad), consume=True)
-            else:
-                dY = layer.backward(dY, need_dX=(k > 0 or need_input_grad))
+            dY = self.layers[k].backward(dY, need_dX=(k > 0 or need_input_grad), consume=consume)
         if dY is not None and len(self.layers) > 1:
             dY = dY.copy()                  # the first layer's dX lives in its work space
         return dY
