@@ -180,13 +180,6 @@ def _buf(ws: Workspace | None, name: str, shape: tuple, dtype) -> np.ndarray:
     return np.empty(shape, dtype=dtype) if ws is None else ws.get(name, shape, dtype)
 
 
-def _one_blas_thread():
-    """Run the block with BLAS limited to one thread, for the time loops: their products are
-    tiny (16 x 128 x 256), and with 2 threads OpenBLAS makes them ~30 % slower (hand-off to its
-    worker) instead of faster.  A use costs ~3-20 µs (:func:`talkinghead.threads.blas_threads`)."""
-    return blas_threads(1)
-
-
 # ---------------------------------------------------------------------------------------------
 # Padding
 # ---------------------------------------------------------------------------------------------
@@ -362,7 +355,9 @@ def _scan_forward(A, M, W_hh, peep, reverse, ws=None, Hs=None):
         w_ci, w_cf, w_co = (np.broadcast_to(0.5 * peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
         S3, C3 = S[..., :3 * H], C[..., :3 * H]
     full = None if M is None else M.all(axis=(0, 2, 3))
-    with _one_blas_thread():
+    # one BLAS thread for the loop: its products are tiny (16 x 128 x 256), and with 2 threads
+    # OpenBLAS's hand-off to its worker made them ~30 % slower (a blas_threads block costs ~3-20 µs)
+    with blas_threads(1):
         _forward_steps(A, Hs, Cs, TC, Ct, Y, M, full, Wr, rec, tmp, S, C,
                        None if peep is None else (w_ci, w_cf, w_co, S3, C3))
     if Y is None:
@@ -466,7 +461,7 @@ def _scan_backward(dYs, sc, ws=None, overwrite=False):
     w_ci = w_cf = w_co = None
     if peep is not None:
         w_ci, w_cf, w_co = (np.broadcast_to(peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
-    with _one_blas_thread():
+    with blas_threads(1):                   # as in _scan_forward
         _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact, dq, tmp,
                         None if peep is None else (w_ci, w_cf, w_co))
     dpeep = None
