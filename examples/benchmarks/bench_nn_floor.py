@@ -38,13 +38,15 @@ def best_us(fn, n: int = 2000, rounds: int = 9) -> float:
 
 
 def pass_slopes(threads: int, repeats: int = 15) -> dict:
-    """Per-frame and per-pass cost of a synthesis pass, ours and (if installed) torch's."""
+    """Per-frame and per-pass cost of a synthesis pass, ours and (if installed) torch's, timed in
+    alternating blocks as ``talkinghead bench nn`` does (:func:`talkinghead.nn.bench.interleaved_samples`)."""
     from talkinghead.nn import Network
+    from talkinghead.nn.bench import interleaved_samples, without_onednn
 
     net = Network.from_topology("FBB", 123, 128, 87, seed=0, dtype=np.float32)
     rng = np.random.default_rng(0)
     xs = {T: rng.standard_normal((T, 123)).astype(np.float32) for T in (125, 250, 500)}
-    runners = {"ours": lambda x: net.predict([x])}
+    cases = {"ours": {T: (lambda x=x: net.predict([x])) for T, x in xs.items()}}
     try:
         import torch
 
@@ -53,32 +55,16 @@ def pass_slopes(threads: int, repeats: int = 15) -> dict:
         torch.set_num_threads(threads)
         module = to_torch(net).eval()
 
-        def run_torch(x, aten=False):
-            before = torch.backends.mkldnn.enabled
-            torch.backends.mkldnn.enabled = not aten
-            try:
-                with torch.no_grad():
-                    return module(torch.from_numpy(x[:, None, :]))
-            finally:
-                torch.backends.mkldnn.enabled = before
+        def torch_pass(x):
+            with torch.no_grad():
+                return module(torch.from_numpy(x[:, None, :]))
 
-        runners["torch"] = run_torch
-        runners["torch ATen"] = lambda x: run_torch(x, aten=True)
+        cases["torch"] = {T: (lambda x=x: torch_pass(x)) for T, x in xs.items()}
+        cases["torch ATen"] = {T: without_onednn(torch, lambda x=x: torch_pass(x)) for T, x in xs.items()}
     except ImportError:
         pass
-    times = {who: {T: [] for T in xs} for who in runners}
-    for _ in range(3):                  # rounds of blocks, as in talkinghead.nn.bench
-        for who, run in runners.items():
-            t_end = time.perf_counter() + 0.25        # let the other library's workers go idle
-            while time.perf_counter() < t_end:
-                run(xs[125])
-            for T, x in xs.items():
-                for _ in range(max(1, repeats // 3)):
-                    t0 = time.perf_counter()
-                    run(x)
-                    times[who][T].append(time.perf_counter() - t0)
     out = {}
-    for who, d in times.items():
+    for who, d in interleaved_samples(cases, repeats).items():
         best = {T: min(v) for T, v in d.items()}
         slope = (best[500] - best[125]) / 375
         out[who] = {"per_frame_us": slope * 1e6, "per_pass_ms": (best[125] - 125 * slope) * 1e3,

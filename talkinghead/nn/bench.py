@@ -36,7 +36,10 @@ __all__ = [
     "set_blas_threads",
     "get_blas_threads",
     "median_time",
+    "effective_rounds",
+    "interleaved_samples",
     "interleaved_median_times",
+    "without_onednn",
     "matmul_peak_gflops",
     "run_benchmark",
     "format_report",
@@ -117,9 +120,19 @@ def median_time(fn: Callable[[], object], repeats: int, warmup: int = 1) -> tupl
     return statistics.median(times), times
 
 
-def interleaved_median_times(cases: dict[str, dict[str, Callable[[], object]]], repeats: int,
-                             warmup: int = 1, rounds: int = 3, settle: float = 0.25) -> dict[str, dict[str, float]]:
-    """Median seconds of each ``cases[who][case]`` callable, timed in alternating **blocks**.
+ROUNDS = 3          # rounds of alternating blocks in interleaved_samples
+SETTLE_S = 0.25     # seconds of untimed calls at the start of each block
+
+
+def effective_rounds(rounds: int, repeats: int) -> int:
+    """The rounds :func:`interleaved_samples` really runs: no more than there are timed runs."""
+    return max(1, min(int(rounds), max(1, int(repeats))))
+
+
+def interleaved_samples(cases: dict[str, dict[str, Callable[[], object]]], repeats: int,
+                        warmup: int = 1, rounds: int = ROUNDS,
+                        settle: float = SETTLE_S) -> dict[str, dict[str, list[float]]]:
+    """Seconds of each run of each ``cases[who][case]`` callable, timed in alternating **blocks**.
 
     The ``repeats`` timed runs of each case are split over ``rounds`` rounds; in every round each
     implementation (``who``) runs one block: untimed calls of its cases (at least ``warmup`` of
@@ -130,7 +143,7 @@ def interleaved_median_times(cases: dict[str, dict[str, Callable[[], object]]], 
     timed call by call, turn about, torch's FBB-128 synthesis pass took 17.7 ms right after ours
     against 6.4 ms alone (2 threads), and its first call after ours 60–120 ms.
     """
-    rounds = max(1, min(int(rounds), max(1, int(repeats))))
+    rounds = effective_rounds(rounds, repeats)
     shares = [len(range(r, max(1, int(repeats)), rounds)) for r in range(rounds)]
     samples = {who: {case: [] for case in fns} for who, fns in cases.items()}
     for share in shares:
@@ -146,7 +159,27 @@ def interleaved_median_times(cases: dict[str, dict[str, Callable[[], object]]], 
                     t0 = time.perf_counter()
                     fn()
                     samples[who][case].append(time.perf_counter() - t0)
+    return samples
+
+
+def interleaved_median_times(cases: dict[str, dict[str, Callable[[], object]]], repeats: int,
+                             warmup: int = 1, rounds: int = ROUNDS,
+                             settle: float = SETTLE_S) -> dict[str, dict[str, float]]:
+    """Median seconds of each case of :func:`interleaved_samples` (same arguments)."""
+    samples = interleaved_samples(cases, repeats, warmup, rounds, settle)
     return {who: {case: statistics.median(ts) for case, ts in d.items()} for who, d in samples.items()}
+
+
+def without_onednn(torch, fn: Callable[[], object]) -> Callable[[], object]:
+    """``fn`` run with torch's oneDNN (mkldnn) kernels switched off: its own ATen per-step LSTM."""
+    def run():
+        before = torch.backends.mkldnn.enabled
+        torch.backends.mkldnn.enabled = False
+        try:
+            return fn()
+        finally:
+            torch.backends.mkldnn.enabled = before
+    return run
 
 
 def _loadavg() -> float | None:
@@ -205,19 +238,8 @@ def _torch_case(net, xs, ys, x_synth, lr, momentum, threads):
         with torch.no_grad():
             return module(torch.from_numpy(xb).to(tdt)).numpy()
 
-    def aten(fn):
-        """``fn`` with torch's oneDNN (mkldnn) kernels switched off: its own ATen per-step LSTM."""
-        def run():
-            before = torch.backends.mkldnn.enabled
-            torch.backends.mkldnn.enabled = False
-            try:
-                return fn()
-            finally:
-                torch.backends.mkldnn.enabled = before
-        return run
-
     return {"train_step": train_step, "synth": synth, "outputs": outputs, "version": torch.__version__,
-            "aten": {"train_step": aten(train_step), "synth": aten(synth)},
+            "aten": {"train_step": without_onednn(torch, train_step), "synth": without_onednn(torch, synth)},
             "mkldnn": bool(torch.backends.mkldnn.is_available()),
             "threads": torch.get_num_threads(), "restore": lambda: torch.set_num_threads(previous_threads)}
 
@@ -258,7 +280,7 @@ def _measure(topology, n_in, n_hidden, n_out, batch, frames, synth_frames, repea
         "network": dict(net.config),
         "n_params": int(net.n_params),
         "batch": batch, "frames": frames, "synth_frames": synth_frames,
-        "repeats": repeats, "threads": threads, "blas_threads_set": blas_set,
+        "repeats": repeats, "rounds": effective_rounds(ROUNDS, repeats), "settle_s": SETTLE_S, "threads": threads, "blas_threads_set": blas_set,
         "numpy": np.__version__, "machine": platform.machine(), "cpu_count": os.cpu_count(),
         "flops": {"train_step": gemm_flops_train_step(net.config, batch * frames),
                   "synth": gemm_flops_forward(net.config, synth_frames)},
@@ -348,7 +370,9 @@ def format_report(res: dict) -> str:
         lines.append(f"same function: max |y_ours - y_torch| = {res['max_abs_output_diff']:.2e} (float32)")
     if "torch_skipped" in res:
         lines.append(f"torch comparison skipped: {res['torch_skipped']}")
-    lines.append(f"times are medians of {res['repeats']} runs, in 3 rounds of alternating blocks (ours, torch[, ATen]), each block after >= 0.25 s of untimed runs; "
+    peers = ", ".join(["ours"] + [w for w, key in (("torch", "ratio"), ("ATen", "ratio_aten")) if res.get(key)])
+    lines.append(f"times are medians of {res['repeats']} runs, in {res['rounds']} rounds of alternating blocks "
+                 f"({peers}), each block after >= {res['settle_s']} s of untimed runs; "
                  "GFLOP/s count matrix products only")
     load = res.get("loadavg_before")
     if load is not None:

@@ -86,6 +86,7 @@ def test_tiny_benchmark_code_path(use_torch):
     json.dumps(res)                                      # JSON-serialisable
     text = format_report(res)
     assert "train step (2 x 5)" in text and "synthesis (1 x 6)" in text
+    assert res["rounds"] == 1 and "in 1 rounds" in text    # one timed run: one round, as reported
     if use_torch:
         assert res["max_abs_output_diff"] < 1e-5          # both compute the same function
         assert set(res["ratio"]) == {"train_step", "synth"}
