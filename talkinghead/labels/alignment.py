@@ -192,7 +192,7 @@ class Alignment:
         if not self.is_state_level:
             return self
         merged: list[Segment] = []
-        cur = None
+        cur, last_state = None, -1
         for seg in self.segments:
             if cur is not None and seg.phone == cur.phone and seg.state > last_state and seg.start == cur.end:
                 cur = dataclasses.replace(cur, end=seg.end)
