@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 
+from talkinghead._cliutil import int_range
 from talkinghead.threads import set_blas_threads
 
 
@@ -106,7 +107,7 @@ def step_floor() -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--threads", type=int, default=1, help="BLAS / torch threads (default 1)")
+    parser.add_argument("--threads", type=int_range(1), default=1, help="BLAS / torch threads (default 1)")
     args = parser.parse_args(argv)
     set_blas_threads(args.threads)
     floor = step_floor()

@@ -24,6 +24,7 @@ from typing import Callable
 
 import numpy as np
 
+from talkinghead._cliutil import int_range
 from talkinghead.errors import MissingDependencyError, NetworkError
 from talkinghead.threads import get_blas_threads, set_blas_threads
 
@@ -390,16 +391,16 @@ def format_report(res: dict) -> str:
 
 def add_arguments(parser) -> None:
     """Options of ``talkinghead bench nn``."""
-    parser.add_argument("--repeats", type=int, default=5, help="timed runs per case (median is reported; default 5)")
-    parser.add_argument("--threads", type=int, default=None, help="BLAS / torch threads (default: all cores)")
+    parser.add_argument("--repeats", type=int_range(1), default=5, help="timed runs per case (median is reported; default 5)")
+    parser.add_argument("--threads", type=int_range(1), default=None, help="BLAS / torch threads (default: all cores)")
     parser.add_argument("--json", metavar="OUT", default=None, help="also write the results to this JSON file")
     parser.add_argument("--topology", default="FBB", help="network topology string (default FBB)")
-    parser.add_argument("--hidden", type=int, default=128, help="nodes per layer (default 128)")
-    parser.add_argument("--batch", type=int, default=16, help="sequences per training minibatch (default 16)")
-    parser.add_argument("--frames", type=int, default=150, help="frames per training sequence (default 150)")
-    parser.add_argument("--synth-frames", type=int, default=250, help="frames of the synthesis sequence (default 250)")
+    parser.add_argument("--hidden", type=int_range(1), default=128, help="nodes per layer (default 128)")
+    parser.add_argument("--batch", type=int_range(1), default=16, help="sequences per training minibatch (default 16)")
+    parser.add_argument("--frames", type=int_range(1), default=150, help="frames per training sequence (default 150)")
+    parser.add_argument("--synth-frames", type=int_range(1), default=250, help="frames of the synthesis sequence (default 250)")
     parser.add_argument("--no-torch", action="store_true", help="skip the torch comparison")
-    parser.add_argument("--peak-size", type=int, default=2048,
+    parser.add_argument("--peak-size", type=int_range(1), default=2048,
                         help="size n of the n x n float32 matmul that measures the peak (default 2048)")
     parser.add_argument("--profile", action="store_true",
                         help="also profile our training step (cProfile, top functions by own time)")
