@@ -1,0 +1,277 @@
+"""Maximum-likelihood training of the phone HMMs within given phone boundaries (HInit-style).
+
+The phone boundaries come from the alignments (through the label matrix L, as the network sees
+them), so each training *segment* — the ``r·n`` HMM frames of one phone — is known to start in
+state 0 and end in state S−1 of its model.  For each model (``"*"``, every monophone, and with
+``context="tri"`` every triphone seen at least ``min_count`` times) and its segments:
+
+1. **uniform segmentation**: frame ``i`` of an ``n``-frame segment starts in state ``⌊i·S/n⌋``;
+2. **M-step**: each state's Gaussian is the mean and variance of its frames (the variance floored
+   at ``var_floor`` × the global variance of that feature: the constrained ML estimate), the
+   self-loop ``a_jj = 1 − (segments) / (frames in j)`` (clipped to ``[1e-3, 1 − 1e-3]``);
+3. **E-step**: the best state path of every segment under the current model (Viterbi in log
+   space, vectorised over segments), the segmental k-means of HInit (Young et al., *The HTK
+   Book*, Sect. 8.2);
+4. repeat 2–3 until the log-likelihood per frame rises by less than ``tol``.
+
+Each step maximises the same total best-path log-likelihood (over the parameters, then over the
+paths), so it never falls (``history_`` records it; a test checks it).  Every model is trained
+on its own segments — a monophone on all its phone's segments, so it is ready for triphones that
+back off to it — and the objective is the sum over models.  Baum–Welch (HRest) re-estimation
+is not implemented.
+
+State durations (``dur_mean_``, ``dur_var_``) are the statistics of the frames per state in the
+final paths: the training occupancies of the Viterbi alignment.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from talkinghead.errors import NetworkError
+from talkinghead.hmm.features import delta_features, upsample
+from talkinghead.hmm.model import GLOBAL, PhoneHMMs, phone_segments
+
+log = logging.getLogger(__name__)
+
+__all__ = ["TrainingSet", "fit_hmms", "gaussian_loglik", "prepare", "uniform_paths", "viterbi_segments"]
+
+_STAY_CLIP = 1e-3
+_CHUNK_FRAMES = 200_000
+
+
+@dataclass
+class TrainingSet:
+    """Observations and segments of the training utterances at the HMM frame rate.
+
+    ``O`` ``(F, 3D)`` every utterance's ``delta_features(upsample(V, r))`` concatenated;
+    ``start``, ``length`` ``(N,)`` each phone segment's first row in ``O`` and its frame count;
+    ``context`` ``(N, 3)`` its (left, current, right) phone indices."""
+
+    O: np.ndarray
+    start: np.ndarray
+    length: np.ndarray
+    context: np.ndarray
+
+
+def prepare(Ls, Vs, n_phones: int, r: int, windows=None) -> TrainingSet:
+    """A :class:`TrainingSet` from label matrices ``[(T_k, 3K+3)]`` and targets ``[(T_k, D)]``."""
+    if len(Ls) != len(Vs) or not Ls:
+        raise NetworkError(f"{len(Ls)} label sequences and {len(Vs)} target sequences")
+    Os, start, length, ctx = [], [], [], []
+    offset = 0
+    for k, (L, V) in enumerate(zip(Ls, Vs)):
+        if len(L) != len(V):
+            raise NetworkError(f"utterance {k}: {len(L)} label frames but {len(V)} target frames")
+        O = delta_features(upsample(V, r), windows)
+        for s in phone_segments(L, n_phones):
+            start.append(offset + r * s.start)
+            length.append(r * (s.end - s.start))
+            ctx.append((s.left, s.current, s.right))
+        Os.append(O)
+        offset += len(O)
+    return TrainingSet(np.concatenate(Os), np.asarray(start, np.int64), np.asarray(length, np.int64),
+                       np.asarray(ctx, np.int64).reshape(-1, 3))
+
+
+def gaussian_loglik(O: np.ndarray, means: np.ndarray, variances: np.ndarray) -> np.ndarray:
+    """Diagonal-Gaussian log densities ``log N(o_t; μ_j, diag σ²_j)``: ``O`` ``(n, E)``,
+    ``means``/``variances`` ``(S, E)`` -> ``(n, S)``."""
+    iv = 1.0 / variances
+    quad = (O * O) @ iv.T - 2.0 * O @ (means * iv).T + np.sum(means * means * iv, axis=1)
+    return -0.5 * (quad + np.sum(np.log(2 * np.pi * variances), axis=1))
+
+
+def viterbi_segments(logb: np.ndarray, lengths: np.ndarray, log_stay: np.ndarray, log_next: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Best state paths of N segments through left-to-right HMMs without skips, each starting in
+    state 0 at its first frame and leaving state S−1 after its last.
+
+    ``logb`` ``(N, T, S)`` emission log-likelihoods (padded beyond each ``lengths[n] ≥ S``),
+    ``log_stay`` / ``log_next`` ``(N, S)`` log ``a_jj`` / log ``(1 − a_jj)``.  Returns
+    ``(paths (N, T) int, scores (N,))``; the score includes the exit of the last state; padded
+    frames of a path are S−1."""
+    N, T, S = logb.shape
+    delta = np.full((N, S), -np.inf)
+    delta[:, 0] = logb[:, 0, 0]
+    back = np.zeros((N, T, S), dtype=bool)  # True: came from state j−1
+    for t in range(1, T):
+        stay = delta + log_stay
+        move = np.full((N, S), -np.inf)
+        move[:, 1:] = delta[:, :-1] + log_next[:, :-1]
+        back[:, t] = move > stay
+        new = np.maximum(stay, move) + logb[:, t]
+        delta = np.where((t < lengths)[:, None], new, delta)
+    scores = delta[:, S - 1] + log_next[:, S - 1]
+    paths = np.full((N, T), S - 1, dtype=np.int64)
+    state = np.full(N, S - 1, dtype=np.int64)
+    rows = np.arange(N)
+    for t in range(T - 1, -1, -1):
+        active = t < lengths
+        paths[active, t] = state[active]
+        if t:
+            state = np.where(active, state - back[rows, t, state], state)
+    return paths, scores
+
+
+def uniform_paths(lengths: np.ndarray, S: int) -> list[np.ndarray]:
+    """Uniform segmentation: frame ``i`` of an ``n``-frame segment in state ``⌊i·S/n⌋``."""
+    return [(np.arange(n) * S) // n for n in lengths]
+
+
+@dataclass
+class _Instances:
+    """(segment, model) pairs: each segment trains its monophone, ``"*"`` and maybe its triphone."""
+
+    seg: np.ndarray     # (I,) segment index
+    model: np.ndarray   # (I,) model row
+    frames: np.ndarray  # (ΣI frames,) row of O of each instance frame, instance after instance
+    offsets: np.ndarray  # (I + 1,) start of each instance in ``frames``
+
+
+def _model_set(est: PhoneHMMs, data: TrainingSet, phones) -> tuple[list[str], _Instances]:
+    S = est.n_states
+    ok = data.length >= S
+    if not ok.all():
+        log.info("%d of %d segments are shorter than %d HMM frames and are left out of training "
+                 "(upsample=%d)", int((~ok).sum()), len(ok), S, est.upsample)
+    segs = np.flatnonzero(ok)
+    if not len(segs):
+        raise NetworkError(f"no phone segment spans {S} HMM frames: raise upsample (now {est.upsample})")
+    names = [GLOBAL]
+    index = {GLOBAL: 0}
+    pairs = []
+
+    def row(name):
+        if name not in index:
+            index[name] = len(names)
+            names.append(name)
+        return index[name]
+
+    tri_counts: dict[str, int] = {}
+    if est.context == "tri":
+        for n in segs:
+            l, c, r = data.context[n]
+            key = f"{phones[l]}-{phones[c]}+{phones[r]}"
+            tri_counts[key] = tri_counts.get(key, 0) + 1
+    for n in segs:
+        l, c, r = data.context[n]
+        pairs.append((n, 0))
+        pairs.append((n, row(phones[c])))
+        if est.context == "tri":
+            key = f"{phones[l]}-{phones[c]}+{phones[r]}"
+            if tri_counts[key] >= est.min_count:
+                pairs.append((n, row(key)))
+    seg = np.array([p[0] for p in pairs], np.int64)
+    model = np.array([p[1] for p in pairs], np.int64)
+    lens = data.length[seg]
+    offsets = np.concatenate([[0], np.cumsum(lens)])
+    frames = np.repeat(data.start[seg] - offsets[:-1], lens) + np.arange(offsets[-1])
+    return names, _Instances(seg, model, frames, offsets)
+
+
+def _m_step(est: PhoneHMMs, data: TrainingSet, inst: _Instances, state: np.ndarray, M: int, floor: np.ndarray):
+    """ML Gaussians and self-loops from a state per instance frame ``state`` ``(ΣI frames,)``."""
+    S = est.n_states
+    frame_model = np.repeat(inst.model, np.diff(inst.offsets))
+    key = frame_model * S + state
+    A = sp.csr_matrix((np.ones(len(key)), (key, np.arange(len(key)))), shape=(M * S, len(key)))
+    O = data.O[inst.frames]
+    n = np.asarray(A.sum(axis=1)).ravel()
+    if np.any(n == 0):
+        raise NetworkError("a state got no frames (segments shorter than the number of states?)")
+    mean = (A @ O) / n[:, None]
+    var = (A @ (O * O)) / n[:, None] - mean * mean
+    var = np.maximum(var, floor)
+    segs_per_model = np.bincount(inst.model, minlength=M).astype(np.float64)
+    stay = 1.0 - np.repeat(segs_per_model, S) / n
+    stay = np.clip(stay, _STAY_CLIP, 1 - _STAY_CLIP)
+    E = O.shape[1]
+    est.means_ = mean.reshape(M, S, E)
+    est.variances_ = var.reshape(M, S, E)
+    est.stay_ = stay.reshape(M, S)
+
+
+def _e_step(est: PhoneHMMs, data: TrainingSet, inst: _Instances) -> tuple[np.ndarray, float]:
+    """Viterbi paths of every instance (chunks of similar length) -> (state per frame, total score)."""
+    S = est.n_states
+    lens = np.diff(inst.offsets)
+    logb = np.empty((len(inst.frames), S))
+    frame_model = np.repeat(inst.model, lens)
+    for m in np.unique(inst.model):
+        rows = np.flatnonzero(frame_model == m)
+        logb[rows] = gaussian_loglik(data.O[inst.frames[rows]], est.means_[m], est.variances_[m])
+    state = np.empty(len(inst.frames), np.int64)
+    total = 0.0
+    order = np.argsort(lens, kind="stable")
+    a = 0
+    while a < len(order):
+        b = a + 1
+        while b < len(order) and (b + 1 - a) * lens[order[b]] <= _CHUNK_FRAMES:
+            b += 1
+        idx = order[a:b]
+        T = int(lens[idx].max())
+        pos = inst.offsets[idx][:, None] + np.minimum(np.arange(T)[None, :], lens[idx][:, None] - 1)
+        stay = est.stay_[inst.model[idx]]
+        paths, scores = viterbi_segments(logb[pos], lens[idx], np.log(stay), np.log1p(-stay))
+        valid = np.arange(T)[None, :] < lens[idx][:, None]
+        state[pos[valid]] = paths[valid]
+        total += float(scores.sum())
+        a = b
+    return state, total
+
+
+def fit_hmms(est: PhoneHMMs, Ls, Vs, phones) -> PhoneHMMs:
+    """Train ``est`` (a :class:`PhoneHMMs`) on ``Ls`` ``[(T_k, 3K+3)]`` / ``Vs`` ``[(T_k, D)]``
+    by the procedure in the module text; ``phones``: the K phone names of L.  Returns ``est``."""
+    if est.context not in ("mono", "tri"):
+        raise ValueError(f"context must be 'mono' or 'tri', got {est.context!r}")
+    if est.n_states < 1 or est.upsample < 1:
+        raise ValueError("n_states and upsample must be >= 1")
+    phones = list(phones)
+    S = est.n_states
+    data = prepare(Ls, Vs, len(phones), est.upsample, est.windows)
+    names, inst = _model_set(est, data, phones)
+    M = len(names)
+    floor = est.var_floor * data.O.var(axis=0)
+    floor = np.maximum(floor, 1e-12)
+    state = np.concatenate(uniform_paths(np.diff(inst.offsets), S))
+    history = []
+    n_frames = len(inst.frames)
+    for it in range(est.max_iter + 1):
+        _m_step(est, data, inst, state, M, floor)
+        state, ll = _e_step(est, data, inst)
+        history.append({"iteration": it, "loglik": ll, "loglik_per_frame": ll / n_frames})
+        log.info("HMM iteration %d: log-likelihood %.6g (%.4f per frame)", it, ll, ll / n_frames)
+        if it and history[-1]["loglik_per_frame"] - history[-2]["loglik_per_frame"] < est.tol:
+            break
+    _m_step(est, data, inst, state, M, floor)  # parameters of the final paths
+    lens = np.diff(inst.offsets)
+    d = np.zeros((len(lens), S))
+    inst_of_frame = np.repeat(np.arange(len(lens)), lens)
+    np.add.at(d, (inst_of_frame, state), 1.0)
+    counts = np.bincount(inst.model, minlength=M)
+    dur_mean = np.zeros((M, S))
+    dur_sq = np.zeros((M, S))
+    np.add.at(dur_mean, inst.model, d)
+    np.add.at(dur_sq, inst.model, d * d)
+    dur_mean /= counts[:, None]
+    dur_var = dur_sq / counts[:, None] - dur_mean ** 2
+    global_dur_var = float(d.var()) if d.size > 1 else 1.0
+    est.dur_mean_ = dur_mean
+    est.dur_var_ = np.maximum(dur_var, max(est.var_floor * global_dur_var, 1e-3))
+    est.counts_ = counts.astype(np.int64)
+    est.names_ = names
+    est.index_ = {n: i for i, n in enumerate(names)}
+    est.phones_ = phones
+    est.history_ = history
+    unseen = sorted(set(phones) - set(names))
+    if unseen:
+        log.info("%d phone(s) have no training segment and back off to %r: %s", len(unseen), GLOBAL,
+                 ", ".join(unseen))
+    log.info("trained %d HMMs (%s) of %d states on %d segments", M, est.context, S, len(data.length))
+    return est
