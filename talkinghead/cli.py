@@ -29,6 +29,8 @@ COMMANDS: list[str] = [
     "talkinghead.render.cli",
     "talkinghead.corpus.cli",
     "talkinghead.pipeline_cli",
+    "talkinghead.hmm.cli",
+    "talkinghead.experiments.compare",
 ]
 
 #: ``talkinghead bench NAME`` -> module defining ``add_arguments(parser)`` and ``run(args)``.

@@ -91,9 +91,15 @@ def _load_aam(aam):
 
 
 def _load_model(model):
-    from talkinghead.nn.modelio import Model, load_model
+    """A model object as is (a network :class:`~talkinghead.nn.modelio.Model` or an HMM system,
+    :class:`talkinghead.hmm.PhoneHMMs`: anything with ``predict`` and ``meta``), or a model file:
+    ``talkinghead.hmm`` files load as HMMs, others as networks."""
+    from talkinghead.hmm.model import is_hmm_file, load_hmms
+    from talkinghead.nn.modelio import load_model
 
-    return model if isinstance(model, Model) else load_model(model)
+    if hasattr(model, "predict"):
+        return model
+    return load_hmms(model) if is_hmm_file(model) else load_model(model)
 
 
 def label_settings_from_meta(meta: Mapping | None, phone_set: str = "arpabet"):
@@ -116,7 +122,7 @@ def _check_model_aam(model, aam) -> None:
     if want is not None and want != aam_fingerprint(aam):
         raise AAMError(f"this model was trained on appearance vectors of AAM {want}, but the AAM given is "
                        f"{aam_fingerprint(aam)}: use the aam.npz of the model's training run")
-    n_out = int(model.net.config["n_out"])
+    n_out = int(model.n_out if hasattr(model, "n_out") else model.net.config["n_out"])
     if n_out != aam.n_appearance_:
         raise AAMError(f"the model predicts {n_out} appearance parameters but the AAM has {aam.n_appearance_}")
 
@@ -343,11 +349,17 @@ def _diff(old, new) -> str:
 
 
 def load_run(run_dir):
-    """``(model, aam)`` of a training run directory written by :func:`train`."""
+    """``(model, aam)`` of a run directory: a network run written by :func:`train`
+    (``model.npz``) or an HMM baseline run written by ``talkinghead baseline train``
+    (``hmm.npz``, :func:`talkinghead.hmm.run.train_baseline`).  Either model works with
+    :func:`predict`, :func:`evaluate` and :func:`synthesize`."""
     run_dir = Path(run_dir)
-    if not (run_dir / "model.npz").exists():
-        raise ModelFileError("no model.npz here: not a finished training run", run_dir)
-    model = _load_model(run_dir / "model.npz")
+    files = [run_dir / name for name in ("model.npz", "hmm.npz") if (run_dir / name).exists()]
+    if not files:
+        raise ModelFileError("no model.npz or hmm.npz here: not a finished training run", run_dir)
+    if len(files) > 1:
+        raise ModelFileError("holds both model.npz and hmm.npz: a run directory holds one system", run_dir)
+    model = _load_model(files[0])
     aam = _load_aam(run_dir / "aam.npz")
     _check_model_aam(model, aam)
     return model, aam
@@ -357,7 +369,8 @@ def load_run(run_dir):
 
 def predict(model, Ls) -> list[np.ndarray]:
     """V̂: list of label matrices ``(T_k, 3K+3)`` -> list of appearance trajectories ``(T_k, n_a)``
-    float64, through the model's normaliser and network (Section 4, Eqs. 10–15 forward pass)."""
+    float64, through the model's normaliser and network (Section 4, Eqs. 10–15 forward pass), or
+    for an HMM system by MLPG from its state sequence (:meth:`talkinghead.hmm.PhoneHMMs.predict`)."""
     return [np.asarray(v, dtype=np.float64) for v in _load_model(model).predict(list(Ls))]
 
 

@@ -49,7 +49,8 @@ def register(subparsers) -> None:
                               help="text or an alignment -> talking-head video (with audio)",
                               description="Section 2: text -> Festival TTS -> alignment -> L -> network -> V -> "
                               "AAM reconstruction -> warp + stitch into a background video of the speaker.")
-    s.add_argument("run", type=Path, help="run directory written by 'talkinghead train' (model.npz + aam.npz)")
+    s.add_argument("run", type=Path, help="run directory written by 'talkinghead train' (model.npz + aam.npz) or "
+                   "'talkinghead baseline train' (hmm.npz + aam.npz)")
     src = s.add_mutually_exclusive_group(required=True)
     src.add_argument("--text", help="text to speak (Festival; without it mean phone durations and no audio)")
     src.add_argument("--alignment", type=Path, help="phone alignment file of natural speech (.lab, TextGrid, ...)")
@@ -70,7 +71,7 @@ def register(subparsers) -> None:
     e = subparsers.add_parser("evaluate", help="Table 3 metrics of a trained run on a corpus split",
                               description="Shape / texture / appearance RMSE and correlation (Eqs. 16-19, our "
                               "reading: see docs/guide.md) of the network and of frame-wise baselines.")
-    e.add_argument("run", type=Path, help="run directory (model.npz + aam.npz)")
+    e.add_argument("run", type=Path, help="run directory (model.npz or hmm.npz, + aam.npz)")
     e.add_argument("--corpus", type=Path, help="corpus (default: the run's training corpus)")
     e.add_argument("--split", choices=("train", "valid", "test"), default="test")
     e.add_argument("--no-baselines", action="store_true", help="only the network")

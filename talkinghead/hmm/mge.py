@@ -16,11 +16,15 @@ Its gradient costs O(T) per utterance and reuses the banded Cholesky factor of M
 ``P g = Rᵀ (v − R c̄)`` (the issue's ``P g = c − c̄`` with the read-out), then
 ``∂D/∂μ = −2 U⁻¹ W g``, summed over the frames of each state (:func:`generation_error`).
 
-:class:`MGE` runs full-batch gradient descent on the training utterances with a decaying step
-``η_k = η₀ / (1 + k / τ)`` and a diagonal preconditioner (each state's gradient scaled by its
-variance and divided by its frame count, so the step has the units of the features), keeps the
-means of the best validation generation error and stops when that has not improved for
-``patience`` epochs.  Variances are not refined.
+:class:`MGE` runs full-batch gradient descent on the training utterances.  The direction is the
+gradient preconditioned by the state variances and divided by the state's frame count,
+``p = Σ ⊙ ∂D/∂μ / n`` (plain gradients diverge or crawl: the dynamic means move the trajectory far
+more per unit than the static ones).  ``D`` is exactly quadratic in the means, so the best step
+along ``p`` is known in closed form, ``η* = Σ a·b / Σ b·b`` with ``a = R c̄ − v`` and
+``b = R P⁻¹ Wᵀ U⁻¹ p`` (one more solve with the same factor); the step taken is that, shrunk by a
+decaying factor ``ρ_k = ρ₀ / (1 + (k − 1)/τ)`` (``lr`` = ρ₀; ρ < 2 never raises the training
+error).  The means of the best validation generation error are kept, and training stops when it
+has not improved for ``patience`` epochs.  Variances are not refined.
 """
 
 from __future__ import annotations
@@ -63,6 +67,19 @@ def generation_error(hmms, L: np.ndarray, V: np.ndarray, gradient: bool = True
     return err, np.asarray(A @ G).reshape(M, S, E), counts
 
 
+def _line_search_terms(hmms, L, V, p) -> tuple[float, float]:
+    """``(a·b, b·b)`` of one utterance for the exact step along direction ``p`` ``(M, S, 3D)``:
+    ``a = R c̄ − v``, ``b = R P⁻¹ Wᵀ U⁻¹ p_frames`` (the change of the read-out per unit step)."""
+    states = hmms.state_sequence(L)
+    mean, var = hmms.frame_statistics(states)
+    gen = generate(mean, var, hmms.windows)
+    R = readout_matrix(len(L), hmms.upsample)
+    a = np.asarray(R @ gen.c) - V
+    p_rows = split_blocks(p.reshape(-1, p.shape[2])[states], hmms.means_.shape[2] // V.shape[1])
+    b = np.asarray(R @ gen.solve(np.asarray(gen.W.T @ (gen.precision_rows * p_rows))))
+    return float(np.einsum("ij,ij->", a, b)), float(np.einsum("ij,ij->", b, b))
+
+
 def total_generation_error(hmms, Ls, Vs) -> tuple[float, int]:
     """``(Σ_utterances D, number of values)`` over a list of utterances (RMSE = sqrt(D / n))."""
     total, n = 0.0, 0
@@ -75,13 +92,13 @@ def total_generation_error(hmms, Ls, Vs) -> tuple[float, int]:
 class MGE:
     """Minimum-generation-error training of the state means (module text).
 
-    Parameters: ``epochs`` (maximum), ``lr`` (η₀), ``decay`` (τ, epochs per halving of the
-    step), ``patience`` (epochs without a better validation error before stopping).
-    Learned: ``history_`` (per epoch: step, train and validation RMSE), ``before_`` / ``after_``
+    Parameters: ``epochs`` (maximum), ``lr`` (ρ₀, the first step as a fraction of the exact
+    line-search step), ``decay`` (τ: the factor halves after τ epochs), ``patience`` (epochs without a better validation error before stopping).
+    Learned: ``history_`` (per epoch: factor ρ, step η, train and validation RMSE), ``before_`` / ``after_``
     (train and validation generation RMSE), ``best_epoch_``.
     """
 
-    def __init__(self, epochs: int = 10, lr: float = 0.5, decay: float = 5.0, patience: int = 2):
+    def __init__(self, epochs: int = 10, lr: float = 1.0, decay: float = 5.0, patience: int = 2):
         self.epochs = epochs
         self.lr = lr
         self.decay = decay
@@ -106,21 +123,26 @@ class MGE:
         watch = (val_Ls, val_Vs) if val_Ls else (Ls, Vs)
         tr0, va0 = self._rmse(hmms, Ls, Vs), self._rmse(hmms, val_Ls, val_Vs)
         best, best_err, bad = hmms.means_.copy(), self._rmse(hmms, *watch), 0
-        self.history_ = [{"epoch": 0, "step": 0.0, "train_rmse": tr0, "valid_rmse": va0}]
+        self.history_ = [{"epoch": 0, "rho": 0.0, "step": 0.0, "train_rmse": tr0, "valid_rmse": va0}]
         self.best_epoch_ = 0
         log.info("MGE before: train RMSE %.6g, validation RMSE %s", tr0, va0)
         for k in range(1, self.epochs + 1):
-            eta = self.lr / (1.0 + (k - 1) / self.decay)
+            rho = self.lr / (1.0 + (k - 1) / self.decay)
             grad = np.zeros_like(hmms.means_)
             counts = np.zeros(hmms.means_.shape[:2])
             for L, V in zip(Ls, Vs):
                 _, g, c = generation_error(hmms, L, V)
                 grad += g
                 counts += c
-            hmms.means_ -= eta * hmms.variances_ * grad / np.maximum(counts, 1.0)[..., None]
+            p = hmms.variances_ * grad / np.maximum(counts, 1.0)[..., None]
+            ab, bb = map(sum, zip(*(_line_search_terms(hmms, L, V, p) for L, V in zip(Ls, Vs))))
+            if bb <= 0:
+                break
+            eta = rho * ab / bb
+            hmms.means_ = hmms.means_ - eta * p
             tr, va = self._rmse(hmms, Ls, Vs), self._rmse(hmms, val_Ls, val_Vs)
-            self.history_.append({"epoch": k, "step": eta, "train_rmse": tr, "valid_rmse": va})
-            log.info("MGE epoch %d (step %.3g): train RMSE %.6g, validation RMSE %s", k, eta, tr, va)
+            self.history_.append({"epoch": k, "rho": rho, "step": eta, "train_rmse": tr, "valid_rmse": va})
+            log.info("MGE epoch %d (factor %.3g, step %.3g): train RMSE %.6g, validation RMSE %s", k, rho, eta, tr, va)
             err = va if val_Ls else tr
             if err < best_err:
                 best, best_err, bad, self.best_epoch_ = hmms.means_.copy(), err, 0, k

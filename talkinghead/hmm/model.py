@@ -36,20 +36,18 @@ array key           content
 
 from __future__ import annotations
 
-import logging
-import math
+import json
 import warnings
+import zipfile
 from dataclasses import dataclass
 
 import numpy as np
 
 from talkinghead.errors import ModelFileError, NetworkError
-from talkinghead.fileio import load_npz, save_npz
+from talkinghead.fileio import META_KEY, load_npz, save_npz
 from talkinghead.hmm.features import DEFAULT_WINDOWS, readout_matrix
 
-log = logging.getLogger(__name__)
-
-__all__ = ["GLOBAL", "HMM_FORMAT", "HMM_VERSION", "HMMWarning", "PhoneHMMs", "PhoneSegment", "load_hmms",
+__all__ = ["GLOBAL", "HMM_FORMAT", "HMM_VERSION", "HMMWarning", "PhoneHMMs", "PhoneSegment", "is_hmm_file", "load_hmms",
            "phone_segments", "state_durations"]
 
 HMM_FORMAT = "talkinghead.hmm"
@@ -211,7 +209,6 @@ class PhoneHMMs:
 
     def frame_statistics(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Means and variances ``(r·T, 3D)`` of a state sequence ``(r·T,)``."""
-        S = self.n_states
         return self.means_.reshape(-1, self.means_.shape[2])[states], \
             self.variances_.reshape(-1, self.means_.shape[2])[states]
 
@@ -269,6 +266,18 @@ def _check_file(arrays: dict, meta: dict, path) -> None:
         raise ModelFileError(f"corrupt {HMM_FORMAT} file: no global model {GLOBAL!r}", path)
     if not (np.all(np.isfinite(arrays["means"])) and np.all(arrays["variances"] > 0)):
         raise ModelFileError(f"corrupt {HMM_FORMAT} file: non-finite means or non-positive variances", path)
+
+
+def is_hmm_file(path) -> bool:
+    """Whether ``path`` is a readable ``.npz`` whose metadata names the ``talkinghead.hmm`` format
+    (False for anything else, so the caller's own reader reports the problem)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if META_KEY not in z.files:
+                return False
+            return json.loads(z[META_KEY].tobytes().decode("utf-8")).get("format") == HMM_FORMAT
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, UnicodeDecodeError):
+        return False
 
 
 def load_hmms(path) -> PhoneHMMs:

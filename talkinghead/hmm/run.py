@@ -1,0 +1,146 @@
+"""A baseline run directory, the same shape as a network run (:func:`talkinghead.pipeline.train`)::
+
+    aam.npz          the AAM the targets V were computed with (copied from ``like``'s run, given,
+                     or built on the training split with the network's defaults)
+    aam.json         how it was built (only when built here)
+    hmm.npz          the trained phone HMMs (``talkinghead.hmm`` v1); metadata ``pipeline`` entry
+                     as in a network's model.npz: name, corpus, AAM fingerprint, label settings, fps
+    run.json         the settings; a rerun with other settings is refused unless ``overwrite``
+    train/history.json   ML log-likelihood per iteration, MGE per epoch, before / after, timings
+
+so :func:`talkinghead.pipeline.load_run`, ``evaluate`` and ``synthesize`` take it like a network run.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from talkinghead.errors import AAMError, CorpusError, TrainingError
+from talkinghead.fileio import write_json
+
+log = logging.getLogger(__name__)
+
+__all__ = ["BaselineResult", "train_baseline"]
+
+
+@dataclass
+class BaselineResult:
+    """What :func:`train_baseline` wrote and measured."""
+
+    out_dir: Path
+    hmm_path: Path
+    aam_path: Path
+    history_path: Path
+    name: str
+    n_models: int
+    n_train: int
+    n_valid: int
+    ml_iterations: int
+    mge_before: dict = field(default_factory=dict)
+    mge_after: dict = field(default_factory=dict)
+    seconds: dict = field(default_factory=dict)
+
+
+def _like_run(like):
+    """The AAM and label settings of a network run (``like``)."""
+    from talkinghead.pipeline import label_settings_from_meta, load_run
+
+    model, aam = load_run(like)
+    return aam, label_settings_from_meta(model.meta), model.meta
+
+
+def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs: int = 10, aam=None,
+                   aam_params=None, aam_sample: int | None = 20000, n_states: int = 5, upsample: int = 5,
+                   var_floor: float = 0.01, min_count: int = 10, max_iter: int = 20, mge_lr: float = 1.0,
+                   seed: int = 0, overwrite: bool = False, progress: bool = True) -> BaselineResult:
+    """Train the HMM baseline (Section 5.3) on a corpus; write the run to ``out_dir``.
+
+    ``like``: a network run directory whose AAM and label settings are reused, so both systems
+    predict the same V (``aam``, if also given, must be that AAM).  Otherwise the AAM is ``aam``
+    or built on the training split as :func:`talkinghead.pipeline.train` would.  ML training
+    (:class:`talkinghead.hmm.PhoneHMMs`, ``context`` mono / tri) on the training split, then
+    ``mge_epochs`` epochs of MGE (:class:`talkinghead.hmm.MGE`, 0 for none) stopping on the
+    validation split.
+    """
+    from talkinghead.corpus.features import LabelSettings, aam_fingerprint
+    from talkinghead.hmm.mge import MGE
+    from talkinghead.hmm.model import PhoneHMMs
+    from talkinghead.labels.phoneset import get_phone_set
+    from talkinghead.pipeline import (_load_aam, _output_dir, build_or_load_aam, features, open_corpus)
+
+    t0 = time.perf_counter()
+    c = open_corpus(corpus)
+    out = _output_dir(out_dir)
+    aam_path = out / "aam.npz"
+    like_meta = None
+    if like is not None:
+        aam_obj, labels, like_meta = _like_run(like)
+        if aam is not None and aam_fingerprint(_load_aam(aam)) != aam_fingerprint(aam_obj):
+            raise AAMError(f"--aam is AAM {aam_fingerprint(_load_aam(aam))} but the run {like} was trained on "
+                           f"AAM {aam_fingerprint(aam_obj)}: give one of them")
+        want = (like_meta.get("pipeline") or {}).get("corpus")
+        if want and Path(want).resolve() != Path(c.root).resolve():
+            log.warning("the network run %s was trained on corpus %s, not %s", like, want, c.root)
+    else:
+        labels = LabelSettings(phone_set=c.phone_set)
+        aam_obj = _load_aam(aam) if aam is not None else None
+    if aam_obj is None:
+        aam_obj = build_or_load_aam(c, aam_path, aam_sample, aam_params, seed, progress)
+    elif not aam_path.exists() or aam_fingerprint(_load_aam(aam_path)) != aam_fingerprint(aam_obj):
+        aam_obj.save(aam_path)
+    fp = aam_fingerprint(aam_obj)
+    est = PhoneHMMs(context=context, n_states=n_states, upsample=upsample, var_floor=var_floor,
+                    min_count=min_count, max_iter=max_iter)
+    mge = MGE(epochs=mge_epochs, lr=mge_lr)
+    settings = {"system": "hmm", "hmm": est.get_params(), "mge": mge.get_params(), "labels": labels.key(c.fps),
+                "aam_fingerprint": fp, "like": str(Path(like).resolve()) if like is not None else None}
+    run_path = out / "run.json"
+    if run_path.exists():
+        old = json.loads(run_path.read_text(encoding="utf-8")).get("settings")
+        if old != json.loads(json.dumps(settings)):
+            if not overwrite:
+                raise TrainingError(f"{out} holds a run trained with other settings; use another output "
+                                    "directory or overwrite=True (--overwrite)")
+            log.info("overwriting the run in %s", out)
+            shutil.rmtree(out / "train", ignore_errors=True)
+            (out / "hmm.npz").unlink(missing_ok=True)
+    if (out / "model.npz").exists():
+        raise TrainingError(f"{out} holds a network run (model.npz): use another output directory")
+    write_json(run_path, {"settings": settings, "corpus": str(Path(c.root).resolve())})
+
+    t = time.perf_counter()
+    _, trL, trV = features(c, aam_obj, "train", labels, progress)
+    _, vaL, vaV = features(c, aam_obj, "valid", labels, progress)
+    if not trL:
+        raise CorpusError("the training split is empty", c.root)
+    seconds = {"features": time.perf_counter() - t}
+    phones = list(get_phone_set(labels.phone_set).phones)
+
+    t = time.perf_counter()
+    est.fit(trL, trV, phones)
+    seconds["ml"] = time.perf_counter() - t
+    t = time.perf_counter()
+    mge_info = {}
+    if mge_epochs > 0:
+        mge.fit(est, trL, trV, vaL, vaV)
+        mge_info = {"history": mge.history_, "before": mge.before_, "after": mge.after_,
+                    "best_epoch": mge.best_epoch_}
+    seconds["mge"] = time.perf_counter() - t
+    name = f"HMM-{context}" + ("+MGE" if mge_epochs > 0 else "")
+    est.meta = {"pipeline": {"name": name, "corpus": str(Path(c.root).resolve()), "aam_file": "aam.npz",
+                             "aam_fingerprint": fp, "labels": labels.key(c.fps), "fps": c.fps,
+                             "settings": settings, "train_ids": list(c.manifest["split"]["train"])}}
+    hmm_path = out / "hmm.npz"
+    est.save(hmm_path)
+    seconds["total"] = time.perf_counter() - t0
+    history_path = out / "train" / "history.json"
+    write_json(history_path, {"ml": est.history_, "mge": mge_info, "seconds": seconds,
+                              "n_models": len(est.names_), "models": est.names_})
+    log.info("trained %s (%d models) in %.1f s", name, len(est.names_), seconds["total"])
+    return BaselineResult(out, hmm_path, aam_path, history_path, name, len(est.names_), len(trL), len(vaL),
+                          len(est.history_), mge_info.get("before", {}), mge_info.get("after", {}), seconds)

@@ -1,0 +1,65 @@
+"""talkinghead.hmm.mge: the banded MGE gradient against finite differences, and the descent."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from conftest import PHONES, make_utterance
+from talkinghead.hmm.mge import MGE, generation_error
+from talkinghead.hmm.model import PhoneHMMs
+
+
+@pytest.fixture(scope="module")
+def system():
+    rng = np.random.default_rng(5)
+    data = [make_utterance(rng, n_phones=5) for _ in range(10)]
+    Ls, Vs = [d[0] for d in data], [d[1] for d in data]
+    return PhoneHMMs(max_iter=3, upsample=3).fit(Ls[:8], Vs[:8], PHONES), Ls, Vs
+
+
+def test_gradient_matches_central_finite_differences(system):
+    h, Ls, Vs = copy.deepcopy(system[0]), system[1], system[2]
+    L, V = Ls[0], Vs[0]
+    rng = np.random.default_rng(0)
+    h.means_ = h.means_ + 0.3 * rng.normal(size=h.means_.shape)  # away from any optimum
+    _, G, counts = generation_error(h, L, V)
+    used = np.argwhere(counts > 0)
+    assert len(used) >= 10
+    checked = 0
+    eps = 1e-5
+    for m, s in used[rng.permutation(len(used))[:8]]:
+        for e in rng.permutation(h.means_.shape[2])[:4]:  # static, delta and delta-delta entries alike
+            plus, minus = copy.deepcopy(h), copy.deepcopy(h)
+            plus.means_[m, s, e] += eps
+            minus.means_[m, s, e] -= eps
+            fd = (generation_error(plus, L, V, False)[0] - generation_error(minus, L, V, False)[0]) / (2 * eps)
+            assert G[m, s, e] == pytest.approx(fd, rel=1e-6, abs=1e-8), (m, s, e)
+            checked += 1
+    assert checked == 32
+    # a state this utterance never uses gets no gradient
+    unused = np.argwhere(counts == 0)
+    if len(unused):
+        assert np.all(G[tuple(unused.T)] == 0)
+
+
+def test_mge_lowers_the_generation_error_and_keeps_the_best_validation_epoch(system):
+    h, Ls, Vs = copy.deepcopy(system[0]), system[1], system[2]
+    m = MGE(epochs=4, lr=1.0, patience=2)
+    m.fit(h, Ls[:8], Vs[:8], Ls[8:], Vs[8:])
+    assert m.after_["train_rmse"] < m.before_["train_rmse"]
+    assert m.after_["valid_rmse"] <= m.before_["valid_rmse"]
+    best = min(x["valid_rmse"] for x in m.history_)
+    assert m.after_["valid_rmse"] == pytest.approx(best)
+    rho = [x["rho"] for x in m.history_[1:]]
+    assert len(rho) >= 2 and all(a > b for a, b in zip(rho, rho[1:]))  # decaying step factor
+    trains = [x["train_rmse"] for x in m.history_]
+    assert all(b <= a for a, b in zip(trains, trains[1:]))  # rho < 2 along the exact line search: never up
+
+
+def test_mge_stops_early_when_validation_stops_improving(system):
+    h, Ls, Vs = copy.deepcopy(system[0]), system[1], system[2]
+    m = MGE(epochs=20, lr=3.0, decay=1e9, patience=1)  # 3x the best step overshoots: the error rises
+    m.fit(h, Ls[:8], Vs[:8], Ls[8:], Vs[8:])
+    assert len(m.history_) < 21 and m.best_epoch_ < len(m.history_) - 1
+    assert m.after_["valid_rmse"] == pytest.approx(min(x["valid_rmse"] for x in m.history_))
