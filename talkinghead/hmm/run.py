@@ -99,6 +99,8 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
     mge = MGE(epochs=mge_epochs, lr=mge_lr)
     settings = {"system": "hmm", "hmm": est.get_params(), "mge": mge.get_params(), "labels": labels.key(c.fps),
                 "aam_fingerprint": fp, "like": str(Path(like).resolve()) if like is not None else None}
+    if (out / "model.npz").exists():
+        raise TrainingError(f"{out} holds a network run (model.npz): use another output directory")
     run_path = out / "run.json"
     if run_path.exists():
         old = json.loads(run_path.read_text(encoding="utf-8")).get("settings")
@@ -109,8 +111,6 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
             log.info("overwriting the run in %s", out)
             shutil.rmtree(out / "train", ignore_errors=True)
             (out / "hmm.npz").unlink(missing_ok=True)
-    if (out / "model.npz").exists():
-        raise TrainingError(f"{out} holds a network run (model.npz): use another output directory")
     write_json(run_path, {"settings": settings, "corpus": str(Path(c.root).resolve())})
 
     t = time.perf_counter()

@@ -5,7 +5,7 @@ import copy
 import numpy as np
 import pytest
 
-from conftest import PHONES, make_utterance
+from hmm_data import PHONES, make_utterance
 from talkinghead.hmm.mge import MGE, generation_error
 from talkinghead.hmm.model import PhoneHMMs
 

@@ -6,7 +6,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from conftest import PHONES, make_utterance
+from hmm_data import PHONES, make_utterance
 from talkinghead.errors import ModelFileError, NetworkError
 from talkinghead.fileio import save_npz
 from talkinghead.hmm.model import GLOBAL, HMMWarning, PhoneHMMs, load_hmms, phone_segments, state_durations

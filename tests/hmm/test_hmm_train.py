@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import PHONES, make_utterance
+from hmm_data import PHONES, make_utterance
 from talkinghead.hmm.features import delta_features, upsample
 from talkinghead.hmm.model import GLOBAL, PhoneHMMs
 from talkinghead.hmm.train import uniform_paths, viterbi_segments

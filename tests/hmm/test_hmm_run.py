@@ -1,0 +1,91 @@
+"""talkinghead.hmm.run / cli and the pipeline with an HMM run: ``baseline train --like``, then
+``evaluate``, ``synthesize`` and ``load_run`` + ``predict`` take the HMM run like a network run.
+
+The runs are the session fixture ``hmm_runs`` (tests/conftest.py)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from talkinghead.cli import main
+from talkinghead.errors import AAMError, ModelFileError, TrainingError
+from talkinghead.hmm import HMMWarning, PhoneHMMs
+from talkinghead.pipeline import evaluate, features, load_run, open_corpus, predict, synthesize, train
+
+def test_run_directory_has_the_shape_of_a_network_run(hmm_runs):
+    d = hmm_runs / "hmm"
+    assert {p.name for p in d.iterdir()} >= {"aam.npz", "hmm.npz", "run.json", "train"}
+    hist = json.loads((d / "train" / "history.json").read_text())
+    assert len(hist["ml"]) >= 2 and hist["mge"]["before"]["train_rmse"] >= hist["mge"]["after"]["train_rmse"]
+    assert set(hist["seconds"]) >= {"ml", "mge", "total"}
+    settings = json.loads((d / "run.json").read_text())["settings"]
+    assert settings["system"] == "hmm" and settings["hmm"]["context"] == "mono"
+
+
+def test_load_run_and_predict_work_for_both_kinds_of_run(hmm_runs):
+    net, aam_n = load_run(hmm_runs / "net")
+    hmm, aam_h = load_run(hmm_runs / "hmm")
+    assert isinstance(hmm, PhoneHMMs) and hmm.meta["pipeline"]["name"] == "HMM-mono+MGE"
+    assert hmm.meta["pipeline"]["aam_fingerprint"] == net.meta["pipeline"]["aam_fingerprint"]
+    np.testing.assert_array_equal(aam_n.appearance_components_, aam_h.appearance_components_)
+    _, Ls, Vs = features(hmm_runs / "corpus", aam_h, "test")
+    for model in (net, hmm):
+        V_hat = predict(model, Ls)
+        assert [v.shape for v in V_hat] == [v.shape for v in Vs] and all(v.dtype == np.float64 for v in V_hat)
+
+
+def test_evaluate_cli_takes_the_hmm_run(hmm_runs, capsys):
+    capsys.readouterr()
+    assert main(["evaluate", str(hmm_runs / "hmm"), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert set(rows) == {"HMM-mono+MGE", "phone-state mean", "global mean"}
+    assert rows["HMM-mono+MGE"]["appearance_rmse"] > 0
+
+
+def test_synthesize_with_the_hmm_run_and_unseen_phones_only_warn(hmm_runs, tmp_path):
+    from talkinghead.labels.alignment import Alignment, Segment
+
+    hmm, aam = load_run(hmm_runs / "hmm")
+    c = open_corpus(hmm_runs / "corpus")
+    unseen = sorted(set(hmm.phones_) - set(hmm.names_))  # six utterances do not cover the phone set
+    assert unseen
+    seen = [p for p in hmm.phones_ if p in hmm.index_ and p != "sil"]
+    phones = ["sil", seen[0], unseen[0], seen[1], "sil"]
+    second = 10_000_000  # 100 ns units
+    al = Alignment(tuple(Segment(k * second // 5, (k + 1) * second // 5, p) for k, p in enumerate(phones)))
+    with pytest.warns(HMMWarning, match=f"never seen in training.*{unseen[0]}"):
+        r = synthesize(hmm, aam, al, c.split("train")[0], tmp_path / "z.gif")
+    assert len(r.V) == r.n_frames == 25 and np.isfinite(r.V).all()
+    assert main(["synthesize", str(hmm_runs / "hmm"), "--text", "Author of the danger trail.", "--tts", "durations",
+                 "-o", str(tmp_path / "a.gif"), "--save-params", str(tmp_path / "V.npy")]) == 0
+    assert np.load(tmp_path / "V.npy").shape[1] == aam.n_appearance_
+
+
+def test_rerun_with_other_settings_is_refused_and_mismatched_aams_named(hmm_runs, tmp_path, capsys):
+    from talkinghead.hmm.run import train_baseline
+
+    with pytest.raises(TrainingError, match="other settings"):
+        train_baseline(hmm_runs / "corpus", hmm_runs / "hmm", like=hmm_runs / "net", context="tri", progress=False)
+    with pytest.raises(TrainingError, match="network run"):
+        train_baseline(hmm_runs / "corpus", hmm_runs / "net", aam=hmm_runs / "net" / "aam.npz", mge_epochs=0, max_iter=1,
+                       progress=False)
+    other = tmp_path / "other"
+    train(hmm_runs / "corpus", other, topology="F", n_hidden=2, epochs=1, aam_sample=150,
+          aam_params={"n_shape": 3, "n_texture": 3, "n_appearance": 0.9}, progress=False)
+    with pytest.raises(AAMError, match=r"AAM [0-9a-f]{16} but the run .* AAM [0-9a-f]{16}"):
+        train_baseline(hmm_runs / "corpus", tmp_path / "h2", like=hmm_runs / "net", aam=other / "aam.npz", progress=False)
+    capsys.readouterr()
+    assert main(["compare", str(hmm_runs / "net"), str(other), "--corpus", str(hmm_runs / "corpus")]) == 2
+    err = capsys.readouterr().err
+    assert "uses AAM" in err and err.count("AAM ") >= 2
+
+
+def test_a_directory_with_both_models_is_refused(hmm_runs, tmp_path):
+    import shutil
+
+    both = tmp_path / "both"
+    shutil.copytree(hmm_runs / "hmm", both)
+    shutil.copy(hmm_runs / "net" / "model.npz", both / "model.npz")
+    with pytest.raises(ModelFileError, match="both model.npz and hmm.npz"):
+        load_run(both)
