@@ -75,10 +75,8 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
 
     t0 = time.perf_counter()
     c = open_corpus(corpus)
-    out = _output_dir(out_dir)
-    aam_path = out / "aam.npz"
     like_meta = None
-    if like is not None:
+    if like is not None:  # a bad --like fails before the run directory exists
         aam_obj, labels, like_meta = _like_run(like)
         if aam is not None and aam_fingerprint(_load_aam(aam)) != aam_fingerprint(aam_obj):
             raise AAMError(f"--aam is AAM {aam_fingerprint(_load_aam(aam))} but the run {like} was trained on "
@@ -89,10 +87,10 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
     else:
         labels = LabelSettings(phone_set=c.phone_set)
         aam_obj = _load_aam(aam) if aam is not None else None
+    out = _output_dir(out_dir)
+    aam_path = out / "aam.npz"
     if aam_obj is None:
         aam_obj = build_or_load_aam(c, aam_path, aam_sample, aam_params, seed, progress)
-    elif not aam_path.exists() or aam_fingerprint(_load_aam(aam_path)) != aam_fingerprint(aam_obj):
-        aam_obj.save(aam_path)
     fp = aam_fingerprint(aam_obj)
     est = PhoneHMMs(context=context, n_states=n_states, upsample=upsample, var_floor=var_floor,
                     min_count=min_count, max_iter=max_iter)
@@ -111,6 +109,8 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
             log.info("overwriting the run in %s", out)
             shutil.rmtree(out / "train", ignore_errors=True)
             (out / "hmm.npz").unlink(missing_ok=True)
+    if not aam_path.exists() or aam_fingerprint(_load_aam(aam_path)) != fp:  # after the check: never
+        aam_obj.save(aam_path)                                                  # replace another run's AAM
     write_json(run_path, {"settings": settings, "corpus": str(Path(c.root).resolve())})
 
     t = time.perf_counter()

@@ -75,6 +75,13 @@ def test_rerun_with_other_settings_is_refused_and_mismatched_aams_named(hmm_runs
           aam_params={"n_shape": 3, "n_texture": 3, "n_appearance": 0.9}, progress=False)
     with pytest.raises(AAMError, match=r"AAM [0-9a-f]{16} but the run .* AAM [0-9a-f]{16}"):
         train_baseline(hmm_runs / "corpus", tmp_path / "h2", like=hmm_runs / "net", aam=other / "aam.npz", progress=False)
+    from talkinghead.aam import AAM
+    from talkinghead.corpus.features import aam_fingerprint
+
+    before = aam_fingerprint(AAM.load(hmm_runs / "hmm" / "aam.npz"))
+    with pytest.raises(TrainingError, match="other settings"):  # refused, and the run's AAM is left alone
+        train_baseline(hmm_runs / "corpus", hmm_runs / "hmm", aam=other / "aam.npz", progress=False)
+    assert aam_fingerprint(AAM.load(hmm_runs / "hmm" / "aam.npz")) == before
     capsys.readouterr()
     assert main(["compare", str(hmm_runs / "net"), str(other), "--corpus", str(hmm_runs / "corpus")]) == 2
     err = capsys.readouterr().err
