@@ -21,7 +21,8 @@ gradient preconditioned by the state variances and divided by the state's frame 
 ``p = Σ ⊙ ∂D/∂μ / n`` (plain gradients diverge or crawl: the dynamic means move the trajectory far
 more per unit than the static ones).  ``D`` is exactly quadratic in the means, so the best step
 along ``p`` is known in closed form, ``η* = Σ a·b / Σ b·b`` with ``a = R c̄ − v`` and
-``b = R P⁻¹ Wᵀ U⁻¹ p`` (one more solve with the same factor); the step taken is that, shrunk by a
+``b = R P⁻¹ Wᵀ U⁻¹ p`` (one more MLPG pass over the utterances), and the training error after the
+step is ``Σ a·a − 2η Σ a·b + η² Σ b·b`` without another pass; the step taken is that, shrunk by a
 decaying factor ``ρ_k = ρ₀ / (1 + (k − 1)/τ)`` (``lr`` = ρ₀; ρ < 2 never raises the training
 error).  The means of the best validation generation error are kept, and training stops when it
 has not improved for ``patience`` epochs.  Variances are not refined.
@@ -31,17 +32,48 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
 from talkinghead.errors import NetworkError
 from talkinghead.hmm.features import readout_matrix, split_blocks
-from talkinghead.hmm.mlpg import generate
+from talkinghead.hmm.mlpg import Generation, generate
 
 log = logging.getLogger(__name__)
 
 __all__ = ["MGE", "generation_error", "total_generation_error"]
+
+
+@dataclass
+class _Utterance:
+    """One utterance's generation: the state per HMM frame ``(r·T,)``, the MLPG solve (with its
+    factors), the read-out R ``(T, r·T)`` and the residual ``a = R c̄ − v`` ``(T, D)``."""
+
+    states: np.ndarray
+    gen: Generation
+    R: sp.csr_matrix
+    resid: np.ndarray
+
+
+def _generate(hmms, L: np.ndarray, V: np.ndarray) -> _Utterance:
+    states = hmms.state_sequence(L)
+    mean, var = hmms.frame_statistics(states)
+    gen = generate(mean, var, hmms.windows)
+    R = readout_matrix(len(L), hmms.upsample)
+    return _Utterance(states, gen, R, np.asarray(R @ gen.c) - V)
+
+
+def _gradient(hmms, u: _Utterance) -> np.ndarray:
+    """``∂D/∂μ`` ``(M, S, 3D)``: solve ``P g = Rᵀ (v − R c̄)`` with the MLPG factor, then
+    ``−2 U⁻¹ W g`` per row of ``W c``, summed over the frames of each state."""
+    M, S, E = hmms.means_.shape
+    g = u.gen.solve(np.asarray(u.R.T @ (-u.resid)))
+    G_rows = -2.0 * u.gen.precision_rows * np.asarray(u.gen.W @ g)  # (n_win·rT, D)
+    G = np.concatenate(np.split(G_rows, G_rows.shape[0] // len(g), axis=0), axis=1)  # (rT, 3D) blocks
+    A = sp.csr_matrix((np.ones(len(u.states)), (u.states, np.arange(len(u.states)))), shape=(M * S, len(u.states)))
+    return np.asarray(A @ G).reshape(M, S, E)
 
 
 def generation_error(hmms, L: np.ndarray, V: np.ndarray, gradient: bool = True
@@ -49,35 +81,21 @@ def generation_error(hmms, L: np.ndarray, V: np.ndarray, gradient: bool = True
     """``D = Σ_t ‖(R c̄)_t − v_t‖²`` of one utterance, its gradient with respect to every state
     mean ``(M, S, 3D)`` (None unless ``gradient``), and the frames per state ``(M, S)``.
     ``L`` ``(T, 3K+3)``, ``V`` ``(T, D)``."""
-    states = hmms.state_sequence(L)
-    mean, var = hmms.frame_statistics(states)
-    gen = generate(mean, var, hmms.windows)
-    R = readout_matrix(len(L), hmms.upsample)
-    resid = np.asarray(R @ gen.c) - V  # (T, D)
-    err = float(np.einsum("ij,ij->", resid, resid))
-    M, S, E = hmms.means_.shape
-    counts = np.bincount(states, minlength=M * S).reshape(M, S).astype(np.float64)
-    if not gradient:
-        return err, None, counts
-    g = gen.solve(np.asarray(R.T @ (-resid)))  # P g = Rᵀ (v − R c̄)
-    G_rows = -2.0 * gen.precision_rows * np.asarray(gen.W @ g)  # (3·rT, D): ∂D/∂μ per row of W c
-    n_win = G_rows.shape[0] // len(g)
-    G = np.concatenate(np.split(G_rows, n_win, axis=0), axis=1)  # (rT, 3D) column blocks
-    A = sp.csr_matrix((np.ones(len(states)), (states, np.arange(len(states)))), shape=(M * S, len(states)))
-    return err, np.asarray(A @ G).reshape(M, S, E), counts
+    u = _generate(hmms, L, V)
+    M, S, _ = hmms.means_.shape
+    counts = np.bincount(u.states, minlength=M * S).reshape(M, S).astype(np.float64)
+    err = float(np.einsum("ij,ij->", u.resid, u.resid))
+    return err, (_gradient(hmms, u) if gradient else None), counts
 
 
-def _line_search_terms(hmms, L, V, p) -> tuple[float, float]:
+def _line_search_terms(hmms, u: _Utterance, p: np.ndarray) -> tuple[float, float]:
     """``(a·b, b·b)`` of one utterance for the exact step along direction ``p`` ``(M, S, 3D)``:
-    ``a = R c̄ − v``, ``b = R P⁻¹ Wᵀ U⁻¹ p_frames`` (the change of the read-out per unit step)."""
-    states = hmms.state_sequence(L)
-    mean, var = hmms.frame_statistics(states)
-    gen = generate(mean, var, hmms.windows)
-    R = readout_matrix(len(L), hmms.upsample)
-    a = np.asarray(R @ gen.c) - V
-    p_rows = split_blocks(p.reshape(-1, p.shape[2])[states], hmms.means_.shape[2] // V.shape[1])
-    b = np.asarray(R @ gen.solve(np.asarray(gen.W.T @ (gen.precision_rows * p_rows))))
-    return float(np.einsum("ij,ij->", a, b)), float(np.einsum("ij,ij->", b, b))
+    ``a = R c̄ − v``, ``b = R P⁻¹ Wᵀ U⁻¹ p_frames`` (the change of the read-out per unit step,
+    solved with the utterance's MLPG factor)."""
+    n_win = hmms.means_.shape[2] // u.resid.shape[1]
+    p_rows = split_blocks(p.reshape(-1, p.shape[2])[u.states], n_win)
+    b = np.asarray(u.R @ u.gen.solve(np.asarray(u.gen.W.T @ (u.gen.precision_rows * p_rows))))
+    return float(np.einsum("ij,ij->", u.resid, b)), float(np.einsum("ij,ij->", b, b))
 
 
 def total_generation_error(hmms, Ls, Vs) -> tuple[float, int]:
@@ -128,19 +146,23 @@ class MGE:
         log.info("MGE before: train RMSE %.6g, validation RMSE %s", tr0, va0)
         for k in range(1, self.epochs + 1):
             rho = self.lr / (1.0 + (k - 1) / self.decay)
-            grad = np.zeros_like(hmms.means_)
-            counts = np.zeros(hmms.means_.shape[:2])
-            for L, V in zip(Ls, Vs):
-                _, g, c = generation_error(hmms, L, V)
-                grad += g
-                counts += c
-            p = hmms.variances_ * grad / np.maximum(counts, 1.0)[..., None]
-            ab, bb = map(sum, zip(*(_line_search_terms(hmms, L, V, p) for L, V in zip(Ls, Vs))))
+            M, S, _ = hmms.means_.shape
+            grad, counts, aa = np.zeros_like(hmms.means_), np.zeros(M * S), 0.0
+            for L, V in zip(Ls, Vs):  # pass 1: the gradient (utterances are not kept: memory O(one))
+                u = _generate(hmms, L, V)
+                grad += _gradient(hmms, u)
+                counts += np.bincount(u.states, minlength=M * S)
+                aa += float(np.einsum("ij,ij->", u.resid, u.resid))
+            p = hmms.variances_ * grad / np.maximum(counts.reshape(M, S), 1.0)[..., None]
+            # pass 2: the exact step along p (one more MLPG per utterance)
+            ab, bb = map(sum, zip(*(_line_search_terms(hmms, _generate(hmms, L, V), p) for L, V in zip(Ls, Vs))))
             if bb <= 0:
                 break
             eta = rho * ab / bb
             hmms.means_ = hmms.means_ - eta * p
-            tr, va = self._rmse(hmms, Ls, Vs), self._rmse(hmms, val_Ls, val_Vs)
+            # D is quadratic in the means: the training error after the step, exactly, without a pass
+            tr = math.sqrt(max(aa - 2 * eta * ab + eta * eta * bb, 0.0) / sum(V.size for V in Vs))
+            va = self._rmse(hmms, val_Ls, val_Vs)
             self.history_.append({"epoch": k, "rho": rho, "step": eta, "train_rmse": tr, "valid_rmse": va})
             log.info("MGE epoch %d (factor %.3g, step %.3g): train RMSE %.6g, validation RMSE %s", k, rho, eta, tr, va)
             err = va if val_Ls else tr

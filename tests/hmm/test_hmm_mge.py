@@ -55,6 +55,8 @@ def test_mge_lowers_the_generation_error_and_keeps_the_best_validation_epoch(sys
     assert len(rho) >= 2 and all(a > b for a, b in zip(rho, rho[1:]))  # decaying step factor
     trains = [x["train_rmse"] for x in m.history_]
     assert all(b <= a for a, b in zip(trains, trains[1:]))  # rho < 2 along the exact line search: never up
+    # the training error after each step comes from the quadratic form, not a pass: it matches one
+    assert m.after_["train_rmse"] == pytest.approx(m.history_[m.best_epoch_]["train_rmse"], rel=1e-9)
 
 
 def test_mge_stops_early_when_validation_stops_improving(system):
