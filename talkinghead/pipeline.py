@@ -541,10 +541,11 @@ class DemoSettings:
     festival: object = "auto"
     text: str | None = DEMO_TEXT
     jobs: int | None = None
+    hmm_mge_epochs: int | None = 10  # the HMM baseline (Section 5.3) beside the network; None: no HMM
 
     @classmethod
     def quick(cls, **kw) -> "DemoSettings":
-        base = dict(utterances=12, epochs=3, patience=3, n_hidden=16, aam_sample=300,
+        base = dict(utterances=12, epochs=3, patience=3, n_hidden=16, aam_sample=300, hmm_mge_epochs=1,
                     aam_params={"n_shape": 0.99, "n_texture": 10, "n_appearance": 0.98})
         base.update(kw)
         return cls(**base)
@@ -569,9 +570,10 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
 
     In ``out_dir``: ``corpus/`` (the first ``utterances`` ARCTIC prompts spoken by the synthetic
     speaker, with Festival audio when installed), ``run/`` (AAM on the training split, FBB
-    network, :func:`train`), ``metrics.json`` (test split, network vs frame-wise baselines),
-    ``demo.mp4`` (a held-out test utterance: recorded | AAM resynthesis | network | baseline,
-    with its audio), ``tts.mp4`` (:data:`DEMO_TEXT` spoken by Festival, when installed) and
+    network, :func:`train`), ``hmm/`` (the HMM baseline of Section 5.3 on the same AAM and labels,
+    :func:`talkinghead.hmm.run.train_baseline`, unless ``hmm_mge_epochs`` is None),
+    ``metrics.json`` (test split, network vs HMM and frame-wise baselines), ``demo.mp4`` (a
+    held-out test utterance: recorded | AAM resynthesis | network | HMM | baseline, with its audio), ``tts.mp4`` (:data:`DEMO_TEXT` spoken by Festival, when installed) and
     ``demo.json`` (settings, timings, metrics).  Each stage reuses what an earlier run left.
     Returns the content of ``demo.json``.
     """
@@ -603,8 +605,19 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
     t = time.perf_counter()
     model, aam = load_run(res.out_dir)
     rows = evaluate(model, aam, c, "test", name=res.name, progress=progress)
-    write_json(out / "metrics.json", rows)
     timings["evaluate"] = time.perf_counter() - t
+    hmm = None
+    if s.hmm_mge_epochs is not None:  # the HMM baseline on the network's AAM and labels
+        from talkinghead.hmm.run import train_baseline
+
+        t = time.perf_counter()
+        hres = train_baseline(c, out / "hmm", like=res.out_dir, mge_epochs=s.hmm_mge_epochs, overwrite=True,
+                              progress=progress)
+        hmm, _ = load_run(hres.out_dir)
+        rows = {res.name: rows.pop(res.name),
+                **evaluate(hmm, aam, c, "test", baselines=False, name=hres.name, progress=progress), **rows}
+        timings["hmm_train_evaluate"] = time.perf_counter() - t
+    write_json(out / "metrics.json", rows)
 
     t = time.perf_counter()
     labels = label_settings_from_meta(model.meta, c.phone_set)
@@ -613,7 +626,10 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
     _, (L,), (V,) = features(c, aam, [u], labels)
     _, trL, trV = features(c, aam, "train", labels)
     base = PhoneMeanBaseline().fit(trL, trV)
-    systems = {"AAM (true V)": V, res.name: predict(model, [L])[0], "phone-state mean": base.predict([L])[0]}
+    systems = {"AAM (true V)": V, res.name: predict(model, [L])[0]}
+    if hmm is not None:
+        systems[hres.name] = predict(hmm, [L])[0]
+    systems["phone-state mean"] = base.predict([L])[0]
     n_demo = render_comparison(aam, u, systems, out / "demo.mp4", fps=c.fps, progress=progress)
     timings["render_demo"] = time.perf_counter() - t
 
@@ -633,6 +649,8 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
         "aam": {"n_shape": aam.n_shape_, "n_texture": aam.n_texture_, "n_appearance": aam.n_appearance_},
         "training": {"name": res.name, "best_epoch": res.best_epoch, "n_epochs": res.n_epochs,
                      "stopped_early": res.stopped_early},
+        "hmm": None if hmm is None else {"name": hres.name, "n_models": hres.n_models, "mge_before": hres.mge_before,
+                                         "mge_after": hres.mge_after, "seconds": hres.seconds},
         "metrics": rows,
         "demo_video": {"path": "demo.mp4", "utterance": u.id, "n_frames": n_demo, "panels": ["recorded", *systems]},
         "tts_video": tts_info,

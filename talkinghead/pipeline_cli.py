@@ -197,6 +197,9 @@ def _demo(args) -> int:
     a, tr = s["aam"], s["training"]
     print(f"AAM: {a['n_shape']} shape, {a['n_texture']} texture, {a['n_appearance']} appearance components; "
           f"{tr['name']}: best epoch {tr['best_epoch']} of {tr['n_epochs']}")
+    if s.get("hmm"):
+        h = s["hmm"]
+        print(f"{h['name']}: {h['n_models']} phone HMMs in {h['seconds']['total']:.1f} s")
     print("test split metrics (RMSE: lower is better; correlation: higher is better):")
     _print_table(s["metrics"])
     out = Path(args.output)
