@@ -411,7 +411,7 @@ class SynthesisResult:
 
 def synthesize(model, aam, source, background, out, audio=None, fps: float | None = None, labels=None,
                tts: str = "auto", truth=None, captions: Sequence[str] | None = None, blend: str = "feather",
-               crf: int = 18, progress: bool = False) -> SynthesisResult:
+               crf: int = 18, preset: str | None = None, progress: bool = False) -> SynthesisResult:
     """Photo-real synthesis (Section 2): ``source`` -> alignment -> L -> V̂ -> frames -> ``out``.
 
     ``source`` is text (spoken by Festival, whose audio is muxed in; see :func:`text_to_alignment`),
@@ -421,7 +421,8 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
     beside it.  ``truth`` (frames or a video path) adds a left panel for side-by-side viewing.
     ``model`` / ``aam``: objects or files; the AAM must be the model's own.  ``out`` is a
     ``.mp4`` / ``.mkv`` / ``.mov`` (audio muxed), a ``.gif`` or a directory of PNG frames
-    (:func:`talkinghead.video.output_kind`).
+    (:func:`talkinghead.video.output_kind`); ``crf`` / ``preset`` (None: the default
+    :data:`talkinghead.video.DEFAULT_PRESET`) set the x264 encoder of video files.
     """
     from talkinghead.corpus.features import LabelSettings
     from talkinghead.labels import Alignment, encode, frame_count, read_alignment
@@ -452,12 +453,13 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
     if truth is not None:
         tstream = iter_frames(truth) if isinstance(truth, (str, Path)) else truth
         frames = side_by_side([tstream, frames], list(captions or ("recorded", "synthesised")))
-    written = write_output(out, frames, fps=fps, audio=audio, crf=crf)
+    written = write_output(out, frames, fps=fps, audio=audio, crf=crf, **_preset_kw(preset))
     return SynthesisResult(Path(out), written, V, alignment, audio is not None)
 
 
 def render_comparison(aam, utterance, systems: Mapping[str, np.ndarray], out, fps: float = 25.0,
-                      audio=True, blend: str = "feather", crf: int = 18, progress: bool = False) -> int:
+                      audio=True, blend: str = "feather", crf: int = 18, preset: str | None = None,
+                      progress: bool = False) -> int:
     """Side-by-side video of a corpus utterance: the recording, then each system's V ``(T, n_a)``
     rendered into the recording itself (same head pose, upper face and timing), with captions
     and the utterance's audio (``audio=True``; or a path / ``(wave, sr)`` / None).  Returns frames written."""
@@ -474,7 +476,13 @@ def render_comparison(aam, utterance, systems: Mapping[str, np.ndarray], out, fp
         names.append(name)
     if audio is True:
         audio = utterance.audio if utterance.audio is not None and Path(utterance.audio).exists() else None
-    return write_video(out, side_by_side(streams, names), fps=fps, audio=audio or None, crf=crf)
+    return write_video(out, side_by_side(streams, names), fps=fps, audio=audio or None, crf=crf,
+                       **_preset_kw(preset))
+
+
+def _preset_kw(preset: str | None) -> dict:
+    """``{"preset": preset}``, or nothing for None (the writer's own default)."""
+    return {} if preset is None else {"preset": preset}
 
 
 # ----------------------------------------------------------------------------- evaluation

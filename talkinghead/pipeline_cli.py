@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from talkinghead._cliutil import count_or_fraction, int_range
+from talkinghead.video import DEFAULT_PRESET, X264_PRESETS
 
 
 def register(subparsers) -> None:
@@ -65,6 +66,9 @@ def register(subparsers) -> None:
     s.add_argument("-o", "--output", required=True, type=Path,
                    help="output .mp4/.mkv/.mov (with audio), .gif, or a directory for PNG frames")
     s.add_argument("--save-params", type=Path, help="also write the predicted V (T, n_a) as .npy")
+    s.add_argument("--crf", type=int_range(0, 51), default=18, help="x264 quality, 0..51 (default 18, visually lossless)")
+    s.add_argument("--preset", default=DEFAULT_PRESET, choices=X264_PRESETS, metavar="PRESET",
+                   help=f"x264 preset: encoding speed against file size (default {DEFAULT_PRESET})")
     s.set_defaults(func=_synthesize)
 
     e = subparsers.add_parser("evaluate", help="Table 3 metrics of a trained run on a corpus split",
@@ -150,7 +154,7 @@ def _synthesize(args) -> int:
     source = args.text if args.text is not None else args.alignment
     t0 = time.perf_counter()
     r = synthesize(model, aam, source, background, args.output, audio=args.audio, tts=args.tts, truth=args.truth,
-                   blend=args.blend, progress=True)
+                   blend=args.blend, crf=args.crf, preset=args.preset, progress=True)
     if args.save_params:
         save_npy(args.save_params, r.V)
     print(f"wrote {r.path}: {r.n_frames} frames ({r.n_frames / 25.0:.2f} s at 25 fps), "

@@ -12,8 +12,10 @@ from __future__ import annotations
 import logging
 import os
 import shutil
+import queue
 import subprocess
 import tempfile
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -272,14 +274,86 @@ def _even(frame: np.ndarray) -> np.ndarray:
     return frame
 
 
+#: x264 presets, fastest first (``x264 --help``).  Speed and size at CRF 18 on 720x576 frames
+#: are measured by ``talkinghead bench render`` and listed in docs/render.md.
+X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower",
+                "veryslow", "placebo")
+
+#: The preset :func:`write_video` uses unless told otherwise: at CRF 18 every preset is visually
+#: lossless (PSNR of the decoded frames within ~1 dB of ``medium``'s, docs/render.md); the
+#: fastest one costs a larger file and keeps encoding from being the bottleneck of rendering.
+DEFAULT_PRESET = "ultrafast"
+
+
+def check_preset(preset: str) -> str:
+    """``preset`` if it is an x264 preset name, else a :class:`VideoError` listing them."""
+    if preset not in X264_PRESETS:
+        raise VideoError(f"unknown x264 preset {preset!r} (one of {', '.join(X264_PRESETS)})")
+    return preset
+
+
+def prefetch(items: Iterable, depth: int = 8) -> Iterator:
+    """Yield the items of ``items`` while a background thread produces up to ``depth`` ahead.
+
+    The producer (e.g. the render loop: OpenCV warps and NumPy, which release the GIL) and the
+    consumer (e.g. writes to ffmpeg's pipe, which release it too) then run at the same time.
+    An exception of the producer is raised in the consumer at the item where it happened.  When
+    the consumer stops early (an exception, ``close()``), the producer is told to stop, joined
+    — it finishes at most the item it is computing — and ``items.close()`` is called if it has one.
+    """
+    q: queue.Queue = queue.Queue(maxsize=max(1, int(depth)))
+    stop = threading.Event()
+    done = object()
+
+    def put(entry) -> bool:
+        while not stop.is_set():
+            try:
+                q.put(entry, timeout=0.05)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def produce() -> None:
+        try:
+            for item in items:
+                if not put((None, item)):
+                    return
+            put((done, None))
+        except BaseException as exc:  # noqa: BLE001  (handed to the consumer, which re-raises it)
+            put((exc, None))
+
+    worker = threading.Thread(target=produce, name="talkinghead-prefetch", daemon=True)
+    worker.start()
+    try:
+        while True:
+            tag, item = q.get()
+            if tag is done:
+                return
+            if tag is not None:
+                raise tag
+            yield item
+    finally:
+        stop.set()
+        worker.join()
+        close = getattr(items, "close", None)
+        if close is not None:
+            close()
+
+
 def _encode_h264(path: Path, frames: Iterable, fps: float, crf: int, preset: str) -> int:
-    """Encode ``frames`` to ``path`` (H.264, yuv420p, constant ``fps``); return the frame count."""
+    """Encode ``frames`` to ``path`` (H.264, yuv420p, constant ``fps``); return the frame count.
+
+    The frames are produced in a background thread (:func:`prefetch`) while this thread feeds
+    ffmpeg, so the caller's render loop and the encoder overlap.
+    """
     import imageio_ffmpeg
 
     writer = None
     n = 0
+    stream = prefetch(_checked_frames(frames))
     try:
-        for f in _checked_frames(frames):
+        for f in stream:
             if writer is None:
                 size = f.shape[:2]
                 if size[0] % 2 or size[1] % 2:
@@ -295,6 +369,7 @@ def _encode_h264(path: Path, frames: Iterable, fps: float, crf: int, preset: str
             writer.send(_even(f))
             n += 1
     except BaseException:
+        stream.close()
         if writer is not None:
             writer.close()
         raise
@@ -305,15 +380,17 @@ def _encode_h264(path: Path, frames: Iterable, fps: float, crf: int, preset: str
 
 
 def write_video(path, frames: Iterable, fps: float = 25.0, audio=None, crf: int = 18,
-                preset: str = "medium", audio_bitrate: str = "128k") -> int:
+                preset: str = DEFAULT_PRESET, audio_bitrate: str = "128k") -> int:
     """Write RGB uint8 ``(H, W, 3)`` frames as an H.264 ``.mp4`` with optional audio; return the frame count.
 
-    ``frames`` is any iterable (streamed: one frame in memory at a time).  The video has
+    ``frames`` is any iterable (streamed: at most a few frames in memory at a time); it is
+    consumed in a background thread while ffmpeg encodes (:func:`prefetch`).  The video has
     exactly one output frame per input frame at constant ``fps``.  ``audio`` is ``None``, a
     ``(wave, sr)`` pair (float in [-1, 1], ``(N,)`` or ``(N, C)``), or a path to a WAV or any
     file with an audio track; it is cut or zero-padded to exactly ``n_frames / fps`` seconds
     before muxing (AAC), so its length matches the video within one frame.  ``crf`` is the
-    x264 constant-rate factor (0 lossless ... 51 worst; 18 is visually lossless).
+    x264 constant-rate factor (0 lossless ... 51 worst; 18 is visually lossless); ``preset``
+    one of :data:`X264_PRESETS` (speed against file size at the same quality).
 
     The file appears under ``path`` only when complete: an exception (in the frame iterator,
     in ffmpeg) leaves nothing under that name.
@@ -321,6 +398,9 @@ def write_video(path, frames: Iterable, fps: float = 25.0, audio=None, crf: int 
     path = Path(path)
     if fps <= 0:
         raise VideoError(f"{path}: fps must be positive, got {fps}")
+    if not 0 <= int(crf) <= 51:
+        raise VideoError(f"{path}: crf must be in 0..51, got {crf}")
+    check_preset(preset)
     wave_sr = _load_audio_arg(audio) if audio is not None else None
     _check_writable(path)
     with atomic_path(path, suffix=".mp4") as tmp:
@@ -449,11 +529,12 @@ def output_kind(path) -> str:
     raise VideoError(f"{path}: unknown output type {suffix!r} (use .mp4, .mkv, .mov, .gif or a directory)")
 
 
-def write_output(path, frames, fps: float, audio=None, crf: int = 18) -> int:
-    """Write a frame stream to ``path`` by :func:`output_kind`; returns the frame count."""
+def write_output(path, frames, fps: float, audio=None, crf: int = 18, preset: str = DEFAULT_PRESET) -> int:
+    """Write a frame stream to ``path`` by :func:`output_kind`; returns the frame count
+    (``crf`` and ``preset`` apply to video files, see :func:`write_video`)."""
     kind = output_kind(path)
     if kind == "video":
-        return write_video(path, frames, fps=fps, audio=audio, crf=crf)
+        return write_video(path, frames, fps=fps, audio=audio, crf=crf, preset=preset)
     if audio is not None:
         logger.warning("%s: audio is only muxed into video files; ignored for %s output", path, kind)
     if kind == "gif":

@@ -231,3 +231,77 @@ def test_write_image_unknown_suffix_is_a_clear_error_and_leaves_nothing(tmp_path
     with pytest.raises(VideoError, match=r"could not write this image format \(\.bogus\)"):
         write_image(tmp_path / "x.bogus", np.zeros((4, 4, 3), np.uint8))
     assert list(tmp_path.iterdir()) == []
+
+
+# --- the pipelined encoder ----------------------------------------------------------------------
+
+import threading  # noqa: E402
+import time  # noqa: E402
+
+from talkinghead.video import X264_PRESETS, check_preset, prefetch  # noqa: E402
+
+
+def test_prefetch_keeps_order_and_runs_the_producer_in_another_thread():
+    seen = []
+
+    def items():
+        for i in range(50):
+            seen.append(threading.current_thread().name)
+            yield i
+
+    assert list(prefetch(items(), depth=3)) == list(range(50))
+    assert set(seen) == {"talkinghead-prefetch"}
+
+
+def test_prefetch_raises_the_producers_exception_at_its_item():
+    def items():
+        yield from range(4)
+        raise ValueError("frame 4 is bad")
+
+    got = []
+    with pytest.raises(ValueError, match="frame 4 is bad"):
+        for x in prefetch(items(), depth=2):
+            got.append(x)
+    assert got == [0, 1, 2, 3]
+
+
+def test_prefetch_stops_and_closes_the_producer_when_the_consumer_stops():
+    produced, closed = [], []
+
+    def items():
+        try:
+            for i in range(10_000):
+                produced.append(i)
+                yield i
+        finally:
+            closed.append(True)
+
+    stream = prefetch(items(), depth=4)
+    assert next(stream) == 0
+    stream.close()              # what an exception in the consumer does
+    n = len(produced)
+    time.sleep(0.1)
+    assert closed == [True]      # the generator was closed, after its thread stopped
+    assert len(produced) == n <= 1 + 4 + 1   # at most the queue + the item in flight, then nothing
+    assert not any(t.name == "talkinghead-prefetch" for t in threading.enumerate())
+
+
+def test_write_video_refuses_unknown_presets_and_bad_crf(tmp_path):
+    assert check_preset("ultrafast") == "ultrafast" and "medium" in X264_PRESETS
+    with pytest.raises(VideoError, match="unknown x264 preset 'quick'.*ultrafast"):
+        write_video(tmp_path / "x.mp4", _ramp_frames(2), preset="quick")
+    with pytest.raises(VideoError, match="crf must be in 0..51, got 60"):
+        write_video(tmp_path / "x.mp4", _ramp_frames(2), crf=60)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("preset", ["ultrafast", "medium"])
+def test_every_preset_gives_the_same_frames_within_visually_lossless_error(tmp_path, preset):
+    frames = list(_ramp_frames(12, 96, 128))
+    out = tmp_path / f"{preset}.mp4"
+    assert write_video(out, iter(frames), fps=25, preset=preset) == 12
+    decoded = read_frames(out).astype(float)
+    mse = np.mean((decoded - np.stack(frames).astype(float)) ** 2)
+    assert 10 * np.log10(255.0 ** 2 / mse) > 30.0     # CRF 18 on a sharp synthetic ramp
+    # order is kept through the background thread: channel 2 encodes the index
+    assert np.all(np.diff(decoded[..., 2].mean(axis=(1, 2))) > 0)

@@ -16,7 +16,12 @@ Printed, per frame, in one process:
 * the same warp (mean-shape texture -> target mesh in the frame) by scikit-image's
   ``PiecewiseAffineTransform`` + ``warp`` and by menpo's ``PiecewiseAffine`` + ``warp_to_mask``
   when installed, with ratios;
-* H.264 encoding of the rendered frames by :func:`talkinghead.video.write_video`, separately.
+* H.264 encoding (CRF 18) of the already rendered frames by :func:`talkinghead.video.write_video`,
+  per x264 preset, with the PSNR of the decoded frames against the rendered ones and the file size;
+* **end to end**: ``write_video(path, renderer.render(V))`` — reconstruct + warp + composite +
+  encode to a playable H.264 file, the render loop and the encoder overlapped
+  (:func:`talkinghead.video.prefetch`) — beside the serial sum of the loop and the encoding
+  timed alone (what running them one after the other would take).
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ import numpy as np
 
 from talkinghead._cliutil import int_range, positive_float
 from talkinghead.errors import RenderError
+from talkinghead.video import DEFAULT_PRESET, check_preset
 
 DEFAULT_CLIP = Path(__file__).resolve().parents[2] / "tests" / "data" / "faces" / "grid" / "bbaf2n.mpg"
 
@@ -40,7 +46,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--frames", type=int_range(1), default=300, help="frames to render per timing (default 300)")
     parser.add_argument("--upscale", type=positive_float, default=2.0, help="frame upscaling (2: 360x288 -> 720x576)")
     parser.add_argument("--peer-frames", type=int_range(1), default=40, help="frames for the (slow) peer warps")
-    parser.add_argument("--no-encode", action="store_true", help="skip the encoding measurement")
+    parser.add_argument("--no-encode", action="store_true", help="skip the encoding and end-to-end measurements")
+    parser.add_argument("--presets", default=f"{DEFAULT_PRESET},veryfast,medium",
+                        help="comma-separated x264 presets to time (default: the writer's default, veryfast, medium)")
 
 
 def _setup(clip: Path, upscale: float):
@@ -219,14 +227,34 @@ def _run(args) -> int:
     print(f"    (our whole frame = warp + composite above + batched reconstruction: {m / frame_sec:.1f} fps)")
 
     if not args.no_encode:
-        from talkinghead.video import write_video
-
-        rendered = list(r.render(Vn))
-        with tempfile.TemporaryDirectory() as tmp:
-            t = time.perf_counter()
-            write_video(Path(tmp) / "bench.mp4", rendered, fps=25)
-            t_enc = (time.perf_counter() - t) / n
-        print(f"  encoding     {1e3 * t_enc:7.3f} ms/frame -> {1 / t_enc:.0f} fps (H.264 crf 18, preset medium, "
-              "imageio-ffmpeg)")
+        _encode_and_end_to_end(r, Vn, t_total, [p.strip() for p in args.presets.split(",") if p.strip()])
     print(f"{fps:.0f} fps")
     return 0
+
+
+def _psnr(a: np.ndarray, b: np.ndarray) -> float:
+    """Peak signal-to-noise ratio of two uint8 image stacks, in dB."""
+    mse = float(np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2))
+    return float("inf") if mse == 0 else 10.0 * np.log10(255.0 ** 2 / mse)
+
+
+def _encode_and_end_to_end(r, Vn: np.ndarray, t_loop: float, presets: list[str]) -> None:
+    """Print, per preset: encoding alone, end to end (render + encode overlapped), PSNR, size."""
+    from talkinghead.video import read_frames, write_video
+
+    for preset in presets:
+        check_preset(preset)
+    n = len(Vn)
+    rendered = list(r.render(Vn))
+    for preset in presets:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "bench.mp4"
+            t_enc = _best_of(lambda: write_video(out, rendered, fps=25, preset=preset), repeats=2) / n
+            t_e2e = _best_of(lambda: write_video(out, r.render(Vn), fps=25, preset=preset), repeats=2) / n
+            quality = _psnr(read_frames(out), np.stack(rendered))
+            size_kb = out.stat().st_size / 1024 / (n / 25.0)
+        print(f"  encoding     {1e3 * t_enc:7.3f} ms/frame  -> {1 / t_enc:.0f} fps (H.264 crf 18, preset {preset}; "
+              f"PSNR {quality:.1f} dB, {size_kb:.0f} kB per second of video)")
+        print(f"  end to end   {1e3 * t_e2e:7.3f} ms/frame  -> {1 / t_e2e:.0f} fps (render + encode overlapped, "
+              f"preset {preset}); serial sum {1 / (t_loop + t_enc):.0f} fps -> overlap "
+              f"{(t_loop + t_enc) / t_e2e:.2f}x faster")

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from talkinghead._cliutil import positive_float
+from talkinghead._cliutil import int_range, positive_float
 from talkinghead.errors import FileFormatError, RenderError
-from talkinghead.video import output_kind, write_output  # noqa: F401  (output_kind: public here too)
+from talkinghead.video import DEFAULT_PRESET, X264_PRESETS, output_kind, write_output  # noqa: F401  (output_kind: public here too)
 
 logger = logging.getLogger(__name__)
 
@@ -80,7 +80,10 @@ def register(subparsers) -> None:
                    help="which background frames to use (default auto: stillest segment, else ping-pong)")
     p.add_argument("--fps", type=positive_float, default=25.0,
                    help="frame rate of the parameters = of the output (default 25, the label frame rate)")
-    p.add_argument("--crf", type=int, default=18, help="x264 constant rate factor (default 18)")
+    p.add_argument("--crf", type=int_range(0, 51), default=18,
+                   help="x264 constant rate factor, 0 (lossless) .. 51 (default 18, visually lossless)")
+    p.add_argument("--preset", default=DEFAULT_PRESET, choices=X264_PRESETS, metavar="PRESET",
+                   help=f"x264 preset: encoding speed against file size at the same quality (default {DEFAULT_PRESET})")
     p.add_argument("--max-background-frames", type=int, help="read at most this many background frames")
     p.add_argument("--truth", help="ground-truth video shown as the first panel of a side-by-side output")
     p.add_argument("--compare", action="append", default=[], metavar="PARAMS",
@@ -142,7 +145,7 @@ def run(args) -> int:
     else:
         captions = names
     frames = streams[0] if len(streams) == 1 else side_by_side(streams, captions)
-    n = write_output(args.output, frames, fps=fps, audio=args.audio, crf=args.crf)
+    n = write_output(args.output, frames, fps=fps, audio=args.audio, crf=args.crf, preset=args.preset)
     print(f"wrote {args.output}: {n} frames at {fps:g} fps ({n / fps:.2f} s)"
           + (f", audio from {args.audio}" if args.audio and output_kind(args.output) == "video" else ""))
     return 0
