@@ -116,7 +116,9 @@ def raster_index_map(shape, triangles, size, shift: int = 4) -> np.ndarray:
 
     OpenCV's rasteriser includes the pixels its edge lines touch, so the mask can be up to
     about one pixel larger than the exact one along the mesh border, and a pixel on a shared
-    edge goes to the triangle drawn last.  Degenerate (zero-area) triangles are skipped.
+    edge goes to the triangle drawn last: triangles are drawn thinnest first
+    (:func:`draw_order`), so that pixel goes to the better-shaped one.  Degenerate (zero-area)
+    triangles are skipped.
     """
     s, tri = _check_mesh(shape, triangles)
     return _raster(s, tri, int(size[0]), int(size[1]), shift)
@@ -127,9 +129,28 @@ def _raster(s: np.ndarray, tri: np.ndarray, h: int, w: int, shift: int = 4, dtyp
     fill and gather; needs fewer than 255 triangles) marks outside pixels 255 instead of -1."""
     out = np.full((h, w), -1 if dtype == np.int32 else np.iinfo(dtype).max, dtype)
     polys = np.rint(s[tri] * (1 << shift)).astype(np.int32)              # (M, 3, 2) fixed point
-    for m in np.flatnonzero(np.abs(_signed_areas(s, tri)) > 1e-9).tolist():
+    for m in draw_order(s, tri).tolist():
         cv2.fillConvexPoly(out, polys[m], m, lineType=cv2.LINE_8, shift=shift)
     return out
+
+
+def draw_order(shape: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Indices of the non-degenerate triangles of a mesh, thinnest first -> ``(M',)`` int.
+
+    Thinness is ``|area| / (longest edge)²`` (twice the height over the base, up to a
+    constant).  The rasteriser takes the pixels an edge line touches, up to a pixel outside
+    the exact triangle, and there the map extrapolates the triangle's affine map.  For a
+    sliver — closed lips squeeze the inner-mouth triangles to a line — that affine map blows
+    the sliver's width up to the source triangle's, so an extrapolated pixel reads the source
+    image pixels away (the dark seam with bright specks along closed lips).  Drawn first, a
+    sliver keeps only the pixels no well-shaped neighbour touches.
+    """
+    area = np.abs(_signed_areas(shape, triangles))
+    v = shape[triangles]                                                  # (M, 3, 2)
+    edge2 = ((v - np.roll(v, 1, axis=1)) ** 2).sum(axis=-1).max(axis=1)   # (M,) longest edge²
+    thin = area / np.maximum(edge2, 1e-300)
+    keep = np.flatnonzero(area > 1e-9)
+    return keep[np.argsort(thin[keep], kind="stable")]
 
 
 def triangle_affines(src_shape, dst_shape, triangles) -> np.ndarray:

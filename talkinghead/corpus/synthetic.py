@@ -123,15 +123,21 @@ class SpeakerRenderer:
     anchor_factor : float
         Size of the ring of fixed mesh anchors relative to the landmark extent;
         must enclose every moving point (the dropped chin) with margin.
+    seal_mouth : bool or None
+        Warp a copy of the photograph whose open mouth is filled in from the lips
+        (:meth:`_sealed_mouth_image`), so that closed lips show lip, not the photograph's
+        teeth squeezed to a line; the painted interior shows the teeth whenever the lips part.
+        Default (None): when ``mouth_interior`` is on — without it the photograph's own
+        interior is the only one.
 
     Learned attributes (set at construction): ``mesh_src_ (N, 2)`` landmarks +
     anchors, ``triangles_ (M, 3)``, ``region_`` ``(x0, y0, w, h)`` box of the mesh,
-    ``pose_weight_ (H, W)`` float32 (1 on the head, 0 at the border),
-    ``teeth_alpha_``, ``lower_teeth_`` (region-sized images).
+    ``pose_weight_ (H, W)`` float32 (1 on the head, 0 at the border), ``warp_source_``
+    ``(H, W, 3)`` the image the face warp reads, ``teeth_alpha_``, ``lower_teeth_`` (region-sized images).
     """
 
     def __init__(self, face: SpeakerFace, mouth_interior: bool = True, anchor_factor: float = 1.45,
-                 map_step: int = 2):
+                 map_step: int = 2, seal_mouth: bool | None = None):
         from talkinghead.aam.warp import triangulate
 
         self.map_step = int(map_step)
@@ -157,6 +163,8 @@ class SpeakerRenderer:
         self.geometry_ = art.MouthGeometry.from_landmarks(pts)
         self._grid = np.mgrid[0:H, 0:W].astype(np.float32)  # (2, H, W): y, x
         self.pose_weight_ = self._pose_weight(pts, (H, W))
+        seal = mouth_interior if seal_mouth is None else seal_mouth
+        self.warp_source_ = self._sealed_mouth_image(img, pts) if seal else img
         self._prepare_mouth()
 
     # -- precomputation
@@ -170,6 +178,26 @@ class SpeakerRenderer:
         r = np.sqrt(((gx - c[0]) / half[0]) ** 2 + ((gy - c[1]) / half[1]) ** 2)
         u = np.clip((r - 1.9) / (3.2 - 1.9), 0, 1)
         return (0.5 * (1 + np.cos(np.pi * u))).astype(np.float32)
+
+    @staticmethod
+    def _sealed_mouth_image(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
+        """The photograph with its open mouth filled in from the lips around it (Telea 2004
+        inpainting, ``cv2.inpaint``) -> ``(H, W, 3)`` uint8: the image the face warp reads.
+
+        The photograph's mouth is open: its inner-lip polygon holds teeth and a dark cavity.
+        When the lips close, the warp squeezes that polygon to a line one pixel wide, and the
+        line showed as a thin dark seam with bright specks (the teeth) along the closed lips.
+        The interior is painted by :meth:`paint_mouth` from the original photograph whenever
+        the lips part, so the warped image itself only needs lip there.
+        """
+        # the inner-lip polygon with its corners moved out to the outer-lip corners (48, 54): the
+        # photograph's dark mouth corners lie beyond its inner-lip corner points; grown by 2 px
+        # to take the anti-aliased rim of the teeth too
+        opening = np.asarray(pts, dtype=np.float64)[[48, 61, 62, 63, 54, 65, 66, 67]]
+        mask = np.zeros(img.shape[:2], np.uint8)
+        cv2.fillPoly(mask, [np.round(opening * 8).astype(np.int32)], 255, cv2.LINE_8, shift=3)
+        mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5)))
+        return cv2.inpaint(img, mask, 4, cv2.INPAINT_TELEA)
 
     def _prepare_mouth(self) -> None:
         """Cut the photograph's upper teeth out of its open mouth (they stay fixed to the skull)
@@ -215,7 +243,7 @@ class SpeakerRenderer:
         under = self.under_jaw_ + (shape[_UNDER_JAW] - self.face.landmarks[_UNDER_JAW])
         dst_all = np.vstack([shape, under, self.mesh_src_[self.n_moving_:]])
         moving = np.abs(dst_all - self.mesh_src_).max(axis=1) > 1e-3
-        out = self.face.image.copy()
+        out = self.warp_source_.copy()
         if not moving.any():
             return out
         tri = self.triangles_[moving[self.triangles_].any(axis=1)]
@@ -243,7 +271,7 @@ class SpeakerRenderer:
             both = cv2.remap(np.dstack([cmx, cmy]).astype(np.float32), ux, uy, cv2.INTER_LINEAR,
                              borderMode=cv2.BORDER_REPLICATE)
             mx, my = np.ascontiguousarray(both[..., 0]), np.ascontiguousarray(both[..., 1])
-        out[y0:y1, x0:x1] = cv2.remap(self.face.image, mx.astype(np.float32), my.astype(np.float32),
+        out[y0:y1, x0:x1] = cv2.remap(self.warp_source_, mx.astype(np.float32), my.astype(np.float32),
                                       cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         return out
 

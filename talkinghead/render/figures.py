@@ -9,12 +9,16 @@ from the GRID fixture of a source checkout (``tests/data/faces/grid/bbaf2n``):
 * ``render_resynthesis.png`` — the clip, its resynthesis from its own projected AAM parameters
   (all components, and a truncated model), and the same parameters rendered onto other
   background frames (a different head pose per frame);
-* ``render_blends.png`` — the four stitching methods on a background with a colour cast.
+* ``render_blends.png`` — the four stitching methods on a background with a colour cast;
+* ``render_closed_lips.png`` — closed lips of the built-in speaker before and after the two
+  fixes of the closed-lip seam (the photograph's open mouth sealed before warping; the mesh
+  rasterised thinnest triangle first), each alone and both.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import sys
 from pathlib import Path
@@ -109,7 +113,48 @@ def make_doc_figures(out_dir, clip=GRID_CLIP, columns=(6, 18, 30, 42, 54, 66)) -
     grid2 = frame_grid([blends], [""], ["paste", "feather", "colour (Reinhard)", "poisson"], height=220)
     paths.append(out_dir / "render_blends.png")
     write_image(paths[1], grid2)
+    paths.append(out_dir / "render_closed_lips.png")
+    write_image(paths[2], closed_lips_figure())
     return paths
+
+
+@contextlib.contextmanager
+def _index_draw_order():
+    """Rasterise meshes in triangle-index order (the order before :func:`aam.warp.draw_order`)."""
+    from talkinghead.aam import warp
+
+    thin_first = warp.draw_order
+    warp.draw_order = lambda shape, tri: np.flatnonzero(np.abs(warp._signed_areas(shape, tri)) > 1e-9)
+    try:
+        yield
+    finally:
+        warp.draw_order = thin_first
+
+
+def closed_lips_figure(utterance: str = "arctic_a0007", n: int = 4, height: int = 110) -> np.ndarray:
+    """Crops of the ``n`` most closed frames (smallest inner-lip gap) of an utterance of the
+    built-in speaker (shipped timings, seed 0) rendered by
+    :class:`~talkinghead.corpus.synthetic.SpeakerRenderer` four ways: as before the fix, with
+    each of its two parts alone, and as now -> one RGB image."""
+    from talkinghead.corpus.arctic import arctic_alignments
+    from talkinghead.corpus.synthetic import SpeakerRenderer, SyntheticSpeaker
+
+    speaker = SyntheticSpeaker(head_motion=False)
+    utt = speaker.trajectory(arctic_alignments()[utterance], rng=np.random.default_rng(0))
+    gap = utt.posefree[:, 66, 1] - utt.posefree[:, 62, 1]
+    frames = np.argsort(gap, kind="stable")[:n]
+    lips = utt.posefree[:, 48:68]
+    sealed = SpeakerRenderer(speaker.face, seal_mouth=True)
+    photo = SpeakerRenderer(speaker.face, seal_mouth=False)
+
+    def crops(renderer, index_order: bool):
+        with _index_draw_order() if index_order else contextlib.nullcontext():
+            return [face_crop(renderer.render(utt.posefree[k], None, utt.params[k]), lips[k], margin=0.4)
+                    for k in frames]
+
+    rows = [crops(photo, True), crops(sealed, True), crops(photo, False), crops(sealed, False)]
+    return frame_grid(rows, ["before", "sealed mouth only", "thin-first only", "now (both)"],
+                      [f"t={k} gap {gap[k]:.2f}px" for k in frames], height=height)
 
 
 def main(argv=None) -> int:

@@ -188,3 +188,27 @@ def test_uint8_and_int32_triangle_indices_give_the_same_map(frame_mesh):
     np.testing.assert_allclose(xy, ref, atol=2e-3)  # float32: box vs image pixel coordinates
     with pytest.raises(AAMError, match="more than"):
         affine_lut(triangle_affines(src, shape, tri), len(tri))
+
+
+def test_closing_mouth_slivers_never_read_far_outside_the_source():
+    """Closed lips squeeze the inner-mouth triangles to slivers; a pixel the rasteriser gives
+    to a sliver is extrapolated by its (huge) affine map.  Drawn thinnest first, slivers lose
+    those pixels to their well-shaped neighbours (aam.warp.draw_order)."""
+    from talkinghead.aam.warp import draw_order, warp_map_xy
+
+    src = np.array([[0, 0], [40, 0], [40, 20], [0, 20], [10, 10], [20, 4], [30, 10], [20, 16]], float)
+    tri = np.array([[0, 1, 5], [0, 5, 4], [1, 6, 5], [1, 2, 6], [2, 7, 6], [2, 3, 7], [3, 4, 7], [0, 4, 3],
+                    [4, 5, 7], [5, 6, 7]])
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for _ in range(60):
+        dst = src.copy()
+        y = 10 + rng.uniform(-0.5, 0.5)
+        dst[[4, 6], 1] = y
+        dst[5, 1], dst[7, 1] = y - 0.01, y + 0.01          # the opening closed to 0.02 px
+        xy, mask = warp_map_xy(src, dst + 4 + rng.uniform(0, 1, 2), tri, (32, 52))
+        pts = xy[mask]
+        worst = max(worst, float(-pts.min()), float((pts - [40, 20]).max()))
+        order = draw_order(dst, tri)
+        assert set(order[:2].tolist()) == {8, 9}            # the two slivers come first
+    assert worst < 1.0    # at most the rasteriser's one-pixel rim (index order: > 300 px here)

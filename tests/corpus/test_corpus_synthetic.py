@@ -116,3 +116,24 @@ def test_frames_stream_and_mouth_interior(face):
     below = frame[c[1] + 1: int(u.posefree[t_open, 66, 1]) - 1, c[0] - 3:c[0] + 4].astype(float)
     lip = frame[int(u.posefree[t_open, 57, 1]) - 2, c[0] - 3:c[0] + 4].astype(float)
     assert below.size and below.mean() < lip.mean()
+
+
+def test_closed_lips_show_lip_not_a_dark_seam():
+    """Closed lips of the built-in speaker: no dark pixel inside the outer-lip polygon (the seam
+    of the open photograph's teeth and cavity squeezed to a line read down to luminance 5-18)."""
+    import cv2
+
+    from talkinghead.corpus.arctic import arctic_alignments
+    from talkinghead.corpus.synthetic import SpeakerRenderer, SyntheticSpeaker
+
+    speaker = SyntheticSpeaker(head_motion=False)
+    utt = speaker.trajectory(arctic_alignments()["arctic_a0002"], rng=np.random.default_rng(0))
+    closed = np.flatnonzero(utt.posefree[:, 66, 1] - utt.posefree[:, 62, 1] < 0.3)
+    assert len(closed) >= 3
+    renderer = SpeakerRenderer(speaker.face)
+    for k in closed[:4]:
+        frame = renderer.render(utt.posefree[k], None, utt.params[k])
+        lips = np.zeros(frame.shape[:2], np.uint8)
+        cv2.fillPoly(lips, [np.round(utt.posefree[k, 48:60]).astype(np.int32)], 1)
+        luminance = frame.astype(float) @ [0.299, 0.587, 0.114]
+        assert luminance[lips > 0].min() > 90, k
