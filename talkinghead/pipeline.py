@@ -457,15 +457,18 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
 
 
 def render_comparison(aam, utterance, systems: Mapping[str, np.ndarray], out, fps: float = 25.0,
-                      audio=True, blend: str = "feather", crf: int = 18, progress: bool = False) -> int:
+                      audio=True, blend: str = "feather", crf: int = 18, progress: bool = False,
+                      recorded: bool = True, captions: bool = True) -> int:
     """Side-by-side video of a corpus utterance: the recording, then each system's V ``(T, n_a)``
     rendered into the recording itself (same head pose, upper face and timing), with captions
-    and the utterance's audio (``audio=True``; or a path / ``(wave, sr)`` / None).  Returns frames written."""
+    and the utterance's audio (``audio=True``; or a path / ``(wave, sr)`` / None).  Returns frames written.
+    ``recorded=False`` leaves out the recording's panel and ``captions=False`` the caption bars
+    (one system, neither: the blind video of an A/B trial, :mod:`talkinghead.experiments.abtest`)."""
     from talkinghead.render import Compositor, Renderer, side_by_side
     from talkinghead.video import write_video
 
     bg = background_from_utterance(utterance, fps, aam.scheme_.name)
-    streams, names = [iter(bg.frames)], ["recorded"]
+    streams, names = ([iter(bg.frames)], ["recorded"]) if recorded else ([], [])
     for name, V in systems.items():
         if len(V) != utterance.n_frames:
             raise AAMError(f"{name}: {len(V)} frames of parameters for utterance {utterance.id} of "
@@ -474,7 +477,8 @@ def render_comparison(aam, utterance, systems: Mapping[str, np.ndarray], out, fp
         names.append(name)
     if audio is True:
         audio = utterance.audio if utterance.audio is not None and Path(utterance.audio).exists() else None
-    return write_video(out, side_by_side(streams, names), fps=fps, audio=audio or None, crf=crf)
+    frames = side_by_side(streams, names) if captions else side_by_side(streams, None, bar=0)
+    return write_video(out, frames, fps=fps, audio=audio or None, crf=crf)
 
 
 # ----------------------------------------------------------------------------- evaluation
