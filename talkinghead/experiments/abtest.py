@@ -383,6 +383,8 @@ def score_kit(kit_dir, response_files: Sequence) -> dict:
 
 def register(subparsers) -> None:
     """``talkinghead abtest make | score``."""
+    from talkinghead.render.composite import BLENDS
+
     p = subparsers.add_parser("abtest", help="A/B preference test of two systems (Section 5.4, Fig. 4)",
                               description="Make a blind listening-test kit from two runs (a web page that works "
                               "offline, the videos and the key), then score the listeners' response sheets.")
@@ -397,7 +399,7 @@ def register(subparsers) -> None:
     m.add_argument("--n", type=int_range(1), default=10, help="number of trials (default 10)")
     m.add_argument("--seed", type=int_range(0), default=0, help="seed of the utterances and sides (default 0)")
     m.add_argument("--split", choices=("train", "valid", "test"), default="test", help="corpus split (default test)")
-    m.add_argument("--blend", default="feather", choices=("feather", "colour", "poisson", "paste"))
+    m.add_argument("--blend", default="feather", choices=BLENDS, help="how the lower face is stitched in (feather)")
     m.add_argument("--overwrite", action="store_true", help="replace an earlier kit in DIR")
     m.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="kit directory")
     m.set_defaults(func=_make)

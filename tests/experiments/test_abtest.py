@@ -345,6 +345,12 @@ def test_browser_plays_answers_saves_and_scores(runs, kit, tmp_path):
     answers = {1: "left" if key["trials"][0]["left"] == "A" else "right", 2: "neutral"}
     try:
         d.get((kit / "index.html").as_uri())
+        # the page's Content-Security-Policy refuses any request to a server
+        blocked = d.execute_async_script(
+            "const done = arguments[0]; document.addEventListener('securitypolicyviolation', "
+            "e => done(e.effectiveDirective + ' ' + e.blockedURI)); new Image().src = 'http://127.0.0.1:9/x.png';"
+            "setTimeout(() => done('not blocked'), 5000);")
+        assert blocked == "img-src http://127.0.0.1:9/x.png"
         assert not d.find_element(By.ID, "start").is_enabled()           # a listener name first
         d.find_element(By.ID, "listener").send_keys("listener 1")
         d.find_element(By.ID, "start").click()
@@ -374,8 +380,13 @@ def test_browser_plays_answers_saves_and_scores(runs, kit, tmp_path):
         deadline = time.monotonic() + 20
         while not sheet.exists() and time.monotonic() < deadline:
             time.sleep(0.2)
-        requested = {json.loads(e["message"])["message"].get("params", {}).get("request", {}).get("url", "")
-                     for e in d.get_log("performance")}
+        requested, blocked_ids = {}, set()     # DevTools Network events: what was asked for, what CSP stopped
+        for e in d.get_log("performance"):
+            m = json.loads(e["message"])["message"]
+            if m["method"] == "Network.requestWillBeSent":
+                requested[m["params"]["requestId"]] = m["params"]["request"]["url"]
+            elif m["method"] == "Network.loadingFailed" and m["params"].get("blockedReason") == "csp":
+                blocked_ids.add(m["params"]["requestId"])
     finally:
         d.quit()
     assert sheet.exists(), f"no download in {downloads}: {list(downloads.iterdir())}"
@@ -383,8 +394,10 @@ def test_browser_plays_answers_saves_and_scores(runs, kit, tmp_path):
         assert list(csv.reader(fh)) == [["listener", "trial", "choice"], ["listener 1", "1", answers[1]],
                                         ["listener 1", "2", "neutral"]]
     # offline: the page asked for nothing but itself and its videos
-    assert not [u for u in requested if re.match(r"(https?|wss?|ftp):", u)]
-    mine = {u for u in requested if u.startswith("file:")}
+    assert [requested[i] for i in blocked_ids] == ["http://127.0.0.1:9/x.png"]
+    loaded = {u for i, u in requested.items() if i not in blocked_ids}
+    assert not [u for u in loaded if re.match(r"(https?|wss?|ftp):", u)]
+    mine = {u for u in loaded if u.startswith("file:")}
     assert mine == {(kit / "index.html").as_uri()} | {(kit / abtest.trial_video(t, s)).as_uri()
                                                       for t in (1, 2) for s in ("left", "right")}
     assert (tmp_path / "trial1.png").stat().st_size > 10_000
