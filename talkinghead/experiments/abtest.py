@@ -80,12 +80,17 @@ PAPER_FIG4 = {"BLSTM": 61.5, "neutral": 15.5, "HMM": 23.0}
 
 def balanced_sides(n: int, rng: np.random.Generator) -> list[str]:
     """Which system is on the left in each of ``n`` trials: ``"A"`` or ``"B"``, each exactly
-    ``n // 2`` times (the odd one out drawn at random), in a random order (a random permutation of a
-    balanced list, so that neither side nor system position can be learnt)."""
+    ``n // 2`` times (the odd one out drawn at random), in a random order: a random permutation of
+    a balanced list, so that each system is as often on either side and no pattern gives it away."""
     sides = ["A"] * (n // 2) + ["B"] * (n // 2)
     if n % 2:
         sides.append(SYSTEMS[int(rng.integers(2))])
     return [sides[i] for i in rng.permutation(n)]
+
+
+def other(system: str) -> str:
+    """The other system: ``"A"`` -> ``"B"``, ``"B"`` -> ``"A"``."""
+    return "B" if system == "A" else "A"
 
 
 def make_key(names: Sequence[str], utterance_ids: Sequence[str], n: int, seed: int = 0) -> dict:
@@ -215,7 +220,7 @@ def make_kit(run_a, run_b, corpus, out_dir, n: int = 10, seed: int = 0, split: s
         bar = tqdm(total=2 * n, desc="abtest videos", unit="video", disable=not progress, leave=False)
         for t in key["trials"]:
             u = c[t["utterance"]]
-            order = {"left": t["left"], "right": "B" if t["left"] == "A" else "A"}
+            order = {"left": t["left"], "right": other(t["left"])}
             for side, system in order.items():
                 model, aam = loaded[SYSTEMS.index(system)]
                 L = encode_labels(u, c.fps, label_settings_from_meta(getattr(model, "meta", None), c.phone_set))
@@ -340,7 +345,7 @@ def tally(key: dict, responses: Sequence[Response]) -> dict:
         if r.choice == "neutral":
             system = "neutral"
         else:
-            system = left_of[r.trial] if r.choice == "left" else ("B" if left_of[r.trial] == "A" else "A")
+            system = left_of[r.trial] if r.choice == "left" else other(left_of[r.trial])
         row = listeners.setdefault(r.listener, {"A": 0, "neutral": 0, "B": 0, "left": 0, "right": 0, "n": 0})
         row[system] += 1
         row["n"] += 1
