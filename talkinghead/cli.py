@@ -31,6 +31,7 @@ COMMANDS: list[str] = [
     "talkinghead.pipeline_cli",
     "talkinghead.hmm.cli",
     "talkinghead.experiments.compare",
+    "talkinghead.experiments.abtest",
 ]
 
 #: ``talkinghead bench NAME`` -> module defining ``add_arguments(parser)`` and ``run(args)``.
