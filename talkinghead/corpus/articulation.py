@@ -251,7 +251,7 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
 
 def articulate(starts: np.ndarray, ends: np.ndarray, phones: Sequence[str], n_frames: int, fps: float,
                style: SpeakingStyle | None = None, rng: np.random.Generator | None = None,
-               path=None) -> np.ndarray:
+               path=None, segment_gain: np.ndarray | None = None) -> np.ndarray:
     """Articulatory trajectories ``(T, P)`` of a phone segmentation.
 
     ``starts, ends (S,)`` seconds, ``phones`` S symbols.  Blends the targets with
@@ -261,11 +261,17 @@ def articulate(starts: np.ndarray, ends: np.ndarray, phones: Sequence[str], n_fr
     ``closure = smoothstep((c - 0.35) / 0.4)`` so a bilabial really seals the lips.
     Columns follow :data:`PARAMS`; jaw, aperture, protrusion, closure, tuck and
     tongue lie in [0, 1], spread in [-1, 1].
+
+    ``segment_gain (S,)`` (prosody, :func:`prosodic_gain`) scales the jaw and aperture
+    *targets* of each segment before the blending, so an emphasised syllable's wider
+    opening is coarticulated into its neighbours in both directions like any target.
     """
     style = style or SpeakingStyle(noise=0.0)
     starts = np.asarray(starts, dtype=np.float64)
     ends = np.asarray(ends, dtype=np.float64)
     targets, alpha, tb, ta = phone_targets(phones, path)
+    if segment_gain is not None:
+        targets[:, [_J, _A]] *= np.asarray(segment_gain, dtype=np.float64)[:, None]
     centres = 0.5 * (starts + ends)
     times = frame_times(n_frames, fps)
     traj = coarticulate(times, centres, targets, alpha, tb * style.rate, ta * style.rate)
@@ -511,6 +517,78 @@ def apply_expression(shapes: np.ndarray, smile: np.ndarray, asymmetry: float, ne
             out[:, i, 1] -= weight * (0.05 * w * s[:, 0] + side * 0.02 * w * asymmetry)
             out[:, i, 0] += weight * side * 0.03 * w * s[:, 0]
     return out
+
+
+# ----------------------------------------------------------------------------- prosody
+
+def phrases(phones: Sequence[str]) -> np.ndarray:
+    """Phrase index ``(S,)`` of each segment: phrases are the runs between silences
+    (``pau``/``sil``); silences get -1."""
+    out = np.full(len(phones), -1)
+    k, inside = -1, False
+    for i, ph in enumerate(phones):
+        if normalise_phone(ph) in ("pau", "sil"):
+            inside = False
+            continue
+        if not inside:
+            k, inside = k + 1, True
+        out[i] = k
+    return out
+
+
+def prosodic_gain(phones: Sequence[str], rng: np.random.Generator, accent_prob: float = 0.3,
+                  accent_gain: float = 0.25, declination: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+    """Jaw/aperture gain ``(S,)`` per segment from prosody, and the accented vowels ``(S,)`` bool.
+
+    Two regularities of read speech, in a form that needs no prosodic annotation:
+
+    * *declination* -- articulation is larger at the start of a phrase than at its
+      end (the jaw follows the falling intonation and loudness): the gain falls
+      linearly by ``declination`` over each pause-delimited phrase, centred on 1;
+    * *pitch accents* -- a random ``accent_prob`` of the vowels carry an accent and
+      open wider by ``accent_gain`` times ``U(0.6, 1.4)`` (the position of the
+      accent is what the phones do not say; the network sees its effect only in the
+      images, as with a real speaker).
+    """
+    S = len(phones)
+    ph = [normalise_phone(p) for p in phones]
+    phrase = phrases(ph)
+    gain = np.ones(S)
+    for k in range(phrase.max() + 1 if S else 0):
+        idx = np.nonzero(phrase == k)[0]
+        u = np.linspace(0.0, 1.0, len(idx)) if len(idx) > 1 else np.zeros(1)
+        gain[idx] = 1.0 + declination * (0.5 - u)
+    vowel = np.array([p in _VOWELS for p in ph], dtype=bool)
+    accented = vowel & (rng.random(S) < accent_prob)
+    gain[accented] *= 1.0 + accent_gain * rng.uniform(0.6, 1.4, int(accented.sum()))
+    return gain, accented
+
+
+def accent_track(times: np.ndarray, centres: np.ndarray, accented: np.ndarray, width_s: float = 0.12) -> np.ndarray:
+    """Brow raise ``(T,)`` in [0, 1]: a Gaussian bump of ``width_s`` around each accented
+    segment's centre (eyebrows rise with pitch accents; Cavé et al. 1996)."""
+    c = np.asarray(centres)[np.asarray(accented, dtype=bool)]
+    if len(c) == 0:
+        return np.zeros(len(times))
+    bumps = np.exp(-0.5 * ((times[:, None] - c[None]) / width_s) ** 2)
+    return np.clip(bumps.max(axis=1), 0.0, 1.0)
+
+
+def apply_brows(shapes: np.ndarray, raise_: np.ndarray, neutral: np.ndarray, amount: float = 0.05) -> np.ndarray:
+    """Lift the eyebrows (17-26) by ``amount`` inter-ocular distances times ``raise_ (T,)``,
+    the inner ends most.  ``shapes (T, 68, 2)``."""
+    out = shapes.copy()
+    iod = float(np.linalg.norm(neutral[45] - neutral[36]))
+    weight = np.array([0.6, 0.8, 0.9, 1.0, 1.0, 1.0, 1.0, 0.9, 0.8, 0.6])
+    out[:, 17:27, 1] -= amount * iod * raise_[:, None] * weight[None]
+    return out
+
+
+def expression_drift(n_frames: int, rng: np.random.Generator, std: float = 0.25,
+                     sigma_frames: float = 100.0) -> np.ndarray:
+    """A slow drift ``(T,)`` of the smile level (time scale ``sigma_frames``, ~4 s): mood
+    changes across a sentence, slower than the 1 s smile track of :func:`expression_track`."""
+    return smooth_noise(n_frames, 1, std, sigma_frames, rng)[:, 0]
 
 
 def phone_visual_targets() -> Mapping[str, tuple[float, ...]]:

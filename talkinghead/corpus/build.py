@@ -18,13 +18,13 @@ from __future__ import annotations
 import logging
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
 
-from talkinghead.corpus.format import MANIFEST_NAME, write_manifest
+from talkinghead.corpus.format import write_manifest
 from talkinghead.errors import CorpusError
 from talkinghead.fileio import save_npz
 
@@ -36,22 +36,15 @@ PHONE_SET = "arpabet"
 
 
 def prepare_output_dir(root, overwrite: bool = False) -> Path:
-    """Create ``root``; refuse a non-empty directory unless ``overwrite`` (then remove
-    only the files a corpus consists of: manifest, video/, frames/, landmarks/, ...)."""
-    import shutil
+    """Create ``root`` for a one-shot corpus write; refuse a non-empty directory unless
+    ``overwrite`` (then remove only what a corpus consists of, finished or not:
+    :func:`talkinghead.corpus.staging.open_build`)."""
+    from talkinghead.corpus.staging import finish_build, open_build
 
-    root = Path(root)
-    if root.exists() and not root.is_dir():
-        raise CorpusError("output path exists and is not a directory", root)
-    if root.exists() and any(root.iterdir()):
-        if not overwrite:
-            raise CorpusError("output directory is not empty (use --overwrite to replace a corpus there)", root)
-        if not (root / MANIFEST_NAME).exists():
-            raise CorpusError("refusing to overwrite a non-empty directory that holds no corpus.json", root)
-        for sub in ("video", "frames", "landmarks", "alignments", "audio", "truth", "cache"):
-            shutil.rmtree(root / sub, ignore_errors=True)
-        (root / MANIFEST_NAME).unlink()
-    root.mkdir(parents=True, exist_ok=True)
+    root, state = open_build(root, {"one_shot": True}, overwrite=overwrite)
+    if state != "new":
+        raise CorpusError("output directory is not empty (use --overwrite to replace a corpus there)", root)
+    finish_build(root)
     return root
 
 
@@ -101,20 +94,40 @@ _WORKER: dict = {}
 def _init_worker(options: dict) -> None:
     from talkinghead.corpus.synthetic import SyntheticSpeaker
 
+    speech = options["speech"]
     _WORKER["speaker"] = SyntheticSpeaker(
         fps=options["fps"], head_motion=options["head_motion"], blinks=options["blinks"],
+        prosody=speech["prosody"],
     )
     _WORKER["options"] = options
+    _WORKER["noise"] = _landmark_noise_model(speech["landmark_noise"])
+    _WORKER["tracker"] = None
+    if speech["tracker"]:
+        from talkinghead.corpus.trackers import get_tracker
+
+        _WORKER["tracker"] = get_tracker(speech["tracker"])
 
 
-def festival_batch(texts: Sequence[str], timeout: float = 600.0) -> list:
+def _landmark_noise_model(kind):
+    """None, a fitted :class:`~talkinghead.corpus.tracker_noise.TrackerNoiseModel`, or a pixel sd."""
+    from talkinghead.corpus.presets import parse_landmark_noise
+    from talkinghead.corpus.tracker_noise import load_model
+
+    k = parse_landmark_noise(kind)
+    if k == "none" or k == 0.0:
+        return None
+    return load_model() if k == "tracker" else float(k)
+
+
+def festival_batch(texts: Sequence[str], timeout: float = 600.0, stretches: Sequence[float] | None = None) -> list:
     """Synthesise several texts in ONE Festival process: ``[(wave, sr, Alignment), ...]``.
 
     Same output as calling :func:`talkinghead.labels.festival` per text (the phone
     segments are identical; no word tier), built from its pieces
     (:func:`talkinghead.labels.tts.festival_script` per text, each into its own
     directory, read back with the labels readers), but the voice is loaded once:
-    ~0.15 s per prompt instead of ~0.45 s.
+    ~0.15 s per prompt instead of ~0.45 s.  ``stretches`` (one per text) slow each
+    text down (:func:`talkinghead.labels.tts.festival_script`).
     """
     import subprocess
     import tempfile
@@ -127,16 +140,17 @@ def festival_batch(texts: Sequence[str], timeout: float = 600.0) -> list:
     exe = festival_executable()
     if exe is None:
         raise MissingDependencyError("festival", "audio for the synthetic speaker", INSTALL_HINT)
+    stretches = [1.0] * len(texts) if stretches is None else list(stretches)
     out = []
     with tempfile.TemporaryDirectory(prefix="talkinghead-festival-batch-") as tmp:
         tmp = Path(tmp)
         dirs = []
         parts = []
-        for i, text in enumerate(texts):
+        for i, (text, stretch) in enumerate(zip(texts, stretches)):
             d = tmp / f"u{i:04d}"
             d.mkdir()
             dirs.append(d)
-            parts.append(festival_script(text, d))
+            parts.append(festival_script(text, d, stretch=stretch))
         script = tmp / "batch.scm"
         script.write_text("\n".join(parts), encoding="utf-8")
         try:
@@ -153,16 +167,38 @@ def festival_batch(texts: Sequence[str], timeout: float = 600.0) -> list:
     return out
 
 
+def timing_rng(seed: int, index: int) -> np.random.Generator:
+    """The generator of utterance ``index``'s timing (tempo, silences): a stream of its own, so
+    the articulation draws (:func:`~talkinghead.corpus.synthetic.utterance_rng`) do not move."""
+    return np.random.default_rng([int(seed), int(index), 1])
+
+
+def prosody_rng(seed: int, index: int) -> np.random.Generator:
+    """The generator of utterance ``index``'s prosody (accents, drift)."""
+    return np.random.default_rng([int(seed), int(index), 2])
+
+
+def noise_rng(seed: int, index: int) -> np.random.Generator:
+    """The generator of utterance ``index``'s landmark noise."""
+    return np.random.default_rng([int(seed), int(index), 3])
+
+
 def _synth_chunk(items: Sequence[tuple[int, str, str]]) -> list[dict]:
     """Worker: one Festival run for a chunk of prompts, then trajectory, frames and files of each."""
     from talkinghead.corpus.arctic import arctic_alignments
+    from talkinghead.corpus.presets import SpeakerOptions
+    from talkinghead.corpus.timing import apply_timing, pad_audio
 
     opts = _WORKER["options"]
+    timing = SpeakerOptions(**opts["speech"]).timing
+    drawn = [timing.draw(timing_rng(opts["seed"], index)) for index, _, _ in items]
     t0 = time.perf_counter()
     if opts["festival"]:
-        spoken = festival_batch([text for _, _, text in items])
+        spoken = festival_batch([text for _, _, text in items], stretches=[d.stretch for d in drawn])
+        spoken = [(pad_audio(w, sr, d.lead_in, d.tail), sr, apply_timing(al, d, stretched=True))
+                  for (w, sr, al), d in zip(spoken, drawn)]
     else:
-        spoken = [(None, None, arctic_alignments()[uid]) for _, uid, _ in items]
+        spoken = [(None, None, apply_timing(arctic_alignments()[uid], d)) for (_, uid, _), d in zip(items, drawn)]
     tts = (time.perf_counter() - t0) / max(len(items), 1)
     entries = []
     for (index, uid, text), (wave, sr, alignment) in zip(items, spoken):
@@ -172,26 +208,55 @@ def _synth_chunk(items: Sequence[tuple[int, str, str]]) -> list[dict]:
     return entries
 
 
+def _observed_landmarks(index: int, utt, frames: list | None) -> tuple[np.ndarray, str]:
+    """The landmarks the corpus stores: exact, plus tracker noise, or a real tracker's on ``frames``."""
+    from talkinghead.corpus.tracker_noise import inter_ocular, iid_noise
+
+    opts = _WORKER["options"]
+    if _WORKER["tracker"] is not None:
+        return _WORKER["tracker"].track(frames, source=f"rendered frames of utterance {index}"), \
+            f"tracker {opts['speech']['tracker']}"
+    model = _WORKER["noise"]
+    if model is None:
+        return utt.landmarks, "none (exact)"
+    rng = noise_rng(opts["seed"], index)
+    if isinstance(model, float):
+        return utt.landmarks + iid_noise(utt.n_frames, model, rng), f"iid {model} px"
+    iod = inter_ocular(_WORKER["speaker"].face.landmarks)
+    return utt.landmarks + model.sample(utt.n_frames, iod, rng), "tracker model (tracker_noise.json)"
+
+
 def _synth_one(index: int, utt_id: str, text: str, alignment, audio) -> dict:
-    """Trajectory, frames and files of one utterance whose timings (and audio) are known."""
+    """Trajectory, frames and files of one utterance whose timings (and audio) are known,
+    staged and then moved into the corpus (:mod:`talkinghead.corpus.staging`)."""
+    from talkinghead.corpus.staging import commit_utterance, stage_dir
     from talkinghead.corpus.synthetic import utterance_rng
 
     opts = _WORKER["options"]
     speaker = _WORKER["speaker"]
     root = Path(opts["root"])
+    stage = stage_dir(root, utt_id)
     t1 = time.perf_counter()
-    utt = speaker.trajectory(alignment, rng=utterance_rng(opts["seed"], index))
-    entry = write_utterance(root, utt_id, speaker.frames(utt), utt.landmarks, alignment, opts["fps"],
+    utt = speaker.trajectory(alignment, rng=utterance_rng(opts["seed"], index),
+                             prosody_rng=prosody_rng(opts["seed"], index))
+    frames = speaker.frames(utt)
+    if _WORKER["tracker"] is not None:
+        frames = list(frames)  # one utterance: the tracker and the video writer both read them
+    landmarks, noise = _observed_landmarks(index, utt, frames)
+    entry = write_utterance(stage, utt_id, iter(frames), landmarks, alignment, opts["fps"],
                             transcript=text, audio=audio, video_format=opts["video_format"], crf=opts["crf"])
-    save_npz(root / "truth" / f"{utt_id}.npz",
+    save_npz(stage / "truth" / f"{utt_id}.npz",
              {"params": utt.params.astype(np.float32), "posefree": utt.posefree, "head": utt.head,
-              "blinks": utt.blinks.astype(np.float32), "smile": utt.extra["smile"].astype(np.float32)},
+              "landmarks": utt.landmarks,
+              "blinks": utt.blinks.astype(np.float32), "smile": utt.extra["smile"].astype(np.float32),
+              "brows": utt.extra["brows"].astype(np.float32)},
              {"format": TRUTH_FORMAT, "version": 1, "params": list(_params_names()),
               "style": {k: float(v) for k, v in vars(utt.style).items()}, "index": index,
-              "asymmetry": utt.extra["asymmetry"],
+              "asymmetry": utt.extra["asymmetry"], "landmark_noise": noise,
               "seed": opts["seed"]})
     entry["truth"] = f"truth/{utt_id}.npz"
     entry["timing_s"] = {"render": round(time.perf_counter() - t1, 3)}
+    commit_utterance(root, utt_id, entry)
     return entry
 
 
@@ -201,10 +266,41 @@ def _params_names():
     return PARAMS
 
 
+def _check_festival(use_festival):
+    from talkinghead.labels import festival_available
+
+    if use_festival == "auto":
+        return festival_available()
+    if use_festival and not festival_available():
+        from talkinghead.errors import MissingDependencyError
+        from talkinghead.labels.tts import INSTALL_HINT
+
+        raise MissingDependencyError("festival", "audio for the synthetic speaker", INSTALL_HINT)
+    return bool(use_festival)
+
+
+def _select_prompts(n_utterances, ids) -> list[tuple[int, tuple[str, str]]]:
+    """``[(index, (id, text)), ...]`` of the first ``n_utterances`` prompts or of ``ids``."""
+    from talkinghead.corpus.arctic import arctic_prompts
+
+    prompts = list(arctic_prompts())
+    if ids is not None:
+        wanted = set(ids)
+        unknown = wanted - {p[0] for p in prompts}
+        if unknown:
+            raise CorpusError(f"unknown ARCTIC ids: {sorted(unknown)[:5]}")
+        return [(i, p) for i, p in enumerate(prompts) if p[0] in wanted]
+    n = len(prompts) if n_utterances is None else int(n_utterances)
+    if not 1 <= n <= len(prompts):
+        raise ValueError(f"--utterances must be between 1 and {len(prompts)}, got {n}")
+    return list(enumerate(prompts[:n]))
+
+
 def synthesize_corpus(root, n_utterances: int | None = None, seed: int = 0, use_festival="auto",
                       jobs: int | None = None, fps: float = 25.0, video_format: str = "mp4", crf: int = 18,
                       head_motion: bool = True, blinks: bool = True, overwrite: bool = False,
-                      ids: Sequence[str] | None = None, progress: bool = True, chunk: int | None = None) -> dict:
+                      ids: Sequence[str] | None = None, progress: bool = True, chunk: int | None = None,
+                      speech=None, resume: bool = True) -> dict:
     """Generate the built-in speaker's corpus at ``root``; returns the manifest.
 
     Parameters
@@ -217,58 +313,70 @@ def synthesize_corpus(root, n_utterances: int | None = None, seed: int = 0, use_
         Festival slt voice for audio + timings; without it (or with False) the shipped
         slt alignments give identical timings and there is no audio.
     jobs : int or None
-        Worker processes (default: the number of CPUs).
+        Worker processes (default: the number of CPUs, at most one per utterance).
     chunk : int or None
         Prompts per worker task: one Festival process synthesises a whole chunk
         (:func:`festival_batch`), which loads the voice once.  Default
         ``min(8, ceil(n / (4 · jobs)))`` keeps every worker busy.
+    speech : SpeakerOptions or None
+        Timing, prosody and landmark noise (:mod:`talkinghead.corpus.presets`; the
+        ``paper`` preset is ``speaker_options("paper")``).  Default: none of them.
+    resume, overwrite
+        The build is resumable per utterance (:mod:`talkinghead.corpus.staging`): with
+        ``resume`` an unfinished build with the same settings goes on where it stopped
+        (a finished one is returned as it is); ``overwrite`` replaces whatever corpus,
+        finished or not, is in ``root`` when its settings differ (or always, without
+        ``resume``).
     """
-    from talkinghead.corpus.arctic import arctic_prompts
+    from talkinghead.corpus.presets import SpeakerOptions
+    from talkinghead.corpus.staging import done_entries, finish_build, open_build
     from talkinghead.corpus.synthetic import FACE_IMAGE, SpeakerFace
+    from talkinghead.workers import process_pool
 
-    prompts = list(arctic_prompts())
-    if ids is not None:
-        wanted = set(ids)
-        unknown = wanted - {p[0] for p in prompts}
-        if unknown:
-            raise CorpusError(f"unknown ARCTIC ids: {sorted(unknown)[:5]}")
-        items = [(i, p) for i, p in enumerate(prompts) if p[0] in wanted]
+    speech = speech if speech is not None else SpeakerOptions()
+    items = _select_prompts(n_utterances, ids)
+    use_festival = _check_festival(use_festival)
+    if speech.tracker:
+        from talkinghead.corpus.trackers import get_tracker
+
+        get_tracker(speech.tracker).check_available()  # the install hint before any work
+    options = {"generator_version": GENERATOR_VERSION, "seed": int(seed), "festival": bool(use_festival),
+               "fps": float(fps), "video_format": video_format, "crf": int(crf), "head_motion": bool(head_motion),
+               "blinks": bool(blinks), "speech": speech.to_dict(), "ids": [p[0] for _, p in items]}
+    if resume:
+        try:
+            root, state = open_build(root, options, overwrite=False)
+        except CorpusError:
+            if not overwrite:
+                raise
+            root, state = open_build(root, options, overwrite=True)
     else:
-        n = len(prompts) if n_utterances is None else int(n_utterances)
-        if not 1 <= n <= len(prompts):
-            raise ValueError(f"--utterances must be between 1 and {len(prompts)}, got {n}")
-        items = list(enumerate(prompts[:n]))
-    if use_festival == "auto":
-        from talkinghead.labels import festival_available
+        root, state = open_build(root, options, overwrite=overwrite)
+    if state == "complete":
+        from talkinghead.corpus.format import read_manifest
 
-        use_festival = festival_available()
-    elif use_festival:
-        from talkinghead.labels import festival_available
-
-        if not festival_available():
-            from talkinghead.errors import MissingDependencyError
-            from talkinghead.labels.tts import INSTALL_HINT
-
-            raise MissingDependencyError("festival", "audio for the synthetic speaker", INSTALL_HINT)
-    root = prepare_output_dir(root, overwrite)
-    jobs = max(1, int(jobs or os.cpu_count() or 1))
-    options = {"root": str(root), "seed": int(seed), "festival": bool(use_festival), "fps": float(fps),
-               "video_format": video_format, "crf": int(crf), "head_motion": head_motion, "blinks": blinks}
-    log.info("synthesising %d utterances into %s with %d worker(s), festival=%s", len(items), root, jobs,
-             use_festival)
+        log.info("%s already holds this corpus, complete", root)
+        return read_manifest(root)
+    done = done_entries(root) if state == "resume" else {}
+    todo = [(i, p) for i, p in items if p[0] not in done]
+    jobs = max(1, min(int(jobs or os.cpu_count() or 1), len(todo) or 1, os.cpu_count() or 1))
+    worker_options = dict(options, root=str(root))
+    log.info("synthesising %d utterances into %s with %d worker(s), festival=%s (%d already done)", len(todo),
+             root, jobs, use_festival, len(done))
     t0 = time.perf_counter()
-    entries = []
+    entries = list(done.values())
     bar = _progress(len(items), progress)
+    bar.update(len(done))
     if chunk is None:
-        chunk = min(8, max(1, -(-len(items) // (4 * jobs))))
-    chunks = [[(i, uid, text) for i, (uid, text) in items[k:k + chunk]] for k in range(0, len(items), chunk)]
+        chunk = min(8, max(1, -(-len(todo) // (4 * jobs))))
+    chunks = [[(i, uid, text) for i, (uid, text) in todo[k:k + chunk]] for k in range(0, len(todo), chunk)]
     if jobs == 1:
-        _init_worker(options)
+        _init_worker(worker_options)
         for c in chunks:
             entries.extend(_synth_chunk(c))
             bar.update(len(c))
-    else:
-        with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker, initargs=(options,)) as pool:
+    elif chunks:
+        with process_pool(jobs, _init_worker, (worker_options,)) as pool:
             futures = {pool.submit(_synth_chunk, c): len(c) for c in chunks}
             for fut in as_completed(futures):
                 entries.extend(fut.result())
@@ -281,11 +389,14 @@ def synthesize_corpus(root, n_utterances: int | None = None, seed: int = 0, use_
         "kind": "synthetic", "generator": "talkinghead.corpus.synthetic", "generator_version": GENERATOR_VERSION,
         "seed": int(seed), "festival": bool(use_festival), "timings": "festival slt" if use_festival else
         "shipped festival slt alignments (no audio)", "face": str(FACE_IMAGE.relative_to(FACE_IMAGE.parents[2])),
-        "head_motion": head_motion, "blinks": blinks, "jobs": jobs, "elapsed_s": round(elapsed, 2),
-        "frames_per_s": round(total / max(elapsed, 1e-9), 1),
+        "head_motion": head_motion, "blinks": blinks, "speech": speech.to_dict(), "jobs": jobs,
+        "elapsed_s": round(elapsed, 2), "resumed_utterances": len(done),
+        "frames_per_s": round((total - sum(e["n_frames"] for e in done.values())) / max(elapsed, 1e-9), 1),
+        "build_options": options,
     }
     manifest = write_manifest(root, "synthetic-speaker", fps, face.size, PHONE_SET, entries, seed=seed,
                               source=source)
+    finish_build(root)
     log.info("wrote %d utterances, %d frames in %.1f s (%.0f frames/s)", len(entries), total, elapsed,
              total / max(elapsed, 1e-9))
     return manifest

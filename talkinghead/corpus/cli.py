@@ -29,8 +29,21 @@ def register(subparsers) -> None:
     s.add_argument("--crf", type=int_range(0, 51), default=18, help="x264 quality (default 18, visually lossless)")
     s.add_argument("--no-head-motion", action="store_true", help="keep the head still")
     s.add_argument("--no-blinks", action="store_true", help="no eye blinks")
-    s.add_argument("--overwrite", action="store_true", help="replace an existing corpus in the directory")
+    s.add_argument("--overwrite", action="store_true",
+                   help="replace a corpus, finished or not, in the directory (default: resume an unfinished "
+                   "build with the same settings, skipping the utterances it finished)")
+    _add_speech_options(s)
     s.set_defaults(func=_synth)
+
+    n = sub.add_parser("tracker-noise", help="fit the tracker landmark-noise model from tracked clips",
+                       description="Fit the per-group AR(1) model of a face tracker's landmark error "
+                       "(talkinghead.corpus.tracker_noise) from tracked landmark sequences: .npz files of "
+                       "(T, 68, 2) arrays, .npy files or directories of per-frame .pts. The shipped model "
+                       "is: talkinghead corpus tracker-noise tests/data/faces/grid_landmarks.npz -o "
+                       "talkinghead/data/speaker/tracker_noise.json")
+    n.add_argument("clips", nargs="+", type=Path, help="tracked landmark sequences (.npz, .npy or .pts directory)")
+    n.add_argument("-o", "--output", type=Path, default=None, help="write the model JSON here (default: print it)")
+    n.set_defaults(func=_tracker_noise)
 
     i = sub.add_parser("ingest", help="build a corpus from recordings + alignments + landmarks")
     i.add_argument("videos", nargs="+", type=Path, help="video files; the file stem is the utterance id")
@@ -58,14 +71,81 @@ def register(subparsers) -> None:
     f.set_defaults(func=_info)
 
 
+def _add_speech_options(s) -> None:
+    """The options of :class:`talkinghead.corpus.presets.SpeakerOptions`, each defaulting to the preset's."""
+    from talkinghead.corpus.presets import PRESETS
+
+    g = s.add_argument_group("speech and landmarks (each overrides the preset's value)")
+    g.add_argument("--preset", choices=sorted(PRESETS), default=None,
+                   help="a named set of the options below; paper: the paper's corpus size (~82k frames for all "
+                   "593 prompts), slower speech with lead-in/tail silences, tempo variation, prosody, tracker noise")
+    g.add_argument("--duration-stretch", type=positive_float, default=None,
+                   help="multiply every duration (Festival speaks slower; default 1, paper 1.4)")
+    g.add_argument("--tempo-sd", type=nonnegative_float, default=None,
+                   help="per-utterance tempo spread, log-normal sd (default 0, paper 0.07)")
+    g.add_argument("--lead-in", type=nonnegative_float, default=None,
+                   help="mean silence before the speech in seconds, mouth at rest (default 0, paper 0.5)")
+    g.add_argument("--tail", type=nonnegative_float, default=None,
+                   help="mean silence after the speech in seconds (default 0, paper 0.65)")
+    pro = g.add_mutually_exclusive_group()
+    pro.add_argument("--prosody", dest="prosody", action="store_const", const=True, default=None,
+                     help="prosodic emphasis (declination, pitch accents, brow raises) and slow expression drift")
+    pro.add_argument("--no-prosody", dest="prosody", action="store_const", const=False, help="no prosody")
+    g.add_argument("--landmark-noise", type=_landmark_noise, default=None, metavar="none|tracker|PX",
+                   help="noise on the stored landmarks: none (exact), tracker (fitted from dlib on GRID clips) "
+                   "or PX pixels of i.i.d. jitter; exact landmarks stay in truth/ (default none, paper tracker)")
+    g.add_argument("--tracker", choices=["mediapipe"], default=None,
+                   help="store the landmarks a real tracker finds on the rendered frames (optional extra)")
+
+
+def _landmark_noise(text: str) -> str:
+    import argparse
+
+    from talkinghead.corpus.presets import parse_landmark_noise
+
+    try:
+        return str(parse_landmark_noise(text))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def nonnegative_float(text: str) -> float:
+    import argparse
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0 <= v < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
+    return v
+
+
+def speech_from_args(args):
+    """:class:`SpeakerOptions` of the parsed speech options (preset, then overrides)."""
+    from talkinghead.corpus.presets import speaker_options
+
+    noise = args.landmark_noise
+    if args.tracker is not None and noise is None:
+        noise = "none"  # the tracker's own landmarks replace the preset's noise model
+    return speaker_options(args.preset, duration_stretch=args.duration_stretch, tempo_sd=args.tempo_sd,
+                           lead_in=args.lead_in, tail=args.tail, prosody=args.prosody, landmark_noise=noise,
+                           tracker=args.tracker)
+
+
 def _synth(args) -> int:
     from talkinghead.corpus.build import synthesize_corpus
 
     t0 = time.perf_counter()
+    try:
+        speech = speech_from_args(args)
+    except ValueError as exc:
+        print(f"talkinghead: error: {exc}")
+        return 2
     m = synthesize_corpus(args.output, n_utterances=args.utterances, seed=args.seed, use_festival=args.festival,
                           jobs=args.jobs, video_format="frames" if args.frames else "mp4", crf=args.crf,
                           head_motion=not args.no_head_motion, blinks=not args.no_blinks,
-                          overwrite=args.overwrite)
+                          overwrite=args.overwrite, resume=not args.overwrite, speech=speech)
     n = sum(u["n_frames"] for u in m["utterances"])
     dt = time.perf_counter() - t0
     print(f"wrote {len(m['utterances'])} utterances, {n} frames ({n / m['fps']:.1f} s) to {args.output} "
@@ -103,6 +183,24 @@ def _ingest(args) -> int:
     for line in rep.notes:
         print(line)
     print(f"wrote {len(rep.manifest['utterances'])} utterances to {args.output}")
+    return 0
+
+
+def _tracker_noise(args) -> int:
+    from talkinghead.corpus.tracker_noise import TrackerNoiseModel, read_tracked_clips
+    from talkinghead.fileio import write_json
+
+    names, seqs = read_tracked_clips(args.clips)
+    model = TrackerNoiseModel().fit(seqs, source=", ".join(str(c) for c in args.clips))
+    obj = model.to_json()
+    if args.output is None:
+        print(json.dumps(obj, indent=2, sort_keys=True))
+        return 0
+    write_json(args.output, obj)
+    print(f"fitted {len(seqs)} clips ({model.n_frames_} frames) -> {args.output}")
+    for g, p in obj["groups"].items():
+        print(f"  {g:9s} common sd {p['sigma_common']:.4f} rho {p['rho_common']:.2f}   "
+              f"point sd {p['sigma_point']:.4f} rho {p['rho_point']:.2f}  (inter-ocular units)")
     return 0
 
 

@@ -337,7 +337,7 @@ class SyntheticUtterance:
     ``landmarks (T, 68, 2)`` in frame pixels (what the video shows), ``posefree (T, 68, 2)``
     before head motion, ``params (T, P)`` articulatory parameters (:data:`articulation.PARAMS`),
     ``blinks (T,)``, ``head (T, 2, 3)`` similarity matrices, ``style`` the speaking style,
-    ``extra["smile"] (T,)`` and ``extra["asymmetry"]`` the expression.
+    ``extra["smile"] (T,)``, ``extra["brows"] (T,)`` and ``extra["asymmetry"]`` the expression.
     """
 
     landmarks: np.ndarray
@@ -370,11 +370,17 @@ class SyntheticSpeaker:
         Add AR(1) articulation noise.
     expression : bool
         Add a slow smile track and a per-utterance mouth asymmetry (speech-independent).
+    prosody : bool
+        Prosodic emphasis and slow expression drift (:func:`articulation.prosodic_gain`,
+        :func:`articulation.accent_track`, :func:`articulation.expression_drift`): phrase
+        declination and pitch accents scale the jaw/aperture targets, accents raise the
+        brows, the smile level drifts slowly.  Drawn from the separate ``prosody_rng`` of
+        :meth:`trajectory`, so turning it on leaves every other random draw unchanged.
     """
 
     def __init__(self, face: SpeakerFace | None = None, fps: float = 25.0, head_motion: bool = True,
                  blinks: bool = True, style_variation: bool = True, noise: bool = True,
-                 mouth_interior: bool = True, expression: bool = True):
+                 mouth_interior: bool = True, expression: bool = True, prosody: bool = False):
         self.face = face if face is not None else SpeakerFace.builtin()
         self.fps = float(fps)
         self.head_motion = head_motion
@@ -383,6 +389,7 @@ class SyntheticSpeaker:
         self.noise = noise
         self.mouth_interior = mouth_interior
         self.expression = expression
+        self.prosody = prosody
         self._renderer: SpeakerRenderer | None = None
 
     @property
@@ -391,12 +398,13 @@ class SyntheticSpeaker:
             self._renderer = SpeakerRenderer(self.face, mouth_interior=self.mouth_interior)
         return self._renderer
 
-    def trajectory(self, alignment, n_frames: int | None = None, rng: np.random.Generator | None = None
-                   ) -> SyntheticUtterance:
+    def trajectory(self, alignment, n_frames: int | None = None, rng: np.random.Generator | None = None,
+                   prosody_rng: np.random.Generator | None = None) -> SyntheticUtterance:
         """Ground-truth landmarks of an utterance from its phone ``alignment``
         (a :class:`talkinghead.labels.Alignment`, 100 ns units).
 
         ``n_frames`` defaults to ``ceil(end · fps)`` (:func:`talkinghead.labels.frame_count`).
+        ``prosody_rng`` draws the prosody (when the speaker has it on).
         """
         from talkinghead.labels import frame_count
 
@@ -410,15 +418,25 @@ class SyntheticSpeaker:
         style = art.speaking_style(rng) if self.style_variation else art.SpeakingStyle()
         if not self.noise:
             style = art.SpeakingStyle(style.gain, style.spread_bias, style.rate, 0.0, style.rho)
+        gain = accented = None
+        if self.prosody:
+            prosody_rng = prosody_rng if prosody_rng is not None else np.random.default_rng(1)
+            gain, accented = art.prosodic_gain(phones, prosody_rng)
         params = art.articulate(starts, ends, phones, n_frames, self.fps, style, rng if self.noise else None,
-                                path=al.path)
+                                path=al.path, segment_gain=gain)
         neutral = self.face.landmarks
         posefree = art.landmarks_from_params(params, neutral)
         if self.expression:
             smile, asym = art.expression_track(n_frames, rng)
+            if self.prosody:
+                smile = np.clip(smile + art.expression_drift(n_frames, prosody_rng), -1, 1)
             posefree = art.apply_expression(posefree, smile, asym, neutral)
         else:
             smile, asym = np.zeros(n_frames), 0.0
+        brows = np.zeros(n_frames)
+        if self.prosody:
+            brows = art.accent_track(art.frame_times(n_frames, self.fps), 0.5 * (starts + ends), accented)
+            posefree = art.apply_brows(posefree, brows, neutral)
         blinks = art.blink_track(n_frames, self.fps, rng) if self.blinks else np.zeros(n_frames)
         posefree = art.apply_blinks(posefree, blinks)
         if self.head_motion:
@@ -428,7 +446,7 @@ class SyntheticSpeaker:
                                     np.asarray(neutral[30], dtype=np.float64))
         landmarks = art.apply_head_motion(posefree, motion)
         return SyntheticUtterance(landmarks, posefree, params, blinks, motion.matrices(), style, self.fps,
-                                  {"smile": smile, "asymmetry": asym})
+                                  {"smile": smile, "asymmetry": asym, "brows": brows})
 
     def frames(self, utt: SyntheticUtterance) -> Iterator[np.ndarray]:
         """Stream the rendered frames of ``utt``: RGB uint8 ``(H, W, 3)``, one at a time."""

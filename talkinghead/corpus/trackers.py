@@ -80,6 +80,10 @@ class MediaPipeTracker:
         self.static_image_mode = static_image_mode
         self.min_detection_confidence = min_detection_confidence
 
+    def check_available(self) -> None:
+        """Raise :class:`MissingDependencyError` (with the install hint) unless mediapipe imports."""
+        self._import()
+
     @staticmethod
     def _import():
         try:

@@ -53,12 +53,16 @@ def scheme_string(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def festival_script(text: str, outdir: Path, voice: str = DEFAULT_VOICE) -> str:
+def festival_script(text: str, outdir: Path, voice: str = DEFAULT_VOICE, stretch: float = 1.0) -> str:
     """The Scheme program that synthesises ``text`` and writes ``out.wav``,
-    ``out.segs`` and ``out.words`` (``start end word`` lines) into ``outdir``."""
+    ``out.segs`` and ``out.words`` (``start end word`` lines) into ``outdir``.
+
+    ``stretch`` > 1 speaks slower: HTS voices take it as the engine's speaking rate
+    ``-r 1/stretch`` (they ignore Festival's ``Duration_Stretch``, which is set too,
+    for the other voices)."""
     d = str(outdir).replace("\\", "/")
     return f"""(voice_{voice})
-(set! u (Utterance Text {scheme_string(text)}))
+{_stretch_scheme(stretch)}(set! u (Utterance Text {scheme_string(text)}))
 (utt.synth u)
 (utt.save.wave u "{d}/out.wav" 'riff)
 (utt.save.segs u "{d}/out.segs")
@@ -70,6 +74,17 @@ def festival_script(text: str, outdir: Path, voice: str = DEFAULT_VOICE) -> str:
  (utt.relation.items u 'Word))
 (fclose fd)
 """
+
+
+def _stretch_scheme(stretch: float) -> str:
+    """Scheme lines that make the current voice speak ``stretch`` times slower ("" for 1)."""
+    if float(stretch) == 1.0:
+        return ""
+    if not 0.1 <= float(stretch) <= 10.0:
+        raise ValueError(f"duration stretch must be in [0.1, 10], got {stretch}")
+    return (f"(Parameter.set 'Duration_Stretch {float(stretch):.6f})\n"
+            f"(if (boundp 'hts_engine_params) (set! hts_engine_params (append hts_engine_params "
+            f"(list (list \"-r\" {1.0 / float(stretch):.6f})))))\n")
 
 
 def read_wav(path) -> tuple[np.ndarray, int]:
