@@ -528,6 +528,7 @@ class DemoSettings:
     festival: object = "auto"
     text: str | None = DEMO_TEXT
     jobs: int | None = None
+    preset: str | None = None
 
     @classmethod
     def quick(cls, **kw) -> "DemoSettings":
@@ -535,20 +536,6 @@ class DemoSettings:
                     aam_params={"n_shape": 0.99, "n_texture": 10, "n_appearance": 0.98})
         base.update(kw)
         return cls(**base)
-
-
-def _reuse_corpus(path: Path, s: DemoSettings, festival: bool) -> bool:
-    from talkinghead.corpus.format import MANIFEST_NAME, read_manifest
-
-    if not (path / MANIFEST_NAME).exists():
-        return False
-    try:
-        m = read_manifest(path)
-    except CorpusError:
-        return False
-    src = m.get("source", {})
-    return (len(m["utterances"]) == s.utterances and src.get("seed") == s.seed
-            and bool(src.get("festival")) == festival)
 
 
 def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -> dict:
@@ -563,6 +550,7 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
     Returns the content of ``demo.json``.
     """
     from talkinghead.corpus.build import synthesize_corpus
+    from talkinghead.corpus.presets import speaker_options
     from talkinghead.evaluate import PhoneMeanBaseline
     from talkinghead.labels import festival_available
 
@@ -573,11 +561,10 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
 
     t = time.perf_counter()
     corpus_dir = out / "corpus"
-    if _reuse_corpus(corpus_dir, s, use_festival):
-        log.info("reusing the corpus in %s", corpus_dir)
-    else:
-        synthesize_corpus(corpus_dir, n_utterances=s.utterances, seed=s.seed, use_festival=use_festival,
-                          jobs=s.jobs, overwrite=(corpus_dir / "corpus.json").exists(), progress=progress)
+    # resumes an interrupted corpus stage, reuses a finished one, replaces one with other settings
+    synthesize_corpus(corpus_dir, n_utterances=s.utterances, seed=s.seed, use_festival=use_festival,
+                      jobs=s.jobs, resume=True, overwrite=True, progress=progress,
+                      speech=speaker_options(s.preset))
     c = open_corpus(corpus_dir)
     timings["corpus"] = time.perf_counter() - t
 

@@ -93,6 +93,8 @@ def register(subparsers) -> None:
     d.add_argument("--no-festival", action="store_true", help="no audio and no tts.mp4 even if Festival exists")
     d.add_argument("--text", default=None, help="sentence for tts.mp4")
     d.add_argument("--jobs", type=int_range(1), default=None, help="worker processes for the corpus (default: CPUs)")
+    d.add_argument("--preset", choices=["paper"], default=None,
+                   help="corpus preset (talkinghead corpus synth --preset; with --utterances N the first N prompts)")
     d.add_argument("--no-progress", action="store_true", help="no progress bars")
     d.set_defaults(func=_demo)
 
@@ -181,7 +183,7 @@ def _demo(args) -> int:
 
     kw = {"seed": args.seed}
     for name, value in (("utterances", args.utterances), ("epochs", args.epochs), ("n_hidden", args.hidden),
-                        ("text", args.text), ("jobs", args.jobs)):
+                        ("text", args.text), ("jobs", args.jobs), ("preset", args.preset)):
         if value is not None:
             kw[name] = value
     if args.no_festival:

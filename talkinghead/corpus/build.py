@@ -329,7 +329,7 @@ def synthesize_corpus(root, n_utterances: int | None = None, seed: int = 0, use_
         ``resume``).
     """
     from talkinghead.corpus.presets import SpeakerOptions
-    from talkinghead.corpus.staging import done_entries, finish_build, open_build
+    from talkinghead.corpus.staging import done_entries, finish_build, start_build
     from talkinghead.corpus.synthetic import FACE_IMAGE, SpeakerFace
     from talkinghead.workers import process_pool
 
@@ -343,15 +343,7 @@ def synthesize_corpus(root, n_utterances: int | None = None, seed: int = 0, use_
     options = {"generator_version": GENERATOR_VERSION, "seed": int(seed), "festival": bool(use_festival),
                "fps": float(fps), "video_format": video_format, "crf": int(crf), "head_motion": bool(head_motion),
                "blinks": bool(blinks), "speech": speech.to_dict(), "ids": [p[0] for _, p in items]}
-    if resume:
-        try:
-            root, state = open_build(root, options, overwrite=False)
-        except CorpusError:
-            if not overwrite:
-                raise
-            root, state = open_build(root, options, overwrite=True)
-    else:
-        root, state = open_build(root, options, overwrite=overwrite)
+    root, state = start_build(root, options, resume=resume, overwrite=overwrite)
     if state == "complete":
         from talkinghead.corpus.format import read_manifest
 

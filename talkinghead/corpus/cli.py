@@ -60,7 +60,9 @@ def register(subparsers) -> None:
     i.add_argument("--fps", type=positive_float, default=None, help="override the video frame rate")
     i.add_argument("--name", default="recording", help="corpus name in the manifest")
     i.add_argument("--seed", type=int_range(0), default=0, help="seed of the stored train/valid/test split")
-    i.add_argument("--overwrite", action="store_true", help="replace an existing corpus in the directory")
+    i.add_argument("--overwrite", action="store_true",
+                   help="replace a corpus, finished or not, in the directory (default: resume an unfinished "
+                   "ingest of the same videos, skipping those it finished)")
     i.set_defaults(func=_ingest)
 
     f = sub.add_parser("info", help="summarise and validate a corpus")
@@ -179,7 +181,7 @@ def _ingest(args) -> int:
         return 0
     rep = ingest(args.videos, args.output, args.alignments, landmarks_dir=args.landmarks, tracker=args.tracker,
                  time_scale=args.time_scale, fps=args.fps, name=args.name, seed=args.seed,
-                 overwrite=args.overwrite, progress=True)
+                 overwrite=args.overwrite, resume=not args.overwrite, progress=True)
     for line in rep.notes:
         print(line)
     print(f"wrote {len(rep.manifest['utterances'])} utterances to {args.output}")

@@ -123,15 +123,22 @@ class IngestReport:
 def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=None, time_scale: float = 1.0,
            fps: float | None = None, name: str = "recording", seed: int = 0,
            tolerance_frames: int = DEFAULT_TOLERANCE_FRAMES, overwrite: bool = False,
-           progress: bool = False) -> IngestReport:
+           progress: bool = False, resume: bool = True) -> IngestReport:
     """Build a corpus at ``out`` from ``videos`` (one utterance each) with their alignments and landmarks.
 
     Returns an :class:`IngestReport`.  Raises :class:`CorpusError` (naming the
     files) when counts disagree or pieces are missing; nothing is left under
     ``out/corpus.json`` then.  ``progress`` shows a tqdm bar over the videos.
+
+    Resumable per utterance (:mod:`talkinghead.corpus.staging`): after a failure
+    or a kill, the same call goes on with the videos not yet ingested (fix the
+    failing one first); ``overwrite`` replaces a corpus made with other settings
+    (with ``resume=False``, always).
     """
     from tqdm.auto import tqdm
 
+    from talkinghead.corpus.format import read_manifest
+    from talkinghead.corpus.staging import commit_utterance, done_entries, finish_build, stage_dir, start_build
     from talkinghead.video import video_info
 
     videos = [Path(v) for v in videos]
@@ -143,7 +150,17 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
     for v in videos:  # before the output directory is made
         if not v.is_file():
             raise CorpusError("no such video file", v)
-    root = prepare_output_dir(out, overwrite)
+    options = {"kind": "ingest", "videos": [str(v.resolve()) for v in videos],
+               "alignments": str(Path(alignments_dir).resolve()),
+               "landmarks": str(Path(landmarks_dir).resolve()) if landmarks_dir is not None else None,
+               "tracker": tracker if isinstance(tracker, str) or tracker is None else type(tracker).__name__,
+               "time_scale": float(time_scale), "fps": fps, "name": name, "seed": int(seed),
+               "tolerance_frames": int(tolerance_frames)}
+    root, state = start_build(out, options, resume=resume, overwrite=overwrite)
+    if state == "complete":
+        m = read_manifest(root)
+        return IngestReport(m, [f"{root} already holds this corpus ({len(m['utterances'])} utterances)"])
+    done = done_entries(root) if state == "resume" else {}
     entries, notes = [], []
     size = None
     rate = fps
@@ -161,6 +178,10 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
             size = (info.width, info.height)
         elif (info.width, info.height) != size:
             raise CorpusError(f"frame size {info.width}x{info.height} differs from the corpus size {size}", video)
+        if uid in done:
+            entries.append(done[uid])
+            notes.append(f"{uid}: ingested by an earlier run")
+            continue
         al_path = find_alignment(alignments_dir, uid)
         alignment = read_alignment_file(al_path, time_scale)
         lm = _landmarks_for(video, uid, landmarks_dir, tracker)
@@ -172,7 +193,9 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
             raise CorpusError(f"utterance {uid}: the alignment ends at frame {end:.1f} but the video has "
                               f"{info.n_frames} frames (tolerance {tolerance_frames}; wrong time unit? "
                               f"GRID .align needs --time-scale {GRID_TIME_SCALE})", al_path)
-        entries.append(_copy_utterance(root, uid, video, lm, alignment, info.n_frames))
+        entry = _copy_utterance(stage_dir(root, uid), uid, video, lm, alignment, info.n_frames)
+        commit_utterance(root, uid, entry)
+        entries.append(entry)
         notes.append(f"{uid}: {info.n_frames} frames, alignment ends at frame {end:.1f}, "
                      f"audio {'yes' if entries[-1]['audio'] else 'no'}")
     manifest = write_manifest(root, name, rate, size, PHONE_SET, entries, seed=seed,
@@ -180,7 +203,9 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
                               source={"kind": "ingested", "videos": [str(v) for v in videos],
                                       "alignments": str(alignments_dir), "time_scale": time_scale,
                                       "landmarks": str(landmarks_dir) if landmarks_dir else None,
-                                      "tracker": tracker if isinstance(tracker, str) else None})
+                                      "tracker": tracker if isinstance(tracker, str) else None,
+                                      "build_options": options})
+    finish_build(root)
     return IngestReport(manifest, notes)
 
 

@@ -75,7 +75,7 @@ def open_build(root, options: Mapping, overwrite: bool = False) -> tuple[Path, s
                 built = None
             if built == options:
                 return root, "complete"
-            raise CorpusError("output directory holds a corpus made with other settings "
+            raise CorpusError("output directory is not empty: it holds a corpus made with other settings "
                               "(use --overwrite to replace it)", root)
         if (root / BUILD_DIR / "options.json").exists():
             try:
@@ -84,7 +84,7 @@ def open_build(root, options: Mapping, overwrite: bool = False) -> tuple[Path, s
                 before = None
             if before == options:
                 return root, "resume"
-            raise CorpusError("output directory holds an unfinished build with other settings "
+            raise CorpusError("output directory is not empty: it holds an unfinished build with other settings "
                               "(use --overwrite to start again)", root)
         raise CorpusError("output directory is not empty (use --overwrite to replace a corpus there)", root)
     if present:
@@ -98,6 +98,24 @@ def open_build(root, options: Mapping, overwrite: bool = False) -> tuple[Path, s
     (root / BUILD_DIR / "done").mkdir(parents=True, exist_ok=True)
     write_json(root / BUILD_DIR / "options.json", options)
     return root, "new"
+
+
+def start_build(root, options: Mapping, resume: bool = True, overwrite: bool = False) -> tuple[Path, str]:
+    """:func:`open_build` as the corpus builders use it.
+
+    ``resume`` (the default) goes on with an unfinished build, or returns a finished
+    corpus, made with the same ``options``; with ``overwrite`` too, a corpus with other
+    settings is replaced instead of refused.  ``resume=False, overwrite=True`` always
+    starts afresh.
+    """
+    if not resume:
+        return open_build(root, options, overwrite=overwrite)
+    try:
+        return open_build(root, options, overwrite=False)
+    except CorpusError:
+        if not overwrite:
+            raise
+        return open_build(root, options, overwrite=True)
 
 
 def remove_corpus(root) -> None:
