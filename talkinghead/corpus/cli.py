@@ -81,13 +81,13 @@ def _add_speech_options(s) -> None:
     g.add_argument("--preset", choices=sorted(PRESETS), default=None,
                    help="a named set of the options below; paper: the paper's corpus size (~82k frames for all "
                    "593 prompts), slower speech with lead-in/tail silences, tempo variation, prosody, tracker noise")
-    g.add_argument("--duration-stretch", type=positive_float, default=None,
+    g.add_argument("--duration-stretch", type=positive_float, default=None, metavar="F",
                    help="multiply every duration (Festival speaks slower; default 1, paper 1.4)")
-    g.add_argument("--tempo-sd", type=nonnegative_float, default=None,
+    g.add_argument("--tempo-sd", type=nonnegative_float, default=None, metavar="SD",
                    help="per-utterance tempo spread, log-normal sd (default 0, paper 0.07)")
-    g.add_argument("--lead-in", type=nonnegative_float, default=None,
+    g.add_argument("--lead-in", type=nonnegative_float, default=None, metavar="S",
                    help="mean silence before the speech in seconds, mouth at rest (default 0, paper 0.5)")
-    g.add_argument("--tail", type=nonnegative_float, default=None,
+    g.add_argument("--tail", type=nonnegative_float, default=None, metavar="S",
                    help="mean silence after the speech in seconds (default 0, paper 0.65)")
     pro = g.add_mutually_exclusive_group()
     pro.add_argument("--prosody", dest="prosody", action="store_const", const=True, default=None,

@@ -204,3 +204,31 @@ def test_mediapipe_tracker_option_says_what_to_install(tmp_path):
         synthesize_corpus(tmp_path / "m", n_utterances=1, use_festival=False, jobs=1, progress=False,
                           speech=SpeakerOptions(tracker="mediapipe"))
     assert not (tmp_path / "m").exists()
+
+
+def test_a_tracker_on_the_rendered_frames_gives_the_stored_landmarks(tmp_path, monkeypatch):
+    """--tracker NAME: the tracker sees the very frames written to the video; truth/ stays exact
+    (a stand-in tracker here, since mediapipe is an optional extra)."""
+    import talkinghead.corpus.trackers as trackers
+    from talkinghead.video import read_frames
+
+    seen = []
+
+    class Recorder:
+        def check_available(self):
+            pass
+
+        def track(self, frames, source=""):
+            frames = list(frames)
+            seen.append(np.stack(frames))
+            return np.full((len(frames), 68, 2), 7.0)
+
+    monkeypatch.setattr(trackers, "get_tracker", lambda name: Recorder())
+    synthesize_corpus(tmp_path / "c", ids=["arctic_a0005"], use_festival=False, jobs=1, progress=False,
+                      speech=SpeakerOptions(tracker="mediapipe"), video_format="frames")
+    c = Corpus.open(tmp_path / "c")
+    u = c["arctic_a0005"]
+    assert np.all(u.load_landmarks() == 7.0)
+    assert np.array_equal(read_frames(u.video), seen[0])
+    truth, meta = load_npz(tmp_path / "c" / u.extra["truth"], TRUTH_FORMAT, 1)
+    assert meta["landmark_noise"] == "tracker mediapipe" and np.ptp(truth["landmarks"][:, 57, 1]) > 1.0
