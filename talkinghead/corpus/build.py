@@ -10,7 +10,10 @@ written last, so a corpus directory without ``corpus.json`` is an unfinished one
 :func:`synthesize_corpus` is ``talkinghead corpus synth``: the ARCTIC part-A
 prompts spoken by the built-in :class:`~talkinghead.corpus.synthetic.SyntheticSpeaker`,
 in parallel worker processes (rendering and Festival both run inside the workers;
-Festival once per chunk of prompts, see :func:`festival_batch`).
+Festival once per chunk of prompts, see :func:`festival_batch`; the workers die with
+their parent, :mod:`talkinghead.workers`).  Each utterance is staged and moved in by
+the worker that made it (:mod:`talkinghead.corpus.staging`), so a killed build resumes
+per utterance; the speech options and presets are :mod:`talkinghead.corpus.presets`.
 """
 
 from __future__ import annotations
