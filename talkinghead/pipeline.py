@@ -91,9 +91,15 @@ def _load_aam(aam):
 
 
 def _load_model(model):
-    from talkinghead.nn.modelio import Model, load_model
+    """A model object as is (a network :class:`~talkinghead.nn.modelio.Model` or an HMM system,
+    :class:`talkinghead.hmm.PhoneHMMs`: anything with ``predict`` and ``meta``), or a model file:
+    ``talkinghead.hmm`` files load as HMMs, others as networks."""
+    from talkinghead.hmm.model import is_hmm_file, load_hmms
+    from talkinghead.nn.modelio import load_model
 
-    return model if isinstance(model, Model) else load_model(model)
+    if hasattr(model, "predict"):
+        return model
+    return load_hmms(model) if is_hmm_file(model) else load_model(model)
 
 
 def label_settings_from_meta(meta: Mapping | None, phone_set: str = "arpabet"):
@@ -116,7 +122,7 @@ def _check_model_aam(model, aam) -> None:
     if want is not None and want != aam_fingerprint(aam):
         raise AAMError(f"this model was trained on appearance vectors of AAM {want}, but the AAM given is "
                        f"{aam_fingerprint(aam)}: use the aam.npz of the model's training run")
-    n_out = int(model.net.config["n_out"])
+    n_out = int(model.n_out if hasattr(model, "n_out") else model.net.config["n_out"])
     if n_out != aam.n_appearance_:
         raise AAMError(f"the model predicts {n_out} appearance parameters but the AAM has {aam.n_appearance_}")
 
@@ -343,11 +349,17 @@ def _diff(old, new) -> str:
 
 
 def load_run(run_dir):
-    """``(model, aam)`` of a training run directory written by :func:`train`."""
+    """``(model, aam)`` of a run directory: a network run written by :func:`train`
+    (``model.npz``) or an HMM baseline run written by ``talkinghead baseline train``
+    (``hmm.npz``, :func:`talkinghead.hmm.run.train_baseline`).  Either model works with
+    :func:`predict`, :func:`evaluate` and :func:`synthesize`."""
     run_dir = Path(run_dir)
-    if not (run_dir / "model.npz").exists():
-        raise ModelFileError("no model.npz here: not a finished training run", run_dir)
-    model = _load_model(run_dir / "model.npz")
+    files = [run_dir / name for name in ("model.npz", "hmm.npz") if (run_dir / name).exists()]
+    if not files:
+        raise ModelFileError("no model.npz or hmm.npz here: not a finished training run", run_dir)
+    if len(files) > 1:
+        raise ModelFileError("holds both model.npz and hmm.npz: a run directory holds one system", run_dir)
+    model = _load_model(files[0])
     aam = _load_aam(run_dir / "aam.npz")
     _check_model_aam(model, aam)
     return model, aam
@@ -357,7 +369,8 @@ def load_run(run_dir):
 
 def predict(model, Ls) -> list[np.ndarray]:
     """V̂: list of label matrices ``(T_k, 3K+3)`` -> list of appearance trajectories ``(T_k, n_a)``
-    float64, through the model's normaliser and network (Section 4, Eqs. 10–15 forward pass)."""
+    float64, through the model's normaliser and network (Section 4, Eqs. 10–15 forward pass), or
+    for an HMM system by MLPG from its state sequence (:meth:`talkinghead.hmm.PhoneHMMs.predict`)."""
     return [np.asarray(v, dtype=np.float64) for v in _load_model(model).predict(list(Ls))]
 
 
@@ -539,10 +552,11 @@ class DemoSettings:
     text: str | None = DEMO_TEXT
     jobs: int | None = None
     preset: str | None = None
+    hmm_mge_epochs: int | None = 10  # the HMM baseline (Section 5.3) beside the network; None: no HMM
 
     @classmethod
     def quick(cls, **kw) -> "DemoSettings":
-        base = dict(utterances=12, epochs=3, patience=3, n_hidden=16, aam_sample=300,
+        base = dict(utterances=12, epochs=3, patience=3, n_hidden=16, aam_sample=300, hmm_mge_epochs=1,
                     aam_params={"n_shape": 0.99, "n_texture": 10, "n_appearance": 0.98})
         base.update(kw)
         return cls(**base)
@@ -553,9 +567,10 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
 
     In ``out_dir``: ``corpus/`` (the first ``utterances`` ARCTIC prompts spoken by the synthetic
     speaker, with Festival audio when installed), ``run/`` (AAM on the training split, FBB
-    network, :func:`train`), ``metrics.json`` (test split, network vs frame-wise baselines),
-    ``demo.mp4`` (a held-out test utterance: recorded | AAM resynthesis | network | baseline,
-    with its audio), ``tts.mp4`` (:data:`DEMO_TEXT` spoken by Festival, when installed) and
+    network, :func:`train`), ``hmm/`` (the HMM baseline of Section 5.3 on the same AAM and labels,
+    :func:`talkinghead.hmm.run.train_baseline`, unless ``hmm_mge_epochs`` is None),
+    ``metrics.json`` (test split, network vs HMM and frame-wise baselines), ``demo.mp4`` (a
+    held-out test utterance: recorded | AAM resynthesis | network | HMM | baseline, with its audio), ``tts.mp4`` (:data:`DEMO_TEXT` spoken by Festival, when installed) and
     ``demo.json`` (settings, timings, metrics).  Each stage reuses what an earlier run left.
     Returns the content of ``demo.json``.
     """
@@ -587,8 +602,19 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
     t = time.perf_counter()
     model, aam = load_run(res.out_dir)
     rows = evaluate(model, aam, c, "test", name=res.name, progress=progress)
-    write_json(out / "metrics.json", rows)
     timings["evaluate"] = time.perf_counter() - t
+    hmm = None
+    if s.hmm_mge_epochs is not None:  # the HMM baseline on the network's AAM and labels
+        from talkinghead.hmm.run import train_baseline
+
+        t = time.perf_counter()
+        hres = train_baseline(c, out / "hmm", like=res.out_dir, mge_epochs=s.hmm_mge_epochs, overwrite=True,
+                              progress=progress)
+        hmm, _ = load_run(hres.out_dir)
+        rows = {res.name: rows.pop(res.name),
+                **evaluate(hmm, aam, c, "test", baselines=False, name=hres.name, progress=progress), **rows}
+        timings["hmm_train_evaluate"] = time.perf_counter() - t
+    write_json(out / "metrics.json", rows)
 
     t = time.perf_counter()
     labels = label_settings_from_meta(model.meta, c.phone_set)
@@ -597,7 +623,10 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
     _, (L,), (V,) = features(c, aam, [u], labels)
     _, trL, trV = features(c, aam, "train", labels)
     base = PhoneMeanBaseline().fit(trL, trV)
-    systems = {"AAM (true V)": V, res.name: predict(model, [L])[0], "phone-state mean": base.predict([L])[0]}
+    systems = {"AAM (true V)": V, res.name: predict(model, [L])[0]}
+    if hmm is not None:
+        systems[hres.name] = predict(hmm, [L])[0]
+    systems["phone-state mean"] = base.predict([L])[0]
     n_demo = render_comparison(aam, u, systems, out / "demo.mp4", fps=c.fps, progress=progress)
     timings["render_demo"] = time.perf_counter() - t
 
@@ -617,6 +646,8 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
         "aam": {"n_shape": aam.n_shape_, "n_texture": aam.n_texture_, "n_appearance": aam.n_appearance_},
         "training": {"name": res.name, "best_epoch": res.best_epoch, "n_epochs": res.n_epochs,
                      "stopped_early": res.stopped_early},
+        "hmm": None if hmm is None else {"name": hres.name, "n_models": hres.n_models, "mge_before": hres.mge_before,
+                                         "mge_after": hres.mge_after, "seconds": hres.seconds},
         "metrics": rows,
         "demo_video": {"path": "demo.mp4", "utterance": u.id, "n_frames": n_demo, "panels": ["recorded", *systems]},
         "tts_video": tts_info,

@@ -50,7 +50,8 @@ def register(subparsers) -> None:
                               help="text or an alignment -> talking-head video (with audio)",
                               description="Section 2: text -> Festival TTS -> alignment -> L -> network -> V -> "
                               "AAM reconstruction -> warp + stitch into a background video of the speaker.")
-    s.add_argument("run", type=Path, help="run directory written by 'talkinghead train' (model.npz + aam.npz)")
+    s.add_argument("run", type=Path, help="run directory written by 'talkinghead train' (model.npz + aam.npz) or "
+                   "'talkinghead baseline train' (hmm.npz + aam.npz)")
     src = s.add_mutually_exclusive_group(required=True)
     src.add_argument("--text", help="text to speak (Festival; without it mean phone durations and no audio)")
     src.add_argument("--alignment", type=Path, help="phone alignment file of natural speech (.lab, TextGrid, ...)")
@@ -74,7 +75,7 @@ def register(subparsers) -> None:
     e = subparsers.add_parser("evaluate", help="Table 3 metrics of a trained run on a corpus split",
                               description="Shape / texture / appearance RMSE and correlation (Eqs. 16-19, our "
                               "reading: see docs/guide.md) of the network and of frame-wise baselines.")
-    e.add_argument("run", type=Path, help="run directory (model.npz + aam.npz)")
+    e.add_argument("run", type=Path, help="run directory (model.npz or hmm.npz, + aam.npz)")
     e.add_argument("--corpus", type=Path, help="corpus (default: the run's training corpus)")
     e.add_argument("--split", choices=("train", "valid", "test"), default="test")
     e.add_argument("--no-baselines", action="store_true", help="only the network")
@@ -202,6 +203,9 @@ def _demo(args) -> int:
     a, tr = s["aam"], s["training"]
     print(f"AAM: {a['n_shape']} shape, {a['n_texture']} texture, {a['n_appearance']} appearance components; "
           f"{tr['name']}: best epoch {tr['best_epoch']} of {tr['n_epochs']}")
+    if s.get("hmm"):
+        h = s["hmm"]
+        print(f"{h['name']}: {h['n_models']} phone HMMs in {h['seconds']['total']:.1f} s")
     print("test split metrics (RMSE: lower is better; correlation: higher is better):")
     _print_table(s["metrics"])
     out = Path(args.output)
