@@ -49,3 +49,38 @@ def positive_float(text: str) -> float:
 
 
 positive_float.__name__ = "float"
+
+
+def shape_weight(text: str):
+    """argparse type for the AAM's shape weight of Eq. 6 (``--shape-weight``): ``"cootes"``,
+    ``"none"`` or a positive number; anything else is a one-line usage error."""
+    import argparse
+
+    if text.lower() in ("cootes", "none"):
+        return text.lower()
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'cootes', 'none' or a positive number, got {text!r}") from None
+    if not x > 0 or x == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be 'cootes', 'none' or a positive number, got {text}")
+    return x
+
+
+shape_weight.__name__ = "shape weight"
+
+
+def non_negative_float(text: str) -> float:
+    """argparse type for a tolerance that may be 0 (``--min-delta``)."""
+    import argparse
+
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not x >= 0 or x == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text}")
+    return x
+
+
+non_negative_float.__name__ = "float"

@@ -237,11 +237,32 @@ class TrainResult:
     n_valid: int = 0
     seconds: float = 0.0
     name: str = ""
+    n_params: int = 0
+    recipe: dict = field(default_factory=dict)
 
 
-def _run_settings(topology, n_hidden, opt, batch_size, patience, seed, labels_key, aam_fp) -> dict:
+def _run_settings(topology, n_hidden, opt, batch_size, patience, seed, labels_key, aam_fp, recipe: Mapping,
+                  min_delta: float, blstm_nodes: str) -> dict:
     return {"topology": topology, "n_hidden": n_hidden, "optimizer": opt.get_params(), "batch_size": batch_size,
-            "patience": patience, "seed": seed, "labels": labels_key, "aam_fingerprint": aam_fp}
+            "patience": patience, "seed": seed, "labels": labels_key, "aam_fingerprint": aam_fp,
+            "recipe": recipe["recipe"], "normalise_inputs": recipe["normalise_inputs"],
+            "normalise_targets": recipe["normalise_targets"], "init_std": recipe["init_std"],
+            "min_delta": float(min_delta), "blstm_nodes": blstm_nodes}
+
+
+#: Values of the settings added after run.json existed, as runs written before them were trained.
+_LEGACY_SETTINGS = {"recipe": "fast", "normalise_inputs": True, "normalise_targets": True, "init_std": None,
+                    "min_delta": 0.0, "blstm_nodes": "per-direction"}
+
+
+def _aam_with_shape_weight(params: Mapping | None, shape_weight) -> dict:
+    """The AAM parameters (default the paper's 66/100/87) with ``shape_weight`` (Eq. 6) added when
+    it is not the default ``"cootes"`` (so AAMs of earlier runs, built before the choice existed,
+    are still reused)."""
+    params = dict(PAPER_AAM if params is None else params)
+    if shape_weight != "cootes":
+        params["shape_weight"] = shape_weight
+    return params
 
 
 def _output_dir(path) -> Path:
@@ -253,50 +274,72 @@ def _output_dir(path) -> Path:
     return out
 
 
-def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer="adam", lr: float | None = None,
+def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, lr: float | None = None,
           momentum: float = 0.9, batch_size: int = 8, epochs: int = 50, patience: int = 8, seed: int = 0,
           aam=None, aam_params: Mapping | None = None, aam_sample: int | None = 20000, labels=None,
-          resume: bool = True, overwrite: bool = False, progress: bool = True) -> TrainResult:
+          resume: bool = True, overwrite: bool = False, progress: bool = True, recipe: str = "fast",
+          min_delta: float = 0.0, blstm_nodes: str = "per-direction", shape_weight="cootes") -> TrainResult:
     """Train the talking-head network of Section 4 on a corpus; write the run to ``out_dir``.
 
     1. the AAM (``aam``: a built AAM or its file; None builds one on the training split with
-       ``aam_params`` — default the paper's 66/100/87 — from ``aam_sample`` random frames, or
-       reuses ``out_dir/aam.npz`` built with the same settings);
+       ``aam_params`` — default the paper's 66/100/87 — and ``shape_weight`` (Eq. 6:
+       ``"cootes"``, ``"none"`` or a number, :class:`talkinghead.aam.AAM`) from ``aam_sample``
+       random frames, or reuses ``out_dir/aam.npz`` built with the same settings);
     2. L and V of the training and validation splits (:func:`features`, cached);
-    3. ``Network.from_topology(topology, 3K+3, n_hidden, n_a, seed=seed)`` trained by
+    3. ``Network.from_topology(topology, 3K+3, sizes, n_a, seed=seed)`` with ``sizes`` from
+       ``n_hidden`` nodes per layer read as ``blstm_nodes`` (``"per-direction"``: a B layer has
+       ``n_hidden`` cells each way; ``"total"``: ``n_hidden // 2`` each way,
+       :func:`talkinghead.nn.recipe.hidden_sizes`), trained by
        :class:`talkinghead.nn.train.Trainer` (minibatches of ``batch_size`` whole utterances,
-       z-scored inputs and targets, at most ``epochs`` epochs, early stopping after ``patience``
-       epochs without a better validation error — the paper's R);
+       at most ``epochs`` epochs, early stopping once ``patience`` epochs in a row (the paper's
+       R) have not lowered the best validation error by more than the relative ``min_delta``);
     4. ``out_dir/model.npz`` with the best weights.
 
-    ``optimizer``: ``"adam"`` (default here: the tiny corpora of the demo need far fewer
-    epochs with it) or ``"sgd"`` (Eq. 11, the paper's lr 1e-6 / momentum 0.9), see
-    :func:`make_optimizer`.  ``resume`` continues an interrupted run from its checkpoint; a
-    run directory trained with other settings is refused unless ``overwrite``.
+    ``recipe`` (:mod:`talkinghead.nn.recipe`): ``"fast"`` (default: Adam, lr 1e-3, on z-scored
+    inputs and targets; the tiny corpora of the demo need far fewer epochs with it) or
+    ``"paper"`` (Section 5.1: momentum SGD of Eq. 11, lr 1e-6, momentum 0.9, on the SSE of the
+    raw appearance vectors, no z-scoring, Gaussian initial weights).  ``optimizer`` (``"adam"``
+    / ``"sgd"`` or an :class:`~talkinghead.nn.optim.Optimizer`), ``lr`` and ``momentum``
+    override the recipe's.  ``run.json`` records the recipe and every value it implies, the
+    layer sizes and the parameter count.  ``resume`` continues an interrupted run from its
+    checkpoint; a run directory trained with other settings is refused unless ``overwrite``.
     """
     from talkinghead.corpus.features import LabelSettings, aam_fingerprint
     from talkinghead.nn import Network
+    from talkinghead.nn.optim import Optimizer
+    from talkinghead.nn.recipe import hidden_sizes, resolve_recipe
     from talkinghead.nn.train import Trainer
 
     t0 = time.perf_counter()
     c = open_corpus(corpus)
-    Network.from_topology(topology, 1, n_hidden, 1)  # a bad topology / size fails now, not after the features
+    rec = resolve_recipe(recipe, None if isinstance(optimizer, Optimizer) else optimizer, lr, momentum)
+    sizes = hidden_sizes(topology, n_hidden, blstm_nodes)
+    Network.from_topology(topology, 1, sizes, 1)  # a bad topology / size fails now, not after the features
+    if not (float(min_delta) >= 0):
+        raise TrainingError(f"min_delta is a relative change and must be >= 0, got {min_delta!r}")
     out = _output_dir(out_dir)
     aam_path = out / "aam.npz"
     if aam is None:
-        aam_obj = build_or_load_aam(c, aam_path, aam_sample, aam_params, seed, progress)
+        aam_obj = build_or_load_aam(c, aam_path, aam_sample, _aam_with_shape_weight(aam_params, shape_weight),
+                                    seed, progress)
     else:
         aam_obj = _load_aam(aam)
+        if shape_weight != "cootes" and aam_obj.shape_weight != shape_weight:
+            raise AAMError(f"the AAM given was built with shape_weight={aam_obj.shape_weight!r}, not "
+                           f"{shape_weight!r}: build it again or leave shape_weight out")
         if not aam_path.exists() or aam_fingerprint(_load_aam(aam_path)) != aam_fingerprint(aam_obj):
             aam_obj.save(aam_path)
     labels = labels or LabelSettings(phone_set=c.phone_set)
-    opt = make_optimizer(optimizer, lr, momentum)
+    opt = make_optimizer(optimizer if isinstance(optimizer, Optimizer) else rec["optimizer"], rec["lr"],
+                         rec["momentum"] if rec["momentum"] is not None else momentum)
     settings = _run_settings(topology, n_hidden, opt, batch_size, patience, seed, labels.key(c.fps),
-                             aam_fingerprint(aam_obj))
+                             aam_fingerprint(aam_obj), rec, min_delta, blstm_nodes)
     run_path = out / "run.json"
     ckpt_dir = out / "train"
     if run_path.exists():
         old = json.loads(run_path.read_text(encoding="utf-8")).get("settings")
+        if isinstance(old, dict):
+            old = {**_LEGACY_SETTINGS, **old}
         if old != json.loads(json.dumps(settings)):
             if not overwrite:
                 raise TrainingError(
@@ -315,13 +358,23 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer="adam"
     if not vaL:
         log.warning("the validation split is empty: early stopping watches the training loss")
         vaL = vaV = None
-    net = Network.from_topology(topology, n_in=trL[0].shape[1], n_hidden=n_hidden, n_out=trV[0].shape[1],
-                                seed=seed)
+    net = Network.from_topology(topology, n_in=trL[0].shape[1], n_hidden=sizes, n_out=trV[0].shape[1],
+                                seed=seed, init_std=rec["init_std"])
     trainer = Trainer(opt, batch_size=batch_size, max_epochs=epochs, patience=patience, seed=seed,
-                      checkpoint_dir=ckpt_dir, progress=progress)
-    write_json(run_path, {"settings": settings, "epochs": epochs, "corpus": str(Path(c.root).resolve())})
-    trainer.fit(net, trL, trV, vaL, vaV, resume=resume)
+                      normalise_inputs=rec["normalise_inputs"], normalise_targets=rec["normalise_targets"],
+                      min_delta=min_delta, relative_delta=True, checkpoint_dir=ckpt_dir, progress=progress)
     name = f"{topology}-{n_hidden}"
+    recipe_record = _recipe_record(rec, opt, batch_size, patience, min_delta, epochs)
+    network_record = {"name": name, "topology": topology, "nodes": n_hidden, "blstm_nodes": blstm_nodes,
+                      "cells_per_direction": sizes, "n_params": net.n_params}
+    log.info("%s (%s nodes, cells per layer %s): %d parameters; recipe %s (%s, lr %g)", name, blstm_nodes,
+             sizes, net.n_params, rec["recipe"], rec["optimizer"], rec["lr"])
+    write_json(run_path, {"settings": settings, "epochs": epochs, "corpus": str(Path(c.root).resolve()),
+                          "recipe": recipe_record, "network": network_record,
+                          "aam": {"shape_weight": aam_obj.shape_weight, "r": aam_obj.shape_weight_,
+                                  "n_shape": aam_obj.n_shape_, "n_texture": aam_obj.n_texture_,
+                                  "n_appearance": aam_obj.n_appearance_}})
+    trainer.fit(net, trL, trV, vaL, vaV, resume=resume)
     meta = {"pipeline": {"name": name, "corpus": str(Path(c.root).resolve()), "aam_file": "aam.npz",
                          "aam_fingerprint": aam_fingerprint(aam_obj), "labels": labels.key(c.fps), "fps": c.fps,
                          "settings": settings, "train_ids": list(c.manifest["split"]["train"])}}
@@ -330,9 +383,22 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer="adam"
                       history_path=ckpt_dir / "history.json", history=list(trainer.history_),
                       best_epoch=trainer.best_epoch_, n_epochs=trainer.n_epochs_,
                       stopped_early=trainer.stopped_early_, n_train=len(trL), n_valid=len(vaL or []),
-                      seconds=time.perf_counter() - t0, name=name)
+                      seconds=time.perf_counter() - t0, name=name, n_params=net.n_params,
+                      recipe=recipe_record)
     log.info("trained %s: best epoch %d of %d in %.1f s", name, res.best_epoch, res.n_epochs, res.seconds)
     return res
+
+
+def _recipe_record(rec: Mapping, opt, batch_size: int, patience: int, min_delta: float, epochs: int) -> dict:
+    """What run.json says about how the network was trained: the recipe and every value it implies."""
+    return {"name": rec["recipe"], "optimizer": opt.get_params(), "normalise_inputs": rec["normalise_inputs"],
+            "normalise_targets": rec["normalise_targets"],
+            "init": {"kind": rec["init"], "std": rec["init_std"] if rec["init_std"] is not None else "1/sqrt(fan_in)",
+                     "biases": 0.0},
+            "loss": rec["loss"], "gradients": rec["gradients"],
+            "batch_size": {"utterances": batch_size}, "max_epochs": epochs,
+            "early_stopping": {"patience": patience, "min_delta": float(min_delta), "min_delta_mode": "relative",
+                               "watches": "validation error ½‖v̂ − v‖² per frame, in the units trained on"}}
 
 
 def _diff(old, new) -> str:
@@ -512,7 +578,9 @@ def evaluate(model, aam, corpus, split: str = "test", baselines: bool = True, na
 @dataclass
 class DemoSettings:
     """Sizes of ``talkinghead demo``.  Defaults: a few minutes on 2 CPU cores (see docs/guide.md);
-    :meth:`quick` is a smoke-test size."""
+    :meth:`quick` is a smoke-test size.  ``recipe``, ``min_delta``, ``blstm_nodes`` and
+    ``shape_weight`` are those of :func:`train`; ``optimizer`` / ``lr`` None take the recipe's
+    (``lr`` of the fast recipe's Adam is 2e-3 here, see :meth:`train_kwargs`)."""
 
     utterances: int = 60
     epochs: int = 40
@@ -520,14 +588,29 @@ class DemoSettings:
     n_hidden: int = 128
     topology: str = "FBB"
     batch_size: int = 8
-    optimizer: str = "adam"
-    lr: float | None = 2e-3
+    optimizer: str | None = None
+    lr: float | None = None
     seed: int = 0
     aam_sample: int | None = 1000
     aam_params: dict = field(default_factory=lambda: {"n_shape": 0.99, "n_texture": 0.95, "n_appearance": 0.95})
     festival: object = "auto"
     text: str | None = DEMO_TEXT
     jobs: int | None = None
+    recipe: str = "fast"
+    min_delta: float = 0.0
+    blstm_nodes: str = "per-direction"
+    shape_weight: object = "cootes"
+
+    #: The demo's learning rate of each recipe when ``lr`` is None (None: the recipe's own).
+    DEMO_LR = {"fast": 2e-3, "paper": None}
+
+    def train_kwargs(self) -> dict:
+        """The keyword arguments of :func:`train` for these settings (network, recipe, AAM)."""
+        lr = self.lr if self.lr is not None else self.DEMO_LR.get(self.recipe)
+        return {"topology": self.topology, "n_hidden": self.n_hidden, "optimizer": self.optimizer, "lr": lr,
+                "batch_size": self.batch_size, "epochs": self.epochs, "patience": self.patience, "seed": self.seed,
+                "aam_params": self.aam_params, "aam_sample": self.aam_sample, "recipe": self.recipe,
+                "min_delta": self.min_delta, "blstm_nodes": self.blstm_nodes, "shape_weight": self.shape_weight}
 
     @classmethod
     def quick(cls, **kw) -> "DemoSettings":
@@ -582,9 +665,7 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
     timings["corpus"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    res = train(c, out / "run", topology=s.topology, n_hidden=s.n_hidden, optimizer=s.optimizer, lr=s.lr,
-                batch_size=s.batch_size, epochs=s.epochs, patience=s.patience, seed=s.seed,
-                aam_params=s.aam_params, aam_sample=s.aam_sample, overwrite=True, progress=progress)
+    res = train(c, out / "run", overwrite=True, progress=progress, **s.train_kwargs())
     timings["aam_features_train"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -619,7 +700,7 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
                    "split": {k: len(c.split(k)) for k in ("train", "valid", "test")}},
         "aam": {"n_shape": aam.n_shape_, "n_texture": aam.n_texture_, "n_appearance": aam.n_appearance_},
         "training": {"name": res.name, "best_epoch": res.best_epoch, "n_epochs": res.n_epochs,
-                     "stopped_early": res.stopped_early},
+                     "stopped_early": res.stopped_early, "n_params": res.n_params, "recipe": res.recipe},
         "metrics": rows,
         "demo_video": {"path": "demo.mp4", "utterance": u.id, "n_frames": n_demo, "panels": ["recorded", *systems]},
         "tts_video": tts_info,

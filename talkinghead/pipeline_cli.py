@@ -15,7 +15,27 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import count_or_fraction, int_range
+from talkinghead._cliutil import count_or_fraction, int_range, non_negative_float, shape_weight
+
+
+def add_recipe_arguments(p, patience_default, patience_help: str | None = None) -> None:
+    """``--recipe``, ``--patience``, ``--min-delta``, ``--blstm-nodes``, ``--shape-weight`` (train, demo)."""
+    p.add_argument("--recipe", choices=("fast", "paper"), default="fast",
+                   help="fast (default): Adam on z-scored inputs and targets; paper: Section 5.1, momentum SGD of "
+                   "Eq. 11 (lr 1e-6, momentum 0.9) on the SSE of the raw appearance vectors, no z-scoring, "
+                   "Gaussian initial weights")
+    p.add_argument("--patience", type=int_range(1), default=patience_default,
+                   help="early stopping: stop after this many epochs (R) without an obvious improvement "
+                   f"(default {patience_help or patience_default})")
+    p.add_argument("--min-delta", type=non_negative_float, default=0.0,
+                   help="relative change of the best validation error that counts as an improvement "
+                   "(0.01 = 1 %%; default 0: any decrease)")
+    p.add_argument("--blstm-nodes", choices=("per-direction", "total"), default="per-direction",
+                   help="read --hidden for a B layer per direction (default) or as both directions together "
+                   "(128 = 64 + 64)")
+    p.add_argument("--shape-weight", type=shape_weight, default="cootes",
+                   help="weight of the shape parameters in the AAM's combined PCA (Eq. 6): cootes (default, "
+                   "sqrt of texture/shape variance), none (Eq. 6 as printed) or a number")
 
 
 def register(subparsers) -> None:
@@ -27,14 +47,15 @@ def register(subparsers) -> None:
     t.add_argument("corpus", type=Path, help="corpus directory (talkinghead corpus synth / ingest)")
     t.add_argument("-o", "--output", required=True, type=Path, help="run directory")
     t.add_argument("--topology", default="FBB", help="layers from input to output, F and B (default FBB)")
-    t.add_argument("--hidden", type=int_range(1), default=128, help="nodes per layer (per direction for B; default 128)")
-    t.add_argument("--optimizer", choices=("adam", "sgd"), default="adam",
-                   help="adam (default) or sgd = momentum SGD of Eq. 11 (paper: lr 1e-6, momentum 0.9)")
+    t.add_argument("--hidden", type=int_range(1), default=128, help="nodes per layer (per direction for B unless --blstm-nodes total; default 128)")
+    add_recipe_arguments(t, 8)
+    t.add_argument("--optimizer", choices=("adam", "sgd"), default=None,
+                   help="override the recipe's optimiser: adam or sgd = momentum SGD of Eq. 11")
     t.add_argument("--lr", type=float, default=None, help="learning rate (default: 1e-3 adam, 1e-6 sgd)")
     t.add_argument("--momentum", type=float, default=0.9, help="momentum for sgd (default 0.9)")
-    t.add_argument("--batch-size", type=int_range(1), default=8, help="utterances per minibatch (default 8)")
+    t.add_argument("--batch-size", type=int_range(1), default=8,
+                   help="whole utterances per minibatch (default 8; gradients summed over its frames)")
     t.add_argument("--epochs", type=int_range(1), default=50, help="maximum number of epochs (default 50)")
-    t.add_argument("--patience", type=int_range(1), default=8, help="stop after this many epochs without improvement (R)")
     t.add_argument("--seed", type=int_range(0), default=0)
     t.add_argument("--aam", type=Path, default=None, help="use this AAM file instead of building one")
     t.add_argument("--aam-sample", type=int_range(1), default=20000, help="random training frames for the AAM (20000)")
@@ -89,6 +110,7 @@ def register(subparsers) -> None:
     d.add_argument("--epochs", type=int_range(1), default=None, help="maximum epochs (default 40)")
     d.add_argument("--hidden", type=int_range(1), default=None, help="nodes per layer (default 128; --quick: 16)")
     d.add_argument("--seed", type=int_range(0), default=0)
+    add_recipe_arguments(d, None, "8; --quick: 3")
     d.add_argument("--quick", action="store_true", help="smoke-test sizes (12 utterances, FBB-16, 3 epochs)")
     d.add_argument("--no-festival", action="store_true", help="no audio and no tts.mp4 even if Festival exists")
     d.add_argument("--text", default=None, help="sentence for tts.mp4")
@@ -111,12 +133,13 @@ def _train(args) -> int:
                 patience=args.patience, seed=args.seed, aam=args.aam, aam_sample=args.aam_sample,
                 aam_params={"n_shape": args.n_shape, "n_texture": args.n_texture,
                             "n_appearance": args.n_appearance},
-                resume=not args.no_resume, overwrite=args.overwrite)
+                resume=not args.no_resume, overwrite=args.overwrite, recipe=args.recipe, min_delta=args.min_delta,
+                blstm_nodes=args.blstm_nodes, shape_weight=args.shape_weight)
     best = res.history[res.best_epoch - 1] if res.history and res.best_epoch else {}
     print(f"trained {res.name} on {res.n_train} utterances ({res.n_valid} validation): best epoch "
           f"{res.best_epoch} of {res.n_epochs}" + (f", validation RMSE {best['val_rmse']:.4g}"
                                                    if best.get("val_rmse") is not None else "")
-          + f"; {res.seconds:.1f} s")
+          + f"; {res.n_params} parameters, recipe {args.recipe}; {res.seconds:.1f} s")
     print(f"wrote {res.model_path}, {res.aam_path}, {res.history_path}")
     return 0
 
@@ -179,8 +202,9 @@ def _evaluate(args) -> int:
 def _demo(args) -> int:
     from talkinghead.pipeline import DemoSettings, demo
 
-    kw = {"seed": args.seed}
-    for name, value in (("utterances", args.utterances), ("epochs", args.epochs), ("n_hidden", args.hidden),
+    kw = {"seed": args.seed, "recipe": args.recipe, "min_delta": args.min_delta,
+          "blstm_nodes": args.blstm_nodes, "shape_weight": args.shape_weight}
+    for name, value in (("patience", args.patience), ("utterances", args.utterances), ("epochs", args.epochs), ("n_hidden", args.hidden),
                         ("text", args.text), ("jobs", args.jobs)):
         if value is not None:
             kw[name] = value
@@ -195,7 +219,8 @@ def _demo(args) -> int:
           f"{'festival' if s['festival'] else 'none'}")
     a, tr = s["aam"], s["training"]
     print(f"AAM: {a['n_shape']} shape, {a['n_texture']} texture, {a['n_appearance']} appearance components; "
-          f"{tr['name']}: best epoch {tr['best_epoch']} of {tr['n_epochs']}")
+          f"{tr['name']} ({tr['n_params']} parameters, recipe {tr['recipe']['name']}): best epoch "
+          f"{tr['best_epoch']} of {tr['n_epochs']}")
     print("test split metrics (RMSE: lower is better; correlation: higher is better):")
     _print_table(s["metrics"])
     out = Path(args.output)

@@ -80,9 +80,7 @@ def test_demo_writes_corpus_run_metrics_and_videos(demo_dir, capsys):
 def test_train_resumes_a_finished_run_without_training(demo_dir):
     s = QUICK
     before = np.load(demo_dir / "run" / "model.npz")
-    res = train(demo_dir / "corpus", demo_dir / "run", topology=s.topology, n_hidden=s.n_hidden, lr=s.lr,
-                batch_size=s.batch_size, epochs=s.epochs, patience=s.patience, seed=s.seed,
-                aam_params=s.aam_params, aam_sample=s.aam_sample, progress=False)
+    res = train(demo_dir / "corpus", demo_dir / "run", progress=False, **s.train_kwargs())
     assert res.n_epochs == 2 and len(res.history) == 2
     after = np.load(res.model_path)
     for k in before.files:

@@ -2,6 +2,7 @@
 
     talkinghead aam build --frames VIDEO_OR_DIR --landmarks DIR_OR_NPY [--frames ... --landmarks ...]
                           -o aam.npz [--sample 20000] [--n-shape 66] [--n-texture 100] [--n-appearance 87]
+                          [--shape-weight cootes|none|R]
     talkinghead aam show aam.npz -o modes.png [--modes 5] [--sd 2]
     talkinghead aam project aam.npz --frames VIDEO --landmarks DIR_OR_NPY -o V.npy
 """
@@ -13,7 +14,7 @@ import logging
 
 import numpy as np
 
-from talkinghead._cliutil import count_or_fraction
+from talkinghead._cliutil import count_or_fraction, shape_weight
 from talkinghead.errors import AAMError
 from talkinghead.fileio import save_npy
 
@@ -38,6 +39,9 @@ def register(subparsers) -> None:
     b.add_argument("--texture-method", choices=("auto", "exact", "em"), default="auto")
     b.add_argument("--photometric", choices=("none", "channel"), default="none",
                    help="per-channel photometric normalisation of textures (default: none)")
+    b.add_argument("--shape-weight", type=shape_weight, default="cootes",
+                   help="weight r of the shape parameters in the combined PCA (Eq. 6): cootes (default, "
+                   "r = sqrt(texture variance / shape variance)), none (r = 1, Eq. 6 as printed) or a number")
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--tmp-dir", default=None, help="where to spool sampled textures (default: system temp)")
     b.set_defaults(func=_build)
@@ -70,6 +74,7 @@ def _build(args) -> int:
     aam = AAM.build(frames, np.concatenate(lms), sample=args.sample, n_shape=args.n_shape,
                     n_texture=args.n_texture, n_appearance=args.n_appearance,
                     texture_method=args.texture_method, photometric=args.photometric, seed=args.seed,
+                    shape_weight=args.shape_weight,
                     tmp_dir=args.tmp_dir, progress=True)
     aam.save(args.output)
     print(f"{args.output}: {aam.n_frames_} frames, {aam.n_shape_} shape / {aam.n_texture_} texture / "

@@ -11,9 +11,11 @@ Per frame, from full 68-point landmarks ``L (68, 2)`` in frame pixels and the RG
    lower-face landmarks — RGB of every reference pixel inside the mesh, pixels in
    row-major order, channels R, G, B, flattened pixel-major; texture model
    ``t ≈ t̄ + P_t b_t`` (Eqs. 4–5; ``P_t`` by streaming EM-PCA).
-4. Appearance: ``b = [W_s b_s; b_t]`` with ``W_s = r I``, ``r² = Σλ_t / Σλ_s``
-   (Cootes, Edwards & Taylor 2001: shape and texture in comparable units), and a
-   third PCA ``b ≈ Q c`` (Eq. 6); ``v = c`` is the appearance vector.
+4. Appearance: ``b = [W_s b_s; b_t]`` with ``W_s = r I`` and a third PCA ``b ≈ Q c``
+   (Eq. 6); ``v = c`` is the appearance vector.  ``shape_weight`` chooses ``r``:
+   ``"cootes"`` (default) ``r² = Σλ_t / Σλ_s`` (Cootes, Edwards & Taylor 2001: shape and
+   texture in comparable units), ``"none"`` ``r = 1`` (Eq. 6 as printed, which has no
+   weight), or a number.
 5. Reconstruction (Eqs. 7–8): ``s = s̄ + P_s W_s⁻¹ Q_s c``, ``t = t̄ + P_t Q_t c``.
 
 The normalised frame *is* the reference image's pixel frame: the reference stable
@@ -101,6 +103,11 @@ class AAM:
         How far (pixels) landmarks may lie outside the image before it is an error.
     progress : bool
         Show tqdm bars.
+    shape_weight : "cootes" | "none" | float
+        The weight ``r`` of the shape parameters in the combined PCA (Eq. 6): ``"cootes"``
+        ``r = sqrt(Σλ_t / Σλ_s)``, ``"none"`` ``r = 1`` (the paper's Eq. 6 has no weight),
+        or a positive number.  Stored in the model file; files written before this choice
+        existed load as ``"cootes"``, which is what they were built with.
 
     Learned attributes: ``scheme_``, ``model_indices_``, ``pose_indices_``,
     ``reference_pose_points_ (n_pose, 2)``, ``mean_shape_ (N, 2)``,
@@ -116,7 +123,8 @@ class AAM:
                  texture_energy: float = 0.87, appearance_energy: float = 0.98, margin: float = 4.0,
                  scale: float = 1.0, photometric: str = "none", texture_method: str = "auto", exact_max_bytes: int = 1 << 30,
                  em_max_iter: int = 30, em_tol: float = 1e-6, em_oversample: int = 20, em_init_rows: int = 400,
-                 chunk: int = 128, seed: int = 0, tmp_dir=None, max_outside: float = 0.0, progress: bool = False):
+                 chunk: int = 128, seed: int = 0, tmp_dir=None, max_outside: float = 0.0, progress: bool = False,
+                 shape_weight="cootes"):
         self.n_shape = n_shape
         self.n_texture = n_texture
         self.n_appearance = n_appearance
@@ -140,6 +148,7 @@ class AAM:
         self.tmp_dir = tmp_dir
         self.max_outside = max_outside
         self.progress = progress
+        self.shape_weight = shape_weight
 
     # ------------------------------------------------------------------ building
 
@@ -167,6 +176,7 @@ class AAM:
         t_start = time.perf_counter()
         if self.photometric not in ("none", "channel"):
             raise AAMError(f"photometric must be 'none' or 'channel', got {self.photometric!r}")
+        self._check_shape_weight()
         lm = self._check_landmarks(landmarks)
         T = len(lm)
         rng = np.random.default_rng(self.seed)
@@ -309,10 +319,25 @@ class AAM:
         self.texture_total_variance_ = float(total)
         return params
 
+    def _check_shape_weight(self) -> None:
+        w = self.shape_weight
+        if isinstance(w, str) and w in ("cootes", "none"):
+            return
+        if isinstance(w, (int, float, np.number)) and not isinstance(w, bool) and np.isfinite(w) and w > 0:
+            return
+        raise AAMError(f"shape_weight must be 'cootes', 'none' or a positive number, got {w!r}")
+
+    def _shape_weight(self) -> float:
+        """``r`` of Eq. 6's ``b = [r b_s, b_t]`` from the ``shape_weight`` choice (see the class docstring)."""
+        self._check_shape_weight()
+        if self.shape_weight == "cootes":
+            return float(np.sqrt(self.texture_variances_.sum() / max(self.shape_variances_.sum(), 1e-300)))
+        return 1.0 if self.shape_weight == "none" else float(self.shape_weight)
+
     def _fit_appearance(self, shape_params: np.ndarray, tex_params: np.ndarray) -> None:
-        """Appearance PCA (Eq. 6) of ``b = [r b_s, b_t]``; ``r² = Σλ_t / Σλ_s`` (Cootes' weighting).
+        """Appearance PCA (Eq. 6) of ``b = [r b_s, b_t]``, ``r`` from :meth:`_shape_weight`.
         ``b`` has zero mean over the training frames, so the PCA is of ``bᵀb`` about zero."""
-        r = float(np.sqrt(self.texture_variances_.sum() / max(self.shape_variances_.sum(), 1e-300)))
+        r = self._shape_weight()
         b = np.hstack([r * shape_params, tex_params])
         evals, q = np.linalg.eigh(b.T @ b / (len(b) - 1))
         order = np.argsort(evals)[::-1]
@@ -555,7 +580,8 @@ class AAM:
             "texture_info": getattr(self, "texture_info_", {}),
             "params": {k: getattr(self, k) for k in ("n_shape", "n_texture", "n_appearance", "shape_energy",
                                                      "texture_energy", "appearance_energy", "margin", "scale",
-                                                     "photometric", "texture_method", "seed", "max_outside")},
+                                                     "photometric", "texture_method", "seed", "max_outside",
+                                                     "shape_weight")},
         }
         save_npz(path, arrays, meta)
 

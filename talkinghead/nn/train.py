@@ -61,7 +61,7 @@ from talkinghead.fileio import atomic_write, load_npz, save_npz, write_json
 from talkinghead.nn.modelio import Model, Normaliser, model_from_arrays, model_to_arrays, save_model
 from talkinghead.nn.optim import MomentumSGD, Optimizer
 
-__all__ = ["Trainer", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "sequence_sse", "minibatches", "data_fingerprint"]
+__all__ = ["Trainer", "improves", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "sequence_sse", "minibatches", "data_fingerprint"]
 
 log = logging.getLogger(__name__)
 
@@ -130,6 +130,15 @@ def _check_data(xs, ys, n_in: int, n_out: int, what: str) -> None:
             raise NetworkError(f"{what} sequence {k} contains NaN or Inf")
 
 
+def improves(val: float, best: float, min_delta: float = 0.0, relative: bool = False) -> bool:
+    """Early stopping's test of "an obvious change" (Section 4's R epochs count epochs without one):
+    ``val < best − δ`` with ``δ = min_delta`` (absolute) or ``δ = min_delta · best`` (``relative``).
+    The first epoch (``best`` infinite) always improves on nothing."""
+    if not math.isfinite(best):
+        return val < best
+    return val < best - (min_delta * abs(best) if relative else min_delta)
+
+
 def _write_history_csv(path: Path, history: list[dict]) -> None:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=HISTORY_FIELDS, extrasaction="ignore", lineterminator="\n")
@@ -163,6 +172,9 @@ class Trainer:
         Z-score inputs / targets with mean and std of the training set (stored with the model).
     min_delta:
         A validation error must beat the best by more than this to count as an improvement.
+    relative_delta:
+        Read ``min_delta`` as a fraction of the best validation error so far (0.01: an epoch must
+        lower it by more than 1 %) instead of an absolute amount (:func:`improves`).
     seed:
         Seed of the generator that orders the training sequences.
     checkpoint_dir:
@@ -193,6 +205,7 @@ class Trainer:
         checkpoint_dir=None,
         progress: bool = True,
         callbacks: Sequence[Callable] = (),
+        relative_delta: bool = False,
     ):
         if batch_size < 1:
             raise NetworkError(f"batch_size must be >= 1, got {batch_size}")
@@ -206,7 +219,10 @@ class Trainer:
         self.patience = int(patience)
         self.normalise_inputs = bool(normalise_inputs)
         self.normalise_targets = bool(normalise_targets)
+        if not float(min_delta) >= 0:
+            raise NetworkError(f"min_delta must be >= 0, got {min_delta!r}")
         self.min_delta = float(min_delta)
+        self.relative_delta = bool(relative_delta)
         self.seed = int(seed)
         self.checkpoint_dir = None if checkpoint_dir is None else Path(checkpoint_dir)
         self.progress = bool(progress)
@@ -225,6 +241,7 @@ class Trainer:
             "normalise_inputs": self.normalise_inputs,
             "normalise_targets": self.normalise_targets,
             "min_delta": self.min_delta,
+            "relative_delta": self.relative_delta,
             "seed": self.seed,
             "optimizer": self.optimizer.get_params(),
         }
@@ -329,7 +346,9 @@ class Trainer:
         arrays, meta = load_npz(path, CHECKPOINT_FORMAT, (CHECKPOINT_VERSION,))
         if meta.get("config") != net.config:
             raise ModelFileError(f"checkpoint is for network {meta.get('config')}, not {net.config}", path)
-        if meta.get("settings") != self._settings():
+        saved = dict(meta.get("settings") or {})
+        saved.setdefault("relative_delta", False)  # checkpoints written before it existed
+        if saved != self._settings():
             raise ModelFileError(
                 f"checkpoint was written with trainer settings {meta.get('settings')}, "
                 f"but this trainer has {self._settings()}", path)
@@ -413,7 +432,7 @@ class Trainer:
                     raise TrainingError(f"the validation error became non-finite in epoch {epoch}")
                 raw_sse, _ = sequence_sse(self.normaliser_.inverse_y(y_hat), raw_vys)
                 val_rmse = math.sqrt(2.0 * raw_sse / (vframes * vys[0].shape[1]))
-                improved = val_loss < state["best_val"] - self.min_delta
+                improved = improves(val_loss, state["best_val"], self.min_delta, self.relative_delta)
                 if improved:
                     state["best_val"], state["best_epoch"], state["bad_epochs"] = val_loss, epoch, 0
                     state["best_flat"] = net.flat.copy()
