@@ -89,8 +89,9 @@ def register(subparsers) -> None:
     s.set_defaults(func=_synthesize)
 
     e = subparsers.add_parser("evaluate", help="Table 3 metrics of a trained run on a corpus split",
-                              description="Shape / texture / appearance RMSE and correlation (Eqs. 16-19, our "
-                              "reading: see docs/guide.md) of the network and of frame-wise baselines.")
+                              description="Shape / texture / appearance RMSE and correlation (Eqs. 16-19 as printed: "
+                              "per-frame roots and per-frame correlations averaged over frames; see docs/guide.md) "
+                              "of the network and of frame-wise baselines, with the pooled readings beside them.")
     e.add_argument("run", type=Path, help="run directory (model.npz + aam.npz)")
     e.add_argument("--corpus", type=Path, help="corpus (default: the run's training corpus)")
     e.add_argument("--split", choices=("train", "valid", "test"), default="test")
@@ -119,10 +120,19 @@ def register(subparsers) -> None:
     d.set_defaults(func=_demo)
 
 
+#: The other readings of the metrics, printed under the table of Eqs. 16-19 (see talkinghead.evaluate).
+OTHER_READINGS = ("pooled_shape_rmse", "pooled_texture_rmse", "pooled_appearance_rmse", "correlation_per_dim",
+                  "shape_param_rmse", "texture_param_rmse")
+
+
 def _print_table(rows) -> None:
     from talkinghead.evaluate import format_table
 
+    print("Eqs. 16-19 per frame (shape: pixels of the normalised frame; texture: 8-bit units; "
+          "RMSE lower is better, correlation higher):")
     print(format_table(rows))
+    print("other readings (pooled RMSE, per-dimension correlation, RMSE of the AAM parameters):")
+    print(format_table(rows, OTHER_READINGS))
 
 
 def _train(args) -> int:
@@ -221,7 +231,7 @@ def _demo(args) -> int:
     print(f"AAM: {a['n_shape']} shape, {a['n_texture']} texture, {a['n_appearance']} appearance components; "
           f"{tr['name']} ({tr['n_params']} parameters, recipe {tr['recipe']['name']}): best epoch "
           f"{tr['best_epoch']} of {tr['n_epochs']}")
-    print("test split metrics (RMSE: lower is better; correlation: higher is better):")
+    print("test split metrics:")
     _print_table(s["metrics"])
     out = Path(args.output)
     print(f"wrote {out / 'demo.mp4'} (utterance {s['demo_video']['utterance']}: "

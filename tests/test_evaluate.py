@@ -13,33 +13,42 @@ from talkinghead.evaluate import (
     PhoneMeanBaseline,
     appearance_rmse,
     correlation,
+    correlation_per_dim,
     evaluate_predictions,
     format_table,
+    frame_correlations,
     rmse,
+    shape_param_rmse,
     shape_rmse,
+    texture_param_rmse,
     texture_rmse,
 )
 
 GRID = Path(__file__).resolve().parent / "data" / "faces" / "grid"
 
 
-# ----------------------------------------------------------------------------- plain RMSE
+# ----------------------------------------------------------------------------- RMSE, per frame and pooled
 
-def test_rmse_hand_computed():
+def test_rmse_hand_computed_per_frame_and_pooled():
     pred = np.array([[1.0, 2.0], [3.0, 4.0]])
     true = np.array([[1.0, 0.0], [0.0, 4.0]])
-    # squared errors 0, 4, 9, 0 over 4 elements
+    # frame errors ‖d‖² = 4 and 9 over n_a = 2: Eq. 18 averages sqrt(4/2) and sqrt(9/2)
+    per_frame = (math.sqrt(2.0) + 3 / math.sqrt(2.0)) / 2
+    assert appearance_rmse(pred, true) == pytest.approx(per_frame)
+    assert rmse(pred, true, pooled=False) == pytest.approx(per_frame)
+    # the pooled reading: root of the mean of 0, 4, 9, 0 over 4 elements (larger, by Jensen)
     assert rmse(pred, true) == pytest.approx(math.sqrt(13 / 4))
-    assert appearance_rmse(pred, true) == rmse(pred, true)
-    assert rmse(true, true) == 0.0
+    assert appearance_rmse(pred, true, pooled=True) == pytest.approx(math.sqrt(13 / 4))
+    assert math.sqrt(13 / 4) > per_frame
+    assert appearance_rmse(true, true) == 0.0
 
 
-def test_rmse_pools_frames_over_utterances():
+def test_per_frame_rmse_averages_over_all_frames_of_all_utterances():
     a_p, a_t = np.zeros((1, 1)), np.full((1, 1), 3.0)  # one frame, error 3
     b_p, b_t = np.zeros((3, 1)), np.zeros((3, 1))      # three perfect frames
-    pooled = rmse([a_p, b_p], [a_t, b_t])
-    assert pooled == pytest.approx(math.sqrt(9 / 4))   # not the mean of per-utterance RMSEs (1.5)
-    assert pooled == pytest.approx(rmse(np.vstack([a_p, b_p]), np.vstack([a_t, b_t])))
+    # Σ_k Σ_t sqrt(‖d‖²/1) / Σ_k T_k = 3 / 4, not the mean of per-utterance values (1.5)
+    assert appearance_rmse([a_p, b_p], [a_t, b_t]) == pytest.approx(3 / 4)
+    assert rmse([a_p, b_p], [a_t, b_t]) == pytest.approx(math.sqrt(9 / 4))
 
 
 def test_rmse_rejects_mismatched_input():
@@ -51,34 +60,81 @@ def test_rmse_rejects_mismatched_input():
         rmse(np.array([[np.nan]]), np.array([[0.0]]))
 
 
+class TinyAAM:
+    """A two-element appearance model small enough to do Eqs. 7-8 by hand: ``v = (v0, v1)``,
+    ``b_s = v0 / r`` with r = 2 (one shape mode along (0.6, 0.8): one point, 2n = 2 coordinates),
+    ``b_t = v1`` (one texture mode along (1, 0, 0): one pixel, 3P = 3 values)."""
+
+    n_appearance_, n_shape_, n_texture_ = 2, 1, 1
+    appearance_components_ = np.eye(2)
+    shape_components_ = np.array([[0.6], [0.8]])
+    texture_components_ = np.array([[1.0], [0.0], [0.0]], np.float32)
+
+    def params_from_appearance(self, v):
+        v = np.asarray(v, np.float64)
+        return v[:, :1] / 2.0, v[:, 1:]
+
+
+def test_shape_and_texture_rmse_hand_computed_on_a_tiny_aam():
+    aam = TinyAAM()
+    V = np.array([[1.0, 1.0], [0.0, 5.0]])
+    V_hat = V + np.array([[2.0, 3.0], [4.0, 0.0]])
+    # shape: Δs = (Δv0 / 2)·(0.6, 0.8), ‖Δs‖² = Δv0²/4 = 1, 4 -> sqrt(1/2), sqrt(4/2)
+    assert shape_rmse(aam, V_hat, V) == pytest.approx((math.sqrt(0.5) + math.sqrt(2.0)) / 2)
+    assert shape_rmse(aam, V_hat, V, pooled=True) == pytest.approx(math.sqrt(5 / 4))
+    # texture: ‖Δt‖² = Δv1² = 9, 0 over 3P = 3 -> sqrt(3), 0
+    assert texture_rmse(aam, V_hat, V) == pytest.approx(math.sqrt(3.0) / 2)
+    assert texture_rmse(aam, V_hat, V, chunk=1, pooled=True) == pytest.approx(math.sqrt(9 / 6))
+    # parameter space: |Δb_s| = 1, 2 over N_shape = 1; |Δb_t| = 3, 0 over N_texture = 1
+    assert shape_param_rmse(aam, V_hat, V) == pytest.approx(1.5)
+    assert texture_param_rmse(aam, V_hat, V) == pytest.approx(1.5)
+    m = evaluate_predictions(aam, [V_hat[:1], V_hat[1:]], [V[:1], V[1:]], chunk=1)
+    assert m["shape_rmse"] == pytest.approx((math.sqrt(0.5) + math.sqrt(2.0)) / 2)
+    assert m["texture_rmse"] == pytest.approx(math.sqrt(3.0) / 2)
+    assert m["appearance_rmse"] == pytest.approx((math.sqrt(13 / 2) + math.sqrt(16 / 2)) / 2)
+    assert m["pooled_appearance_rmse"] == pytest.approx(math.sqrt(29 / 4))
+    assert m["pooled_shape_rmse"] == pytest.approx(math.sqrt(5 / 4))
+    assert m["pooled_texture_rmse"] == pytest.approx(math.sqrt(9 / 6))
+    assert m["shape_param_rmse"] == m["texture_param_rmse"] == pytest.approx(1.5)
+    assert m["n_frames"] == 2 and m["n_utterances"] == 2
+
+
 # ----------------------------------------------------------------------------- correlation
 
-def test_correlation_hand_cases():
+def test_correlation_is_the_mean_of_per_frame_correlations_across_dimensions():
     t = np.array([1.0, 2.0, 3.0])
-    # r([1,2,3], [1,3,2]) = (−1·−1 + 0 + 1·0) / sqrt(2 · 2) = 0.5
-    assert correlation(np.array([[1.0], [3.0], [2.0]]), t[:, None]) == pytest.approx(0.5)
-    # an affine map of the truth has r = 1 in that dimension, a negated one r = −1: mean 0
-    P = np.stack([2 * t + 5, -t], axis=1)
-    T = np.stack([t, t], axis=1)
-    assert correlation(P, T) == pytest.approx(0.0)
-    assert correlation(P[:, :1], T[:, :1]) == pytest.approx(1.0)
+    V = np.stack([t, t, t])                            # three frames, three dimensions each
+    V_hat = np.stack([[1.0, 3.0, 2.0],                 # r = (−1·−1 + 0 + 1·0) / sqrt(2 · 2) = 0.5
+                      [7.0, 7.0, 7.0],                 # constant prediction: the frame counts 0
+                      2 * t + 5])                      # an affine map of the truth: r = 1
+    np.testing.assert_allclose(frame_correlations(V_hat, V), [0.5, 0.0, 1.0])
+    assert correlation(V_hat, V) == pytest.approx(0.5)
+    assert correlation(-V, V) == pytest.approx(-1.0)
+    # a constant true frame also counts 0; frames of several utterances are pooled
+    assert correlation([V_hat[:1], np.ones((1, 3))], [V[:1], np.ones((1, 3))]) == pytest.approx(0.25)
 
 
-def test_correlation_skips_constant_dimensions_and_constant_predictor_is_undefined():
-    t = np.array([1.0, 2.0, 3.0, 5.0])
-    P = np.stack([t, np.full(4, 7.0)], axis=1)           # second dimension constant in the prediction
-    T = np.stack([t, t ** 2], axis=1)
-    assert correlation(P, T) == pytest.approx(1.0)
-    assert math.isnan(correlation(np.full((4, 2), 3.0), T))
+def test_a_constant_predictor_scores_zero_per_frame_but_is_undefined_per_dimension():
+    rng = np.random.default_rng(0)
+    V = rng.normal(size=(50, 6))
+    const = np.zeros_like(V)                           # each frame's prediction constant across dims
+    assert correlation(const, V) == 0.0
+    assert math.isnan(correlation_per_dim(const, V))
 
 
-def test_correlation_pools_frames():
+def test_correlation_per_dim_pools_frames_and_skips_constant_dimensions():
     rng = np.random.default_rng(0)
     T = [rng.normal(size=(5, 3)), rng.normal(size=(7, 3))]
     P = [t + 0.3 * rng.normal(size=t.shape) for t in T]
     Pc, Tc = np.vstack(P), np.vstack(T)
     want = np.mean([np.corrcoef(Pc[:, d], Tc[:, d])[0, 1] for d in range(3)])
-    assert correlation(P, T) == pytest.approx(want, rel=1e-12)
+    assert correlation_per_dim(P, T) == pytest.approx(want, rel=1e-12)
+    # per frame: np.corrcoef of each row pair, averaged over the 12 frames
+    want_frame = np.mean([np.corrcoef(p, t)[0, 1] for p, t in zip(Pc, Tc)])
+    assert correlation(P, T) == pytest.approx(want_frame, rel=1e-12)
+    t = np.array([1.0, 2.0, 3.0, 5.0])
+    Pd = np.stack([t, np.full(4, 7.0)], axis=1)        # second dimension constant in the prediction
+    assert correlation_per_dim(Pd, np.stack([t, t ** 2], axis=1)) == pytest.approx(1.0)
 
 
 # ----------------------------------------------------------------------------- with a real AAM
@@ -103,11 +159,18 @@ def test_shape_and_texture_rmse_equal_explicit_reconstructions(grid_aam):
     V_hat = V + rng.normal(scale=V.std(axis=0), size=V.shape) * 0.5
     shapes = [(aam.reconstruct(a)[0], aam.reconstruct(b)[0]) for a, b in zip(V_hat, V)]
     texs = [(aam.reconstruct(a)[1], aam.reconstruct(b)[1]) for a, b in zip(V_hat, V)]
-    want_s = math.sqrt(np.mean([np.mean((a - b) ** 2) for a, b in shapes]))
-    want_t = math.sqrt(np.mean([np.mean((a - b) ** 2) for a, b in texs]))
+    # Eqs. 16-17: the root per frame of the reconstructed landmarks / textures, then the mean
+    want_s = np.mean([math.sqrt(np.mean((a - b) ** 2)) for a, b in shapes])
+    want_t = np.mean([math.sqrt(np.mean((a - b) ** 2)) for a, b in texs])
     assert shape_rmse(aam, V_hat, V) == pytest.approx(want_s, rel=1e-5)
     assert texture_rmse(aam, V_hat, V, chunk=16) == pytest.approx(want_t, rel=1e-5)
-    # split into utterances: same pooled numbers
+    pooled_s = math.sqrt(np.mean([np.mean((a - b) ** 2) for a, b in shapes]))
+    assert shape_rmse(aam, V_hat, V, pooled=True) == pytest.approx(pooled_s, rel=1e-5)
+    # parameter space: b_s, b_t of Eq. 6 inverted, per frame
+    bs = [(aam.params_from_appearance(a[None])[0], aam.params_from_appearance(b[None])[0]) for a, b in zip(V_hat, V)]
+    want_bs = np.mean([math.sqrt(np.mean((a - b) ** 2)) for a, b in bs])
+    assert shape_param_rmse(aam, V_hat, V) == pytest.approx(want_bs, rel=1e-9)
+    # split into utterances: the same frame average
     parts = [slice(0, 30), slice(30, 75)]
     assert shape_rmse(aam, [V_hat[p] for p in parts], [V[p] for p in parts]) == pytest.approx(want_s, rel=1e-5)
     assert shape_rmse(aam, V, V) == 0.0 and texture_rmse(aam, V, V) == 0.0
@@ -117,21 +180,27 @@ def test_metrics_refuse_the_wrong_aam(grid_aam):
     aam, V = grid_aam
     with pytest.raises(AAMError, match="appearance vectors have 5 entries"):
         shape_rmse(aam, V[:, :5], V[:, :5])
+    with pytest.raises(AAMError, match="appearance vectors have 5 entries"):
+        evaluate_predictions(aam, V[:, :5], V[:, :5])
 
 
 def test_evaluate_predictions_and_table(grid_aam):
     aam, V = grid_aam
     m = evaluate_predictions(aam, [V + 1.0], [V])
     assert set(METRICS) <= set(m) and m["n_frames"] == 75 and m["n_utterances"] == 1
-    assert m["appearance_rmse"] == pytest.approx(1.0)
-    assert m["correlation"] == pytest.approx(1.0)
+    assert m["appearance_rmse"] == pytest.approx(1.0) == m["pooled_appearance_rmse"]
+    # a shifted prediction: each frame's vector is the truth plus a constant, r = 1 per frame
+    assert m["correlation"] == pytest.approx(1.0) and m["correlation_per_dim"] == pytest.approx(1.0)
     const = evaluate_predictions(aam, [np.tile(V.mean(0), (75, 1))], [V])
-    assert const["correlation"] is None
-    table = format_table({"shifted": m, "mean": const})
+    assert const["correlation_per_dim"] is None and -1 <= const["correlation"] <= 1
+    assert const["pooled_shape_rmse"] >= const["shape_rmse"] > 0
+    table = format_table({"shifted": m, "mean": const, "undefined": {"correlation": None}})
     lines = table.splitlines()
-    assert lines[0].split()[0] == "system" and len(lines) == 4
+    assert lines[0].split()[0] == "system" and len(lines) == 5
     assert lines[2].startswith("shifted") and "1.000" in lines[2]
-    assert lines[3].rstrip().endswith("-")  # undefined correlation
+    assert lines[4].rstrip().endswith("-")  # an undefined value
+    pooled = format_table({"mean": const}, metrics=("pooled_shape_rmse", "correlation_per_dim"))
+    assert "pooled shape" in pooled and pooled.splitlines()[2].rstrip().endswith("-")
 
 
 # ----------------------------------------------------------------------------- baseline

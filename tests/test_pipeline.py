@@ -59,8 +59,11 @@ def test_demo_writes_corpus_run_metrics_and_videos(demo_dir, capsys):
     for name, r in rows.items():
         for m in ("shape_rmse", "texture_rmse", "appearance_rmse"):
             assert math.isfinite(r[m]) and r[m] > 0, (name, m)
-    assert rows["global mean"]["correlation"] is None
-    assert -1 <= rows["phone-state mean"]["correlation"] <= 1
+    # Eq. 19 per frame gives every system a number; the per-dimension reading has none for a constant
+    assert rows["global mean"]["correlation_per_dim"] is None
+    for name in rows:
+        assert -1 <= rows[name]["correlation"] <= 1
+        assert rows[name]["pooled_appearance_rmse"] >= rows[name]["appearance_rmse"]
     # demo.mp4: one frame per frame of the held-out utterance, four panels side by side
     u = c[summary["demo_video"]["utterance"]]
     assert u.id in c.manifest["split"]["test"]

@@ -31,3 +31,18 @@ def test_build_show_project_commands(tmp_path, capsys):
     assert rc == 2
     assert "talkinghead: error:" in capsys.readouterr().err
     assert not (tmp_path / "x.npz").exists()
+
+
+def test_build_with_a_shape_weight(tmp_path, capsys):
+    import pytest
+
+    model = tmp_path / "aam.npz"
+    assert main(["aam", "build", "--frames", str(GRID / "bbaf2n.mpg"), "--landmarks", str(GRID / "bbaf2n"),
+                 "-o", str(model), "--sample", "20", "--n-shape", "4", "--n-texture", "4", "--n-appearance", "4",
+                 "--shape-weight", "2.5"]) == 0
+    aam = AAM.load(model)
+    assert aam.shape_weight == 2.5 and aam.shape_weight_ == 2.5
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        main(["aam", "build", "--frames", "x", "--landmarks", "y", "-o", "z.npz", "--shape-weight", "heavy"])
+    assert "expected 'cootes', 'none' or a positive number, got 'heavy'" in capsys.readouterr().err

@@ -193,3 +193,41 @@ def test_photometric_normalisation(tmp_path, grid_bbaf2n):
     np.testing.assert_allclose(em.texture_mean_, norm.texture_mean_, atol=1e-6)
     with pytest.raises(AAMError, match="photometric must be"):
         AAM.build(iter(frames[:10]), lm[:10], photometric="histogram")
+
+
+def test_shape_weight_choices_of_eq6(tmp_path, grid_bbaf2n):
+    frames, lm = grid_bbaf2n
+    kw = dict(n_shape=6, n_texture=8, n_appearance=None)
+    cootes = AAM.build(iter(frames[:30]), lm[:30], **kw)
+    none = AAM.build(iter(frames[:30]), lm[:30], shape_weight="none", **kw)
+    fixed = AAM.build(iter(frames[:30]), lm[:30], shape_weight=3.5, **kw)
+    r = np.sqrt(cootes.texture_variances_.sum() / cootes.shape_variances_.sum())
+    assert cootes.shape_weight == "cootes" and cootes.shape_weight_ == pytest.approx(r)
+    assert none.shape_weight_ == 1.0 and fixed.shape_weight_ == 3.5
+    # the weight scales the shape block of b = [r b_s, b_t] before the PCA; untruncated, every
+    # choice reconstructs the shape parameters exactly, but the appearance axes differ
+    b_s, b_t = cootes.shape_params(lm[40]), cootes.texture_params(frames[40], lm[40])
+    for m in (cootes, none, fixed):
+        got_s, got_t = m.params_from_appearance(m.appearance_from_params(b_s, b_t)[None])
+        np.testing.assert_allclose(got_s[0], b_s, atol=1e-6 * np.abs(b_s).max())
+    assert not np.allclose(np.abs(none.appearance_components_), np.abs(cootes.appearance_components_))
+    # recorded in the file and read back
+    none.save(tmp_path / "none.npz")
+    again = AAM.load(tmp_path / "none.npz")
+    assert again.shape_weight == "none" and again.shape_weight_ == 1.0
+    with pytest.raises(AAMError, match="shape_weight must be 'cootes', 'none' or a positive number"):
+        AAM.build(iter(frames[:10]), lm[:10], shape_weight="equal", n_shape=3, n_texture=3, n_appearance=3)
+    with pytest.raises(AAMError, match="shape_weight"):
+        AAM(shape_weight=-1.0).fit(iter(frames[:10]), lm[:10])
+
+
+def test_files_written_before_shape_weight_load_as_cootes(tmp_path, grid_bbaf2n):
+    frames, lm = grid_bbaf2n
+    aam = AAM.build(iter(frames[:20]), lm[:20], n_shape=4, n_texture=4, n_appearance=4)
+    aam.save(tmp_path / "m.npz")
+    arrays, meta = load_npz(tmp_path / "m.npz", "talkinghead.aam", (1,))
+    del meta["params"]["shape_weight"]                   # an AAM file of an earlier version
+    save_npz(tmp_path / "old.npz", arrays, meta)
+    old = AAM.load(tmp_path / "old.npz")
+    assert old.shape_weight == "cootes" and old.shape_weight_ == aam.shape_weight_
+    np.testing.assert_allclose(old.project(frames[25], lm[25]), aam.project(frames[25], lm[25]), rtol=1e-10)
