@@ -197,3 +197,64 @@ def test_synthesize_writes_a_gif_by_name(demo_dir, tmp_path):
     from talkinghead.video import read_frames
 
     assert read_frames(r.path).shape[0] == r.n_frames == len(r.V)
+
+
+def test_cli_train_paper_recipe_total_blstm_nodes_is_recorded(demo_dir, tmp_path, capsys):
+    from talkinghead.nn.train import Trainer  # noqa: F401  (the trainer the run used)
+
+    run = tmp_path / "paper"
+    capsys.readouterr()
+    assert main(["train", str(demo_dir / "corpus"), "-o", str(run), "--aam", str(demo_dir / "run" / "aam.npz"),
+                 "--topology", "FB", "--hidden", "6", "--recipe", "paper", "--blstm-nodes", "total",
+                 "--epochs", "2", "--patience", "3", "--min-delta", "0.01", "--batch-size", "3"]) == 0
+    out = capsys.readouterr().out
+    info = json.loads((run / "run.json").read_text())
+    rec, net = info["recipe"], info["network"]
+    assert rec["name"] == "paper" and info["settings"]["recipe"] == "paper"
+    assert rec["optimizer"]["kind"] == "MomentumSGD" and rec["optimizer"]["lr"] == 1e-6
+    assert rec["optimizer"]["momentum"] == 0.9
+    assert rec["normalise_inputs"] is False and rec["normalise_targets"] is False
+    assert rec["init"]["kind"] == "gaussian" and rec["batch_size"] == {"utterances": 3}
+    assert rec["early_stopping"] == {"patience": 3, "min_delta": 0.01, "min_delta_mode": "relative",
+                                     "watches": rec["early_stopping"]["watches"]}
+    assert net["blstm_nodes"] == "total" and net["cells_per_direction"] == [6, 3]
+    model, aam = load_run(run)
+    assert model.net.n_hidden == [6, 3] and model.net.n_params == net["n_params"]
+    assert f"{net['n_params']} parameters, recipe paper" in out
+    # no z-scoring: the model's normaliser is the identity on both sides
+    assert model.normaliser.x_mean_ is None and model.normaliser.y_mean_ is None
+    assert info["aam"]["shape_weight"] == "cootes" and info["aam"]["r"] == pytest.approx(aam.shape_weight_)
+    # the validation loss is the per-frame ½‖v̂ − v‖² of the raw appearance vectors
+    _, vL, vV = features(demo_dir / "corpus", aam, "valid")
+    V_hat = predict(model, vL)
+    want = sum(0.5 * np.sum((a - b) ** 2) for a, b in zip(V_hat, vV)) / sum(len(v) for v in vV)
+    best = [h for h in json.loads((run / "train" / "history.json").read_text()) if h["best"]][-1]
+    assert best["val_loss"] == pytest.approx(want, rel=1e-4)
+    # a rerun with another recipe is refused, naming it
+    with pytest.raises(TrainingError, match="recipe"):
+        train(demo_dir / "corpus", run, topology="FB", n_hidden=6, recipe="fast", blstm_nodes="total", epochs=2,
+              patience=3, min_delta=0.01, batch_size=3, aam=demo_dir / "run" / "aam.npz", progress=False)
+
+
+def test_run_json_of_earlier_versions_still_resumes(demo_dir, tmp_path):
+    s = QUICK
+    run = tmp_path / "run"
+    shutil.copytree(demo_dir / "run", run)
+    info = json.loads((run / "run.json").read_text())
+    for key in ("recipe", "normalise_inputs", "normalise_targets", "init_std", "min_delta", "blstm_nodes"):
+        del info["settings"][key]                     # as run.json was written before these existed
+    (run / "run.json").write_text(json.dumps(info))
+    res = train(demo_dir / "corpus", run, progress=False, **s.train_kwargs())
+    assert res.n_epochs == 2 and res.recipe["name"] == "fast"
+
+
+def test_shape_weight_reaches_the_aam_and_a_mismatch_is_refused(demo_dir, tmp_path):
+    s = QUICK
+    res = train(demo_dir / "corpus", tmp_path / "sw", topology="F", n_hidden=4, epochs=1,
+                aam_params=s.aam_params, aam_sample=s.aam_sample, shape_weight="none", progress=False)
+    _, aam = load_run(res.out_dir)
+    assert aam.shape_weight == "none" and aam.shape_weight_ == 1.0
+    assert json.loads((res.out_dir / "aam.json").read_text())["params"]["shape_weight"] == "none"
+    with pytest.raises(AAMError, match="shape_weight='cootes'"):
+        train(demo_dir / "corpus", tmp_path / "sw2", topology="F", n_hidden=4, epochs=1,
+              aam=demo_dir / "run" / "aam.npz", shape_weight=2.0, progress=False)
