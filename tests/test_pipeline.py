@@ -258,3 +258,24 @@ def test_shape_weight_reaches_the_aam_and_a_mismatch_is_refused(demo_dir, tmp_pa
     with pytest.raises(AAMError, match="shape_weight='cootes'"):
         train(demo_dir / "corpus", tmp_path / "sw2", topology="F", n_hidden=4, epochs=1,
               aam=demo_dir / "run" / "aam.npz", shape_weight=2.0, progress=False)
+
+
+def test_paper_recipe_report_example_scores_best_and_last_weights(demo_dir, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "paper_recipe_report.py"
+    spec = importlib.util.spec_from_file_location("paper_recipe_report", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    # the spread is 0 for a constant and 1 for the truth itself
+    V = [np.arange(12.0).reshape(6, 2)]
+    assert mod.prediction_spread([np.ones((6, 2))], V) == 0.0 and mod.prediction_spread(V, V) == 1.0
+    capsys.readouterr()
+    assert mod.main([str(demo_dir / "corpus"), str(demo_dir / "run")]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["recipe"] == "fast" and r["epochs"] == 2 and r["last"]["epoch"] == 2
+    assert r["global_mean"]["spread"] == 0.0
+    # the best weights are what model.npz holds: its metrics are evaluate()'s
+    rows = evaluate(*load_run(demo_dir / "run"), demo_dir / "corpus", "test", baselines=False)
+    assert r["best"]["appearance_rmse"] == pytest.approx(rows["FBB-8"]["appearance_rmse"], abs=1e-3)
