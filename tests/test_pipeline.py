@@ -279,3 +279,26 @@ def test_paper_recipe_report_example_scores_best_and_last_weights(demo_dir, caps
     # the best weights are what model.npz holds: its metrics are evaluate()'s
     rows = evaluate(*load_run(demo_dir / "run"), demo_dir / "corpus", "test", baselines=False)
     assert r["best"]["appearance_rmse"] == pytest.approx(rows["FBB-8"]["appearance_rmse"], abs=1e-3)
+
+
+def test_cli_demo_passes_the_recipe_options_to_demo_settings(monkeypatch, tmp_path):
+    import talkinghead.pipeline as pipeline
+
+    class Captured(Exception):
+        pass
+
+    def fake_demo(out_dir, settings, progress=True):
+        raise Captured(settings)
+
+    monkeypatch.setattr(pipeline, "demo", fake_demo)
+    with pytest.raises(Captured) as got:
+        main(["demo", "-o", str(tmp_path), "--quick", "--recipe", "paper", "--min-delta", "0.02",
+              "--blstm-nodes", "total", "--shape-weight", "none"])
+    s = got.value.args[0]
+    assert (s.recipe, s.min_delta, s.blstm_nodes, s.shape_weight, s.patience) == ("paper", 0.02, "total", "none", 3)
+    kw = s.train_kwargs()
+    assert kw["recipe"] == "paper" and kw["lr"] is None and kw["optimizer"] is None  # the recipe's own SGD, 1e-6
+    with pytest.raises(Captured) as got:
+        main(["demo", "-o", str(tmp_path), "--patience", "5"])
+    s = got.value.args[0]
+    assert s.patience == 5 and s.recipe == "fast" and s.train_kwargs()["lr"] == 2e-3
