@@ -6,8 +6,8 @@ Each step is one function built on the public APIs of the other areas:
 :func:`features`   L ``(T, 3K+3)`` and V ``(T, n_a)`` per utterance of a corpus split (Section 3),
                    through :class:`talkinghead.corpus.features.FeatureExtractor` and its cache
 :func:`train`      build (or reuse) the lower-face AAM on the training split, extract L/V, train
-                   a network (default FBB-128) with early stopping on the validation split
-                   (Section 4); writes ``aam.npz``, ``model.npz``, ``train/history.json``
+                   a network (default FBB-128, recipe ``fast`` or ``paper``) with early stopping
+                   on the validation split (Section 4); writes ``aam.npz``, ``model.npz``, ``train/history.json``
 :func:`synthesize` text -> Festival TTS -> alignment -> L -> V̂ -> rendered video with the TTS
                    audio (Section 2); or an alignment (natural speech) with its own audio
 :func:`evaluate`   the metrics of Table 3 (Eqs. 16–19, :mod:`talkinghead.evaluate`) on a split,
@@ -22,7 +22,8 @@ A training run directory (``out_dir`` of :func:`train`) holds::
     model.npz          the trained network + normaliser (talkinghead.nn.model v1); its
                        metadata ``pipeline`` entry records the AAM fingerprint, the label
                        settings, the frame rate and the training settings
-    run.json           the training settings; a rerun with other settings is refused
+    run.json           the training settings (a rerun with other settings is refused), the
+                       recipe and every value it implies, the layer sizes and parameter count
     train/             checkpoint.npz, history.json, history.csv (talkinghead.nn.train)
 
 Every step is resumable where that is cheap: the features are cached beside the corpus, the
