@@ -1,0 +1,209 @@
+"""talkinghead.nn.reference, the readable LSTM / BLSTM / dense / SSE, and every fast path held to it.
+
+1. The reference itself against central differences (float64, every element, a loss that weights
+   every output differently, non-zero random biases and peepholes, masked variable-length batches,
+   both directions).
+2. The fast kernels against the reference at 1e-12 in float64, without torch: the training kernel
+   (layer forward + backward, ``consume`` False and True), the synthesis kernel (``infer``), the
+   functional entry points, masked and unmasked, forward and reverse, peepholes on and off,
+   T = 1, B = 1, networks of 1-3 hidden layers (``Network.forward/backward/loss_and_grad``).
+"""
+
+import numpy as np
+import pytest
+
+from talkinghead.nn import Network, pad_batch
+from talkinghead.nn import functional as Fn
+from talkinghead.nn import loss as L
+from talkinghead.nn import optim
+from talkinghead.nn import reference as R
+from talkinghead.nn.gradcheck import numeric_gradient, randomize_parameters, relative_error
+from talkinghead.nn.layers import BLSTM, LSTM
+
+TOL = 1e-12
+
+
+def _layer(kind, D, H, peep, rng):
+    layer = {"L": lambda: LSTM(D, H, peepholes=peep), "Lr": lambda: LSTM(D, H, peepholes=peep, reverse=True),
+             "B": lambda: BLSTM(D, H, peepholes=peep)}[kind]()
+    layer.bind(dtype=np.float64)
+    layer.flat[...] = 0.5 * rng.standard_normal(layer.n_params)     # random biases and peepholes too
+    return layer
+
+
+def _ref_forward(layer, X, mask):
+    if isinstance(layer, BLSTM):
+        return R.blstm_forward(X, mask, layer.params)
+    if isinstance(layer, LSTM):
+        return R.lstm_forward(X, mask, layer.params, reverse=layer._reverse[0])
+    return R.dense_forward(X, layer.params, layer.activation)
+
+
+def _ref_backward(layer, dY, cache):
+    if isinstance(layer, BLSTM):
+        return R.blstm_backward(dY, cache)
+    if isinstance(layer, LSTM):
+        return R.lstm_backward(dY, cache)
+    return R.dense_backward(dY, cache)
+
+
+def _batch(rng, lengths, D, masked):
+    X, m = pad_batch([rng.standard_normal((t, D)) for t in lengths])
+    return X, (m if masked else None)
+
+
+def _close(a, b):
+    np.testing.assert_allclose(a, b, rtol=0, atol=TOL)
+
+
+# --------------------------------------------------------------------------- 1. reference vs differences
+
+@pytest.mark.parametrize("kind", ["L", "Lr", "B"])
+@pytest.mark.parametrize("peep", [False, True])
+def test_reference_lstm_gradients_are_central_differences(kind, peep):
+    rng = np.random.default_rng(1)
+    layer = _layer(kind, 3, 2, peep, rng)
+    X, m = _batch(rng, [4, 1, 3], 3, masked=True)
+    Y, cache = _ref_forward(layer, X, m)
+    Rw = rng.standard_normal(Y.shape)                       # every output weighted differently
+    dX, grads = _ref_backward(layer, Rw, cache)
+    assert sorted(grads) == sorted(layer.params)
+    assert np.all(Y[~m] == 0) and np.all(dX[~m] == 0)       # zero output and no error on padding
+
+    def loss():
+        return float(np.sum(_ref_forward(layer, X, m)[0] * Rw))
+
+    worst = 0.0
+    for name, p in list(layer.params.items()) + [("X", X)]:
+        a = dX if name == "X" else grads[name]
+        n = numeric_gradient(loss, p, range(p.size)).reshape(p.shape)
+        worst = max(worst, float(relative_error(a, n).max()))
+    assert worst < 1e-7
+
+
+def test_reference_dense_and_loss_gradients():
+    rng = np.random.default_rng(2)
+    X = rng.standard_normal((4, 2, 3))
+    target = rng.standard_normal((4, 2, 2))
+    m = np.array([[1, 1], [1, 1], [1, 0], [1, 0]], dtype=bool)
+    for act in R.ACTIVATIONS:
+        p = {"weight": rng.standard_normal((2, 3)), "bias": rng.standard_normal(2)}
+        Y, cache = R.dense_forward(X, p, act)
+        delta = R.sse_grad(Y, target, m)                    # Eq. 13
+        dX, g = R.dense_backward(delta, cache)              # Eqs. 14-15
+
+        def loss():
+            return R.sse(R.dense_forward(X, p, act)[0], target, m)   # Eq. 10
+
+        for name, arr, a in [("weight", p["weight"], g["weight"]), ("bias", p["bias"], g["bias"]), ("X", X, dX)]:
+            n = numeric_gradient(loss, arr, range(arr.size)).reshape(arr.shape)
+            err = relative_error(a, n)
+            if act == "relu":        # the kink: central differences are meaningless within eps of a = 0
+                err = err[np.abs(a) + np.abs(n) > 1e-6] if name != "X" else err
+            assert float(np.max(err)) < 1e-7, (act, name)
+
+
+def test_reference_step_is_one_column_of_the_loop():
+    """lstm_forward is lstm_step_forward in a loop over time (h_0 = c_0 = 0)."""
+    rng = np.random.default_rng(3)
+    layer = _layer("L", 3, 4, False, rng)
+    X = rng.standard_normal((5, 2, 3))
+    p = layer.params
+    h = c = np.zeros((2, 4))
+    for t in range(5):
+        y, h, c, _ = R.lstm_step_forward(X[t], h, c, None, p["weight_ih_l0"], p["weight_hh_l0"], p["bias_l0"])
+        _close(y, R.lstm_forward(X, None, p)[0][t])
+
+
+# --------------------------------------------------------------------------- 2. fast paths vs reference
+
+CASES = [  # (lengths, masked): padded batches, unpadded ones, T = 1, B = 1
+    ([5, 2, 4], True), ([4, 4, 4], False), ([1, 1], False), ([1], False), ([6], False), ([3, 1], True),
+]
+
+
+@pytest.mark.parametrize("kind", ["L", "Lr", "B"])
+@pytest.mark.parametrize("peep", [False, True])
+@pytest.mark.parametrize("lengths,masked", CASES)
+def test_training_and_synthesis_kernels_equal_the_reference(kind, peep, lengths, masked):
+    rng = np.random.default_rng(4)
+    layer = _layer(kind, 3, 4, peep, rng)
+    X, m = _batch(rng, lengths, 3, masked)
+    Y_ref, cache = _ref_forward(layer, X, m)
+    dY = rng.standard_normal(Y_ref.shape)
+    dX_ref, g_ref = _ref_backward(layer, dY, cache)
+    for consume in (False, True):                           # the training kernel, both modes
+        for ws in (False, True):                            # fresh arrays / reused work space
+            layer.use_workspace(ws)
+            _close(layer.forward(X, m), Y_ref)
+            layer.grad[...] = np.nan
+            _close(layer.backward(dY, consume=consume), dX_ref)
+            for name in layer.params:
+                _close(layer.grads[name], g_ref[name])
+    _close(layer.infer(X, m), Y_ref)                        # the synthesis kernel
+    _close(layer.infer(X, m), Y_ref)                        # (second call: kept weights)
+
+
+def _reference_network(net, X, m, dY):
+    """Network.forward + backward written with the reference functions only."""
+    H, caches = X, []
+    for layer in net.layers:
+        H, c = _ref_forward(layer, H, m)
+        caches.append(c)
+    Y = H * (1.0 if m is None else m[..., None])
+    d, grads = dY * (1.0 if m is None else m[..., None]), {}
+    for k in range(len(net.layers) - 1, -1, -1):
+        d, g = _ref_backward(net.layers[k], d, caches[k])
+        grads.update({f"layers.{k}.{name}": v for name, v in g.items()})
+    return Y, d, grads
+
+
+@pytest.mark.parametrize("topology", ["B", "L", "FB", "BL", "FBB", "LBF"])
+@pytest.mark.parametrize("peep", [False, True])
+@pytest.mark.parametrize("masked", [False, True])
+def test_networks_of_one_to_three_layers_equal_the_reference(topology, peep, masked):
+    rng = np.random.default_rng(6)
+    net = Network.from_topology(topology, 3, 3, 2, dtype=np.float64, peepholes=peep)
+    randomize_parameters(net, seed=7, scale=0.5)
+    lengths = [5, 1, 3] if masked else [4, 4]
+    X, m = _batch(rng, lengths, 3, masked)
+    dY = rng.standard_normal((X.shape[0], X.shape[1], 2))
+    Y_ref, dX_ref, g_ref = _reference_network(net, X, m, dY)
+    _close(net.forward(X, m), Y_ref)
+    _close(net.backward(dY), dX_ref)
+    for name in net.grads:
+        _close(net.grads[name], g_ref[name])
+    _close(net.infer(X, m), Y_ref)
+    # loss_and_grad: the training path with consume=True, on the SSE of Eq. 10
+    xs = [X[:n, b] for b, n in enumerate(lengths)]
+    ys = [rng.standard_normal((n, 2)) for n in lengths]
+    Yt, _ = pad_batch(ys)
+    E_ref = R.sse(Y_ref, Yt, m)
+    _, _, g_ref = _reference_network(net, X, m, R.sse_grad(Y_ref, Yt, m))
+    E, grads = net.loss_and_grad(xs, ys)
+    assert abs(E - E_ref) <= TOL * max(1.0, abs(E_ref))
+    for name in net.grads:
+        _close(grads[name], g_ref[name])
+
+
+def test_loss_and_optimiser_equal_the_reference():
+    rng = np.random.default_rng(8)
+    Yhat, Y = rng.standard_normal((4, 3, 2)), rng.standard_normal((4, 3, 2))
+    m = rng.random((4, 3)) > 0.3
+    assert abs(L.sse(Yhat, Y, m) - R.sse(Yhat, Y, m)) < TOL
+    _close(L.sse_grad(Yhat, Y, m), R.sse_grad(Yhat, Y, m))
+    w, v, g = rng.standard_normal(5), rng.standard_normal(5), rng.standard_normal(5)
+    w_ref, v_ref = R.momentum_sgd_step(w, v, g, 0.1, 0.9)
+    optim.momentum_sgd_update(w, g, v, 0.1, 0.9)
+    _close(w, w_ref)
+    _close(v, v_ref)
+
+
+def test_reference_is_short_and_numpy_only():
+    import ast
+    import inspect
+
+    src = inspect.getsource(R)
+    assert len(src.splitlines()) <= 300
+    imports = [n for n in ast.walk(ast.parse(src)) if isinstance(n, (ast.Import, ast.ImportFrom))]
+    assert [a.name for n in imports for a in n.names] == ["numpy"]
