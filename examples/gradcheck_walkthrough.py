@@ -6,10 +6,13 @@
 # those of `docs/nn.md`.  Every line ending in `[key]` is a number `tests/test_examples.py` checks.
 
 # %%
+import inspect
+
 import numpy as np
 
 from talkinghead.nn import Network, pad_batch
 from talkinghead.nn import functional as Fn
+from talkinghead.nn import reference as R
 from talkinghead.nn.gradcheck import check_network, randomize_parameters, relative_error
 
 rng = np.random.default_rng(0)
@@ -21,44 +24,35 @@ def show(label, key, value):
 
 
 # %% [markdown]
-# ## 1. One LSTM step by hand
-# Gates in torch's order i, f, g, o: one matrix product gives all four pre-activations z, then
-# i, f, o = σ(z), g = tanh(z) (L1-L4), c = f ⊙ c_prev + i ⊙ g (L5), h = o ⊙ tanh(c) (L6).
+# ## 1. One LSTM step, the readable way
+# `talkinghead.nn.reference` is the LSTM written to be read, one equation of `docs/nn.md` a line:
+# gates in torch's order i, f, g, o from one matrix product z, then i, f = σ(z) (L1, L2),
+# g = tanh(z) (L3), c = f ⊙ c_prev + i ⊙ g (L4), o = σ(z) (L5), h = o ⊙ tanh(c) (L6), and the
+# masking rule (L7).  The library's fast kernels (what `functional.lstm_forward` and the layers
+# run) must give the same numbers.
 
 # %%
+print(inspect.getsource(R.lstm_step_forward).split('"""')[2])     # the step, as written
 D, H = 3, 4
-params = {"weight_ih": rng.standard_normal((4 * H, D)) * 0.5,
-          "weight_hh": rng.standard_normal((4 * H, H)) * 0.5,
-          "bias": rng.standard_normal(4 * H) * 0.5}
+params = {"weight_ih_l0": rng.standard_normal((4 * H, D)) * 0.5,    # the layers' (torch's) names
+          "weight_hh_l0": rng.standard_normal((4 * H, H)) * 0.5,
+          "bias_l0": rng.standard_normal(4 * H) * 0.5}
+W = (params["weight_ih_l0"], params["weight_hh_l0"], params["bias_l0"])
 
-
-def sigmoid(z):
-    return 1.0 / (1.0 + np.exp(-z))
-
-
-def lstm_step(x, h_prev, c_prev, p):
-    z = p["weight_ih"] @ x + p["weight_hh"] @ h_prev + p["bias"]   # (4H,): blocks i, f, g, o
-    i, f, g, o = np.split(z, 4)
-    i, f, g, o = sigmoid(i), sigmoid(f), np.tanh(g), sigmoid(o)     # (L1)-(L4)
-    c = f * c_prev + i * g                                          # (L5)
-    h = o * np.tanh(c)                                              # (L6)
-    return h, c
-
-
-x = rng.standard_normal(D)
-h1, _ = lstm_step(x, np.zeros(H), np.zeros(H), params)             # h_0 = c_0 = 0, as the library
-Y1, _ = Fn.lstm_forward(x[None, None, :], None, params)             # X is time-major (T=1, B=1, D)
-print("h_1 by hand:", np.round(h1, 6))
-show("one step, max |hand - lstm_forward|", "step_diff", np.abs(h1 - Y1[0, 0]).max())
+x = rng.standard_normal((1, D))                                     # a batch of one frame (B=1, D)
+y1, h1, c1, _ = R.lstm_step_forward(x, np.zeros((1, H)), np.zeros((1, H)), None, *W)   # h_0 = c_0 = 0
+Y1, _ = Fn.lstm_forward(x[None], None, params)                      # X is time-major (T=1, B=1, D)
+print("h_1 by the reference step:", np.round(h1[0], 6))
+show("one step, max |reference - lstm_forward|", "step_diff", np.abs(h1 - Y1[0]).max())
 
 # The recursion is this step in a loop (now W_hh matters, through h_{t-1}):
 Xs = rng.standard_normal((5, 1, D))
-h, c, hs = np.zeros(H), np.zeros(H), []
+h, c, hs = np.zeros((1, H)), np.zeros((1, H)), []
 for t in range(5):
-    h, c = lstm_step(Xs[t, 0], h, c, params)
+    _, h, c, _ = R.lstm_step_forward(Xs[t], h, c, None, *W)
     hs.append(h)
-show("5 steps, max |hand loop - lstm_forward|", "loop_diff",
-     np.abs(np.array(hs) - Fn.lstm_forward(Xs, None, params)[0][:, 0]).max())
+show("5 steps, max |reference loop - lstm_forward|", "loop_diff",
+     np.abs(np.array(hs) - Fn.lstm_forward(Xs, None, params)[0]).max())
 
 # %% [markdown]
 # ## 2. The loss the checks use: E = Σ Y ⊙ R with a random R
@@ -69,11 +63,11 @@ show("5 steps, max |hand loop - lstm_forward|", "loop_diff",
 
 # %%
 Y, cache = Fn.lstm_forward(Xs, None, params)
-R = rng.standard_normal(Y.shape)
+Rw = rng.standard_normal(Y.shape)
 swap = [1, 0] + list(range(2, H))                                   # "bug": units 0 and 1 swapped
-for name, dY in [("plain sum", np.ones_like(Y)), ("random R", R)]:
-    good = Fn.lstm_backward(dY, cache)[1]["weight_ih"]
-    bad = Fn.lstm_backward(dY[..., swap], cache)[1]["weight_ih"]
+for name, dY in [("plain sum", np.ones_like(Y)), ("random R", Rw)]:
+    good = Fn.lstm_backward(dY, cache)[1]["weight_ih_l0"]
+    bad = Fn.lstm_backward(dY[..., swap], cache)[1]["weight_ih_l0"]
     show(f"{name}: max |grad - grad with units 0,1 swapped|",
          "swap_" + name.split()[-1], np.abs(good - bad).max())
 
@@ -85,12 +79,12 @@ for name, dY in [("plain sum", np.ones_like(Y)), ("random R", R)]:
 
 # %%
 def loss(p):
-    return float(np.sum(Fn.lstm_forward(Xs, None, p)[0] * R))
+    return float(np.sum(Fn.lstm_forward(Xs, None, p)[0] * Rw))
 
 
 j, k = 6, 2                                                         # a forget-gate row of W_hh
-analytic = Fn.lstm_backward(R, Fn.lstm_forward(Xs, None, params)[1])[1]["weight_hh"][j, k]
-w = params["weight_hh"]
+analytic = Fn.lstm_backward(Rw, Fn.lstm_forward(Xs, None, params)[1])[1]["weight_hh_l0"][j, k]
+w = params["weight_hh_l0"]
 for eps in (1e-1, 1e-3, 1e-5, 1e-7, 1e-9):
     old = w[j, k]
     w[j, k] = old + eps
@@ -120,75 +114,59 @@ print(report)
 show("check_network, FBB, lengths (5, 2, 4): worst relative error", "lib_worst", report.worst)
 
 # %% [markdown]
-# ## 4. BPTT by hand, and a broken backward caught
-# Back-propagation through time for the loop of section 1, Eqs. (B1)-(B9) of `docs/nn.md`,
-# written as plainly as the forward step: walk the steps backwards, carrying δh and δc from step
-# t+1 to step t.  It must give the library's `lstm_backward` gradients, and the central
-# differences of section 3 on every weight.  Then we plant two classic bugs in it:
+# ## 4. BPTT, and a broken backward caught
+# Back-propagation through time is `reference.lstm_step_backward`, Eqs. (B1)-(B9) and (G1)-(G5)
+# of `docs/nn.md`, one a line, called by `reference.lstm_backward` for the steps in reverse order,
+# carrying δh and δc from step t+1 to step t.  It must give the library's fast `lstm_backward`
+# and the central differences of section 3 on every weight.  Then we plant two classic bugs in
+# it, each a one-line edit of the reference's source (mutation testing):
 #
-# * **forget term dropped** (B8): δc_{t-1} = δc_t ⊙ f_t becomes 0, so the cell error no longer
-#   flows back through time — the outputs are still right, only the gradient is wrong;
-# * **gates swapped**: the errors of gates i and f exchanged.
+# * **forget term dropped** (B8): δc_{t-1} loses δc̃_t ⊙ f_t, so the cell error no longer flows
+#   back through time — the outputs are still right, only the gradient is wrong;
+# * **gates swapped**: the errors of gates i and f exchanged when δz is assembled.
 
 # %%
-def lstm_forward_by_hand(X, p):
-    """``X (T, D)`` -> ``Hs (T, H)`` and the per-step values BPTT needs (nothing recomputed)."""
-    h, c, hs, steps = np.zeros(H), np.zeros(H), [], []
-    for x in X:
-        z = p["weight_ih"] @ x + p["weight_hh"] @ h + p["bias"]
-        i, f, g, o = np.split(z, 4)
-        i, f, g, o = sigmoid(i), sigmoid(f), np.tanh(g), sigmoid(o)
-        c_new = f * c + i * g
-        tc = np.tanh(c_new)
-        steps.append((x, h, c, i, f, g, o, tc))
-        h, c = o * tc, c_new
-        hs.append(h)
-    return np.array(hs), steps
+print(inspect.getsource(R.lstm_step_backward).split('"""')[2])    # BPTT through one step, as written
+BUGS = {"forget": ("(1 - m) * dc + dc_new * f + ", "(1 - m) * dc + "),
+        "swap": ("[dz_i, dz_f, dz_g, dz_o]", "[dz_f, dz_i, dz_g, dz_o]")}
 
 
-def lstm_backward_by_hand(dHs, steps, p, bug=None):
-    """``dHs (T, H)`` = ∂E/∂h_t -> gradients of the three weight tensors (same names as p)."""
-    grads = {name: np.zeros_like(v) for name, v in p.items()}
-    dh_next, dc_next = np.zeros(H), np.zeros(H)          # δh, δc arriving from step t+1
-    for t in range(len(steps) - 1, -1, -1):
-        x, h_prev, c_prev, i, f, g, o, tc = steps[t]
-        dh = dHs[t] + dh_next                              # (B1)
-        dc = dh * o * (1 - tc ** 2) + dc_next              # (B4)
-        di, df, dg, do = dc * g, dc * c_prev, dc * i, dh * tc   # (B5)-(B7), (B3): before σ', tanh'
-        if bug == "swap":
-            di, df = df, di
-        dz = np.concatenate([di * i * (1 - i), df * f * (1 - f), dg * (1 - g ** 2), do * o * (1 - o)])
-        grads["weight_ih"] += np.outer(dz, x)              # weight gradients, summed over t
-        grads["weight_hh"] += np.outer(dz, h_prev)
-        grads["bias"] += dz
-        dh_next = p["weight_hh"].T @ dz                    # (B9) δh_{t-1}
-        dc_next = dc * f if bug != "forget" else np.zeros(H)   # (B8) δc_{t-1}
-    return grads
+def planted(bug):
+    """reference.lstm_backward, with one line of reference.lstm_step_backward edited (the bug)."""
+    if bug is None:
+        return R.lstm_backward
+    good, bad = BUGS[bug]
+    src = inspect.getsource(R.lstm_step_backward)
+    assert good in src, "the reference's line changed: update BUGS"
+    namespace = dict(vars(R))
+    exec(src.replace(good, bad), namespace)                        # the broken step ...
+    exec(inspect.getsource(R.lstm_backward), namespace)             # ... called by the same loop
+    return namespace["lstm_backward"]
 
 
 def worst_error_against_differences(T, bug=None, eps=1e-5):
-    """Every weight of the hand LSTM on a T-step sequence: worst |a - n| / (|a| + |n|)."""
-    X_ = rng.standard_normal((T, D))
-    R_ = rng.standard_normal((T, H))
-    grads = lstm_backward_by_hand(R_, lstm_forward_by_hand(X_, params)[1], params, bug)
+    """Every weight of the reference LSTM on a T-step sequence: worst |a - n| / (|a| + |n|)."""
+    X_ = rng.standard_normal((T, 1, D))
+    R_ = rng.standard_normal((T, 1, H))
+    grads = planted(bug)(R_, R.lstm_forward(X_, None, params)[1])[1]
     worst = 0.0
     for name, w_ in params.items():
         for idx in np.ndindex(w_.shape):
             old = w_[idx]
             w_[idx] = old + eps
-            e_plus = np.sum(lstm_forward_by_hand(X_, params)[0] * R_)
+            e_plus = np.sum(R.lstm_forward(X_, None, params)[0] * R_)
             w_[idx] = old - eps
-            e_minus = np.sum(lstm_forward_by_hand(X_, params)[0] * R_)
+            e_minus = np.sum(R.lstm_forward(X_, None, params)[0] * R_)
             w_[idx] = old
             worst = max(worst, float(relative_error(grads[name][idx], (e_plus - e_minus) / (2 * eps))))
     return worst
 
 
-hand = lstm_backward_by_hand(R[:, 0], lstm_forward_by_hand(Xs[:, 0], params)[1], params)
-lib = Fn.lstm_backward(R, Fn.lstm_forward(Xs, None, params)[1])[1]
-show("BPTT by hand vs lstm_backward, max |difference|", "hand_vs_lib",
-     max(np.abs(hand[name] - lib[name]).max() for name in hand))
-show("BPTT by hand vs central differences, T=5: worst", "hand_fd", worst_error_against_differences(5))
+ref = R.lstm_backward(Rw, R.lstm_forward(Xs, None, params)[1])[1]
+lib = Fn.lstm_backward(Rw, Fn.lstm_forward(Xs, None, params)[1])[1]
+show("BPTT: reference vs fast lstm_backward, max |difference|", "hand_vs_lib",
+     max(np.abs(ref[name] - lib[name]).max() for name in ref))
+show("reference BPTT vs central differences, T=5: worst", "hand_fd", worst_error_against_differences(5))
 show("forget term dropped, T=5: worst rel. error", "broken_forget", worst_error_against_differences(5, "forget"))
 show("gates i, f swapped, T=5: worst rel. error", "broken_swap", worst_error_against_differences(5, "swap"))
 
@@ -213,16 +191,16 @@ show("forget term dropped, T=1: worst rel. error", "hidden_T1", worst_error_agai
 
 # %%
 X, mask = pad_batch(seqs)                                           # (5, 3, 3), (5, 3) bool
-R = rng.standard_normal(X.shape[:2] + (net.n_out,)) * mask[..., None]
+Rw = rng.standard_normal(X.shape[:2] + (net.n_out,)) * mask[..., None]
 Yb = net.forward(X, mask)
-dXb = net.backward(R)
+dXb = net.backward(Rw)
 grad_batch = net.grad.copy()
 out_diff = dx_diff = 0.0
 grad_sum = np.zeros_like(grad_batch)
 for b, s in enumerate(seqs):
     n = len(s)
     Ya = net.forward(s[:, None, :])                                 # (n, 1, 3): no padding
-    dXa = net.backward(R[:n, b : b + 1])
+    dXa = net.backward(Rw[:n, b : b + 1])
     grad_sum += net.grad
     out_diff = max(out_diff, np.abs(Ya[:, 0] - Yb[:n, b]).max())
     dx_diff = max(dx_diff, np.abs(dXa[:, 0] - dXb[:n, b]).max())
@@ -249,9 +227,9 @@ if torch is not None:
     module = interop.to_torch(net)                                  # float64, like net
     Xt = torch.tensor(X, requires_grad=True)
     Yt = module(Xt, lengths=mask.sum(0))                            # packed sequences per LSTM
-    (Yt * torch.from_numpy(R)).sum().backward()
+    (Yt * torch.from_numpy(Rw)).sum().backward()
     net.forward(X, mask)
-    net.backward(R)                                                 # net.grads: the batch again
+    net.backward(Rw)                                                # net.grads: the batch again
     tgrad = {name: p.grad.numpy() for name, p in module.named_parameters()}
     worst = 0.0
     for name, g in net.grads.items():

@@ -98,3 +98,11 @@ def test_limits_reject_wrong_numbers(output, key):
         check_numbers(dict(good, **{key: wrong}), LIMITS)
     with pytest.raises(AssertionError, match=key):
         check_numbers({k: v for k, v in good.items() if k != key}, LIMITS)
+
+
+def test_walkthrough_uses_the_reference_not_a_copy():
+    """The walkthrough teaches talkinghead.nn.reference; it carries no LSTM or sigmoid of its own."""
+    src = WALKTHROUGH.read_text()
+    assert "from talkinghead.nn import reference as R" in src
+    for own in ("def sigmoid", "def lstm_step", "def lstm_forward", "np.exp(-"):
+        assert own not in src, own

@@ -114,9 +114,7 @@ class Dense(Layer):
     letter = "F"
 
     def __init__(self, n_in: int, n_out: int, activation: str = "tanh"):
-        if activation not in Fn.ACTIVATIONS:
-            raise NetworkError(f"unknown activation {activation!r}; known: {sorted(Fn.ACTIVATIONS)}")
-        self.n_in, self.n_out, self.activation = int(n_in), int(n_out), activation
+        self.n_in, self.n_out, self.activation = int(n_in), int(n_out), Fn.check_activation(activation)
 
     def param_specs(self):
         return [("weight", (self.n_out, self.n_in)), ("bias", (self.n_out,))]
@@ -188,12 +186,12 @@ class _LSTMBase(Layer):
     def forward(self, X, mask=None):
         """``X (T, B, D)``, ``mask (T, B)`` -> ``(T, B, K·H)`` (zero on padded frames)."""
         p = self._p
-        Y, self._cache = Fn._multi_forward(X, mask, p["weight_ih"], p["weight_hh"], p["bias"],
-                                           p.get("peephole"), self._reverse, ws=self._ws)
+        Y, self._cache = Fn.stacked_lstm_forward(X, mask, p["weight_ih"], p["weight_hh"], p["bias"],
+                                                 p.get("peephole"), self._reverse, ws=self._ws)
         return Y
 
     def infer(self, X, mask=None):
-        """Synthesis pass: :func:`functional._multi_infer` (no cache, fewest numpy calls per step).
+        """Synthesis pass: :func:`functional.stacked_lstm_infer` (no cache, fewest numpy calls per step).
 
         The kernel's reordered, pre-scaled weights are kept between calls together with a copy of
         the parameters they were made from, and rebuilt when the parameters differ (an exact
@@ -203,8 +201,8 @@ class _LSTMBase(Layer):
         if kept is None or not np.array_equal(kept[0], self.flat):
             kept = (self.flat.copy(), {})
             self._infer_kept = kept
-        return Fn._multi_infer(X, mask, p["weight_ih"], p["weight_hh"], p["bias"], p.get("peephole"),
-                               self._reverse, prepared=kept[1], ws=self._ws)
+        return Fn.stacked_lstm_infer(X, mask, p["weight_ih"], p["weight_hh"], p["bias"], p.get("peephole"),
+                                     self._reverse, prepared=kept[1], ws=self._ws)
 
     def backward(self, dY, need_dX=True, consume=False):
         """See :meth:`Layer.backward`.  ``consume=True`` lets BPTT write δz over the cached gates
@@ -213,7 +211,8 @@ class _LSTMBase(Layer):
         cache = self._need_cache()
         if consume:
             self._cache = None
-        dX, dW_ih, dW_hh, db, dpeep = Fn._multi_backward(dY, cache, need_dX, ws=self._ws, out=g, overwrite=consume)
+        dX, dW_ih, dW_hh, db, dpeep = Fn.stacked_lstm_backward(dY, cache, out=g, need_dX=need_dX, ws=self._ws,
+                                                               consume=consume)
         if self.peepholes:
             np.copyto(g["peephole"], dpeep)
         return dX

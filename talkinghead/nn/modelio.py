@@ -30,6 +30,7 @@ import numpy as np
 
 from talkinghead.errors import ModelFileError, NetworkError, TalkingHeadError
 from talkinghead.fileio import load_npz, save_npz
+from talkinghead.nn import functional as Fn
 
 __all__ = [
     "MODEL_FORMAT",
@@ -55,11 +56,7 @@ def _concat_frames(seqs, what: str) -> np.ndarray:
     """Stack a list of (T_k, D) arrays into (sum T_k, D) float64, checking they agree on D."""
     if len(seqs) == 0:
         raise NetworkError(f"no {what} sequences to compute normalisation statistics from")
-    arrs = [np.asarray(s) for s in seqs]
-    d = arrs[0].shape[-1] if arrs[0].ndim == 2 else None
-    for k, a in enumerate(arrs):
-        if a.ndim != 2 or a.shape[1] != d:
-            raise NetworkError(f"{what} sequence {k} has shape {a.shape}; expected (T, {d})")
+    arrs = Fn.check_sequences(seqs, what=what)
     return np.concatenate(arrs, axis=0).astype(np.float64, copy=False)
 
 

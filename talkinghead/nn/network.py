@@ -75,8 +75,7 @@ class Network:
         for name, v in [("n_in", n_in), ("n_out", n_out)] + [(f"n_hidden[{k}]", h) for k, h in enumerate(hidden)]:
             if int(v) < 1:
                 raise NetworkError(f"{name} must be a positive integer, got {v!r}")
-        if activation not in Fn.ACTIVATIONS:
-            raise NetworkError(f"unknown activation {activation!r}; known: {sorted(Fn.ACTIVATIONS)}")
+        Fn.check_activation(activation)
         if init_std is not None and not float(init_std) > 0:
             raise NetworkError(f"init_std must be positive or None, got {init_std!r}")
         self.topology = topology
@@ -185,7 +184,7 @@ class Network:
             raise NetworkError(f"network input must have shape (T, B, {self.n_in}); got {X.shape}")
         if X.dtype != self.dtype:
             X = X.astype(self.dtype)
-        m = Fn._mask_array(mask, X.shape[0], X.shape[1], self.dtype)
+        m = Fn.check_mask(mask, X.shape[0], X.shape[1], self.dtype)
         return X, m, bool(m.all())
 
     def _forward(self, X: np.ndarray, mask=None) -> np.ndarray:
@@ -233,31 +232,23 @@ class Network:
         return dY
 
     # ----------------------------------------------------------------------------- list API
-    def _check_seqs(self, seqs, n: int, what: str) -> list[np.ndarray]:
-        out = []
-        for k, s in enumerate(seqs):
-            a = np.asarray(s)
-            if a.ndim != 2 or a.shape[1] != n or a.shape[0] < 1:
-                raise NetworkError(f"{what} sequence {k} has shape {a.shape}; expected (T, {n}) with T >= 1")
-            out.append(a)
-        if not out:
-            raise NetworkError(f"no {what} sequences given")
-        return out
-
-    def predict(self, list_of_X, batch_size: int = 16) -> list[np.ndarray]:
-        """Synthesis: a list of ``(T_k, n_in)`` label sequences -> list of ``(T_k, n_out)`` outputs.
+    def predict(self, X, batch_size: int = 16):
+        """Synthesis: one ``(T, n_in)`` label array -> one ``(T, n_out)`` array, or a list of
+        ``(T_k, n_in)`` sequences -> a list of ``(T_k, n_out)`` outputs.
 
         Sequences are sorted by length and padded in batches of ``batch_size`` (less padding, bounded
         memory); results come back in the input order and do not depend on the batching."""
-        xs = self._check_seqs(list_of_X, self.n_in, "input")
+        if isinstance(X, np.ndarray) and X.ndim == 2:
+            return self.predict([X], batch_size)[0]
+        xs = Fn.check_sequences(X, self.n_in, "input")
         if int(batch_size) < 1:
             raise NetworkError(f"batch_size must be a positive integer, got {batch_size!r}")
         order = sorted(range(len(xs)), key=lambda k: xs[k].shape[0])
         out: list = [None] * len(xs)
         for start in range(0, len(xs), int(batch_size)):
             idx = order[start : start + int(batch_size)]
-            X, mask = Fn.pad_batch([xs[k] for k in idx], dtype=self.dtype)
-            Y = self.infer(X, mask)
+            Xb, mask = Fn.pad_batch([xs[k] for k in idx], dtype=self.dtype)
+            Y = self.infer(Xb, mask)
             for k, y in zip(idx, Fn.unpad(Y, mask)):
                 out[k] = y
         return out
@@ -266,9 +257,11 @@ class Network:
         """E = ½ Σ over real frames ||ŷ − v||² (Eq. 10) on one minibatch of whole sequences, and its
         gradient, **summed** over frames and sequences (not averaged).
 
-        Returns ``(E, grads)``; ``grads`` is :attr:`grads` (views into :attr:`grad`)."""
-        xs = self._check_seqs(list_of_X, self.n_in, "input")
-        ys = self._check_seqs(list_of_Y, self.n_out, "target")
+        Returns ``(E, grads)``: ``grads`` maps the names of :attr:`params` to the caller's own
+        arrays (views into one fresh copy of :attr:`grad`), so a later call does not change them;
+        :attr:`grad` / :attr:`grads` hold the same values until the next call."""
+        xs = Fn.check_sequences(list_of_X, self.n_in, "input")
+        ys = Fn.check_sequences(list_of_Y, self.n_out, "target")
         if len(xs) != len(ys):
             raise NetworkError(f"{len(xs)} input sequences but {len(ys)} target sequences")
         for k, (x, y) in enumerate(zip(xs, ys)):
@@ -280,7 +273,17 @@ class Network:
         E, dY = sse_and_grad(Yhat, Yt, mask, out=self._ws.get("dY", Yhat.shape, Yhat.dtype))
         self._backward(dY, need_input_grad=False, consume=True)
         self._drop_caches()
-        return E, self.grads
+        return E, self._grads_copy()
+
+    def _grads_copy(self) -> "OrderedDict[str, np.ndarray]":
+        """:attr:`grads` as views into one new copy of :attr:`grad` (one memcpy of the vector)."""
+        flat = self.grad.copy()
+        out: OrderedDict[str, np.ndarray] = OrderedDict()
+        off = 0
+        for name, g in self.grads.items():
+            out[name] = flat[off : off + g.size].reshape(g.shape)
+            off += g.size
+        return out
 
     def _drop_caches(self) -> None:
         for layer in self.layers:

@@ -25,9 +25,10 @@ __all__ = ["sigmoid", "ACTIVATIONS", "lstm_step_forward", "lstm_step_backward", 
            "sse", "sse_grad", "momentum_sgd_step"]
 
 
-def sigmoid(z):
-    """σ(z) = 1 / (1 + e^(−z)), written as ½ tanh(½ z) + ½ (the same number, never overflows)."""
-    return 0.5 * np.tanh(0.5 * z) + 0.5
+def sigmoid(z, out=None):
+    """σ(z) = 1 / (1 + e^(−z)), written as ½ tanh(½ z) + ½ (the same number, never overflows).
+    The package's one sigmoid (``functional.sigmoid`` is this); ``out``: optional result array."""
+    return np.add(0.5 * np.tanh(0.5 * z), 0.5, out=out)
 
 
 # activation name -> (f, f' written in the output y = f(a))

@@ -58,6 +58,7 @@ from tqdm.auto import tqdm
 
 from talkinghead.errors import ModelFileError, NetworkError, TrainingError
 from talkinghead.fileio import atomic_write, load_npz, save_npz, write_json
+from talkinghead.nn import functional as Fn
 from talkinghead.nn.modelio import Model, Normaliser, model_from_arrays, model_to_arrays, save_model
 from talkinghead.nn.optim import MomentumSGD, Optimizer
 
@@ -114,20 +115,11 @@ def _check_data(xs, ys, n_in: int, n_out: int, what: str) -> None:
     """Clear errors for mismatched lists, lengths or feature sizes (naming the sequence)."""
     if len(xs) != len(ys):
         raise NetworkError(f"{what}: {len(xs)} input sequences but {len(ys)} target sequences")
-    if len(xs) == 0:
-        raise NetworkError(f"{what}: no sequences")
+    xs = Fn.check_sequences(xs, n_in, f"{what} input", finite=True)
+    ys = Fn.check_sequences(ys, n_out, f"{what} target", finite=True)
     for k, (x, y) in enumerate(zip(xs, ys)):
-        x, y = np.asarray(x), np.asarray(y)
-        if x.ndim != 2 or x.shape[1] != n_in:
-            raise NetworkError(f"{what} input sequence {k} has shape {x.shape}; the network wants (T, {n_in})")
-        if y.ndim != 2 or y.shape[1] != n_out:
-            raise NetworkError(f"{what} target sequence {k} has shape {y.shape}; the network gives (T, {n_out})")
         if x.shape[0] != y.shape[0]:
             raise NetworkError(f"{what} sequence {k}: {x.shape[0]} input frames but {y.shape[0]} target frames")
-        if x.shape[0] == 0:
-            raise NetworkError(f"{what} sequence {k} is empty")
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-            raise NetworkError(f"{what} sequence {k} contains NaN or Inf")
 
 
 def _write_history_csv(path: Path, history: list[dict]) -> None:

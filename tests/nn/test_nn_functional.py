@@ -1,7 +1,9 @@
-"""Tests of talkinghead.nn.functional: padding, activations, dense, LSTM / fused BLSTM and BPTT.
+"""Tests of talkinghead.nn.functional: padding, validators, activations, dense, LSTM / fused BLSTM
+and BPTT.
 
-The LSTM forward is compared with an independent, deliberately naive per-sequence implementation
-of the gate equations (torch order i, f, g, o); backward passes with central differences.
+The LSTM forward of a padded batch is compared with the readable reference
+(talkinghead.nn.reference) run on each sequence alone; backward passes with central differences.
+tests/nn/test_nn_reference.py holds every fast path to the reference at 1e-12.
 """
 
 import numpy as np
@@ -9,45 +11,23 @@ import pytest
 
 from talkinghead.errors import NetworkError
 from talkinghead.nn import functional as Fn
+from talkinghead.nn import reference as R
 from talkinghead.nn.gradcheck import numeric_gradient, relative_error
 
 
-def _sig(x):
-    return 1.0 / (1.0 + np.exp(-x))
-
-
-def naive_lstm(x, W_ih, W_hh, b, peep=None, reverse=False):
-    """Reference LSTM on ONE unpadded sequence x (T, D): plain loops, no tricks."""
-    T = x.shape[0]
-    H = W_hh.shape[1]
-    h = np.zeros(H)
-    c = np.zeros(H)
-    out = np.zeros((T, H))
-    order = range(T - 1, -1, -1) if reverse else range(T)
-    for t in order:
-        z = W_ih @ x[t] + W_hh @ h + b
-        zi, zf, zg, zo = z[:H], z[H:2 * H], z[2 * H:3 * H], z[3 * H:]
-        if peep is not None:
-            zi = zi + peep[0] * c
-            zf = zf + peep[1] * c
-        i, f, g = _sig(zi), _sig(zf), np.tanh(zg)
-        c = f * c + i * g
-        if peep is not None:
-            zo = zo + peep[2] * c
-        o = _sig(zo)
-        h = o * np.tanh(c)
-        out[t] = h
-    return out
-
-
-def _params(rng, D, H, peep=False, scale=0.6):
-    p = {"weight_ih": rng.standard_normal((4 * H, D)) * scale,
-         "weight_hh": rng.standard_normal((4 * H, H)) * scale,
-         "bias": rng.standard_normal(4 * H) * scale}
+def _params(rng, D, H, peep=False, scale=0.6, suffix="_l0"):
+    """One direction's tensors under the layers' names (suffix "_l0" or "_l0_reverse")."""
+    p = {f"weight_ih{suffix}": rng.standard_normal((4 * H, D)) * scale,
+         f"weight_hh{suffix}": rng.standard_normal((4 * H, H)) * scale,
+         f"bias{suffix}": rng.standard_normal(4 * H) * scale}
     if peep:
-        for k in ("weight_ci", "weight_cf", "weight_co"):
-            p[k] = rng.standard_normal(H) * scale
+        for k in "ifo":
+            p[f"weight_c{k}{suffix}"] = rng.standard_normal(H) * scale
     return p
+
+
+def _sfx(reverse):
+    return "_l0_reverse" if reverse else "_l0"
 
 
 def test_pad_batch_and_unpad_round_trip():
@@ -115,30 +95,25 @@ def test_dense_forward_backward(activation):
 
 @pytest.mark.parametrize("reverse", [False, True])
 @pytest.mark.parametrize("peep", [False, True])
-def test_lstm_forward_matches_naive_reference_per_sequence(reverse, peep):
+def test_lstm_forward_of_a_padded_batch_is_each_sequence_alone(reverse, peep):
     rng = np.random.default_rng(3)
     D, H = 3, 4
-    p = _params(rng, D, H, peep)
+    p = _params(rng, D, H, peep, suffix=_sfx(reverse))
     seqs = [rng.standard_normal((t, D)) for t in (5, 2, 7, 1)]
     X, mask = Fn.pad_batch(seqs)
     Y, _ = Fn.lstm_forward(X, mask, p, reverse=reverse)
-    pp = None if not peep else np.stack([p["weight_ci"], p["weight_cf"], p["weight_co"]])
     for b, x in enumerate(seqs):
-        ref = naive_lstm(x, p["weight_ih"], p["weight_hh"], p["bias"], pp, reverse)
-        np.testing.assert_allclose(Y[: len(x), b], ref, rtol=1e-12, atol=1e-13)
+        alone = R.lstm_forward(x[:, None, :], None, p, reverse=reverse)[0][:, 0]
+        np.testing.assert_allclose(Y[: len(x), b], alone, rtol=1e-12, atol=1e-13)
         assert np.all(Y[len(x):, b] == 0), "padded frames must output zeros"
 
 
 def test_blstm_forward_is_concat_of_two_directions():
     rng = np.random.default_rng(4)
     D, H = 3, 2
-    pf, pb = _params(rng, D, H, True), _params(rng, D, H, True)
+    pf, pb = _params(rng, D, H, True), _params(rng, D, H, True, suffix="_l0_reverse")
     X, mask = Fn.pad_batch([rng.standard_normal((t, D)) for t in (4, 6)])
-    stacked = {"weight_ih": np.stack([pf["weight_ih"], pb["weight_ih"]]),
-               "weight_hh": np.stack([pf["weight_hh"], pb["weight_hh"]]),
-               "bias": np.stack([pf["bias"], pb["bias"]]),
-               "peephole": np.stack([[p["weight_ci"], p["weight_cf"], p["weight_co"]] for p in (pf, pb)])}
-    Y, cache = Fn.blstm_forward(X, mask, stacked)
+    Y, cache = Fn.blstm_forward(X, mask, {**pf, **pb})
     Yf, cf = Fn.lstm_forward(X, mask, pf)
     Yb, cb = Fn.lstm_forward(X, mask, pb, reverse=True)
     np.testing.assert_allclose(Y, np.concatenate([Yf, Yb], axis=-1), rtol=1e-13, atol=1e-14)
@@ -147,8 +122,9 @@ def test_blstm_forward_is_concat_of_two_directions():
     dXf, gf = Fn.lstm_backward(dY[..., :H], cf)
     dXb, gb = Fn.lstm_backward(dY[..., H:], cb)
     np.testing.assert_allclose(dX, dXf + dXb, rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(g["weight_hh"][1], gb["weight_hh"], rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(g["peephole"][0, 2], gf["weight_co"], rtol=1e-12, atol=1e-14)
+    assert sorted(g) == sorted({**gf, **gb}) == sorted({**pf, **pb})
+    for name, v in {**gf, **gb}.items():
+        np.testing.assert_allclose(g[name], v, rtol=1e-12, atol=1e-14)
 
 
 @pytest.mark.parametrize("reverse", [False, True])
@@ -156,7 +132,7 @@ def test_blstm_forward_is_concat_of_two_directions():
 def test_lstm_backward_matches_central_differences_on_masked_batch(reverse, peep):
     rng = np.random.default_rng(5)
     D, H = 2, 3
-    p = _params(rng, D, H, peep)
+    p = _params(rng, D, H, peep, suffix=_sfx(reverse))
     X, mask = Fn.pad_batch([rng.standard_normal((t, D)) for t in (4, 1, 3)])
     R = rng.standard_normal((4, 3, H)) * mask[..., None]
     Y, cache = Fn.lstm_forward(X, mask, p, reverse=reverse)
@@ -183,6 +159,6 @@ def test_lstm_rejects_bad_shapes():
         Fn.lstm_forward(np.zeros((4, 1, 5)), None, p)
     with pytest.raises(NetworkError, match="mask"):
         Fn.lstm_forward(np.zeros((4, 2, 3)), np.ones((4, 3)), p)
-    partial = dict(p, weight_ci=np.zeros(2))
+    partial = dict(p, weight_ci_l0=np.zeros(2))
     with pytest.raises(NetworkError, match="peepholes"):
         Fn.lstm_forward(np.zeros((4, 2, 3)), None, partial)

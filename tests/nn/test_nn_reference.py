@@ -144,6 +144,40 @@ def test_training_and_synthesis_kernels_equal_the_reference(kind, peep, lengths,
     _close(layer.infer(X, m), Y_ref)                        # (second call: kept weights)
 
 
+@pytest.mark.parametrize("peep", [False, True])
+@pytest.mark.parametrize("masked", [False, True])
+def test_functional_entry_points_equal_the_reference(peep, masked):
+    rng = np.random.default_rng(5)
+    X, m = _batch(rng, [5, 3, 5], 3, masked)
+    for kind in ("L", "Lr", "B"):
+        layer = _layer(kind, 3, 2, peep, rng)
+        Y_ref, cache = _ref_forward(layer, X, m)
+        dY = rng.standard_normal(Y_ref.shape)
+        dX_ref, g_ref = _ref_backward(layer, dY, cache)
+        if kind == "B":
+            Y, c = Fn.blstm_forward(X, m, layer.params)
+            dX, g = Fn.blstm_backward(dY, c)
+        else:
+            Y, c = Fn.lstm_forward(X, m, layer.params, reverse=(kind == "Lr"))
+            dX, g = Fn.lstm_backward(dY, c)
+        _close(Y, Y_ref)
+        _close(dX, dX_ref)
+        assert sorted(g) == sorted(g_ref)
+        for name in g:
+            _close(g[name], g_ref[name])
+    p = {"weight": rng.standard_normal((4, 3)), "bias": rng.standard_normal(4)}
+    for act in R.ACTIVATIONS:
+        Y, c = Fn.dense_forward(X, p, act)
+        Y_ref, c_ref = R.dense_forward(X, p, act)
+        _close(Y, Y_ref)
+        dY = rng.standard_normal(Y.shape)
+        dX, g = Fn.dense_backward(dY, c)
+        dX_ref, g_ref = R.dense_backward(dY, c_ref)
+        _close(dX, dX_ref)
+        _close(g["weight"], g_ref["weight"])
+        _close(g["bias"], g_ref["bias"])
+
+
 def _reference_network(net, X, m, dY):
     """Network.forward + backward written with the reference functions only."""
     H, caches = X, []
