@@ -43,3 +43,81 @@ def test_openblas_handles_are_kept_until_new_modules_are_imported(monkeypatch):
     again = th._openblas_handles()                            # a new import: scanned again
     assert again is not first
     assert [h._name for h in again] == [h._name for h in first]
+
+
+@pytest.fixture
+def two_blas_threads():
+    """The process at 2 BLAS threads for the test (so a pin to 1 is visible), restored after."""
+    before = th.get_blas_threads()
+    if before is None:
+        pytest.skip("numpy is not linked against OpenBLAS here")
+    th.set_blas_threads(2)
+    yield 2
+    th.set_blas_threads(before)
+
+
+def test_blas_threads_overlapping_blocks_of_two_threads(two_blas_threads):
+    """Thread A enters, thread B enters, A leaves while B is inside, then B leaves: B keeps its
+    one thread until it leaves, and the count from before comes back only then.  (Saving and
+    restoring per block gave B two threads after A left and left the process at 1 after B.)"""
+    import threading
+
+    a_in, b_in, a_out = threading.Event(), threading.Event(), threading.Event()
+    seen = {}
+
+    def thread_a():
+        with th.blas_threads(1):
+            a_in.set()
+            b_in.wait(10)
+        a_out.set()
+
+    def thread_b():
+        a_in.wait(10)
+        with th.blas_threads(1):
+            b_in.set()
+            a_out.wait(10)
+            seen["b_after_a_left"] = th.get_blas_threads()
+
+    ts = [threading.Thread(target=thread_a), threading.Thread(target=thread_b)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join(20)
+    assert seen["b_after_a_left"] == 1
+    assert th.get_blas_threads() == two_blas_threads
+
+
+def test_blas_threads_restored_after_an_exception(two_blas_threads):
+    with pytest.raises(ZeroDivisionError):
+        with th.blas_threads(1):
+            with th.blas_threads(3):
+                assert th.get_blas_threads() == 3
+                1 / 0
+    assert th.get_blas_threads() == two_blas_threads
+    with th.blas_threads(1):
+        with th.blas_threads(3):
+            pass
+        assert th.get_blas_threads() == 1           # the outer block's count again
+    assert th.get_blas_threads() == two_blas_threads
+
+
+def test_two_networks_training_in_two_threads(two_blas_threads):
+    """Two threads train at once (each kernel pins BLAS to 1 inside its loops): every step gives
+    what it gives alone, and the process-wide count is the one from before at the end."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from talkinghead.nn import Network
+
+    rng = np.random.default_rng(0)
+    data = [([rng.standard_normal((t, 5)) for t in (9, 6)], [rng.standard_normal((t, 3)) for t in (9, 6)])
+            for _ in range(2)]
+
+    def train(k):
+        net = Network.from_topology("FB", 5, 8, 3, seed=k, dtype=np.float64)
+        return [net.loss_and_grad(*data[k])[0] for _ in range(30)]
+
+    alone = [train(0), train(1)]
+    with ThreadPoolExecutor(2) as ex:
+        together = list(ex.map(train, [0, 1]))
+    np.testing.assert_allclose(together, alone, rtol=1e-12)
+    assert th.get_blas_threads() == two_blas_threads

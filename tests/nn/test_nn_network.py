@@ -217,3 +217,36 @@ def test_a_masked_frame_freezes_the_state(topology):
     y_deleted = net.forward(np.delete(x, 3, axis=0)[:, None])[:, 0]
     np.testing.assert_allclose(np.delete(y_masked, 3, axis=0), y_deleted, rtol=1e-12, atol=1e-13)
     assert np.all(y_masked[3] == 0)
+
+
+def test_predict_one_array_returns_one_array_and_a_list_a_list():
+    rng = np.random.default_rng(11)
+    net = Network.from_topology("FB", 4, 3, 2, seed=0, dtype=np.float64)
+    x = rng.standard_normal((7, 4))
+    y = net.predict(x)
+    assert isinstance(y, np.ndarray) and y.shape == (7, 2)
+    ys = net.predict([x, x[:3]])
+    assert isinstance(ys, list) and [a.shape for a in ys] == [(7, 2), (3, 2)]
+    np.testing.assert_allclose(y, ys[0], rtol=0, atol=1e-13)     # B = 1 vs a batch: rounding only
+    with pytest.raises(NetworkError, match=r"\(T, 4\)"):
+        net.predict(rng.standard_normal((7, 5)))
+    with pytest.raises(NetworkError, match="sequence 1"):
+        net.predict([x, rng.standard_normal((3, 5))])
+
+
+def test_loss_and_grad_gradients_belong_to_the_caller():
+    """A second call must not change the gradients the first returned (they were views of
+    net.grad, which the next call overwrites); they equal net.grads at the time of the call."""
+    rng = np.random.default_rng(12)
+    net = Network.from_topology("FB", 4, 3, 2, seed=0, dtype=np.float64)
+    xs, ys = [rng.standard_normal((5, 4))], [rng.standard_normal((5, 2))]
+    _, g1 = net.loss_and_grad(xs, ys)
+    assert list(g1) == list(net.grads)
+    for name in g1:
+        np.testing.assert_array_equal(g1[name], net.grads[name])
+        assert not np.shares_memory(g1[name], net.grad)
+    kept = {k: v.copy() for k, v in g1.items()}
+    _, g2 = net.loss_and_grad([rng.standard_normal((6, 4))], [rng.standard_normal((6, 2))])
+    for name in g1:
+        np.testing.assert_array_equal(g1[name], kept[name])
+    assert any(not np.array_equal(g1[k], g2[k]) for k in g1)
