@@ -85,11 +85,11 @@ def scan_infer(G, Wg, M, full, ws=None):
             np.copyto(h4, h_prev)
             matmul(h4, Wg, rec)
         add(a, rec, a)                                 # z = s ⊙ (W_ih x_t + b + W_hh h_{t-1})
-        tanh(a, a)                                     # (L1)-(L4): g = tanh(z), and for i, f, o
+        tanh(a, a)                                     # (L1)-(L3), (L5): g = tanh(z), and for i, f, o
         mul(sg, half, sg)                              #   σ(z) = ½ tanh(½ z) + ½
         add(sg, half, sg)
         mul(if_, gc, prod)                             # [i ⊙ g, f ⊙ c_{t-1}]
-        add(p0, p1, c)                                 # (L5) c̃_t = i ⊙ g + f ⊙ c_{t-1}
+        add(p0, p1, c)                                 # (L4) c̃_t = i ⊙ g + f ⊙ c_{t-1}
         tanh(c, tc)
         mul(o, tc, h)                                  # (L6) h̃_t = o ⊙ tanh(c̃_t)
         if M is not None and not full[s]:              # (L7) padding: h, c frozen

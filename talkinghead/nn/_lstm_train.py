@@ -110,8 +110,8 @@ def _forward_steps(A, Hs, Cs, TC, Ct, Y, M, full, Wr, rec, tmp, S, C, peep):
         add(a, rec, a)                                  # s ⊙ z,  z = W_ih x_t + b + W_hh h_{t-1}
         i, f, g, o = a[..., :H], a[..., H:H2], a[..., H2:3 * H], a[..., 3 * H:]
         if peep is None:
-            tanh(a, a)                                  # (L1)-(L4): i, f, o = σ(z) = ½ tanh(½ z) + ½,
-            mul(a, S, a)                                #            g = tanh(z)
+            tanh(a, a)                                  # (L1)-(L3), (L5): i, f, o = σ(z) = ½ tanh(½ z) + ½,
+            mul(a, S, a)                                #                  g = tanh(z)
             add(a, C, a)
         else:
             mul(w_ci, c_prev, tmp)                      # (L1) peephole: z_i += w_ci ⊙ c_{t-1}
@@ -123,11 +123,11 @@ def _forward_steps(A, Hs, Cs, TC, Ct, Y, M, full, Wr, rec, tmp, S, C, peep):
             mul(a3, S3, a3)
             add(a3, C3, a3)
         ct = Cs[:, s + 1] if Ct is None else Ct[:, s]
-        mul(f, c_prev, ct)                              # (L5) c̃_t = f ⊙ c_{t-1}
+        mul(f, c_prev, ct)                              # (L4) c̃_t = f ⊙ c_{t-1}
         mul(i, g, tmp)
         add(ct, tmp, ct)                                #            + i ⊙ g
         if peep is not None:
-            mul(w_co, ct, tmp)                          # (L4) peephole: z_o += w_co ⊙ c̃_t
+            mul(w_co, ct, tmp)                          # (L5) peephole: z_o += w_co ⊙ c̃_t
             add(o, tmp, o)
             tanh(o, o)                                  # o = σ(z_o) = ½ tanh(½ z_o) + ½
             o *= 0.5
@@ -192,7 +192,7 @@ def scan_backward(dYs, sc, ws=None, overwrite=False):
     dpeep = None
     if peep is not None:
         dpeep = np.empty((K, 3, H), dtype=dt)
-        dpeep[:, 0] = np.einsum("ktbh,ktbh->kh", dZ[..., :H], Cs[:, :T])      # Σ δz_i ⊙ c_{t-1}
+        dpeep[:, 0] = np.einsum("ktbh,ktbh->kh", dZ[..., :H], Cs[:, :T])      # (G5) Σ δz_i ⊙ c_{t-1}
         dpeep[:, 1] = np.einsum("ktbh,ktbh->kh", dZ[..., H:H2], Cs[:, :T])    # Σ δz_f ⊙ c_{t-1}
         dpeep[:, 2] = np.einsum("ktbh,ktbh->kh", dZ[..., 3 * H:], Ct)         # Σ δz_o ⊙ c̃_t
     return dZ, dpeep
@@ -349,11 +349,11 @@ def backward(dY, cache, need_dX: bool = True, ws=None, out=None, overwrite: bool
     G = scratch(ws, "dWx", (G4, E), dt)
     for k in range(K):
         np.matmul(dZ[k].reshape(T * B, G4).T, XH[k, :T].reshape(T * B, E), out=G)
-        np.copyto(dW_ih[k * G4:(k + 1) * G4], G[:, :D])           # Σ_t δz_t x_tᵀ
-        np.copyto(dbias[k * G4:(k + 1) * G4], G[:, D])             # Σ_t δz_t
-        np.copyto(dW_hh[k], G[:, D + 1:])                          # Σ_t δz_t h_{t-1}ᵀ
+        np.copyto(dW_ih[k * G4:(k + 1) * G4], G[:, :D])           # (G1) Σ_t δz_t x_tᵀ
+        np.copyto(dbias[k * G4:(k + 1) * G4], G[:, D])             # (G3) Σ_t δz_t
+        np.copyto(dW_hh[k], G[:, D + 1:])                          # (G2) Σ_t δz_t h_{t-1}ᵀ
     dX = None
-    if need_dX:                                 # δx_t = Σ_k W_ih[k]ᵀ δz_t[k], back in time order
+    if need_dX:                                 # (G4) δx_t = Σ_k W_ih[k]ᵀ δz_t[k], in time order
         dX = scratch(ws, "dX", (T, B, D), dt)
         first = True
         for k, rev in enumerate(reverse):

@@ -1,5 +1,5 @@
 """Tests of the speed paths of talkinghead.nn: the cache-free synthesis kernel (Network.infer,
-functional._multi_infer) against the reference forward pass, and the work spaces that let
+functional.stacked_lstm_infer) against the caching forward pass, and the work spaces that let
 repeated training steps allocate nothing (results must not alias, nor depend on history)."""
 
 import numpy as np
