@@ -97,10 +97,7 @@ def test_reference_dense_and_loss_gradients():
 
         for name, arr, a in [("weight", p["weight"], g["weight"]), ("bias", p["bias"], g["bias"]), ("X", X, dX)]:
             n = numeric_gradient(loss, arr, range(arr.size)).reshape(arr.shape)
-            err = relative_error(a, n)
-            if act == "relu":        # the kink: central differences are meaningless within eps of a = 0
-                err = err[np.abs(a) + np.abs(n) > 1e-6] if name != "X" else err
-            assert float(np.max(err)) < 1e-7, (act, name)
+            assert float(np.max(relative_error(a, n))) < 1e-7, (act, name)
 
 
 def test_reference_step_is_one_column_of_the_loop():
