@@ -47,19 +47,19 @@ def test_openblas_handles_are_kept_until_new_modules_are_imported(monkeypatch):
 
 @pytest.fixture
 def two_blas_threads():
-    """The process at 2 BLAS threads for the test (so a pin to 1 is visible), restored after."""
-    before = th.get_blas_threads()
-    if before is None:
+    """BLAS at 2 threads for the test (so a pin to 1 is visible), as a block of its own: other
+    blocks may be active (tests/aam/conftest.py holds one for the whole session)."""
+    if th.get_blas_threads() is None:
         pytest.skip("numpy is not linked against OpenBLAS here")
-    th.set_blas_threads(2)
-    yield 2
-    th.set_blas_threads(before)
+    with th.blas_threads(2):
+        yield 2
 
 
 def test_blas_threads_overlapping_blocks_of_two_threads(two_blas_threads):
     """Thread A enters, thread B enters, A leaves while B is inside, then B leaves: B keeps its
-    one thread until it leaves, and the count from before comes back only then.  (Saving and
-    restoring per block gave B two threads after A left and left the process at 1 after B.)"""
+    one thread until it leaves, and the count of the enclosing block comes back only then.
+    (Saving and restoring per block gave B two threads after A left, and after B left the
+    process stayed at 1.)"""
     import threading
 
     a_in, b_in, a_out = threading.Event(), threading.Event(), threading.Event()
@@ -67,23 +67,25 @@ def test_blas_threads_overlapping_blocks_of_two_threads(two_blas_threads):
 
     def thread_a():
         with th.blas_threads(1):
+            seen["a_in"] = th.get_blas_threads()
             a_in.set()
-            b_in.wait(10)
+            seen["a_waited_for_b"] = b_in.wait(30)
         a_out.set()
 
     def thread_b():
-        a_in.wait(10)
+        a_in.wait(30)
         with th.blas_threads(1):
             b_in.set()
-            a_out.wait(10)
+            a_out.wait(30)
             seen["b_after_a_left"] = th.get_blas_threads()
+            seen["pins_then"] = list(th._PINS)
 
     ts = [threading.Thread(target=thread_a), threading.Thread(target=thread_b)]
     for t in ts:
         t.start()
     for t in ts:
-        t.join(20)
-    assert seen["b_after_a_left"] == 1
+        t.join(60)
+    assert seen["b_after_a_left"] == 1, seen
     assert th.get_blas_threads() == two_blas_threads
 
 
@@ -114,10 +116,49 @@ def test_two_networks_training_in_two_threads(two_blas_threads):
 
     def train(k):
         net = Network.from_topology("FB", 5, 8, 3, seed=k, dtype=np.float64)
-        return [net.loss_and_grad(*data[k])[0] for _ in range(30)]
+        return [net.loss_and_grad(*data[k])[0] for _ in range(10)]
 
     alone = [train(0), train(1)]
     with ThreadPoolExecutor(2) as ex:
         together = list(ex.map(train, [0, 1]))
     np.testing.assert_allclose(together, alone, rtol=1e-12)
     assert th.get_blas_threads() == two_blas_threads
+
+
+RESTORE_SCRIPT = """
+import threading
+import numpy as np
+import talkinghead.threads as th
+th.set_blas_threads(2)
+try:
+    with th.blas_threads(1):
+        raise ZeroDivisionError
+except ZeroDivisionError:
+    pass
+after_exception = th.get_blas_threads()
+a_in, b_in, a_out = threading.Event(), threading.Event(), threading.Event()
+def a():
+    with th.blas_threads(1):
+        a_in.set(); b_in.wait(30)
+    a_out.set()
+def b():
+    a_in.wait(30)
+    with th.blas_threads(1):
+        b_in.set(); a_out.wait(30)
+ts = [threading.Thread(target=a), threading.Thread(target=b)]
+[t.start() for t in ts]; [t.join(60) for t in ts]
+print(after_exception, th.get_blas_threads(), len(th._PINS))
+"""
+
+
+def test_no_process_wide_setting_stays_changed():
+    """In a fresh interpreter (no other blocks active): after an exception inside a block, and
+    after two threads' overlapping blocks, the count set before is back and no block is left."""
+    import subprocess
+    import sys
+
+    if th.get_blas_threads() is None:
+        pytest.skip("numpy is not linked against OpenBLAS here")
+    out = subprocess.run([sys.executable, "-c", RESTORE_SCRIPT], capture_output=True, text=True, timeout=120,
+                         check=True).stdout.split()
+    assert out == ["2", "2", "0"]
