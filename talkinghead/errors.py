@@ -2,7 +2,7 @@
 
 Every error the library raises on purpose derives from :class:`TalkingHeadError`,
 so a caller can catch one type.  Each domain has its own subclass, and errors
-about a file say which file (and line, where there is one).
+about a file say which file (and line, where there is one)::
 
     TalkingHeadError
     ├── MissingDependencyError   an optional extra (torch, mediapipe, matplotlib, festival) is absent

@@ -234,6 +234,8 @@ class PhoneMeanBaseline:
     use_state : bool
         Key on (phone, state) (default) or on the phone alone.
 
+    Notes
+    -----
     Learned attributes: ``n_phones_``, ``global_mean_ (n_a,)``, ``phone_means_ (K, n_a)``,
     ``phone_counts_ (K,)``, ``state_means_ (K, 3, n_a)``, ``state_counts_ (K, 3)``.
     """

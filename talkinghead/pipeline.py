@@ -2,18 +2,18 @@
 
 Each step is one function built on the public APIs of the other areas:
 
-=================  ===========================================================================
-:func:`features`   L ``(T, 3K+3)`` and V ``(T, n_a)`` per utterance of a corpus split (Section 3),
-                   through :class:`talkinghead.corpus.features.FeatureExtractor` and its cache
-:func:`train`      build (or reuse) the lower-face AAM on the training split, extract L/V, train
-                   a network (default FBB-128) with early stopping on the validation split
-                   (Section 4); writes ``aam.npz``, ``model.npz``, ``train/history.json``
-:func:`synthesize` text -> Festival TTS -> alignment -> L -> V̂ -> rendered video with the TTS
-                   audio (Section 2); or an alignment (natural speech) with its own audio
-:func:`evaluate`   the metrics of Table 3 (Eqs. 16–19, :mod:`talkinghead.evaluate`) on a split,
-                   for the network and for frame-wise baselines
-:func:`demo`       all of it on the built-in synthetic speaker (``talkinghead demo``)
-=================  ===========================================================================
+==================  ===========================================================================
+:func:`features`    L ``(T, 3K+3)`` and V ``(T, n_a)`` per utterance of a corpus split (Section 3),
+                    through :class:`talkinghead.corpus.features.FeatureExtractor` and its cache
+:func:`train`       build (or reuse) the lower-face AAM on the training split, extract L/V, train
+                    a network (default FBB-128) with early stopping on the validation split
+                    (Section 4); writes ``aam.npz``, ``model.npz``, ``train/history.json``
+:func:`synthesize`  text -> Festival TTS -> alignment -> L -> V̂ -> rendered video with the TTS
+                    audio (Section 2); or an alignment (natural speech) with its own audio
+:func:`evaluate`    the metrics of Table 3 (Eqs. 16–19, :mod:`talkinghead.evaluate`) on a split,
+                    for the network and for frame-wise baselines
+:func:`demo`        all of it on the built-in synthetic speaker (``talkinghead demo``)
+==================  ===========================================================================
 
 A training run directory (``out_dir`` of :func:`train`) holds::
 

@@ -1,5 +1,7 @@
 """``talkinghead aam``: build, inspect and apply lower-face appearance models.
 
+Commands::
+
     talkinghead aam build --frames VIDEO_OR_DIR --landmarks DIR_OR_NPY [--frames ... --landmarks ...]
                           -o aam.npz [--sample 20000] [--n-shape 66] [--n-texture 100] [--n-appearance 87]
     talkinghead aam show aam.npz -o modes.png [--modes 5] [--sd 2]

@@ -102,6 +102,8 @@ class AAM:
     progress : bool
         Show tqdm bars.
 
+    Notes
+    -----
     Learned attributes: ``scheme_``, ``model_indices_``, ``pose_indices_``,
     ``reference_pose_points_ (n_pose, 2)``, ``mean_shape_ (N, 2)``,
     ``shape_components_ (2N, n_s)``, ``shape_variances_``, ``triangles_ (M, 3)``,

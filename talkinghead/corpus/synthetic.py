@@ -124,6 +124,8 @@ class SpeakerRenderer:
         Size of the ring of fixed mesh anchors relative to the landmark extent;
         must enclose every moving point (the dropped chin) with margin.
 
+    Notes
+    -----
     Learned attributes (set at construction): ``mesh_src_ (N, 2)`` landmarks +
     anchors, ``triangles_ (M, 3)``, ``region_`` ``(x0, y0, w, h)`` box of the mesh,
     ``pose_weight_ (H, W)`` float32 (1 on the head, 0 at the border),

@@ -37,7 +37,7 @@ __all__ = ["relative_error", "TensorCheck", "GradcheckReport", "randomize_parame
 
 
 def relative_error(a, n) -> np.ndarray:
-    """Elementwise |a − n| / max(1e-8, |a| + |n|) between analytic ``a`` and numeric ``n``."""
+    """Elementwise ``|a − n| / max(1e-8, |a| + |n|)`` between analytic ``a`` and numeric ``n``."""
     a, n = np.asarray(a, dtype=np.float64), np.asarray(n, dtype=np.float64)
     return np.abs(a - n) / np.maximum(1e-8, np.abs(a) + np.abs(n))
 

@@ -169,6 +169,8 @@ class Compositor:
     erode, feather : float
         Pixels: see :func:`feather_mask` (for ``poisson`` the mask is only eroded).
 
+    Notes
+    -----
     Use :meth:`alpha` to turn a binary face mask into the blend weights once (the renderer does
     it in the AAM's reference frame and warps the weights with the texture), then call the
     compositor per frame.

@@ -92,6 +92,8 @@ class Renderer:
         little other load 2 threads were ~10 % faster (``talkinghead bench render`` prints
         both).  The frames are the same either way.
 
+    Notes
+    -----
     Attributes after construction: ``alpha_ref_ (H_ref, W_ref)`` float32 blend weights in the
     reference frame, ``poses_`` (one :class:`~talkinghead.aam.procrustes.Similarity` per
     background frame).
