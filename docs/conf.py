@@ -57,13 +57,14 @@ autosummary_generate = True
 autosummary_ignore_module_all = True     # document each object where it is defined, once
 autodoc_default_options = {"members": True, "show-inheritance": True}
 autodoc_member_order = "bysource"
-autodoc_typehints = "description"
+autodoc_typehints = "signature"        # the docstrings describe the parameters
 autodoc_mock_imports = ["torch", "mediapipe"]   # optional extras
 napoleon_google_docstring = False
 napoleon_numpy_docstring = True
 napoleon_use_param = False    # types as text: "path or None" is not a cross-reference
 
 html_theme = "alabaster"
+html_theme_options = {"page_width": "1180px", "sidebar_width": "250px"}   # room for 100-column code
 html_title = f"talkinghead {release}"
 html_static_path = []
 
