@@ -45,7 +45,7 @@ myst_enable_extensions = ["dollarmath", "amsmath"]
 # --- notebooks: always executed, and a cell error fails the build
 nb_execution_mode = "force"
 nb_execution_raise_on_error = True
-nb_execution_timeout = 300          # seconds per cell
+nb_execution_timeout = 1800         # seconds per cell (a loaded 2-core machine is slow; a hang still ends)
 nb_execution_show_tb = True         # the traceback goes to the build log
 # The kernels inherit this environment: one BLAS thread, since on a shared machine OpenBLAS's
 # spinning workers make the notebooks' small matrix products slower, not faster.

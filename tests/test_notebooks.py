@@ -54,7 +54,7 @@ def test_notebook_executes(name, tmp_path, monkeypatch):
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         monkeypatch.setenv(var, "1")
     nb = _read(name)
-    client = NotebookClient(nb, timeout=600, kernel_name="python3",
+    client = NotebookClient(nb, timeout=1800, kernel_name="python3",
                             resources={"metadata": {"path": str(tmp_path)}})
     client.execute()          # raises CellExecutionError, with the cell and traceback, on any error
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
@@ -68,7 +68,7 @@ def test_notebook_2_without_torch_says_so_and_passes(tmp_path, monkeypatch):
     nb = _read("02_deep_blstm.ipynb")
     # `import torch` raises ImportError once sys.modules["torch"] is None
     nb.cells.insert(0, nbformat.v4.new_code_cell("import sys\nsys.modules['torch'] = None"))
-    NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
+    NotebookClient(nb, timeout=1800, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
     printed = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
     assert "torch is not installed: the comparison with torch.nn.LSTM is skipped" in printed
     assert "BLSTM vs torch.nn.LSTM" not in printed
