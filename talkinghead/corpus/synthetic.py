@@ -130,6 +130,8 @@ class SpeakerRenderer:
         Default (None): when ``mouth_interior`` is on — without it the photograph's own
         interior is the only one.
 
+    Notes
+    -----
     Learned attributes (set at construction): ``mesh_src_ (N, 2)`` landmarks +
     anchors, ``triangles_ (M, 3)``, ``region_`` ``(x0, y0, w, h)`` box of the mesh,
     ``pose_weight_ (H, W)`` float32 (1 on the head, 0 at the border), ``warp_source_``
