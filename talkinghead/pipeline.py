@@ -183,9 +183,23 @@ def features(corpus, aam, split: str | None = "train", labels=None, progress: bo
 # ----------------------------------------------------------------------------- AAM
 
 def _aam_spec(corpus, sample, params: Mapping, seed: int) -> dict:
-    return {"corpus": str(Path(corpus.root).resolve()), "corpus_frames": corpus.n_frames,
-            "train_ids": list(corpus.manifest["split"]["train"]), "sample": sample,
+    """The inputs that decide the AAM of :func:`build_or_load_aam`, and nothing else: the corpus,
+    its training utterances with their frame counts, the sample size, the component settings and
+    the seed.  (What a build records beside them — its time, the resulting component counts —
+    is not compared.)"""
+    train = corpus.manifest["split"]["train"]
+    return {"corpus": str(Path(corpus.root).resolve()),
+            "train": {i: int(corpus[i].n_frames) for i in train}, "sample": sample,
             "params": {k: params[k] for k in sorted(params)}, "seed": int(seed)}
+
+
+def _same_aam_spec(spec_path: Path, spec: dict) -> bool:
+    """Whether ``spec_path`` (an ``aam.json``) records the same deciding inputs as ``spec``."""
+    try:
+        old = json.loads(spec_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    return isinstance(old, dict) and {k: old.get(k) for k in spec} == json.loads(json.dumps(spec))
 
 
 def build_or_load_aam(corpus, path, sample: int | None = 20000, params: Mapping | None = None, seed: int = 0,
@@ -202,12 +216,9 @@ def build_or_load_aam(corpus, path, sample: int | None = 20000, params: Mapping 
     spec = _aam_spec(c, sample, params, seed)
     spec_path = path.with_suffix(".json")
     if path.exists() and spec_path.exists():
-        try:
-            if json.loads(spec_path.read_text(encoding="utf-8")) == json.loads(json.dumps(spec)):
-                log.info("reusing the AAM in %s", path)
-                return AAM.load(path)
-        except json.JSONDecodeError:
-            pass
+        if _same_aam_spec(spec_path, spec):
+            log.info("reusing the AAM in %s", path)
+            return AAM.load(path)
         log.info("%s was built with other settings: rebuilding", path)
     t0 = time.perf_counter()
     aam = build_aam(c, "train", sample=sample, seed=seed, progress=progress, **params)

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import json
 import logging
+import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator, Mapping, Sequence
@@ -43,6 +45,11 @@ DEFAULT_FRACTIONS = (0.8, 0.1, 0.1)
 #: (forced aligners and TTS round their end times; the frame count always comes from the video).
 DEFAULT_TOLERANCE_FRAMES = 2
 N_LANDMARKS = 68
+#: An utterance id is one path component: letters, digits, ``_``, ``-`` and ``.``, not starting
+#: with a dot, at most 128 characters (it names files such as ``cache/features/<key>/<id>.npz``).
+UTTERANCE_ID = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,127}")
+#: Manifest entries of an utterance that name a file inside the corpus.
+PATH_KEYS = ("video", "landmarks", "alignment", "audio")
 
 
 # ----------------------------------------------------------------------------- split
@@ -123,6 +130,27 @@ def load_landmarks_file(path, mmap: bool = False) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- manifest
 
+def check_utterance_id(utt_id, path=None) -> str:
+    """``utt_id`` if it is a safe utterance id (:data:`UTTERANCE_ID`), else a :class:`CorpusError`
+    naming it: ids are joined into file names, so ``../x``, ``/abs`` or ``.hidden`` must never pass."""
+    if not isinstance(utt_id, str) or not UTTERANCE_ID.fullmatch(utt_id):
+        raise CorpusError(f"utterance id {utt_id!r} is not allowed: an id is one file-name component of "
+                          "letters, digits, '_', '-' and '.', not starting with a dot (at most 128 characters)",
+                          path)
+    return utt_id
+
+
+def check_inside(rel, what: str, path=None) -> None:
+    """Refuse a manifest path ``rel`` that is absolute or leaves the corpus directory (``..``):
+    a :class:`CorpusError` naming ``what`` (e.g. ``utterance 'a01' video``) and the path."""
+    if not isinstance(rel, str) or not rel:
+        raise CorpusError(f"{what} must be a relative path inside the corpus, found {rel!r}", path)
+    norm = os.path.normpath(rel)
+    if os.path.isabs(rel) or Path(rel).drive or norm == ".." or norm.startswith(".." + os.sep):
+        raise CorpusError(f"{what} {rel!r} is outside the corpus directory (paths in the manifest are "
+                          "relative to it and stay inside it)", path)
+
+
 def _require(manifest: Mapping, key: str, types, path: Path):
     if key not in manifest:
         raise CorpusError(f"manifest has no {key!r} entry", path)
@@ -172,6 +200,10 @@ def read_manifest(root) -> dict:
         for key in ("id", "video", "landmarks", "alignment", "n_frames"):
             if key not in u:
                 raise CorpusError(f"utterance #{i} ({u.get('id', '?')}) has no {key!r}", path)
+        check_utterance_id(u["id"], path)
+        for key in PATH_KEYS:
+            if key in u and not (key == "audio" and u[key] in (None, "")):
+                check_inside(u[key], f"utterance {u['id']!r} {key}", path)
         if u["id"] in seen:
             raise CorpusError(f"utterance id {u['id']!r} appears twice", path)
         seen.add(u["id"])

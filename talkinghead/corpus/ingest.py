@@ -33,7 +33,12 @@ from typing import Sequence
 import numpy as np
 
 from talkinghead.corpus.build import PHONE_SET, prepare_output_dir, write_utterance
-from talkinghead.corpus.format import DEFAULT_TOLERANCE_FRAMES, alignment_end_frames, write_manifest
+from talkinghead.corpus.format import (
+    DEFAULT_TOLERANCE_FRAMES,
+    alignment_end_frames,
+    check_utterance_id,
+    write_manifest,
+)
 from talkinghead.errors import CorpusError, TalkingHeadError, VideoError
 
 log = logging.getLogger(__name__)
@@ -137,7 +142,7 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
     videos = [Path(v) for v in videos]
     if not videos:
         raise CorpusError("no video files given")
-    ids = [v.stem for v in videos]
+    ids = [check_utterance_id(v.stem, v) for v in videos]
     if len(set(ids)) != len(ids):
         raise CorpusError(f"two videos share an utterance id (file stem): {sorted(i for i in ids if ids.count(i) > 1)[:3]}")
     for v in videos:  # before the output directory is made
@@ -257,6 +262,7 @@ def cut_recording(video, sentences: Sequence[tuple[str, object]], out, landmarks
         raise CorpusError(f"the video has {info.n_frames} frames but the landmarks have {len(landmarks)}", video)
     spans = []
     for uid, al in sentences:
+        check_utterance_id(uid, video)
         # the frames whose centres (k + 1/2) / fps fall inside [start, end): adjacent sentences
         # never share a frame
         f0 = int(math.ceil(al.start / UNITS_PER_SECOND * rate - 0.5 - 1e-9))

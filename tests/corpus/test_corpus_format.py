@@ -143,3 +143,58 @@ def test_split_properties_hypothesis():
         assert make_split(list(reversed(ids)), seed) == s
 
     check()
+
+
+# ----------------------------------------------------------------------------- ids and paths (issue 13.4)
+
+@pytest.mark.parametrize("bad", ["../escape", "/tmp/abs", "a/b", ".hidden", "..", "", "a b", "x\\y", "é", "x" * 129])
+def test_unsafe_utterance_ids_are_refused_naming_them(tiny_corpus, tmp_path, bad):
+    root = _copy(tiny_corpus, tmp_path)
+    m = json.loads((root / MANIFEST_NAME).read_text())
+    old = m["utterances"][0]["id"]
+    m["utterances"][0]["id"] = bad
+    for k in ("train", "valid", "test"):
+        m["split"][k] = [bad if i == old else i for i in m["split"][k]]
+    (root / MANIFEST_NAME).write_text(json.dumps(m))
+    with pytest.raises(CorpusError, match="utterance id .* is not allowed") as e:
+        Corpus.open(root, validate="none")
+    assert repr(bad) in str(e.value)
+
+
+@pytest.mark.parametrize("key", ["video", "landmarks", "alignment", "audio"])
+@pytest.mark.parametrize("where", ["../outside.npy", "/etc/hostname", "video/../../outside.npy"])
+def test_manifest_paths_must_stay_inside_the_corpus(tiny_corpus, tmp_path, key, where):
+    root = _copy(tiny_corpus, tmp_path)
+    m = json.loads((root / MANIFEST_NAME).read_text())
+    m["utterances"][1][key] = where
+    (root / MANIFEST_NAME).write_text(json.dumps(m))
+    with pytest.raises(CorpusError, match="outside the corpus directory") as e:
+        Corpus.open(root, validate="none")
+    assert m["utterances"][1]["id"] in str(e.value) and key in str(e.value)
+
+
+def test_safe_ids_and_inner_dotdot_paths_still_open(tiny_corpus, tmp_path):
+    root = _copy(tiny_corpus, tmp_path)
+    m = json.loads((root / MANIFEST_NAME).read_text())
+    u = m["utterances"][0]
+    u["video"] = "landmarks/../" + u["video"]  # stays inside: fine
+    (root / MANIFEST_NAME).write_text(json.dumps(m))
+    assert len(Corpus.open(root)) == 3
+
+
+def test_cli_train_on_a_corpus_with_a_traversing_id_exits_2_and_writes_nothing_outside(tiny_corpus, tmp_path, capsys):
+    from talkinghead.cli import main
+
+    root = _copy(tiny_corpus, tmp_path)
+    m = json.loads((root / MANIFEST_NAME).read_text())
+    old = m["utterances"][0]["id"]
+    bad = "../../../victim"
+    m["utterances"][0]["id"] = bad
+    for k in ("train", "valid", "test"):
+        m["split"][k] = [bad if i == old else i for i in m["split"][k]]
+    (root / MANIFEST_NAME).write_text(json.dumps(m))
+    before = sorted(p.name for p in tmp_path.iterdir())
+    assert main(["train", str(root), "-o", str(tmp_path / "run"), "--epochs", "1", "--hidden", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and repr(bad) in err and "not allowed" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
