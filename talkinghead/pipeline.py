@@ -185,11 +185,18 @@ def features(corpus, aam, split: str | None = "train", labels=None, progress: bo
 def _aam_spec(corpus, sample, params: Mapping, seed: int) -> dict:
     """The inputs that decide the AAM of :func:`build_or_load_aam`, and nothing else: the corpus,
     its training utterances with their frame counts, the sample size, the component settings and
-    the seed.  (What a build records beside them — its time, the resulting component counts —
-    is not compared.)"""
-    train = corpus.manifest["split"]["train"]
+    the seed.  A training utterance counts by its frame count and the size and mtime of its video
+    and landmark files (:func:`talkinghead.corpus.features.utterance_stamp`; its alignment does
+    not shape the AAM).  What a build records beside them — its time, the resulting component
+    counts — is not compared."""
+    from talkinghead.corpus.features import utterance_stamp
+
+    def stamp(u):
+        full = utterance_stamp(u)
+        return {k: full[k] for k in ("video", "landmarks", "n_frames")}
+
     return {"corpus": str(Path(corpus.root).resolve()),
-            "train": {i: int(corpus[i].n_frames) for i in train}, "sample": sample,
+            "train": {u.id: stamp(u) for u in corpus.split("train")}, "sample": sample,
             "params": {k: params[k] for k in sorted(params)}, "seed": int(seed)}
 
 

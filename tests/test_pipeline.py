@@ -77,13 +77,19 @@ def test_demo_writes_corpus_run_metrics_and_videos(demo_dir, capsys):
         assert summary["tts_video"] is None
 
 
-def test_train_resumes_a_finished_run_without_training(demo_dir):
+def test_train_resumes_a_finished_run_without_training(demo_dir, caplog):
+    import logging
+
     s = QUICK
     before = np.load(demo_dir / "run" / "model.npz")
-    res = train(demo_dir / "corpus", demo_dir / "run", topology=s.topology, n_hidden=s.n_hidden, lr=s.lr,
-                batch_size=s.batch_size, epochs=s.epochs, patience=s.patience, seed=s.seed,
-                aam_params=s.aam_params, aam_sample=s.aam_sample, progress=False)
+    aam_stamp = (demo_dir / "run" / "aam.npz").stat().st_mtime_ns
+    with caplog.at_level(logging.INFO, logger="talkinghead.pipeline"):
+        res = train(demo_dir / "corpus", demo_dir / "run", topology=s.topology, n_hidden=s.n_hidden, lr=s.lr,
+                    batch_size=s.batch_size, epochs=s.epochs, patience=s.patience, seed=s.seed,
+                    aam_params=s.aam_params, aam_sample=s.aam_sample, progress=False)
     assert res.n_epochs == 2 and len(res.history) == 2
+    # the AAM of the run is reused, not rebuilt (issue 13.3)
+    assert "reusing the AAM" in caplog.text and (demo_dir / "run" / "aam.npz").stat().st_mtime_ns == aam_stamp
     after = np.load(res.model_path)
     for k in before.files:
         if k.startswith("param/"):
@@ -196,3 +202,29 @@ def test_synthesize_writes_a_gif_by_name(demo_dir, tmp_path):
     from talkinghead.video import read_frames
 
     assert read_frames(r.path).shape[0] == r.n_frames == len(r.V)
+
+
+def test_aam_is_reused_when_the_deciding_inputs_match_and_rebuilt_when_one_changes(demo_dir, tmp_path, caplog):
+    """Issue 13.3: aam.json records timings and component counts beside the inputs; only the
+    inputs (corpus, training frames, sample, parameters, seed) decide whether to rebuild."""
+    import logging
+
+    from talkinghead.corpus.features import aam_fingerprint
+    from talkinghead.pipeline import build_or_load_aam
+
+    shutil.copy(demo_dir / "run" / "aam.npz", tmp_path / "aam.npz")
+    shutil.copy(demo_dir / "run" / "aam.json", tmp_path / "aam.json")
+    recorded = json.loads((tmp_path / "aam.json").read_text())
+    assert "seconds" in recorded and "n_appearance" in recorded  # recorded, but not compared
+    stamp = (tmp_path / "aam.npz").stat().st_mtime_ns
+    s = QUICK
+    with caplog.at_level(logging.INFO, logger="talkinghead.pipeline"):
+        aam = build_or_load_aam(demo_dir / "corpus", tmp_path / "aam.npz", s.aam_sample, s.aam_params, s.seed)
+    assert "reusing the AAM" in caplog.text and (tmp_path / "aam.npz").stat().st_mtime_ns == stamp
+    assert aam_fingerprint(aam) == aam_fingerprint(load_run(demo_dir / "run")[1])
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="talkinghead.pipeline"):
+        build_or_load_aam(demo_dir / "corpus", tmp_path / "aam.npz", s.aam_sample, s.aam_params, s.seed + 1)
+    assert "other settings: rebuilding" in caplog.text
+    assert json.loads((tmp_path / "aam.json").read_text())["seed"] == s.seed + 1
+
