@@ -35,6 +35,7 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import os
 import shutil
 import time
 import warnings
@@ -384,9 +385,11 @@ def text_to_alignment(text: str, tts: str = "auto"):
     ``tts`` is ``"festival"``, or ``"auto"`` and Festival is installed; otherwise mean phone
     durations (:func:`talkinghead.labels.durations.text_alignment`, no audio, ARCTIC words only)."""
     from talkinghead.labels import durations, festival, festival_available
+    from talkinghead.labels.tts import speakable_text
 
     if tts not in ("auto", "festival", "durations"):
         raise ValueError(f"tts must be 'auto', 'festival' or 'durations', got {tts!r}")
+    text = speakable_text(text)  # typographic punctuation -> ASCII; other letters transliterated, with a warning
     if tts == "festival" or (tts == "auto" and festival_available()):
         wave, sr, alignment = festival(text)
         return alignment, (wave, sr)
@@ -432,9 +435,10 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
                crf: int = 18, progress: bool = False) -> SynthesisResult:
     """Photo-real synthesis (Section 2): ``source`` -> alignment -> L -> V̂ -> frames -> ``out``.
 
-    ``source`` is text (spoken by Festival, whose audio is muxed in; see :func:`text_to_alignment`),
-    an :class:`~talkinghead.labels.Alignment`, or a path to an alignment file (natural speech:
-    give its recording as ``audio``).  ``background`` is a :class:`~talkinghead.render.Background`,
+    ``source`` is text (a ``str``, always spoken, never taken for a file name: Festival, whose
+    audio is muxed in; see :func:`text_to_alignment`), an :class:`~talkinghead.labels.Alignment`,
+    or a :class:`~pathlib.Path` of an alignment file (natural speech: give its recording as
+    ``audio``).  ``background`` is a :class:`~talkinghead.render.Background`,
     a corpus :class:`~talkinghead.corpus.format.Utterance`, or a video/image path with landmarks
     beside it.  ``truth`` (frames or a video path) adds a left panel for side-by-side viewing.
     ``model`` / ``aam``: objects or files; the AAM must be the model's own.  ``out`` is a
@@ -456,7 +460,7 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
         raise TypeError("labels must be a talkinghead.corpus.features.LabelSettings")
     if isinstance(source, Alignment):
         alignment = source
-    elif isinstance(source, Path) or (isinstance(source, str) and Path(source).is_file()):
+    elif isinstance(source, os.PathLike):
         alignment = read_alignment(source)
     else:
         alignment, tts_audio = text_to_alignment(str(source), tts)
@@ -588,6 +592,11 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
     out = _output_dir(out_dir)
     timings: dict[str, float] = {}
     use_festival = festival_available() if s.festival == "auto" else bool(s.festival)
+    spoken = None
+    if s.text and use_festival:  # the text of tts.mp4 fails now, not after all the training
+        spoken = text_to_alignment(s.text, "festival")
+    elif s.text and settings is not None and s.text != DEMO_TEXT:
+        log.warning("no tts.mp4 without Festival: the text is not used")
 
     t = time.perf_counter()
     corpus_dir = out / "corpus"
@@ -623,10 +632,10 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
     timings["render_demo"] = time.perf_counter() - t
 
     tts_info = None
-    if s.text and use_festival:
+    if spoken is not None:
         t = time.perf_counter()
         bg_utt = max(c.split("train"), key=lambda x: x.n_frames)
-        r = synthesize(model, aam, s.text, bg_utt, out / "tts.mp4", tts="festival", progress=progress)
+        r = synthesize(model, aam, spoken[0], bg_utt, out / "tts.mp4", audio=spoken[1], progress=progress)
         tts_info = {"path": "tts.mp4", "text": s.text, "n_frames": r.n_frames, "background": bg_utt.id}
         timings["render_tts"] = time.perf_counter() - t
     timings["total"] = sum(timings.values())

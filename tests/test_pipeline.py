@@ -228,3 +228,43 @@ def test_aam_is_reused_when_the_deciding_inputs_match_and_rebuilt_when_one_chang
     assert "other settings: rebuilding" in caplog.text
     assert json.loads((tmp_path / "aam.json").read_text())["seed"] == s.seed + 1
 
+
+
+def test_text_is_never_taken_for_a_file_name(demo_dir, tmp_path, monkeypatch, capsys):
+    """Issue 13.6: --text over 255 bytes, and --text that names an existing file, are spoken."""
+    run = demo_dir / "run"
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / TEXT).write_text("this is not an alignment\n")
+    out = tmp_path / "named.mp4"
+    assert main(["synthesize", str(run), "--text", TEXT, "--tts", "durations", "-o", str(out)]) == 0
+    long_text = " ".join([TEXT] * 12)
+    assert len(long_text.encode()) > 255
+    assert main(["synthesize", str(run), "--text", long_text, "--tts", "durations", "-o", str(tmp_path / "long.mp4")]) == 0
+    n_named, n_long = _frames(out)[0], _frames(tmp_path / "long.mp4")[0]
+    assert n_long > 10 * n_named > 0
+    # the library: a str is text, a Path is an alignment file
+    model, aam = load_run(run)
+    bg = open_corpus(demo_dir / "corpus").split("train")[0]
+    r = synthesize(model, aam, TEXT, bg, tmp_path / "lib.gif", tts="durations")
+    assert r.n_frames == n_named
+
+
+def test_typographic_text_is_spoken_with_and_without_festival(demo_dir, tmp_path):
+    """Issue 13.7: curly quotes, dashes and ellipses become ASCII before timing (either TTS)."""
+    model, aam = load_run(demo_dir / "run")
+    bg = open_corpus(demo_dir / "corpus").split("train")[0]
+    fancy = "\u201cAuthor\u201d of the danger trail\u2026"
+    r = synthesize(model, aam, fancy, bg, tmp_path / "d.gif", tts="durations")
+    assert r.n_frames > 10 and [w.phone for w in r.alignment.words] == ["Author", "of", "the", "danger", "trail"]
+    if festival_available():
+        r = synthesize(model, aam, "Caf\u00e9 na\u00efve \u2014 \u201cyes\u201d.", bg, tmp_path / "f.gif", tts="festival")
+        assert r.n_frames > 10 and r.audio
+
+
+@pytest.mark.skipif(not festival_available(), reason="festival is not installed")
+def test_demo_refuses_unspeakable_text_before_any_work(tmp_path, capsys, caplog):
+    out = tmp_path / "d"
+    assert main(["demo", "-o", str(out), "--quick", "--no-progress", "--text", "\u6f22\u5b57 \U0001F642"]) == 2
+    err = capsys.readouterr().err
+    assert "nothing to speak" in err and "left out '\u6f22' '\u5b57'" in caplog.text
+    assert not (out / "corpus").exists() and not (out / "run").exists()

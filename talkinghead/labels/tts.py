@@ -19,6 +19,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import unicodedata
 import wave
 from pathlib import Path
 
@@ -47,22 +48,80 @@ def festival_available() -> bool:
     return festival_executable() is not None
 
 
+#: Typographic punctuation and spaces -> the ASCII Festival reads (quotes, dashes, ellipsis, spaces).
+TYPOGRAPHIC = {
+    "\u2018": "'", "\u2019": "'", "\u201a": "'", "\u201b": "'", "\u2032": "'", "\u00b4": "'",
+    "\u201c": '"', "\u201d": '"', "\u201e": '"', "\u201f": '"', "\u2033": '"', "\u00ab": '"', "\u00bb": '"',
+    "\u2039": "'", "\u203a": "'",
+    "\u2010": "-", "\u2011": "-", "\u2012": "-", "\u2013": "-", "\u2014": " - ", "\u2015": " - ", "\u2212": "-",
+    "\u2026": "...", "\u00a0": " ", "\u2007": " ", "\u2009": " ", "\u200a": " ", "\u202f": " ",
+    "\u200b": "", "\ufeff": "", "\u00ad": "",
+}
+#: Letters that Unicode decomposition does not reduce to ASCII, spelt as English readers would.
+TRANSLITERATION = {"ß": "ss", "æ": "ae", "Æ": "AE", "œ": "oe", "Œ": "OE", "ø": "o", "Ø": "O", "ł": "l",
+                   "Ł": "L", "đ": "d", "Đ": "D", "ð": "dh", "Ð": "Dh", "þ": "th", "Þ": "Th", "ı": "i"}
+
+
+def speakable_text(text: str) -> str:
+    """``text`` in the ASCII that Festival (an 8-bit program) and the fallback lexicon read.
+
+    Typographic punctuation (:data:`TYPOGRAPHIC`: curly quotes, dashes, ellipsis, special spaces)
+    becomes its ASCII form silently; other characters are transliterated — Unicode NFKD
+    decomposition without the combining marks (``é`` -> ``e``), then :data:`TRANSLITERATION`
+    (``ß`` -> ``ss``) — and what has no ASCII form (``漢``, emoji) becomes a space.  Both of the
+    last two are logged as one warning naming the characters."""
+    out, changed, dropped = [], [], []
+    for ch in text:
+        if ch.isascii():
+            out.append(ch)
+        elif ch in TYPOGRAPHIC:
+            out.append(TYPOGRAPHIC[ch])
+        else:
+            base = "".join(c for c in unicodedata.normalize("NFKD", ch) if not unicodedata.combining(c))
+            base = TRANSLITERATION.get(ch, base)
+            if base.isascii() and base:
+                out.append(base)
+                changed.append(f"{ch}->{base}")
+            else:
+                out.append(" ")
+                dropped.append(ch)
+    if changed or dropped:
+        parts = []
+        if changed:
+            parts.append("transliterated " + " ".join(dict.fromkeys(changed)))
+        if dropped:
+            parts.append("left out " + " ".join(repr(c) for c in dict.fromkeys(dropped)))
+        log.warning("text to speak: %s (Festival reads ASCII only)", "; ".join(parts))
+    return "".join(out)
+
+
+def scheme_literal(value: str) -> str:
+    """Quote ``value`` as a Scheme string literal, exactly (escape ``\\`` and ``"``): every path
+    and every text that goes into a Festival script goes through here, never by interpolation."""
+    return '"' + str(value).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
 def scheme_string(text: str) -> str:
-    """Quote ``text`` as a Scheme string literal (escape ``\\`` and ``"``; newlines become spaces)."""
-    text = " ".join(text.split())
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    """Quote ``text`` as a Scheme string literal (:func:`scheme_literal`; runs of whitespace and
+    newlines become one space)."""
+    return scheme_literal(" ".join(text.split()))
 
 
 def festival_script(text: str, outdir: Path, voice: str = DEFAULT_VOICE) -> str:
     """The Scheme program that synthesises ``text`` and writes ``out.wav``,
-    ``out.segs`` and ``out.words`` (``start end word`` lines) into ``outdir``."""
-    d = str(outdir).replace("\\", "/")
+    ``out.segs`` and ``out.words`` (``start end word`` lines) into ``outdir``.
+    ``outdir`` (e.g. under a user's ``$TMPDIR``) is quoted like the text (:func:`scheme_literal`);
+    ``voice`` must be a Festival voice name (letters, digits, ``_``)."""
+    if not voice or not all(c.isascii() and (c.isalnum() or c == "_") for c in voice):
+        raise TTSError(f"not a Festival voice name: {voice!r}")
+    d = Path(outdir).as_posix()  # '/' separators on Windows; a POSIX name keeps its backslashes
+    wav, segs, words = (scheme_literal(f"{d}/{name}") for name in ("out.wav", "out.segs", "out.words"))
     return f"""(voice_{voice})
 (set! u (Utterance Text {scheme_string(text)}))
 (utt.synth u)
-(utt.save.wave u "{d}/out.wav" 'riff)
-(utt.save.segs u "{d}/out.segs")
-(set! fd (fopen "{d}/out.words" "w"))
+(utt.save.wave u {wav} 'riff)
+(utt.save.segs u {segs})
+(set! fd (fopen {words} "w"))
 (mapcar (lambda (w) (format fd "%.4f %.4f %s\\n"
    (item.feat w "R:SylStructure.daughter1.daughter1.segment_start")
    (item.feat w "R:SylStructure.daughtern.daughtern.segment_end")
@@ -89,9 +148,14 @@ def read_wav(path) -> tuple[np.ndarray, int]:
     return x, sr
 
 
+#: Festival is an 8-bit program: the files it writes hold the bytes of its input, one byte a
+#: character, so they are read as Latin-1 (which decodes any byte; our input is ASCII anyway).
+FESTIVAL_ENCODING = "latin-1"
+
+
 def _read_words(path) -> tuple:
     words = []
-    for no, ln in enumerate(decode_text(Path(path).read_bytes(), path).splitlines(), 1):
+    for no, ln in enumerate(decode_text(Path(path).read_bytes(), path, FESTIVAL_ENCODING).splitlines(), 1):
         toks = ln.split(None, 2)
         if len(toks) < 3:
             continue
@@ -117,16 +181,17 @@ def festival(text: str, voice: str = DEFAULT_VOICE, timeout: float = 300.0):
     exe = festival_executable()
     if exe is None:
         raise MissingDependencyError("festival", "text-to-speech (talkinghead.labels.tts.festival)", INSTALL_HINT)
-    if not text or not text.strip():
-        raise TTSError("festival: the text is empty")
+    text = speakable_text(text or "")
+    if not text.strip() or not any(c.isalnum() for c in text):
+        raise TTSError("festival: the text is empty (nothing to speak)")
     with tempfile.TemporaryDirectory(prefix="talkinghead-festival-") as tmp:
         tmp = Path(tmp)
         script = tmp / "synth.scm"
-        script.write_text(festival_script(text, tmp, voice), encoding="utf-8")
+        script.write_text(festival_script(text, tmp, voice), encoding="utf-8")  # paths may be non-ASCII
         log.debug("running %s -b %s", exe, script)
         try:
-            proc = subprocess.run([exe, "-b", str(script)], capture_output=True, text=True, timeout=timeout,
-                                  cwd=tmp)
+            proc = subprocess.run([exe, "-b", str(script)], capture_output=True, timeout=timeout, cwd=tmp,
+                                  encoding="utf-8", errors="replace")
         except subprocess.TimeoutExpired:
             raise TTSError(f"festival did not finish within {timeout} s") from None
         except OSError as exc:
@@ -138,7 +203,7 @@ def festival(text: str, voice: str = DEFAULT_VOICE, timeout: float = 300.0):
                 hint = f" (voice {voice!r} not installed? for the default voice: {INSTALL_HINT})"
             raise TTSError(f"festival failed (exit {proc.returncode}){hint}: {err[-500:]}")
         waveform, sr = read_wav(tmp / "out.wav")
-        segs = parse_xlabel(decode_text((tmp / "out.segs").read_bytes(), tmp / "out.segs"), None)
+        segs = parse_xlabel(decode_text((tmp / "out.segs").read_bytes(), tmp / "out.segs", FESTIVAL_ENCODING), None)
         words = _read_words(tmp / "out.words")
     alignment = Alignment(segs.segments, words=words or None, path=None)
     log.info("festival: %d phones, %.3f s of audio at %d Hz", len(alignment), len(waveform) / sr, sr)
