@@ -42,6 +42,9 @@ def register(subparsers) -> None:
     src.add_argument("--tracker", choices=["mediapipe"], help="compute landmarks (optional extra)")
     i.add_argument("--time-scale", type=positive_float, default=1.0,
                    help="multiply alignment times by this to get 100 ns units (GRID .align: 400)")
+    i.add_argument("--word-alignments", action="store_true",
+                   help="the alignments time words, not phones (GRID .align): spread each word's phones over "
+                   "its interval by the phone duration model (lexicon, Festival when installed)")
     i.add_argument("--cut", action="store_true",
                    help="one long video: cut it into one utterance per alignment file (absolute times)")
     i.add_argument("--fps", type=positive_float, default=None, help="override the video frame rate")
@@ -85,7 +88,7 @@ def _ingest(args) -> int:
 
         video = args.videos[0]
         files = sorted(p for p in args.alignments.iterdir() if p.suffix in ALIGNMENT_SUFFIXES)
-        sentences = [(p.stem, read_alignment_file(p, args.time_scale)) for p in files]
+        sentences = [(p.stem, read_alignment_file(p, args.time_scale, args.word_alignments)) for p in files]
         if args.landmarks is None:
             from talkinghead.corpus.trackers import get_tracker
             from talkinghead.video import iter_frames
@@ -99,7 +102,7 @@ def _ingest(args) -> int:
         return 0
     rep = ingest(args.videos, args.output, args.alignments, landmarks_dir=args.landmarks, tracker=args.tracker,
                  time_scale=args.time_scale, fps=args.fps, name=args.name, seed=args.seed,
-                 overwrite=args.overwrite, progress=True)
+                 overwrite=args.overwrite, progress=True, word_alignments=args.word_alignments)
     for line in rep.notes:
         print(line)
     print(f"wrote {len(rep.manifest['utterances'])} utterances to {args.output}")

@@ -424,6 +424,20 @@ class Corpus:
                     f"(tolerance {self.tolerance_frames} frames)",
                     u.alignment,
                 )
+            self._check_phones(u, al)
+
+    def _check_phones(self, u: Utterance, alignment) -> None:
+        """Refuse an alignment whose symbols are not phones of the corpus phone set (a word-level
+        alignment ingested as is would fail only at training)."""
+        from talkinghead.labels.words import unknown_symbols
+
+        try:
+            unknown = unknown_symbols(alignment, self.phone_set)
+        except TalkingHeadError:  # a custom phone-set file that cannot be read: the encoder will say so
+            return
+        if unknown:
+            raise CorpusError(f"utterance {u.id}: alignment symbols that are not {self.phone_set} phones: "
+                              f"{unknown[:6]} (word-level? ingest with --word-alignments)", u.alignment)
 
     def describe(self) -> dict:
         """A summary for ``talkinghead corpus info``: counts, durations, split sizes."""

@@ -40,6 +40,7 @@ from talkinghead.corpus.format import (
     write_manifest,
 )
 from talkinghead.errors import CorpusError, TalkingHeadError, VideoError
+from talkinghead.labels.alignment import scale_alignment
 
 log = logging.getLogger(__name__)
 
@@ -66,28 +67,28 @@ def find_landmarks(directory, utt_id: str) -> Path:
     raise CorpusError(f"no landmarks for utterance {utt_id!r} (looked for {utt_id}.npy and {utt_id}/)", d)
 
 
-def scale_alignment(alignment, factor: float, offset_units: int = 0, clip: bool = False):
-    """A copy of ``alignment`` with every time ``t`` replaced by ``round(t · factor) - offset_units``
-    (``clip``: negative times become 0)."""
-    from talkinghead.labels import Alignment, Segment
+def read_alignment_file(path, time_scale: float = 1.0, word_alignments: bool = False):
+    """Read an alignment (any format the labels reader knows), times scaled by ``time_scale``.
 
-    lo = 0 if clip else -(1 << 62)
-
-    def seg(s):
-        return Segment(max(int(round(s.start * factor)) - offset_units, lo),
-                       max(int(round(s.end * factor)) - offset_units, lo), s.phone, s.state, s.line)
-
-    words = None if alignment.words is None else tuple(seg(w) for w in alignment.words)
-    return Alignment(tuple(seg(s) for s in alignment.segments), words=words, path=alignment.path,
-                     alphabet=alignment.alphabet)
-
-
-def read_alignment_file(path, time_scale: float = 1.0):
-    """Read an alignment (any format the labels reader knows), times scaled by ``time_scale``."""
+    A word-level alignment (GRID ``.align``: symbols that are not phones of the corpus phone set)
+    is refused with a :class:`CorpusError` naming the file and the symbols, unless
+    ``word_alignments``: then each word's phones are spread over its interval by the phone
+    duration model (:func:`talkinghead.labels.words.spread_words`)."""
     from talkinghead.labels import read_alignment
+    from talkinghead.labels.words import spread_words, unknown_symbols
 
     al = read_alignment(path)
-    return al if time_scale == 1 else scale_alignment(al, time_scale)
+    al = al if time_scale == 1 else scale_alignment(al, time_scale)
+    if word_alignments:
+        return spread_words(al, PHONE_SET)
+    unknown = unknown_symbols(al, PHONE_SET)
+    if unknown:
+        grid = f"; GRID .align also needs --time-scale {GRID_TIME_SCALE}" if time_scale == 1 and \
+            str(path).endswith(".align") else ""
+        raise CorpusError(f"symbols that are not {PHONE_SET} phones: {unknown[:6]}; for a word-level alignment "
+                          f"(GRID .align) pass --word-alignments to spread each word's phones over its interval{grid}",
+                          path)
+    return al
 
 
 def _extract_audio(video: Path):
@@ -128,8 +129,11 @@ class IngestReport:
 def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=None, time_scale: float = 1.0,
            fps: float | None = None, name: str = "recording", seed: int = 0,
            tolerance_frames: int = DEFAULT_TOLERANCE_FRAMES, overwrite: bool = False,
-           progress: bool = False) -> IngestReport:
+           progress: bool = False, word_alignments: bool = False) -> IngestReport:
     """Build a corpus at ``out`` from ``videos`` (one utterance each) with their alignments and landmarks.
+
+    Alignments must be phone-level, unless ``word_alignments`` (GRID ``.align``): see
+    :func:`read_alignment_file`.
 
     Returns an :class:`IngestReport`.  Raises :class:`CorpusError` (naming the
     files) when counts disagree or pieces are missing; nothing is left under
@@ -167,7 +171,7 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
         elif (info.width, info.height) != size:
             raise CorpusError(f"frame size {info.width}x{info.height} differs from the corpus size {size}", video)
         al_path = find_alignment(alignments_dir, uid)
-        alignment = read_alignment_file(al_path, time_scale)
+        alignment = read_alignment_file(al_path, time_scale, word_alignments)
         lm = _landmarks_for(video, uid, landmarks_dir, tracker)
         if lm.shape[0] != info.n_frames:
             raise CorpusError(f"utterance {uid}: the video has {info.n_frames} frames but the landmarks have "

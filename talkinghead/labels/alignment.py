@@ -217,3 +217,18 @@ class Alignment:
         head = " ".join(ph[:12]) + (" ..." if len(ph) > 12 else "")
         kind = "state-level" if self.is_state_level else "phone-level"
         return f"{len(ph)} phones ({kind}), {self.duration_seconds:.3f} s: {head}"
+
+
+def scale_alignment(alignment: Alignment, factor: float, offset_units: int = 0, clip: bool = False) -> Alignment:
+    """A copy of ``alignment`` with every time ``t`` replaced by ``round(t · factor) - offset_units``
+    (``clip``: negative times become 0).  ``factor`` converts a file's time unit to 100 ns
+    (GRID ``.align``: 400; the CLI's ``--time-scale``)."""
+    lo = 0 if clip else -(1 << 62)
+
+    def seg(s):
+        return Segment(max(int(round(s.start * factor)) - offset_units, lo),
+                       max(int(round(s.end * factor)) - offset_units, lo), s.phone, s.state, s.line)
+
+    words = None if alignment.words is None else tuple(seg(w) for w in alignment.words)
+    return Alignment(tuple(seg(s) for s in alignment.segments), words=words, path=alignment.path,
+                     alphabet=alignment.alphabet)

@@ -131,6 +131,39 @@ def festival_script(text: str, outdir: Path, voice: str = DEFAULT_VOICE) -> str:
 """
 
 
+def festival_lexicon(words, voice: str = DEFAULT_VOICE, timeout: float = 120.0) -> dict[str, tuple[str, ...]]:
+    """``{word: phones}`` from Festival's lexicon of ``voice`` (``lex.lookup``: the CMU lexicon,
+    letter-to-sound rules for other words), radio phones as in :func:`festival`; one run for all."""
+    import re
+
+    exe = festival_executable()
+    if exe is None:
+        raise MissingDependencyError("festival", "word pronunciations (talkinghead.labels.tts.festival_lexicon)",
+                                     INSTALL_HINT)
+    words = [speakable_text(w).strip() for w in words]
+    if not voice or not all(c.isascii() and (c.isalnum() or c == "_") for c in voice):
+        raise TTSError(f"not a Festival voice name: {voice!r}")
+    items = " ".join(scheme_literal(w) for w in words)
+    script = f'(voice_{voice})\n(mapcar (lambda (w) (format t "%l\\n" (lex.lookup w nil))) (list {items}))\n'
+    with tempfile.TemporaryDirectory(prefix="talkinghead-festival-") as tmp:
+        path = Path(tmp) / "lex.scm"
+        path.write_text(script, encoding="utf-8")
+        try:
+            proc = subprocess.run([exe, "-b", str(path)], capture_output=True, timeout=timeout, cwd=tmp,
+                                  encoding=FESTIVAL_ENCODING)
+        except subprocess.TimeoutExpired:
+            raise TTSError(f"festival did not finish within {timeout} s") from None
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("(")]
+    if proc.returncode != 0 or len(lines) != len(words):
+        raise TTSError(f"festival lexicon lookup failed (exit {proc.returncode}): {(proc.stderr or '')[-300:]}")
+    out = {}
+    for w, ln in zip(words, lines):
+        phones = tuple(p for syl in re.findall(r"\(\(([^()]*)\) \d+\)", ln) for p in syl.split())
+        if phones:
+            out[w.lower()] = phones
+    return out
+
+
 def read_wav(path) -> tuple[np.ndarray, int]:
     """Read a 16-bit PCM RIFF file: ``(waveform float32 (N,) in [-1, 1), sample_rate)``;
     multi-channel files are averaged to mono."""

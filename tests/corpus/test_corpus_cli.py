@@ -24,11 +24,17 @@ def test_ingest_cli(grid_dir, tmp_path, capsys):
     al.mkdir()
     shutil.copy(grid_dir / "id2_vcd_swwp2s.align", al)
     out = tmp_path / "g"
-    rc = main(["corpus", "ingest", str(grid_dir / "id2_vcd_swwp2s.mpg"), "-o", str(out), "--alignments", str(al),
-               "--landmarks", str(grid_dir), "--time-scale", "400"])
-    assert rc == 0
+    args = ["corpus", "ingest", str(grid_dir / "id2_vcd_swwp2s.mpg"), "-o", str(out), "--alignments", str(al),
+            "--landmarks", str(grid_dir), "--time-scale", "400"]
+    assert main(args) == 2  # words, not phones: refused with the option that helps
+    assert "--word-alignments" in capsys.readouterr().err and not (out / "corpus.json").exists()
+    assert main(args + ["--word-alignments"]) == 0
     assert main(["corpus", "info", str(out), "--check", "full"]) == 0
     assert "1 utterances, 75 frames" in capsys.readouterr().out
+    # the GRID path no longer dead-ends: the corpus trains
+    assert main(["train", str(out), "-o", str(tmp_path / "run"), "--epochs", "1", "--hidden", "2",
+                 "--aam-sample", "30", "--n-shape", "3", "--n-texture", "3", "--n-appearance", "3"]) == 0
+    assert (tmp_path / "run" / "model.npz").exists()
 
 
 def test_info_on_a_non_corpus(tmp_path, capsys):
@@ -46,7 +52,7 @@ def test_ingest_cut_cli(grid_dir, tmp_path):
     (al / "second.align").write_text("\n".join(words[3:]) + "\n")
     out = tmp_path / "cut"
     rc = main(["corpus", "ingest", str(grid_dir / "id2_vcd_swwp2s.mpg"), "-o", str(out), "--alignments", str(al),
-               "--landmarks", str(grid_dir), "--time-scale", "400", "--cut"])
+               "--landmarks", str(grid_dir), "--time-scale", "400", "--cut", "--word-alignments"])
     assert rc == 0
     from talkinghead.corpus import Corpus
 

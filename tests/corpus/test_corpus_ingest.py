@@ -24,7 +24,7 @@ def align_dir(grid_dir, tmp_path):
 
 def test_ingest_grid_clip(grid_dir, align_dir, tmp_path):
     rep = ingest([grid_dir / f"{CLIP}.mpg"], tmp_path / "c", align_dir, landmarks_dir=grid_dir,
-                 time_scale=GRID_TIME_SCALE, name="grid")
+                 time_scale=GRID_TIME_SCALE, name="grid", word_alignments=True)
     assert len(rep.notes) == 1
     c = Corpus.open(tmp_path / "c", validate="full")
     u = c[CLIP]
@@ -35,7 +35,7 @@ def test_ingest_grid_clip(grid_dir, align_dir, tmp_path):
     # the video is copied bit for bit, so frames still match the landmarks' source
     assert (tmp_path / "c" / "video" / f"{CLIP}.mpg").read_bytes() == (grid_dir / f"{CLIP}.mpg").read_bytes()
     al = u.load_alignment()
-    assert al.segments[1].phone == "set" and al.end == 74500 * GRID_TIME_SCALE
+    assert al.phones[1:4] == ["s", "eh", "t"] and al.end == 74500 * GRID_TIME_SCALE  # "set", spread
     assert "set white with p" in u.transcript or u.transcript == ""
 
 
@@ -51,7 +51,8 @@ def test_landmark_count_mismatch(grid_dir, align_dir, tmp_path):
     d.mkdir()
     np.save(d / f"{CLIP}.npy", lm[:70])
     with pytest.raises(CorpusError, match="75 frames but the landmarks have 70"):
-        ingest([grid_dir / f"{CLIP}.mpg"], tmp_path / "c", align_dir, landmarks_dir=d, time_scale=GRID_TIME_SCALE)
+        ingest([grid_dir / f"{CLIP}.mpg"], tmp_path / "c", align_dir, landmarks_dir=d, time_scale=GRID_TIME_SCALE,
+               word_alignments=True)
 
 
 def test_missing_alignment_names_the_id(grid_dir, tmp_path):
@@ -64,10 +65,13 @@ def test_cut_recording_into_sentences(grid_dir, tmp_path):
     """Treat the clip as a long recording of two 'sentences' (its first and second half of words)."""
     from talkinghead.labels import Alignment
 
-    al = read_alignment_file(grid_dir / f"{CLIP}.align", GRID_TIME_SCALE)
-    words = [s for s in al.segments if s.phone != "sil"]
-    first = Alignment(tuple(words[:3]))
-    second = Alignment(tuple(words[3:]))
+    al = read_alignment_file(grid_dir / f"{CLIP}.align", GRID_TIME_SCALE, word_alignments=True)
+    w = al.words
+
+    def phones(a, b):
+        return Alignment(tuple(s for s in al.segments if a.start <= s.start and s.end <= b.end))
+
+    first, second = phones(w[0], w[2]), phones(w[3], w[-1])
     lm = read_landmark_sequence(grid_dir / CLIP)
     m = cut_recording(grid_dir / f"{CLIP}.mpg", [("s1", first), ("s2", second)], tmp_path / "cut", lm)
     c = Corpus.open(tmp_path / "cut", validate="full")
@@ -92,5 +96,69 @@ def test_missing_or_unreadable_video_is_named_once_and_makes_no_corpus(grid_dir,
     bad = tmp_path / f"{CLIP}.mp4"
     bad.write_text("not a video")
     with pytest.raises(CorpusError, match="cannot open video") as exc:
-        ingest([bad], tmp_path / "d", align_dir, landmarks_dir=grid_dir, time_scale=GRID_TIME_SCALE)
+        ingest([bad], tmp_path / "d", align_dir, landmarks_dir=grid_dir, time_scale=GRID_TIME_SCALE,
+               word_alignments=True)
     assert str(exc.value).count(str(bad)) == 1
+
+
+# ----------------------------------------------------------------------------- word-level alignments (issue 13.8)
+
+def test_word_level_alignment_is_refused_at_ingest_naming_the_words_and_the_option(grid_dir, align_dir, tmp_path):
+    with pytest.raises(CorpusError, match=r"not arpabet phones: \['set', 'soon', 'two', 'white', 'with'\].*"
+                       "--word-alignments") as e:
+        ingest([grid_dir / f"{CLIP}.mpg"], tmp_path / "c", align_dir, landmarks_dir=grid_dir,
+               time_scale=GRID_TIME_SCALE)
+    assert f"{CLIP}.align" in str(e.value) and "mapping=" not in str(e.value)
+    assert not (tmp_path / "c" / "corpus.json").exists()
+
+
+@pytest.mark.parametrize("festival", [False, "auto"])
+def test_word_alignments_spread_phones_over_each_word_by_the_duration_model(grid_dir, festival):
+    from talkinghead.labels import ARPABET, read_alignment
+    from talkinghead.labels.durations import mean_durations
+    from talkinghead.labels.words import spread_words, unknown_symbols
+
+    raw = read_alignment(grid_dir / f"{CLIP}.align")
+    al = spread_words(raw, festival=festival)
+    assert unknown_symbols(al) == [] and unknown_symbols(raw) != []
+    # every word keeps its interval exactly and is tiled by its phones, in order, without gaps
+    assert [w.phone for w in al.words] == ["set", "white", "with", "p", "two", "soon"]
+    assert al.start == raw.start and al.end == raw.end
+    for w in al.words:
+        inside = [s for s in al.segments if w.start <= s.start < w.end]
+        assert inside[0].start == w.start and inside[-1].end == w.end
+        assert all(a.end == b.start for a, b in zip(inside, inside[1:]))
+    assert [s.phone for s in al.segments if al.words[3].start <= s.start < al.words[3].end] == ["p", "iy"]
+    # lengths in proportion to the mean phone durations (to rounding)
+    means = mean_durations(ARPABET)
+    soon = [s for s in al.segments if al.words[5].start <= s.start < al.words[5].end]
+    total = sum(means[ARPABET.normalise(s.phone)] for s in soon)
+    for s in soon:
+        want = al.words[5].duration * means[ARPABET.normalise(s.phone)] / total
+        assert abs(s.duration - want) <= 1.0
+
+
+def test_unknown_words_without_festival_are_named():
+    from talkinghead.errors import TTSError
+    from talkinghead.labels import Alignment, Segment
+    from talkinghead.labels.words import spread_words
+
+    al = Alignment((Segment(0, 1000, "sil"), Segment(1000, 5000, "zorkmid"), Segment(5000, 9000, "blorb")))
+    with pytest.raises(TTSError, match=r"\['blorb', 'zorkmid'\].*install Festival"):
+        spread_words(al, festival=False)
+
+
+def test_a_corpus_with_word_alignments_fails_to_open_not_at_training(grid_dir, align_dir, tmp_path):
+    """A corpus ingested before the check (words in its .lab files) is refused when opened."""
+    import json
+
+    from talkinghead.labels import read_alignment, write_lab
+    from talkinghead.labels.alignment import scale_alignment
+
+    ingest([grid_dir / f"{CLIP}.mpg"], tmp_path / "c", align_dir, landmarks_dir=grid_dir,
+           time_scale=GRID_TIME_SCALE, word_alignments=True)
+    m = json.loads((tmp_path / "c" / "corpus.json").read_text())
+    write_lab(scale_alignment(read_alignment(grid_dir / f"{CLIP}.align"), GRID_TIME_SCALE),
+              tmp_path / "c" / m["utterances"][0]["alignment"])
+    with pytest.raises(CorpusError, match="not arpabet phones.*--word-alignments"):
+        Corpus.open(tmp_path / "c")
