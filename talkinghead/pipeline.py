@@ -432,13 +432,17 @@ class SynthesisResult:
 
 def synthesize(model, aam, source, background, out, audio=None, fps: float | None = None, labels=None,
                tts: str = "auto", truth=None, captions: Sequence[str] | None = None, blend: str = "feather",
-               crf: int = 18, progress: bool = False) -> SynthesisResult:
+               crf: int = 18, progress: bool = False, time_scale: float = 1.0,
+               word_alignments: bool = False) -> SynthesisResult:
     """Photo-real synthesis (Section 2): ``source`` -> alignment -> L -> V̂ -> frames -> ``out``.
 
     ``source`` is text (a ``str``, always spoken, never taken for a file name: Festival, whose
     audio is muxed in; see :func:`text_to_alignment`), an :class:`~talkinghead.labels.Alignment`,
     or a :class:`~pathlib.Path` of an alignment file (natural speech: give its recording as
-    ``audio``).  ``background`` is a :class:`~talkinghead.render.Background`,
+    ``audio``; ``time_scale`` converts the file's time unit to 100 ns, ``word_alignments``
+    spreads a word-level file's phones over its words, :func:`talkinghead.labels.words.spread_words`).
+    An alignment too fast to be speech, or much shorter or longer than ``audio``, is an
+    :class:`~talkinghead.errors.AlignmentError` (never a video of a frame or two).  ``background`` is a :class:`~talkinghead.render.Background`,
     a corpus :class:`~talkinghead.corpus.format.Utterance`, or a video/image path with landmarks
     beside it.  ``truth`` (frames or a video path) adds a left panel for side-by-side viewing.
     ``model`` / ``aam``: objects or files; the AAM must be the model's own.  ``out`` is a
@@ -447,6 +451,8 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
     """
     from talkinghead.corpus.features import LabelSettings
     from talkinghead.labels import Alignment, encode, frame_count, read_alignment
+    from talkinghead.labels.alignment import scale_alignment
+    from talkinghead.labels.words import spread_words
     from talkinghead.render import Compositor, Renderer, side_by_side
     from talkinghead.video import iter_frames, output_kind, write_output
 
@@ -462,9 +468,14 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
         alignment = source
     elif isinstance(source, os.PathLike):
         alignment = read_alignment(source)
+        if time_scale != 1:
+            alignment = scale_alignment(alignment, time_scale)
+        if word_alignments:
+            alignment = spread_words(alignment, labels.phone_set)
     else:
         alignment, tts_audio = text_to_alignment(str(source), tts)
         audio = audio if audio is not None else tts_audio
+    _check_alignment_length(alignment, audio)
     n = frame_count(alignment, fps)
     with _labels_to_log():
         L = encode(alignment, n, fps, **labels.encode_kwargs())
@@ -476,6 +487,26 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
         frames = side_by_side([tstream, frames], list(captions or ("recorded", "synthesised")))
     written = write_output(out, frames, fps=fps, audio=audio, crf=crf)
     return SynthesisResult(Path(out), written, V, alignment, audio is not None)
+
+
+def _check_alignment_length(alignment, audio) -> None:
+    """An alignment must time speech (:func:`talkinghead.labels.alignment.check_time_unit`) and,
+    with ``audio`` (a path or ``(wave, sr)``), last as long as it to within 0.5 s or 10 %."""
+    from talkinghead.errors import AlignmentError
+    from talkinghead.labels.alignment import check_time_unit
+
+    check_time_unit(alignment)
+    if audio is None:
+        return
+    if isinstance(audio, (str, os.PathLike)):
+        from talkinghead.video import read_audio
+
+        audio = read_audio(audio)
+    seconds = len(audio[0]) / float(audio[1])
+    if abs(alignment.duration_seconds - seconds) > max(0.5, 0.1 * seconds):
+        raise AlignmentError(f"the alignment lasts {alignment.duration_seconds:.2f} s but the audio "
+                             f"{seconds:.2f} s: wrong time unit (--time-scale) or not this recording's alignment",
+                             alignment.path)
 
 
 def render_comparison(aam, utterance, systems: Mapping[str, np.ndarray], out, fps: float = 25.0,

@@ -15,7 +15,7 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import count_or_fraction, int_range
+from talkinghead._cliutil import count_or_fraction, int_range, positive_float
 
 
 def register(subparsers) -> None:
@@ -53,6 +53,10 @@ def register(subparsers) -> None:
     src = s.add_mutually_exclusive_group(required=True)
     src.add_argument("--text", help="text to speak (Festival; without it mean phone durations and no audio)")
     src.add_argument("--alignment", type=Path, help="phone alignment file of natural speech (.lab, TextGrid, ...)")
+    s.add_argument("--time-scale", type=positive_float, default=1.0,
+                   help="multiply --alignment times by this to get 100 ns units (GRID .align: 400)")
+    s.add_argument("--word-alignments", action="store_true",
+                   help="--alignment times words (GRID .align): spread each word's phones over its interval")
     s.add_argument("--audio", type=Path, help="audio to mux (default: the TTS audio for --text)")
     s.add_argument("--background", type=Path,
                    help="background video/image with landmarks beside it (default: the longest training "
@@ -150,7 +154,8 @@ def _synthesize(args) -> int:
     source = args.text if args.text is not None else args.alignment
     t0 = time.perf_counter()
     r = synthesize(model, aam, source, background, args.output, audio=args.audio, tts=args.tts, truth=args.truth,
-                   blend=args.blend, progress=True)
+                   blend=args.blend, progress=True, time_scale=args.time_scale,
+                   word_alignments=args.word_alignments)
     if args.save_params:
         save_npy(args.save_params, r.V)
     print(f"wrote {r.path}: {r.n_frames} frames ({r.n_frames / 25.0:.2f} s at 25 fps), "

@@ -53,6 +53,14 @@ def register(subparsers) -> None:
     i.add_argument("--overwrite", action="store_true", help="replace an existing corpus in the directory")
     i.set_defaults(func=_ingest)
 
+    r = sub.add_parser("resplit", help="draw a new train/valid/test split and store it in the manifest",
+                       description="Draw a new random 80/10/10 split of the corpus's utterances from --seed "
+                       "(talkinghead.corpus.format.make_split) and store it in corpus.json: needed after "
+                       "utterances were added to or removed from the manifest by hand.")
+    r.add_argument("corpus", type=Path, help="corpus directory")
+    r.add_argument("--seed", type=int_range(0), required=True, help="seed of the new split")
+    r.set_defaults(func=_resplit)
+
     f = sub.add_parser("info", help="summarise and validate a corpus")
     f.add_argument("corpus", type=Path)
     f.add_argument("--check", choices=["none", "fast", "full"], default="fast",
@@ -106,6 +114,17 @@ def _ingest(args) -> int:
     for line in rep.notes:
         print(line)
     print(f"wrote {len(rep.manifest['utterances'])} utterances to {args.output}")
+    return 0
+
+
+def _resplit(args) -> int:
+    from talkinghead.corpus.format import Corpus, read_manifest
+
+    c = Corpus(args.corpus, read_manifest(args.corpus))
+    c.resplit(args.seed)
+    sizes = {k: len(c.manifest["split"][k]) for k in ("train", "valid", "test")}
+    print(f"new split (seed {args.seed}) of {len(c)} utterances: train {sizes['train']}, valid {sizes['valid']}, "
+          f"test {sizes['test']}")
     return 0
 
 

@@ -351,7 +351,8 @@ class Corpus:
                 + (f"; not in any split: {missing[:5]}" if missing else "")
                 + (f"; unknown ids in split: {extra[:5]}" if extra else "")
                 + ("; an id is in two splits" if dup else "")
-                + " (refusing to re-split silently: call resplit() to draw a new split)",
+                + " (refusing to re-split silently: draw a new split with 'talkinghead corpus resplit "
+                f"{self.root} --seed N', Corpus.resplit() in Python)",
                 path,
             )
 

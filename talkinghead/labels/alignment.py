@@ -232,3 +232,23 @@ def scale_alignment(alignment: Alignment, factor: float, offset_units: int = 0, 
     words = None if alignment.words is None else tuple(seg(w) for w in alignment.words)
     return Alignment(tuple(seg(s) for s in alignment.segments), words=words, path=alignment.path,
                      alphabet=alignment.alphabet)
+
+
+#: The shortest mean phone of real speech this package accepts, in seconds: fast speech runs at
+#: ~15 phones a second (~67 ms each); a mean under 10 ms means the file's time unit was misread.
+MIN_MEAN_SEGMENT_S = 0.010
+
+
+def check_time_unit(alignment: Alignment, what: str = "alignment") -> None:
+    """Refuse an alignment too fast to be speech (mean phone under :data:`MIN_MEAN_SEGMENT_S`):
+    an :class:`AlignmentError` naming the file and suggesting ``--time-scale`` (GRID ``.align``:
+    400), instead of a video of one frame.  States of a state-level alignment count as one phone."""
+    if alignment.is_state_level:
+        alignment = alignment.phone_level()
+    n = len(alignment.segments)
+    mean_s = (alignment.end - alignment.start) / max(n, 1) / UNITS_PER_SECOND
+    if n and mean_s < MIN_MEAN_SEGMENT_S:
+        raise AlignmentError(
+            f"{what} lasts {alignment.duration_seconds:.4f} s for {n} segments ({1000 * mean_s:.2f} ms each): "
+            "its times are not in 100 ns units; pass --time-scale (multiplier to 100 ns, GRID .align: 400)",
+            alignment.path)

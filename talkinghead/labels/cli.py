@@ -12,9 +12,11 @@ import warnings
 
 from talkinghead._cliutil import positive_float
 from talkinghead.fileio import save_npy
+from talkinghead.labels.alignment import check_time_unit, scale_alignment
 from talkinghead.labels.encode import LabelWarning, encode_frame_labels, frame_count, frame_labels
 from talkinghead.labels.phoneset import ALPHABETS, get_phone_set
 from talkinghead.labels.readers import FORMATS, read_alignment
+from talkinghead.labels.words import spread_words
 
 
 def register(subparsers) -> None:
@@ -26,6 +28,10 @@ def register(subparsers) -> None:
     )
     p.add_argument("file", help="alignment file")
     p.add_argument("--fps", type=positive_float, default=25.0, help="video frame rate (default 25)")
+    p.add_argument("--time-scale", type=positive_float, default=1.0,
+                   help="multiply the file's times by this to get 100 ns units (GRID .align: 400)")
+    p.add_argument("--word-alignments", action="store_true",
+                   help="the file times words (GRID .align): spread each word's phones over its interval")
     p.add_argument("--frames", type=int, default=None,
                    help="number of video frames T (default: from the alignment by --frame-rule)")
     p.add_argument("--frame-rule", choices=("ceil", "centres"), default="ceil",
@@ -57,6 +63,12 @@ def run(args) -> int:
     al = read_alignment(args.file, format=args.format, tier=args.tier, utterance=args.utterance,
                         encoding=args.encoding)
     ps = get_phone_set(args.phone_set)
+    if args.time_scale != 1:
+        al = scale_alignment(al, args.time_scale)
+    if args.word_alignments:
+        al = spread_words(al, ps)
+    if args.frames is None:
+        check_time_unit(al)  # too fast to be speech: a unit error, not a 1-frame L
     n = args.frames if args.frames is not None else frame_count(al, args.fps, args.frame_rule)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LabelWarning)

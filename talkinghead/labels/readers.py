@@ -77,7 +77,7 @@ def decode_text(data: bytes, path=None, encoding: str | None = None) -> str:
         line = data[: exc.start].count(b"\n") + 1 if "16" not in encoding else None
         raise AlignmentError(
             f"cannot decode as {encoding} (byte {data[exc.start:exc.start + 1]!r} at offset {exc.start}); "
-            "label files must be UTF-8 or UTF-16, or pass encoding=",
+            "label files must be UTF-8 or UTF-16, or name the encoding with --encoding (encoding= in Python)",
             path,
             line,
         ) from None
@@ -519,7 +519,8 @@ def parse_textgrid(text: str, path=None, tier: str | None = None) -> Alignment:
             chosen = interval_tiers[0]
         if chosen is None:
             raise AlignmentError(
-                f"no phone tier (looked for {', '.join(PHONE_TIER_NAMES[:4])} ...); tiers are {names}; pass tier=",
+                f"no phone tier (looked for {', '.join(PHONE_TIER_NAMES[:4])} ...); tiers are {names}; "
+                "choose one with --tier NAME (tier= in Python)",
                 path,
             )
     segs = _tier_segments(chosen, path)

@@ -52,3 +52,39 @@ def test_bad_map_item_is_a_usage_error(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["labels", str(lab), "--map", "qq"])
     assert exc.value.code == 2 and "expected SYM=PHONE, got 'qq'" in capsys.readouterr().err
+
+
+GRID_ALIGN = Path(__file__).resolve().parents[1] / "data" / "faces" / "grid" / "id2_vcd_swwp2s.align"
+
+
+def test_labels_takes_time_scale_and_word_alignments_and_never_gives_a_one_frame_stub(capsys):
+    """Issue 13.8: GRID's .align is in 1/25 ms and times words."""
+    assert main(["labels", str(GRID_ALIGN)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--time-scale" in err and "400" in err
+    assert main(["labels", str(GRID_ALIGN), "--time-scale", "400"]) == 2  # words: the hint names the CLI options
+    err = capsys.readouterr().err
+    assert "--word-alignments" in err and "--map 'set=PHONE'" in err and "mapping={" not in err
+    assert main(["labels", str(GRID_ALIGN), "--time-scale", "400", "--word-alignments"]) == 0
+    out = capsys.readouterr().out
+    assert "frames:    75 at 25 fps" in out and "words:     6: set white with p two soon" in out
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in DATA.iterdir()
+                                        if p.suffix in (".lab", ".TextGrid", ".segs", ".pho", ".xlab")))
+def test_every_real_alignment_passes_the_time_unit_check(name):
+    from talkinghead.labels.alignment import check_time_unit
+
+    tier = "michael" if name == "mfa_michaelandsickmichael_short.TextGrid" else None  # two speakers' tiers
+    check_time_unit(read_alignment(DATA / name, tier=tier))  # real speech is never refused
+
+
+def test_reader_hints_name_cli_options(tmp_path, capsys):
+    """Issue 13.11: --tier and --encoding, not tier= / encoding=."""
+    assert main(["labels", str(DATA / "mfa_michaelandsickmichael_short.TextGrid")]) == 2
+    err = capsys.readouterr().err
+    assert "no phone tier" in err and "--tier NAME" in err and "pass tier=" not in err
+    (tmp_path / "l.lab").write_bytes("0 100000 sil\n100000 900000 caf\xe9\n".encode("latin-1"))
+    assert main(["labels", str(tmp_path / "l.lab")]) == 2
+    err = capsys.readouterr().err
+    assert "--encoding" in err and "pass encoding=" not in err
