@@ -467,7 +467,9 @@ def parse_textgrid(text: str, path=None, tier: str | None = None) -> Alignment:
     The tier is ``tier`` if given, else the first whose lower-case name is in
     :data:`PHONE_TIER_NAMES`, else the only interval tier.  A tier named as in
     :data:`WORD_TIER_NAMES` becomes the word tier.  Intervals with empty text
-    are gaps (silence for the encoder) and are not segments."""
+    are gaps (silence for the encoder) and are not segments, except at the edges: the alignment
+    spans the tier's ``xmin .. xmax``, so leading and trailing empty intervals (MFA writes ``""``
+    for the silence up to the end of the file) become ``sil`` segments."""
     if "ooBinaryFile" in text[:100]:
         raise AlignmentError("binary TextGrid files are not supported; save as text from Praat", path, 1)
     ts = _TokenStream(_tg_tokens(text, path), path)
@@ -486,8 +488,8 @@ def parse_textgrid(text: str, path=None, tier: str | None = None) -> Alignment:
         for _ in range(int(n_tiers)):
             cls, cline = ts.take("str", "tier class")
             name, _ = ts.take("str", "tier name")
-            ts.take("num", "tier xmin")
-            ts.take("num", "tier xmax")
+            t_min, _ = ts.take("num", "tier xmin")
+            t_max, _ = ts.take("num", "tier xmax")
             n, nline = ts.take("num", "number of intervals")
             items = []
             if cls == "IntervalTier":
@@ -502,7 +504,7 @@ def parse_textgrid(text: str, path=None, tier: str | None = None) -> Alignment:
                     ts.take("str", "point mark")
             else:
                 raise AlignmentError(f"unknown tier class {cls!r}", path, cline)
-            tiers.append((cls, name, items, cline, int(n)))
+            tiers.append((cls, name, items, cline, int(n), t_min, t_max))
     interval_tiers = [t for t in tiers if t[0] == "IntervalTier"]
     names = [t[1] for t in tiers]
     chosen = None
@@ -526,6 +528,7 @@ def parse_textgrid(text: str, path=None, tier: str | None = None) -> Alignment:
     segs = _tier_segments(chosen, path)
     if not segs:
         raise AlignmentError(f"tier {chosen[1]!r} is empty (no labelled intervals)", path, chosen[3])
+    segs = _tier_span(segs, chosen, path)
     words = None
     for want in WORD_TIER_NAMES:
         wt = next((t for t in interval_tiers if t[1].strip().lower() == want and t is not chosen), None)
@@ -533,6 +536,19 @@ def parse_textgrid(text: str, path=None, tier: str | None = None) -> Alignment:
             words = tuple(_tier_segments(wt, path))
             break
     return Alignment(tuple(segs), words=words, path=path)
+
+
+def _tier_span(segs: list[Segment], tier, path) -> list[Segment]:
+    """``segs`` with ``sil`` segments from the tier's ``xmin`` to the first and from the last to
+    its ``xmax``, where the tier's edges are not labelled (its span is the alignment's)."""
+    t_min, t_max, line = tier[5], tier[6], tier[3]
+    start, end = seconds_to_units(t_min, path, line), seconds_to_units(t_max, path, line)
+    out = list(segs)
+    if 0 <= start < out[0].start:
+        out.insert(0, Segment(start, out[0].start, "sil", None, line))
+    if end > out[-1].end:
+        out.append(Segment(out[-1].end, end, "sil", None, line))
+    return out
 
 
 def _tier_segments(tier, path) -> list[Segment]:

@@ -133,7 +133,7 @@ def test_textgrid_tiers_words_and_gaps():
     assert al.words is not None and [w.phone for w in al.words] == ["in", "being", "comparatively", "modern"]
     assert al.segments[0].phone == "IH1"  # CMUdict stress kept as read
     words = read_alignment(DATA / "ljspeech_mfa1_LJ001-0002.TextGrid", tier="words")
-    assert words.phones == ["in", "being", "comparatively", "modern"]
+    assert words.phones == ["in", "being", "comparatively", "modern", "sil"]  # the tier's end is silence
     ipa = read_alignment(DATA / "mfa_michael_long.TextGrid")
     assert ipa.phones[:4] == ["m", "ɑ", "n", "tʲ"]
     assert ARPABET.map_alignment(ipa).phones[:4] == ["m", "aa", "n", "t"]
@@ -143,9 +143,10 @@ def test_textgrid_tiers_words_and_gaps():
 
 def test_short_textgrid_with_multiline_text():
     al = read_alignment(DATA / "mfa_michaelandsickmichael_short.TextGrid", tier="michael")
-    assert len(al) == 3  # 7 intervals, 4 of them empty
-    assert al.segments[0].phone.startswith("this is the acoustic corpus")
-    assert "\n" in al.segments[0].phone and al.segments[0].phone.endswith("cares")
+    assert len(al) == 5  # 7 intervals, 4 of them empty: 2 inner gaps, and the 2 edges as silence
+    assert al.segments[0].phone == "sil" and al.segments[-1].phone == "sil"
+    assert al.segments[1].phone.startswith("this is the acoustic corpus")
+    assert "\n" in al.segments[1].phone and al.segments[1].phone.endswith("cares")
 
 
 def test_long_and_short_textgrid_formats_agree(tmp_path):
@@ -320,3 +321,25 @@ def test_zero_length_segments_are_dropped_with_a_warning(tmp_path, caplog):
         al = read_alignment(p)
     assert "zero-length" in caplog.text
     assert al.segments == read_alignment(DATA / "arctic_a0001_festival_slt_hts.segs").segments
+
+
+def test_textgrid_span_is_the_tier_and_its_empty_edges_are_silence(tmp_path):
+    """Issue 13.9: MFA writes "" for the silence up to the end of the file; the alignment must end
+    where the tier ends, so a video as long as the file encodes."""
+    from talkinghead.labels import Alignment, Segment, encode, frame_count, write_textgrid
+
+    src = DATA / "ljspeech_mfa1_LJ001-0002.TextGrid"
+    text = src.read_text().replace("1.899546485260771", "2.5")  # 0.62 s of trailing "" (> the 0.2 s tolerance)
+    (tmp_path / "long_tail.TextGrid").write_text(text)
+    al = read_alignment(tmp_path / "long_tail.TextGrid")
+    assert al.end == 25_000_000 and al.segments[-1].phone == "sil" and al.segments[-1].start == 18_800_000
+    assert al.segments[-2] == read_alignment(src).segments[-2]  # the labelled phones are unchanged
+    n = frame_count(al, 25)
+    assert n == 63
+    L = encode(al, n, 25, warn=False)
+    assert L.shape[0] == n
+    # a leading empty interval is silence too
+    write_textgrid(Alignment((Segment(5_000_000, 9_000_000, "aa"), Segment(9_000_000, 12_000_000, "b"))),
+                   tmp_path / "lead.TextGrid")
+    lead = read_alignment(tmp_path / "lead.TextGrid")
+    assert lead.phones == ["sil", "aa", "b"] and lead.start == 0

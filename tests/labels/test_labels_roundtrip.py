@@ -68,7 +68,12 @@ def test_textgrid_round_trip_is_exact(tmp_path, al):
     p = tmp_path / "x.TextGrid"
     write_textgrid(al, p)
     back = read_alignment(p)
-    assert back.segments == al.segments
+    # the alignment spans the tier (0 .. the grid's end): its unlabelled edges read back as silence
+    segs = list(al.phone_level().segments)
+    end = max(segs[-1].end, al.words[-1].end if al.words else 0)
+    expect = ([Segment(0, segs[0].start, "sil")] if segs[0].start > 0 else []) + segs \
+        + ([Segment(segs[-1].end, end, "sil")] if segs[-1].end < end else [])
+    assert back.segments == tuple(expect)
     assert back.words == al.words
 
 
