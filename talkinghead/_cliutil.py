@@ -4,16 +4,31 @@ from __future__ import annotations
 
 
 def count_or_fraction(text: str) -> int | float | None:
-    """argparse type for a number of model components: ``"66"`` -> 66 (a count),
-    ``"0.99"`` -> 0.99 (a fraction of the energy), ``"all"`` / ``"none"`` -> None (keep all).
+    """argparse type for a number of model components: ``"66"`` -> 66 (a count >= 1),
+    ``"0.99"`` -> 0.99 (a fraction of the energy, 0 < f <= 1), ``"all"`` / ``"none"`` -> None (keep all).
 
-    Anything else raises ``ValueError``, which argparse reports as a one-line usage error."""
+    Anything else (``-3``, ``0``, ``1.5``, ``nan``) is a one-line argparse usage error."""
+    import argparse
+    import math
+
     if text.lower() in ("all", "none"):
         return None
     try:
-        return int(text)
+        n = int(text)
     except ValueError:
-        return float(text)
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a count, a fraction or 'all', got {text!r}") from None
+        if not (math.isfinite(x) and 0 < x <= 1):
+            raise argparse.ArgumentTypeError(f"a fraction of the energy must be in (0, 1], got {text}")
+        return x
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"a count of components must be >= 1, got {n}")
+    return n
+
+
+count_or_fraction.__name__ = "count or fraction"
 
 
 def int_range(low: int, high: int | None = None):
@@ -35,17 +50,52 @@ def int_range(low: int, high: int | None = None):
     return parse
 
 
-def positive_float(text: str) -> float:
-    """argparse type for a rate or scale that must be > 0 (``--fps``, ``--time-scale``)."""
+def float_range(low: float | None = None, high: float | None = None, low_inclusive: bool = False,
+                high_inclusive: bool = True):
+    """argparse type factory: a finite number in the interval from ``low`` to ``high`` (open or
+    closed at each end as told; None = unbounded), else a one-line usage error naming the bounds,
+    e.g. ``float_range(0, 1000)`` for a frame rate, ``float_range(0, low_inclusive=True)`` for a width."""
     import argparse
+    import math
 
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not x > 0 or x == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-    return x
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        ok = math.isfinite(x)
+        if ok and low is not None:
+            ok = x >= low if low_inclusive else x > low
+        if ok and high is not None:
+            ok = x <= high if high_inclusive else x < high
+        if not ok:
+            lo = "" if low is None else f"{'>=' if low_inclusive else '>'} {low:g}"
+            hi = "" if high is None else f"{'<=' if high_inclusive else '<'} {high:g}"
+            raise argparse.ArgumentTypeError(f"must be a finite number {' and '.join(b for b in (lo, hi) if b)}, "
+                                             f"got {text}")
+        return x
+
+    parse.__name__ = "number"
+    return parse
 
 
+def positive_float(text: str) -> float:
+    """argparse type for a scale that must be > 0 and finite (``--time-scale``, ``--sd``)."""
+    return _POSITIVE(text)
+
+
+_POSITIVE = float_range(0)
 positive_float.__name__ = "float"
+
+#: argparse type of a frame rate: 0 < fps <= 1000 (a larger rate would only exhaust memory).
+frame_rate = float_range(0, 1000)
+frame_rate.__name__ = "fps"
+
+
+def capped_jobs(jobs: int | None, n_items: int) -> int:
+    """Worker processes for ``n_items`` pieces of work: ``jobs`` (default: the CPUs), never more than
+    the items or the CPUs (``--jobs 10000`` must not start 10,000 processes)."""
+    import os
+
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(jobs or cpus, cpus, max(n_items, 1)))

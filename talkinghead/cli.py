@@ -6,10 +6,10 @@ sets ``func`` (a callable taking the parsed ``args`` and returning an exit code)
 Benchmarks are subcommands of ``talkinghead bench``: each module in
 :data:`BENCHMARKS` defines ``add_arguments(parser)`` and ``run(args) -> int``.
 
-Errors of the library (:class:`talkinghead.errors.TalkingHeadError`) and of the
+Errors of the library (:class:`talkinghead.errors.TalkingHeadError`), of the
 file system (:class:`OSError`: a directory where a file was expected, no permission,
-disk full) are printed as one readable line and exit with status 2; ``--debug``
-shows the traceback.
+disk full) and of memory (:class:`MemoryError`: sizes too large for this machine) are
+printed as one readable line and exit with status 2; ``--debug`` shows the traceback.
 """
 
 from __future__ import annotations
@@ -91,6 +91,13 @@ def main(argv: list[str] | None = None) -> int:
             raise
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"talkinghead: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except MemoryError as exc:  # e.g. --hidden 100000: a (4H, H) weight matrix of 300 GB
+        if args.debug:
+            raise
+        detail = f" ({exc})" if str(exc) else ""
+        print(f"talkinghead: error: out of memory{detail}; use smaller sizes (--hidden, --batch-size, "
+              "--sample, --frames ...)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("talkinghead: interrupted", file=sys.stderr)

@@ -615,6 +615,7 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
     ``demo.json`` (settings, timings, metrics).  Each stage reuses what an earlier run left.
     Returns the content of ``demo.json``.
     """
+    from talkinghead._cliutil import capped_jobs
     from talkinghead.corpus.build import synthesize_corpus
     from talkinghead.evaluate import PhoneMeanBaseline
     from talkinghead.labels import festival_available
@@ -635,7 +636,7 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
         log.info("reusing the corpus in %s", corpus_dir)
     else:
         synthesize_corpus(corpus_dir, n_utterances=s.utterances, seed=s.seed, use_festival=use_festival,
-                          jobs=s.jobs, overwrite=(corpus_dir / "corpus.json").exists(), progress=progress)
+                          jobs=capped_jobs(s.jobs, s.utterances), overwrite=(corpus_dir / "corpus.json").exists(), progress=progress)
     c = open_corpus(corpus_dir)
     timings["corpus"] = time.perf_counter() - t
 

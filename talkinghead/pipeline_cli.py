@@ -15,7 +15,7 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import count_or_fraction, int_range, positive_float
+from talkinghead._cliutil import capped_jobs, count_or_fraction, float_range, int_range, positive_float
 
 
 def register(subparsers) -> None:
@@ -30,8 +30,8 @@ def register(subparsers) -> None:
     t.add_argument("--hidden", type=int_range(1), default=128, help="nodes per layer (per direction for B; default 128)")
     t.add_argument("--optimizer", choices=("adam", "sgd"), default="adam",
                    help="adam (default) or sgd = momentum SGD of Eq. 11 (paper: lr 1e-6, momentum 0.9)")
-    t.add_argument("--lr", type=float, default=None, help="learning rate (default: 1e-3 adam, 1e-6 sgd)")
-    t.add_argument("--momentum", type=float, default=0.9, help="momentum for sgd (default 0.9)")
+    t.add_argument("--lr", type=positive_float, default=None, help="learning rate (default: 1e-3 adam, 1e-6 sgd)")
+    t.add_argument("--momentum", type=float_range(0, 1, low_inclusive=True, high_inclusive=False), default=0.9, help="momentum for sgd (default 0.9)")
     t.add_argument("--batch-size", type=int_range(1), default=8, help="utterances per minibatch (default 8)")
     t.add_argument("--epochs", type=int_range(1), default=50, help="maximum number of epochs (default 50)")
     t.add_argument("--patience", type=int_range(1), default=8, help="stop after this many epochs without improvement (R)")
@@ -89,7 +89,7 @@ def register(subparsers) -> None:
                               "and tts.mp4 (text-driven, when Festival is installed). Reuses earlier results.")
     d.add_argument("-o", "--output", type=Path, default=Path("talkinghead-demo"),
                    help="output directory (default ./talkinghead-demo)")
-    d.add_argument("--utterances", type=int_range(1), default=None, help="ARCTIC prompts to synthesise (default 60)")
+    d.add_argument("--utterances", type=int_range(1, 593), default=None, help="ARCTIC prompts to synthesise (default 60)")
     d.add_argument("--epochs", type=int_range(1), default=None, help="maximum epochs (default 40)")
     d.add_argument("--hidden", type=int_range(1), default=None, help="nodes per layer (default 128; --quick: 16)")
     d.add_argument("--seed", type=int_range(0), default=0)

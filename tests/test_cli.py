@@ -67,3 +67,103 @@ def test_a_directory_given_as_output_file_is_one_line_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.strip() == f"talkinghead: error: {tmp_path / 'L.npy'}: is a directory, expected a file name"
     assert sorted(tmp_path.iterdir()) == sorted([lab, tmp_path / "L.npy"])  # no temporary file left behind
+
+
+# ----------------------------------------------------------------------------- every number (issue 13.10)
+
+@pytest.fixture(scope="module")
+def parser():
+    return build_parser()
+
+
+def _options(parser, path=()):
+    """``(command path, action)`` of every option of every (sub)command under ``parser``."""
+    import argparse
+
+    for a in parser._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            for name, sub in a.choices.items():
+                yield from _options(sub, path + (name,))
+        elif a.option_strings:
+            yield path, a
+
+
+def _numeric_options():
+    out = []
+    for path, a in _options(build_parser()):
+        if a.type is None or not callable(a.type):
+            continue
+        try:
+            value = a.type("3")
+        except Exception:  # noqa: BLE001 - not a numeric type (a path, a SYM=PHONE item...)
+            continue
+        if isinstance(value, (int, float)):
+            out.append((path, a))
+    return out
+
+
+def test_no_option_takes_a_bare_int_or_float():
+    """Every number goes through a checked type (_cliutil.int_range, float_range, ...)."""
+    bare = [(" ".join(p), a.option_strings[0]) for p, a in _options(build_parser()) if a.type in (int, float)]
+    assert bare == []
+
+
+@pytest.mark.parametrize("path, opt", sorted({(p, a.option_strings[-1]) for p, a in _numeric_options()}))
+@pytest.mark.parametrize("bad", ["nan", "inf", "-5", "-0.5", "abc"])
+def test_every_bad_number_of_every_command_is_a_one_line_usage_error(path, opt, bad, capsys, parser):
+    with pytest.raises(SystemExit) as exc:
+        parser.parse_args([*path, opt, bad])  # what main() does first
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith(f"talkinghead {' '.join(path)}: error: argument ") and opt in last.split(":")[2]
+
+
+@pytest.mark.parametrize("argv, name", [
+    (["corpus", "synth", "-o", "c", "--utterances", "100000"], "--utterances"),
+    (["aam", "build", "--frames", "v", "--landmarks", "l", "-o", "a.npz", "--sample", "-5"], "--sample"),
+    (["labels", "x.lab", "--fps", "1e9"], "--fps"),
+    (["render", "--aam", "a", "--params", "p", "--background", "b", "-o", "o.mp4", "--crf", "52"], "--crf"),
+    (["aam", "show", "m.npz", "-o", "x.png", "--modes", "0"], "--modes"),
+    (["aam", "show", "m.npz", "-o", "x.png", "--sd", "-2"], "--sd"),
+    (["train", "c", "-o", "r", "--n-shape", "-3"], "--n-shape"),
+    (["train", "c", "-o", "r", "--n-texture", "1.5"], "--n-texture"),
+    (["train", "c", "-o", "r", "--momentum", "1"], "--momentum"),
+    (["demo", "--utterances", "594"], "--utterances"),
+])
+def test_the_issues_bad_numbers_are_usage_errors(argv, name, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument {name}" in err and "Traceback" not in err
+
+
+def test_jobs_are_capped_at_the_work_and_the_cpus():
+    import os
+
+    from talkinghead._cliutil import capped_jobs
+
+    cpus = len(os.sched_getaffinity(0))
+    assert capped_jobs(10000, 3) == min(3, cpus)
+    assert capped_jobs(10000, 100000) == cpus
+    assert capped_jobs(None, 1) == 1 and capped_jobs(2, 0) == 1
+
+
+def test_corpus_synth_with_ten_thousand_jobs_finishes(tmp_path, capsys):
+    assert main(["corpus", "synth", "-o", str(tmp_path / "c"), "--utterances", "2", "--jobs", "10000",
+                 "--no-festival"]) == 0
+    assert "wrote 2 utterances" in capsys.readouterr().out
+
+
+def test_memory_error_is_one_line_exit_2(monkeypatch, capsys):
+    import talkinghead.labels.cli as labels_cli
+
+    def huge(args):
+        raise MemoryError("Unable to allocate 298. GiB for an array with shape (400000, 100000)")
+
+    monkeypatch.setattr(labels_cli, "run", huge)
+    assert main(["labels", "x.lab"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "out of memory" in err and "298. GiB" in err and "--hidden" in err

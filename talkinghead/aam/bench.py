@@ -25,6 +25,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from talkinghead._cliutil import int_range, positive_float
 from talkinghead.errors import AAMError
 from talkinghead.threads import limit_threads
 
@@ -343,19 +344,19 @@ def _menpofit_build(clips, n: int, seed: int, n_texture: int):
 
 def add_arguments(p) -> None:
     p.add_argument("--clips", default=str(DEFAULT_CLIPS), help="directory of GRID clips + .pts dirs")
-    p.add_argument("--warp-frames", type=int, default=1000, help="frames for (a) (0: skip)")
-    p.add_argument("--peer-frames", type=int, default=100, help="frames for the (a) peers")
-    p.add_argument("--model-frames", type=int, default=400, help="frames the (a) model is built from")
-    p.add_argument("--frames", "--build-frames", dest="build_frames", type=int, default=2000,
+    p.add_argument("--warp-frames", type=int_range(0), default=1000, help="frames for (a) (0: skip)")
+    p.add_argument("--peer-frames", type=int_range(1), default=100, help="frames for the (a) peers")
+    p.add_argument("--model-frames", type=int_range(1), default=400, help="frames the (a) model is built from")
+    p.add_argument("--frames", "--build-frames", dest="build_frames", type=int_range(1), default=2000,
                    help="frames for (b), the build benchmark (0: skip; paper: 20000)")
-    p.add_argument("--peer-build-frames", type=int, default=200, help="frames for the menpofit build (0: skip)")
+    p.add_argument("--peer-build-frames", type=int_range(0), default=200, help="frames for the menpofit build (0: skip)")
     p.add_argument("--methods", default="em,exact", help="texture PCA paths to time in (b)")
-    p.add_argument("--n-texture", type=int, default=100)
+    p.add_argument("--n-texture", type=int_range(1), default=100)
     p.add_argument("--no-peers", action="store_true", help="skip menpo / scikit-image")
-    p.add_argument("--threads", type=int, default=1, help="BLAS / OpenCV threads outside (a) ((a) always uses 1)")
-    p.add_argument("--em-tol", type=float, default=1e-6, help="EM-PCA stopping tolerance for (b)")
-    p.add_argument("--em-max-iter", type=int, default=30, help="EM-PCA iteration cap for (b)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int_range(1), default=1, help="BLAS / OpenCV threads outside (a) ((a) always uses 1)")
+    p.add_argument("--em-tol", type=positive_float, default=1e-6, help="EM-PCA stopping tolerance for (b)")
+    p.add_argument("--em-max-iter", type=int_range(1), default=30, help="EM-PCA iteration cap for (b)")
+    p.add_argument("--seed", type=int_range(0), default=0, help="random seed (default 0)")
     p.add_argument("--tmp-dir", default=None)
     p.add_argument("--json", default=None, help="also write the results as JSON here")
 

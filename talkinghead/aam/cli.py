@@ -13,7 +13,7 @@ import logging
 
 import numpy as np
 
-from talkinghead._cliutil import count_or_fraction
+from talkinghead._cliutil import count_or_fraction, float_range, int_range
 from talkinghead.errors import AAMError
 from talkinghead.fileio import save_npy
 
@@ -31,22 +31,22 @@ def register(subparsers) -> None:
     b.add_argument("--landmarks", action="append", required=True, metavar="DIR_OR_NPY",
                    help="directory of per-frame .pts files or a (T, 68, 2) .npy")
     b.add_argument("-o", "--output", required=True, help="output model file (.npz)")
-    b.add_argument("--sample", type=int, default=None, help="build from this many random frames (paper: 20000)")
+    b.add_argument("--sample", type=int_range(1), default=None, help="build from this many random frames (paper: 20000)")
     b.add_argument("--n-shape", type=count_or_fraction, default=66, help="count, energy fraction or 'all' (66)")
     b.add_argument("--n-texture", type=count_or_fraction, default=100, help="count, fraction or 'all' (100)")
     b.add_argument("--n-appearance", type=count_or_fraction, default=87, help="count, fraction or 'all' (87)")
     b.add_argument("--texture-method", choices=("auto", "exact", "em"), default="auto")
     b.add_argument("--photometric", choices=("none", "channel"), default="none",
                    help="per-channel photometric normalisation of textures (default: none)")
-    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--seed", type=int_range(0), default=0, help="seed of the frame sample and EM-PCA (default 0)")
     b.add_argument("--tmp-dir", default=None, help="where to spool sampled textures (default: system temp)")
     b.set_defaults(func=_build)
 
     s = sub.add_parser("show", help="draw the mean face and +/- modes of a model as an image grid")
     s.add_argument("model")
     s.add_argument("-o", "--output", required=True, help="output image (.png)")
-    s.add_argument("--modes", type=int, default=5, help="number of appearance modes (rows)")
-    s.add_argument("--sd", type=float, default=2.0, help="standard deviations for the -/+ columns")
+    s.add_argument("--modes", type=int_range(1), default=5, help="number of appearance modes (rows)")
+    s.add_argument("--sd", type=float_range(0, 10), default=2.0, help="standard deviations for the -/+ columns")
     s.set_defaults(func=_show)
 
     j = sub.add_parser("project", help="appearance vectors V (T, n_app) of a video as .npy")

@@ -6,7 +6,7 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import int_range, positive_float
+from talkinghead._cliutil import capped_jobs, frame_rate, int_range, positive_float
 
 
 def register(subparsers) -> None:
@@ -17,7 +17,7 @@ def register(subparsers) -> None:
 
     s = sub.add_parser("synth", help="generate the built-in synthetic speaker's corpus (ARCTIC part A)")
     s.add_argument("-o", "--output", required=True, type=Path, help="corpus directory to create")
-    s.add_argument("--utterances", type=int_range(1), default=None, help="first N of the 593 prompts (default: all)")
+    s.add_argument("--utterances", type=int_range(1, 593), default=None, help="first N of the 593 prompts (default: all)")
     s.add_argument("--seed", type=int_range(0), default=0, help="seed of every utterance and of the split (default 0)")
     s.add_argument("--jobs", type=int_range(1), default=None, help="worker processes (default: number of CPUs)")
     fest = s.add_mutually_exclusive_group()
@@ -47,7 +47,7 @@ def register(subparsers) -> None:
                    "its interval by the phone duration model (lexicon, Festival when installed)")
     i.add_argument("--cut", action="store_true",
                    help="one long video: cut it into one utterance per alignment file (absolute times)")
-    i.add_argument("--fps", type=positive_float, default=None, help="override the video frame rate")
+    i.add_argument("--fps", type=frame_rate, default=None, help="override the video frame rate")
     i.add_argument("--name", default="recording", help="corpus name in the manifest")
     i.add_argument("--seed", type=int_range(0), default=0, help="seed of the stored train/valid/test split")
     i.add_argument("--overwrite", action="store_true", help="replace an existing corpus in the directory")
@@ -74,7 +74,7 @@ def _synth(args) -> int:
 
     t0 = time.perf_counter()
     m = synthesize_corpus(args.output, n_utterances=args.utterances, seed=args.seed, use_festival=args.festival,
-                          jobs=args.jobs, video_format="frames" if args.frames else "mp4", crf=args.crf,
+                          jobs=capped_jobs(args.jobs, args.utterances or 593), video_format="frames" if args.frames else "mp4", crf=args.crf,
                           head_motion=not args.no_head_motion, blinks=not args.no_blinks,
                           overwrite=args.overwrite)
     n = sum(u["n_frames"] for u in m["utterances"])

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import warnings
 
-from talkinghead._cliutil import positive_float
+from talkinghead._cliutil import float_range, frame_rate, int_range, positive_float
 from talkinghead.fileio import save_npy
 from talkinghead.labels.alignment import check_time_unit, scale_alignment
 from talkinghead.labels.encode import LabelWarning, encode_frame_labels, frame_count, frame_labels
@@ -27,12 +27,12 @@ def register(subparsers) -> None:
         "MLF), print a summary (phones, frames, warnings) and optionally write the (T, 3K+3) label matrix L.",
     )
     p.add_argument("file", help="alignment file")
-    p.add_argument("--fps", type=positive_float, default=25.0, help="video frame rate (default 25)")
+    p.add_argument("--fps", type=frame_rate, default=25.0, help="video frame rate (default 25)")
     p.add_argument("--time-scale", type=positive_float, default=1.0,
                    help="multiply the file's times by this to get 100 ns units (GRID .align: 400)")
     p.add_argument("--word-alignments", action="store_true",
                    help="the file times words (GRID .align): spread each word's phones over its interval")
-    p.add_argument("--frames", type=int, default=None,
+    p.add_argument("--frames", type=int_range(1), default=None,
                    help="number of video frames T (default: from the alignment by --frame-rule)")
     p.add_argument("--frame-rule", choices=("ceil", "centres"), default="ceil",
                    help="frame count when --frames is not given: ceil(duration*fps) or frame centres inside")
@@ -47,7 +47,7 @@ def register(subparsers) -> None:
                    help="explicit symbol mapping, repeatable (e.g. --map 'xx=sil')")
     p.add_argument("--states", choices=("auto", "thirds", "hts"), default="auto", help="state rule")
     p.add_argument("--keep-short-phones", action="store_true", help="give phones shorter than a frame one frame")
-    p.add_argument("--tolerance", type=float, default=0.2, help="seconds of length mismatch padded / cut")
+    p.add_argument("--tolerance", type=float_range(0, low_inclusive=True), default=0.2, help="seconds of length mismatch padded / cut")
     p.set_defaults(func=run)
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from talkinghead._cliutil import positive_float
+from talkinghead._cliutil import float_range, frame_rate, int_range
 from talkinghead.errors import FileFormatError, RenderError
 from talkinghead.video import output_kind, write_output  # noqa: F401  (output_kind: public here too)
 
@@ -74,14 +74,14 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", required=True, help="output .mp4/.mkv/.mov, .gif, or a directory for PNG frames")
     p.add_argument("--blend", default="feather", choices=("feather", "colour", "poisson", "paste"),
                    help="how to stitch the face in (default: feather)")
-    p.add_argument("--erode", type=float, default=2.0, help="mask erosion in reference pixels (default 2)")
-    p.add_argument("--feather", type=float, default=6.0, help="feather half-width in reference pixels (default 6)")
+    p.add_argument("--erode", type=float_range(0, 1000, low_inclusive=True), default=2.0, help="mask erosion in reference pixels (default 2)")
+    p.add_argument("--feather", type=float_range(0, 1000, low_inclusive=True), default=6.0, help="feather half-width in reference pixels (default 6)")
     p.add_argument("--selection", default="auto", choices=("auto", "segment", "pingpong", "loop"),
                    help="which background frames to use (default auto: stillest segment, else ping-pong)")
-    p.add_argument("--fps", type=positive_float, default=25.0,
+    p.add_argument("--fps", type=frame_rate, default=25.0,
                    help="frame rate of the parameters = of the output (default 25, the label frame rate)")
-    p.add_argument("--crf", type=int, default=18, help="x264 constant rate factor (default 18)")
-    p.add_argument("--max-background-frames", type=int, help="read at most this many background frames")
+    p.add_argument("--crf", type=int_range(0, 51), default=18, help="x264 constant rate factor, 0-51 (default 18)")
+    p.add_argument("--max-background-frames", type=int_range(1), help="read at most this many background frames")
     p.add_argument("--truth", help="ground-truth video shown as the first panel of a side-by-side output")
     p.add_argument("--compare", action="append", default=[], metavar="PARAMS",
                    help="another system's appearance parameters, rendered as an extra panel (repeatable)")
