@@ -47,15 +47,37 @@ def _file_target(path) -> Path:
     return path
 
 
+def _named_final(exc: BaseException, tmp, path: Path) -> BaseException:
+    """``exc`` as the user should see it: naming ``path``, the file being written, not the
+    temporary file beside it (a full disk, a failed rename, ffmpeg quoting its output name).
+    An :class:`OSError` about the temporary file (or about no file) becomes the same error on
+    ``path`` with a one-line reason; other errors get the temporary name replaced in their text."""
+    tmp = str(tmp)
+    if isinstance(exc, OSError):
+        if exc.filename not in (None, tmp) and exc.filename2 is None:
+            return exc
+        reason = exc.strerror or (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        new = type(exc)(exc.errno, reason.replace(tmp, str(path)), str(path)) if exc.errno is not None \
+            else OSError(None, reason.replace(tmp, str(path)), str(path))
+        new.__cause__ = exc
+        return new
+    if isinstance(exc, Exception) and any(isinstance(a, str) and tmp in a for a in exc.args):
+        exc.args = tuple(a.replace(tmp, str(path)) if isinstance(a, str) else a for a in exc.args)
+    return exc
+
+
 @contextlib.contextmanager
 def atomic_write(path, mode: str = "wb") -> Iterator[io.IOBase]:
     """Open a temporary file beside ``path``; on success rename it to ``path``.
 
     On any exception (including ``KeyboardInterrupt``) the temporary file is
-    removed and ``path`` is left as it was.
+    removed and ``path`` is left as it was; the error names ``path``, not the temporary file.
     """
     path = _file_target(path)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise _named_final(exc, exc.filename, path) from None
     try:
         with os.fdopen(fd, mode) as fh:
             yield fh
@@ -63,10 +85,13 @@ def atomic_write(path, mode: str = "wb") -> Iterator[io.IOBase]:
             os.fsync(fh.fileno())
         public_mode(tmp)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
-        raise
+        final = _named_final(exc, tmp, path)
+        if final is exc:
+            raise
+        raise final from exc
 
 
 @contextlib.contextmanager
@@ -79,7 +104,10 @@ def atomic_path(path, suffix: str | None = None) -> Iterator[Path]:
     """
     path = _file_target(path)
     suffix = path.suffix if suffix is None else suffix
-    fd, tmp = tempfile.mkstemp(prefix="." + path.stem + ".", suffix=".tmp" + suffix, dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix="." + path.stem + ".", suffix=".tmp" + suffix, dir=path.parent)
+    except OSError as exc:
+        raise _named_final(exc, exc.filename, path) from None
     os.close(fd)
     tmp = Path(tmp)
     try:
@@ -87,10 +115,13 @@ def atomic_path(path, suffix: str | None = None) -> Iterator[Path]:
         if tmp.exists():
             public_mode(tmp)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
-        raise
+        final = _named_final(exc, tmp, path)
+        if final is exc:
+            raise
+        raise final from exc
 
 
 def save_npz(path, arrays: Mapping[str, np.ndarray], meta: Mapping, compress: bool = False) -> None:

@@ -454,6 +454,7 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
     from talkinghead.labels.alignment import scale_alignment
     from talkinghead.labels.words import spread_words
     from talkinghead.render import Compositor, Renderer, side_by_side
+    from talkinghead.render.background import warn_if_other_speaker
     from talkinghead.video import iter_frames, output_kind, write_output
 
     output_kind(out)  # a bad output name fails before any work
@@ -481,6 +482,7 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
         L = encode(alignment, n, fps, **labels.encode_kwargs())
     V = predict(model, [L])[0]
     bg = _background(background, aam, fps)
+    warn_if_other_speaker(bg, pipe.get("corpus"), f"the model {pipe.get('name') or 'network'}")
     frames = Renderer(aam, bg, Compositor(blend)).render(V, progress=progress)
     if truth is not None:
         tstream = iter_frames(truth) if isinstance(truth, (str, Path)) else truth

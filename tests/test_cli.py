@@ -167,3 +167,17 @@ def test_memory_error_is_one_line_exit_2(monkeypatch, capsys):
     assert main(["labels", "x.lab"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "out of memory" in err and "298. GiB" in err and "--hidden" in err
+
+
+def test_no_libav_noise_before_our_error(tmp_path):
+    """Issue 13.11: OpenCV's FFmpeg backend prints "[mov,mp4,...] moov atom not found" by itself."""
+    from pathlib import Path
+
+    bad = tmp_path / "bad.mp4"
+    bad.write_text("not a video")
+    lm = Path(__file__).resolve().parent / "data" / "faces" / "grid" / "bbaf2n"
+    out = subprocess.run([sys.executable, "-m", "talkinghead", "aam", "build", "--frames", str(bad), "--landmarks",
+                          str(lm), "-o", str(tmp_path / "a.npz")], capture_output=True, text=True)
+    assert out.returncode == 2
+    assert f"talkinghead: error: {bad}: cannot open video" in out.stderr
+    assert "moov atom" not in out.stderr and "[mov," not in out.stderr

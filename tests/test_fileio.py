@@ -70,3 +70,59 @@ def test_load_npz_names_a_file_that_is_not_an_archive(tmp_path):
     p.write_text("just text\n")
     with pytest.raises(ModelFileError, match=r"notes\.npz: not an \.npz archive"):
         load_npz(p, "x", (1,))
+
+
+# ----------------------------------------------------------------------------- errors name the final path (issue 13.11)
+
+import errno as _errno  # noqa: E402
+
+
+@pytest.mark.parametrize("fails", ["fsync", "replace"])
+def test_a_failed_write_names_the_final_path_not_the_temporary_file(tmp_path, monkeypatch, fails):
+    import os
+
+    from talkinghead.fileio import save_npy
+
+    target = tmp_path / "out.npy"
+
+    def full(*args, **kw):
+        raise OSError(_errno.ENOSPC, "No space left on device", *(args[:1] if fails == "replace" else ()))
+
+    monkeypatch.setattr(os, fails, full)
+    with pytest.raises(OSError) as e:
+        save_npy(target, np.zeros(3))
+    assert e.value.filename == str(target) and e.value.errno == _errno.ENOSPC and ".tmp" not in str(e.value)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_writer_that_quotes_its_temporary_name_is_rewritten(tmp_path):
+    from talkinghead.errors import VideoError
+    from talkinghead.fileio import atomic_path
+
+    target = tmp_path / "v.mp4"
+    with pytest.raises(VideoError) as e:
+        with atomic_path(target) as tmp:
+            raise VideoError(f"{tmp}: Conversion failed! (ffmpeg)")
+    assert str(e.value) == f"{target}: Conversion failed! (ffmpeg)"
+    with pytest.raises(OSError) as e:  # imageio-ffmpeg's IOError has no errno and a multi-line text
+        with atomic_path(target) as tmp:
+            raise OSError(f"[Errno 32] Broken pipe\n\nFFMPEG COMMAND:\nffmpeg ... {tmp}\n")
+    assert e.value.filename == str(target) and "\n" not in e.value.strerror and str(tmp) not in e.value.strerror
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_write_failure_is_one_line_naming_the_output(tmp_path, monkeypatch, capsys):
+    import os
+
+    from talkinghead.cli import main
+
+    lab = tmp_path / "a.lab"
+    lab.write_text("0 1000000 sil\n1000000 3000000 aa\n")
+
+    def full(fd):
+        raise OSError(_errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full)
+    assert main(["labels", str(lab), "--npy", str(tmp_path / "L.npy")]) == 2
+    err = capsys.readouterr().err
+    assert err == f"talkinghead: error: {tmp_path / 'L.npy'}: No space left on device\n"

@@ -8,6 +8,7 @@ evaluation, rendering); the other tests reuse its corpus and run directory.
 import json
 import math
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -268,3 +269,57 @@ def test_demo_refuses_unspeakable_text_before_any_work(tmp_path, capsys, caplog)
     err = capsys.readouterr().err
     assert "nothing to speak" in err and "left out '\u6f22' '\u5b57'" in caplog.text
     assert not (out / "corpus").exists() and not (out / "run").exists()
+
+
+GRID = Path(__file__).resolve().parent / "data" / "faces" / "grid"
+
+
+def test_synthesize_grid_alignment_needs_its_time_scale_and_never_writes_a_stub(demo_dir, tmp_path, capsys, caplog):
+    """Issue 13.8: a GRID .align read as 100 ns units lasts 7 ms; refuse it, and accept it with
+    --time-scale 400 --word-alignments.  Issue 13.11: its background is another speaker: a warning."""
+    import logging
+
+    run, align = demo_dir / "run", GRID / "id2_vcd_swwp2s.align"
+    bg = GRID / "id2_vcd_swwp2s.mpg"
+    out = tmp_path / "grid.mp4"
+    assert main(["synthesize", str(run), "--alignment", str(align), "--background", str(bg), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--time-scale" in err and not out.exists()
+    with caplog.at_level(logging.WARNING):
+        assert main(["synthesize", str(run), "--alignment", str(align), "--time-scale", "400", "--word-alignments",
+                     "--background", str(bg), "-o", str(out), "--save-params", str(tmp_path / "V.npy")]) == 0
+    assert _frames(out)[0] == 75
+    assert "not from the model FBB-8's training corpus" in caplog.text
+    # the same warning from `talkinghead render` with the run's AAM (aam.json names its corpus)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING):
+        assert main(["render", "--aam", str(run / "aam.npz"), "--params", str(tmp_path / "V.npy"), "--background",
+                     str(bg), "-o", str(tmp_path / "r.gif"), "--no-progress"]) == 0
+    assert "not from the AAM" in caplog.text and "training corpus" in caplog.text
+    # and none for the speaker's own video
+    caplog.clear()
+    c = open_corpus(demo_dir / "corpus")
+    with caplog.at_level(logging.WARNING):
+        synthesize(load_run(run)[0], load_run(run)[1], TEXT, c.split("train")[0], tmp_path / "own.gif", tts="durations")
+    assert "training corpus" not in caplog.text
+
+
+def test_an_alignment_that_does_not_fit_its_audio_is_refused(demo_dir, tmp_path):
+    from talkinghead.errors import AlignmentError
+
+    c = open_corpus(demo_dir / "corpus")
+    if not any(u.audio for u in c):
+        pytest.skip("the demo corpus has no audio (no Festival)")
+    us = sorted(c, key=lambda u: u.n_frames)
+    short, long_ = us[0], us[-1]
+    model, aam = load_run(demo_dir / "run")
+    with pytest.raises(AlignmentError, match="lasts .* but the audio"):
+        synthesize(model, aam, Path(short.alignment), short, tmp_path / "x.gif", audio=long_.audio)
+    assert not (tmp_path / "x.gif").exists()
+
+
+def test_train_with_a_network_too_large_for_memory_is_one_line(demo_dir, tmp_path, capsys):
+    assert main(["train", str(demo_dir / "corpus"), "-o", str(tmp_path / "big"), "--hidden", "1000000"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "out of memory" in err and "--hidden" in err
+    assert not (tmp_path / "big").exists()

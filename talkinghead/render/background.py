@@ -193,3 +193,22 @@ class Background:
         """A background from one utterance of a :class:`talkinghead.corpus.format.Corpus`
         (its video and ``(T, 68, 2)`` landmarks; corpora use the ``ibug68`` scheme)."""
         return cls.load(utterance.video, utterance.landmarks, fps=fps, scheme="ibug68", max_frames=max_frames)
+
+
+def warn_if_other_speaker(background: "Background", corpus_root, model: str = "the model") -> bool:
+    """Log a warning when ``background`` does not come from ``corpus_root``, the corpus whose
+    speaker ``model`` (an AAM, a network) learnt: its lower face would be painted onto whoever
+    the background shows.  Returns whether it warned; a background of arrays (no file) or an
+    unknown corpus (None) is not judged."""
+    import os
+
+    if corpus_root is None or background.source.startswith("<"):
+        return False
+    media = background.source.split(" (landmarks ")[0]  # Background.load's "video (landmarks path)"
+    src, root = os.path.realpath(media), os.path.realpath(str(corpus_root))
+    if os.path.commonpath([src, root]) == root:
+        return False
+    logger.warning("the background %s is not from %s's training corpus %s: if it shows another speaker, "
+                   "the rendered lower face is the training speaker's, not theirs", media, model, corpus_root)
+    return True
+

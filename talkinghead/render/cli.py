@@ -93,9 +93,20 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def _aam_corpus(aam_path):
+    """The training corpus recorded beside an AAM by ``talkinghead train`` (``aam.json``), or None."""
+    import json
+
+    spec = Path(aam_path).with_suffix(".json")
+    try:
+        return json.loads(spec.read_text(encoding="utf-8")).get("corpus")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
 def run(args) -> int:
     from talkinghead.aam.model import AAM
-    from talkinghead.render.background import Background
+    from talkinghead.render.background import Background, warn_if_other_speaker
     from talkinghead.render.composite import Compositor
     from talkinghead.render.renderer import Renderer
     from talkinghead.render.sidebyside import side_by_side
@@ -122,6 +133,7 @@ def run(args) -> int:
     if bg.n_frames > 1 and abs(bg.fps - fps) > 1e-3:
         logger.warning("background %s runs at %g fps, the parameters at %g fps: its head motion will play %s",
                        args.background, bg.fps, fps, "slower" if bg.fps > fps else "faster")
+    warn_if_other_speaker(bg, _aam_corpus(args.aam), f"the AAM {args.aam}")
     renderer = Renderer(aam, bg, Compositor(args.blend, args.erode, args.feather), selection=args.selection)
     streams = [renderer.render(V, progress=args.progress)]
     names = ["prediction"]
