@@ -99,3 +99,40 @@ def capped_jobs(jobs: int | None, n_items: int) -> int:
 
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     return max(1, min(jobs or cpus, cpus, max(n_items, 1)))
+
+
+def examples(*lines: str) -> str:
+    """An argparse ``epilog`` of example command lines, shown as written at the end of ``--help``
+    (see :class:`HelpFormatter`): ``examples("talkinghead labels a.lab --npy L.npy")``."""
+    return ("example:" if len(lines) == 1 else "examples:") + "".join(f"\n  {ln}" for ln in lines)
+
+
+def _help_formatter():
+    import argparse
+
+    class HelpFormatter(argparse.HelpFormatter):
+        """argparse's formatter, except that lines of a description or epilog starting with a space
+        (example commands) are kept as written; other lines are wrapped as usual."""
+
+        def _fill_text(self, text, width, indent):
+            out = []
+            for line in text.splitlines():
+                out.append(indent + line if line.startswith(" ") else super()._fill_text(line, width, indent))
+            return "\n".join(out)
+
+    return HelpFormatter
+
+
+HelpFormatter = _help_formatter()
+
+
+def apply_formatter(parser) -> None:
+    """Give ``parser`` and all its subcommand parsers :class:`HelpFormatter` (called once on
+    the whole ``talkinghead`` parser, so each module's ``epilog=examples(...)`` shows as written)."""
+    import argparse
+
+    parser.formatter_class = HelpFormatter
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                apply_formatter(sub)

@@ -21,6 +21,7 @@ import os
 import sys
 
 from talkinghead import __version__
+from talkinghead._cliutil import apply_formatter, examples
 from talkinghead.errors import TalkingHeadError
 
 #: Modules that define ``register(subparsers)`` for one top-level subcommand each.
@@ -43,14 +44,17 @@ BENCHMARKS: dict[str, str] = {
 def _add_bench(subparsers) -> None:
     p = subparsers.add_parser(
         "bench",
-        help="run a benchmark (timings are printed as ratios against a peer run in the same process)",
+        help=f"run a benchmark ({', '.join(BENCHMARKS)}; timings are printed as ratios against a peer run in "
+        "the same process)",
+        epilog=examples("talkinghead bench nn --hidden 128", "talkinghead bench render --frames 300"),
         description="Benchmarks: each prints its timings and the ratio against a peer implementation "
         "(torch, menpo, scikit-image) measured in the same process when that peer is installed.",
     )
     sub = p.add_subparsers(dest="bench", metavar="NAME", required=True)
     for name, modname in BENCHMARKS.items():
         mod = importlib.import_module(modname)
-        bp = sub.add_parser(name, help=(mod.__doc__ or "").strip().splitlines()[0] if mod.__doc__ else None)
+        bp = sub.add_parser(name, help=(mod.__doc__ or "").strip().splitlines()[0] if mod.__doc__ else None,
+                            epilog=getattr(mod, "EXAMPLES", None) or examples(f"talkinghead bench {name}"))
         mod.add_arguments(bp)
         bp.set_defaults(func=mod.run)
 
@@ -60,6 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="talkinghead",
         description="Photo-real talking heads with deep bidirectional LSTMs (Fan et al., ICASSP 2015).",
+        epilog=examples("talkinghead demo -o demo/", 'talkinghead synthesize demo/run --text "Hello there." -o hi.mp4'),
     )
     parser.add_argument("--version", action="version", version=f"talkinghead {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
@@ -69,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
         importlib.import_module(modname).register(subparsers)
     if BENCHMARKS:
         _add_bench(subparsers)
+    apply_formatter(parser)
     return parser
 
 

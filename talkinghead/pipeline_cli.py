@@ -15,7 +15,7 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import capped_jobs, count_or_fraction, float_range, int_range, positive_float
+from talkinghead._cliutil import capped_jobs, examples, count_or_fraction, float_range, int_range, positive_float
 
 
 def register(subparsers) -> None:
@@ -23,7 +23,8 @@ def register(subparsers) -> None:
                               description="Section 4: AAM on the training split (or --aam), contextual labels L "
                               "and appearance vectors V (cached), a deep F/B network trained with early stopping on "
                               "the validation split. Writes aam.npz, model.npz, run.json and train/ (checkpoint, "
-                              "history) into the run directory; an interrupted run resumes.")
+                              "history) into the run directory; an interrupted run resumes.",
+                              epilog=examples("talkinghead train corpus/ -o run/ --topology FBB --hidden 128"))
     t.add_argument("corpus", type=Path, help="corpus directory (talkinghead corpus synth / ingest)")
     t.add_argument("-o", "--output", required=True, type=Path, help="run directory")
     t.add_argument("--topology", default="FBB", help="layers from input to output, F and B (default FBB)")
@@ -35,7 +36,8 @@ def register(subparsers) -> None:
     t.add_argument("--batch-size", type=int_range(1), default=8, help="utterances per minibatch (default 8)")
     t.add_argument("--epochs", type=int_range(1), default=50, help="maximum number of epochs (default 50)")
     t.add_argument("--patience", type=int_range(1), default=8, help="stop after this many epochs without improvement (R)")
-    t.add_argument("--seed", type=int_range(0), default=0)
+    t.add_argument("--seed", type=int_range(0), default=0,
+                   help="seed of the AAM sample, the initial weights and the minibatch order (default 0)")
     t.add_argument("--aam", type=Path, default=None, help="use this AAM file instead of building one")
     t.add_argument("--aam-sample", type=int_range(1), default=20000, help="random training frames for the AAM (20000)")
     t.add_argument("--n-shape", type=count_or_fraction, default=66, help="shape components: count, fraction, all")
@@ -43,12 +45,16 @@ def register(subparsers) -> None:
     t.add_argument("--n-appearance", type=count_or_fraction, default=87, help="appearance components (87)")
     t.add_argument("--overwrite", action="store_true", help="replace a run with other settings in the directory")
     t.add_argument("--no-resume", action="store_true", help="start afresh even if a checkpoint exists")
+    t.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
     t.set_defaults(func=_train)
 
     s = subparsers.add_parser("synthesize",
                               help="text or an alignment -> talking-head video (with audio)",
                               description="Section 2: text -> Festival TTS -> alignment -> L -> network -> V -> "
-                              "AAM reconstruction -> warp + stitch into a background video of the speaker.")
+                              "AAM reconstruction -> warp + stitch into a background video of the speaker.",
+                              epilog=examples('talkinghead synthesize run/ --text "Hello there." -o hello.mp4',
+                                              "talkinghead synthesize run/ --alignment a0001.lab --audio a0001.wav "
+                                              "-o a0001.mp4"))
     s.add_argument("run", type=Path, help="run directory written by 'talkinghead train' (model.npz + aam.npz)")
     src = s.add_mutually_exclusive_group(required=True)
     src.add_argument("--text", help="text to speak (Festival; without it mean phone durations and no audio)")
@@ -63,36 +69,46 @@ def register(subparsers) -> None:
                    "utterance of the run's corpus)")
     s.add_argument("--corpus", type=Path, help="corpus for the background (default: the run's training corpus)")
     s.add_argument("--utterance", help="corpus utterance id to use as background")
-    s.add_argument("--tts", choices=("auto", "festival", "durations"), default="auto")
+    s.add_argument("--tts", choices=("auto", "festival", "durations"), default="auto",
+                   help="timings for --text: festival (speech + timings), durations (mean phone durations, no "
+                   "audio) or auto (festival when installed; default)")
     s.add_argument("--truth", type=Path, help="a video shown as a left panel (side by side)")
-    s.add_argument("--blend", default="feather", choices=("feather", "colour", "poisson", "paste"))
+    s.add_argument("--blend", default="feather", choices=("feather", "colour", "poisson", "paste"),
+                   help="how to stitch the face in (default: feather)")
     s.add_argument("-o", "--output", required=True, type=Path,
                    help="output .mp4/.mkv/.mov (with audio), .gif, or a directory for PNG frames")
     s.add_argument("--save-params", type=Path, help="also write the predicted V (T, n_a) as .npy")
+    s.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
     s.set_defaults(func=_synthesize)
 
     e = subparsers.add_parser("evaluate", help="Table 3 metrics of a trained run on a corpus split",
                               description="Shape / texture / appearance RMSE and correlation (Eqs. 16-19, our "
-                              "reading: see docs/guide.md) of the network and of frame-wise baselines.")
+                              "reading: see docs/guide.md) of the network and of frame-wise baselines.",
+                              epilog=examples("talkinghead evaluate run/ --split test",
+                                              "talkinghead evaluate run/ --json -o metrics.json"))
     e.add_argument("run", type=Path, help="run directory (model.npz + aam.npz)")
     e.add_argument("--corpus", type=Path, help="corpus (default: the run's training corpus)")
-    e.add_argument("--split", choices=("train", "valid", "test"), default="test")
+    e.add_argument("--split", choices=("train", "valid", "test"), default="test",
+                   help="the corpus split to measure (default test)")
     e.add_argument("--no-baselines", action="store_true", help="only the network")
     e.add_argument("--json", action="store_true", help="print the metrics as JSON")
     e.add_argument("-o", "--output", type=Path, help="also write the metrics to this JSON file")
+    e.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
     e.set_defaults(func=_evaluate)
 
     d = subparsers.add_parser("demo", help="the whole system on the built-in synthetic speaker, in minutes",
                               description="Synthesise a small corpus of the built-in speaker (Festival audio when "
                               "installed), build the AAM, extract L/V, train FBB with early stopping, evaluate "
                               "against frame-wise baselines, and render demo.mp4 (held-out utterance, side by side) "
-                              "and tts.mp4 (text-driven, when Festival is installed). Reuses earlier results.")
+                              "and tts.mp4 (text-driven, when Festival is installed). Reuses earlier results.",
+                              epilog=examples("talkinghead demo -o demo/", "talkinghead demo -o quick/ --quick"))
     d.add_argument("-o", "--output", type=Path, default=Path("talkinghead-demo"),
                    help="output directory (default ./talkinghead-demo)")
     d.add_argument("--utterances", type=int_range(1, 593), default=None, help="ARCTIC prompts to synthesise (default 60)")
     d.add_argument("--epochs", type=int_range(1), default=None, help="maximum epochs (default 40)")
     d.add_argument("--hidden", type=int_range(1), default=None, help="nodes per layer (default 128; --quick: 16)")
-    d.add_argument("--seed", type=int_range(0), default=0)
+    d.add_argument("--seed", type=int_range(0), default=0,
+                   help="seed of the corpus, the split, the AAM sample and the training (default 0)")
     d.add_argument("--quick", action="store_true", help="smoke-test sizes (12 utterances, FBB-16, 3 epochs)")
     d.add_argument("--no-festival", action="store_true", help="no audio and no tts.mp4 even if Festival exists")
     d.add_argument("--text", default=None, help="sentence for tts.mp4")
@@ -115,7 +131,7 @@ def _train(args) -> int:
                 patience=args.patience, seed=args.seed, aam=args.aam, aam_sample=args.aam_sample,
                 aam_params={"n_shape": args.n_shape, "n_texture": args.n_texture,
                             "n_appearance": args.n_appearance},
-                resume=not args.no_resume, overwrite=args.overwrite)
+                resume=not args.no_resume, overwrite=args.overwrite, progress=not args.no_progress)
     best = res.history[res.best_epoch - 1] if res.history and res.best_epoch else {}
     print(f"trained {res.name} on {res.n_train} utterances ({res.n_valid} validation): best epoch "
           f"{res.best_epoch} of {res.n_epochs}" + (f", validation RMSE {best['val_rmse']:.4g}"
@@ -154,7 +170,7 @@ def _synthesize(args) -> int:
     source = args.text if args.text is not None else args.alignment
     t0 = time.perf_counter()
     r = synthesize(model, aam, source, background, args.output, audio=args.audio, tts=args.tts, truth=args.truth,
-                   blend=args.blend, progress=True, time_scale=args.time_scale,
+                   blend=args.blend, progress=not args.no_progress, time_scale=args.time_scale,
                    word_alignments=args.word_alignments)
     if args.save_params:
         save_npy(args.save_params, r.V)
@@ -169,7 +185,7 @@ def _evaluate(args) -> int:
 
     model, aam = load_run(args.run)
     rows = evaluate(model, aam, _run_corpus(model, args.corpus), args.split, baselines=not args.no_baselines,
-                    progress=True)
+                    progress=not args.no_progress)
     if args.output:
         write_json(args.output, rows)
     if args.json:

@@ -181,3 +181,78 @@ def test_no_libav_noise_before_our_error(tmp_path):
     assert out.returncode == 2
     assert f"talkinghead: error: {bad}: cannot open video" in out.stderr
     assert "moov atom" not in out.stderr and "[mov," not in out.stderr
+
+
+# ----------------------------------------------------------------------------- help (issue 13.12)
+
+def _parsers(parser, path=()):
+    import argparse
+
+    yield path, parser
+    for a in parser._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            for name, sub in a.choices.items():
+                yield from _parsers(sub, path + (name,))
+
+
+def _examples(text):
+    lines = text.rstrip("\n").splitlines()
+    tail = []
+    while lines and lines[-1].startswith("  talkinghead"):
+        tail.insert(0, lines.pop().strip())
+    return tail, (lines[-1] if lines else "")
+
+
+@pytest.mark.parametrize("path", [p for p, _ in _parsers(build_parser())], ids=lambda p: " ".join(p) or "top")
+def test_every_help_ends_with_one_or_two_examples_that_parse(path, parser, capsys):
+    import shlex
+
+    with pytest.raises(SystemExit):
+        parser.parse_args([*path, "--help"])
+    tail, before = _examples(capsys.readouterr().out)
+    assert 1 <= len(tail) <= 2 and before in ("example:", "examples:"), tail
+    for line in tail:
+        argv = shlex.split(line)[1:]
+        assert tuple(argv[:len(path)]) == path, line  # an example of this very command
+        parser.parse_args(argv)  # and a valid command line
+
+
+def test_every_option_and_argument_has_help_text(parser):
+    import argparse
+
+    missing = [(" ".join(p), a.option_strings[0] if a.option_strings else a.dest)
+               for p, sub in _parsers(parser) for a in sub._actions
+               if not isinstance(a, argparse._SubParsersAction) and not a.help]
+    assert missing == []
+
+
+LONG_COMMANDS = [("corpus", "synth"), ("corpus", "ingest"), ("train",), ("evaluate",), ("synthesize",), ("render",),
+                 ("demo",), ("aam", "build"), ("sweep",), ("experiments", "sweep")]
+
+
+def test_every_long_command_has_no_progress(parser):
+    found = {p: sub for p, sub in _parsers(parser)}
+    checked = 0
+    for path in LONG_COMMANDS:
+        if path not in found:  # sweep: added by another change
+            continue
+        opts = {o for a in found[path]._actions for o in a.option_strings}
+        assert "--no-progress" in opts, path
+        checked += 1
+    assert checked >= 8
+
+
+def test_top_level_help_names_every_subcommand_as_spelled(parser, capsys):
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--help"])
+    out = capsys.readouterr().out
+    for path, sub in _parsers(parser):
+        if len(path) != 1:
+            continue
+        names = [n for p, _ in _parsers(sub) for n in p[-1:] if len(p) == 1]
+        import re
+
+        entry = re.search(rf"^    {path[0]} +(.*?)(?=^    \S|^\S|\Z)", out, re.M | re.S).group(1)
+        words = re.findall(r"[a-z][a-z-]*", entry)
+        for n in names:
+            assert n in words, (path, n, entry)

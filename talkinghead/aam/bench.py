@@ -351,13 +351,13 @@ def add_arguments(p) -> None:
                    help="frames for (b), the build benchmark (0: skip; paper: 20000)")
     p.add_argument("--peer-build-frames", type=int_range(0), default=200, help="frames for the menpofit build (0: skip)")
     p.add_argument("--methods", default="em,exact", help="texture PCA paths to time in (b)")
-    p.add_argument("--n-texture", type=int_range(1), default=100)
+    p.add_argument("--n-texture", type=int_range(1), default=100, help="texture components to build (default 100)")
     p.add_argument("--no-peers", action="store_true", help="skip menpo / scikit-image")
     p.add_argument("--threads", type=int_range(1), default=1, help="BLAS / OpenCV threads outside (a) ((a) always uses 1)")
     p.add_argument("--em-tol", type=positive_float, default=1e-6, help="EM-PCA stopping tolerance for (b)")
     p.add_argument("--em-max-iter", type=int_range(1), default=30, help="EM-PCA iteration cap for (b)")
     p.add_argument("--seed", type=int_range(0), default=0, help="random seed (default 0)")
-    p.add_argument("--tmp-dir", default=None)
+    p.add_argument("--tmp-dir", default=None, help="where to spool sampled textures (default: system temp)")
     p.add_argument("--json", default=None, help="also write the results as JSON here")
 
 

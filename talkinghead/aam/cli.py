@@ -13,7 +13,7 @@ import logging
 
 import numpy as np
 
-from talkinghead._cliutil import count_or_fraction, float_range, int_range
+from talkinghead._cliutil import count_or_fraction, examples, float_range, int_range
 from talkinghead.errors import AAMError
 from talkinghead.fileio import save_npy
 
@@ -21,11 +21,16 @@ log = logging.getLogger(__name__)
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("aam", help="build / show / apply a lower-face AAM (Section 3.2)",
-                              description="Lower-face Active Appearance Models.")
+    p = subparsers.add_parser("aam", help="build, show, project: lower-face AAMs (Section 3.2)",
+                              description="Lower-face Active Appearance Models: build one from frames and "
+                              "landmarks, show its modes, project a video onto it.",
+                              epilog=examples("talkinghead aam build --frames clip.mp4 --landmarks clip/ -o aam.npz",
+                                              "talkinghead aam show aam.npz -o modes.png"))
     sub = p.add_subparsers(dest="aam_command", metavar="ACTION", required=True)
 
-    b = sub.add_parser("build", help="build an AAM from video(s) and per-frame 68-point landmarks")
+    b = sub.add_parser("build", help="build an AAM from video(s) and per-frame 68-point landmarks",
+                       epilog=examples("talkinghead aam build --frames a.mp4 --landmarks a/ --frames b.mp4 "
+                                       "--landmarks b.npy -o aam.npz --sample 20000"))
     b.add_argument("--frames", action="append", required=True, metavar="VIDEO_OR_DIR",
                    help="video file or image directory (repeat together with --landmarks for several clips)")
     b.add_argument("--landmarks", action="append", required=True, metavar="DIR_OR_NPY",
@@ -35,24 +40,29 @@ def register(subparsers) -> None:
     b.add_argument("--n-shape", type=count_or_fraction, default=66, help="count, energy fraction or 'all' (66)")
     b.add_argument("--n-texture", type=count_or_fraction, default=100, help="count, fraction or 'all' (100)")
     b.add_argument("--n-appearance", type=count_or_fraction, default=87, help="count, fraction or 'all' (87)")
-    b.add_argument("--texture-method", choices=("auto", "exact", "em"), default="auto")
+    b.add_argument("--texture-method", choices=("auto", "exact", "em"), default="auto",
+                   help="texture PCA: exact (SVD), em (EM-PCA, Roweis 1998, for many frames) or auto (default)")
     b.add_argument("--photometric", choices=("none", "channel"), default="none",
                    help="per-channel photometric normalisation of textures (default: none)")
     b.add_argument("--seed", type=int_range(0), default=0, help="seed of the frame sample and EM-PCA (default 0)")
     b.add_argument("--tmp-dir", default=None, help="where to spool sampled textures (default: system temp)")
+    b.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
     b.set_defaults(func=_build)
 
-    s = sub.add_parser("show", help="draw the mean face and +/- modes of a model as an image grid")
-    s.add_argument("model")
+    s = sub.add_parser("show", help="draw the mean face and +/- modes of a model as an image grid",
+                       epilog=examples("talkinghead aam show run/aam.npz -o modes.png --modes 5 --sd 2"))
+    s.add_argument("model", help="AAM model file (.npz)")
     s.add_argument("-o", "--output", required=True, help="output image (.png)")
-    s.add_argument("--modes", type=int_range(1), default=5, help="number of appearance modes (rows)")
-    s.add_argument("--sd", type=float_range(0, 10), default=2.0, help="standard deviations for the -/+ columns")
+    s.add_argument("--modes", type=int_range(1), default=5, help="number of appearance modes (rows; default 5)")
+    s.add_argument("--sd", type=float_range(0, 10), default=2.0,
+                   help="standard deviations for the -/+ columns (0 < sd <= 10; default 2)")
     s.set_defaults(func=_show)
 
-    j = sub.add_parser("project", help="appearance vectors V (T, n_app) of a video as .npy")
-    j.add_argument("model")
-    j.add_argument("--frames", required=True)
-    j.add_argument("--landmarks", required=True)
+    j = sub.add_parser("project", help="appearance vectors V (T, n_app) of a video as .npy",
+                       epilog=examples("talkinghead aam project run/aam.npz --frames clip.mp4 --landmarks clip/ -o V.npy"))
+    j.add_argument("model", help="AAM model file (.npz)")
+    j.add_argument("--frames", required=True, help="video file or image directory")
+    j.add_argument("--landmarks", required=True, help="its landmarks: directory of per-frame .pts or a (T, 68, 2) .npy")
     j.add_argument("-o", "--output", required=True, help="output .npy")
     j.set_defaults(func=_project)
 
@@ -70,7 +80,7 @@ def _build(args) -> int:
     aam = AAM.build(frames, np.concatenate(lms), sample=args.sample, n_shape=args.n_shape,
                     n_texture=args.n_texture, n_appearance=args.n_appearance,
                     texture_method=args.texture_method, photometric=args.photometric, seed=args.seed,
-                    tmp_dir=args.tmp_dir, progress=True)
+                    tmp_dir=args.tmp_dir, progress=not args.no_progress)
     aam.save(args.output)
     print(f"{args.output}: {aam.n_frames_} frames, {aam.n_shape_} shape / {aam.n_texture_} texture / "
           f"{aam.n_appearance_} appearance components, {aam.n_pixels_} pixels "

@@ -6,16 +6,20 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import capped_jobs, frame_rate, int_range, positive_float
+from talkinghead._cliutil import capped_jobs, examples, frame_rate, int_range, positive_float
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("corpus", help="make (synth), import (ingest) and inspect (info) A/V corpora",
+    p = subparsers.add_parser("corpus", help="synth, ingest, resplit, info: make, import, re-split and inspect "
+                              "A/V corpora",
                               description="Audio/visual corpora: the built-in synthetic speaker, ingestion of "
-                              "real recordings, and a summary / validation of a corpus directory.")
+                              "real recordings, a new split, and a summary / validation of a corpus directory.",
+                              epilog=examples("talkinghead corpus synth -o corpus/ --utterances 60",
+                                              "talkinghead corpus info corpus/"))
     sub = p.add_subparsers(dest="corpus_command", metavar="ACTION", required=True)
 
-    s = sub.add_parser("synth", help="generate the built-in synthetic speaker's corpus (ARCTIC part A)")
+    s = sub.add_parser("synth", help="generate the built-in synthetic speaker's corpus (ARCTIC part A)",
+                       epilog=examples("talkinghead corpus synth -o corpus/ --utterances 60 --jobs 2"))
     s.add_argument("-o", "--output", required=True, type=Path, help="corpus directory to create")
     s.add_argument("--utterances", type=int_range(1, 593), default=None, help="first N of the 593 prompts (default: all)")
     s.add_argument("--seed", type=int_range(0), default=0, help="seed of every utterance and of the split (default 0)")
@@ -30,9 +34,14 @@ def register(subparsers) -> None:
     s.add_argument("--no-head-motion", action="store_true", help="keep the head still")
     s.add_argument("--no-blinks", action="store_true", help="no eye blinks")
     s.add_argument("--overwrite", action="store_true", help="replace an existing corpus in the directory")
+    s.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
     s.set_defaults(func=_synth)
 
-    i = sub.add_parser("ingest", help="build a corpus from recordings + alignments + landmarks")
+    i = sub.add_parser("ingest", help="build a corpus from recordings + alignments + landmarks",
+                       epilog=examples("talkinghead corpus ingest clips/*.mp4 -o corpus/ --alignments labs/ "
+                                       "--landmarks lm/",
+                                       "talkinghead corpus ingest grid/*.mpg -o grid/ --alignments align/ --landmarks "
+                                       "grid/ --time-scale 400 --word-alignments"))
     i.add_argument("videos", nargs="+", type=Path, help="video files; the file stem is the utterance id")
     i.add_argument("-o", "--output", required=True, type=Path, help="corpus directory to create")
     i.add_argument("--alignments", required=True, type=Path,
@@ -51,18 +60,21 @@ def register(subparsers) -> None:
     i.add_argument("--name", default="recording", help="corpus name in the manifest")
     i.add_argument("--seed", type=int_range(0), default=0, help="seed of the stored train/valid/test split")
     i.add_argument("--overwrite", action="store_true", help="replace an existing corpus in the directory")
+    i.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
     i.set_defaults(func=_ingest)
 
     r = sub.add_parser("resplit", help="draw a new train/valid/test split and store it in the manifest",
                        description="Draw a new random 80/10/10 split of the corpus's utterances from --seed "
                        "(talkinghead.corpus.format.make_split) and store it in corpus.json: needed after "
-                       "utterances were added to or removed from the manifest by hand.")
+                       "utterances were added to or removed from the manifest by hand.",
+                       epilog=examples("talkinghead corpus resplit corpus/ --seed 1"))
     r.add_argument("corpus", type=Path, help="corpus directory")
     r.add_argument("--seed", type=int_range(0), required=True, help="seed of the new split")
     r.set_defaults(func=_resplit)
 
-    f = sub.add_parser("info", help="summarise and validate a corpus")
-    f.add_argument("corpus", type=Path)
+    f = sub.add_parser("info", help="summarise and validate a corpus",
+                       epilog=examples("talkinghead corpus info corpus/ --check full"))
+    f.add_argument("corpus", type=Path, help="corpus directory")
     f.add_argument("--check", choices=["none", "fast", "full"], default="fast",
                    help="validation level (full decodes every video)")
     f.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -76,7 +88,7 @@ def _synth(args) -> int:
     m = synthesize_corpus(args.output, n_utterances=args.utterances, seed=args.seed, use_festival=args.festival,
                           jobs=capped_jobs(args.jobs, args.utterances or 593), video_format="frames" if args.frames else "mp4", crf=args.crf,
                           head_motion=not args.no_head_motion, blinks=not args.no_blinks,
-                          overwrite=args.overwrite)
+                          overwrite=args.overwrite, progress=not args.no_progress)
     n = sum(u["n_frames"] for u in m["utterances"])
     dt = time.perf_counter() - t0
     print(f"wrote {len(m['utterances'])} utterances, {n} frames ({n / m['fps']:.1f} s) to {args.output} "
@@ -110,7 +122,7 @@ def _ingest(args) -> int:
         return 0
     rep = ingest(args.videos, args.output, args.alignments, landmarks_dir=args.landmarks, tracker=args.tracker,
                  time_scale=args.time_scale, fps=args.fps, name=args.name, seed=args.seed,
-                 overwrite=args.overwrite, progress=True, word_alignments=args.word_alignments)
+                 overwrite=args.overwrite, progress=not args.no_progress, word_alignments=args.word_alignments)
     for line in rep.notes:
         print(line)
     print(f"wrote {len(rep.manifest['utterances'])} utterances to {args.output}")

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import warnings
 
-from talkinghead._cliutil import float_range, frame_rate, int_range, positive_float
+from talkinghead._cliutil import examples, float_range, frame_rate, int_range, positive_float
 from talkinghead.fileio import save_npy
 from talkinghead.labels.alignment import check_time_unit, scale_alignment
 from talkinghead.labels.encode import LabelWarning, encode_frame_labels, frame_count, frame_labels
@@ -25,6 +25,8 @@ def register(subparsers) -> None:
         help="read a phone alignment and encode it as frame-level labels L (Section 3.1)",
         description="Read an alignment (HTK/HTS .lab, Festival/ESPS xlabel or .segs, Praat TextGrid, MBROLA .pho, "
         "MLF), print a summary (phones, frames, warnings) and optionally write the (T, 3K+3) label matrix L.",
+        epilog=examples("talkinghead labels arctic_a0001.lab --fps 25 --npy L.npy",
+                        "talkinghead labels swwp2s.align --time-scale 400 --word-alignments"),
     )
     p.add_argument("file", help="alignment file")
     p.add_argument("--fps", type=frame_rate, default=25.0, help="video frame rate (default 25)")

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from talkinghead._cliutil import float_range, frame_rate, int_range
+from talkinghead._cliutil import examples, float_range, frame_rate, int_range
 from talkinghead.errors import FileFormatError, RenderError
 from talkinghead.video import output_kind, write_output  # noqa: F401  (output_kind: public here too)
 
@@ -62,6 +62,9 @@ def register(subparsers) -> None:
         description="Reconstruct each frame's lower face from AAM appearance parameters (Eqs. 7-8), "
         "warp it onto the background frame's head pose and stitch it in; write mp4 (+ audio), GIF or PNG frames. "
         "Optionally put ground truth and other systems side by side.",
+        epilog=examples("talkinghead render --aam run/aam.npz --params V.npy --background bg.mp4 --audio a.wav -o out.mp4",
+                        "talkinghead render --aam run/aam.npz --params V.npy --background corpus/ --utterance "
+                        "arctic_a0001 -o out.gif"),
     )
     p.add_argument("--aam", required=True, help="AAM model file (.npz written by talkinghead)")
     p.add_argument("--params", required=True, help="appearance parameters V, (T, n_a) .npy or .npz")
