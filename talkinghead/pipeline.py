@@ -320,7 +320,7 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer="adam"
             if not overwrite:
                 raise TrainingError(
                     f"{out} holds a run trained with other settings ({_diff(old, settings)}); "
-                    "use another output directory or overwrite=True (--overwrite)")
+                    "use another output directory or --overwrite (overwrite=True in Python)")
             log.info("overwriting the run in %s", out)
             shutil.rmtree(ckpt_dir, ignore_errors=True)
             (out / "model.npz").unlink(missing_ok=True)
