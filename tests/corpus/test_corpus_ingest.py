@@ -162,3 +162,14 @@ def test_a_corpus_with_word_alignments_fails_to_open_not_at_training(grid_dir, a
               tmp_path / "c" / m["utterances"][0]["alignment"])
     with pytest.raises(CorpusError, match="not arpabet phones.*--word-alignments"):
         Corpus.open(tmp_path / "c")
+
+
+@pytest.mark.parametrize("stem", ["my clip", ".hidden", "caf\u00e9"])
+def test_a_video_whose_stem_is_not_a_safe_id_is_refused_before_any_work(grid_dir, align_dir, tmp_path, stem):
+    """Issue 13.4: the file stem becomes the utterance id, which names files in the corpus."""
+    video = tmp_path / f"{stem}.mpg"
+    shutil.copy(grid_dir / f"{CLIP}.mpg", video)
+    with pytest.raises(CorpusError, match="is not allowed") as e:
+        ingest([video], tmp_path / "c", align_dir, landmarks_dir=grid_dir, time_scale=GRID_TIME_SCALE,
+               word_alignments=True)
+    assert repr(stem) in str(e.value) and not (tmp_path / "c").exists()
