@@ -15,7 +15,8 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import capped_jobs, examples, count_or_fraction, float_range, int_range, positive_float
+from talkinghead._cliutil import capped_jobs, count_or_fraction, examples, float_range, int_range, positive_float
+from talkinghead.video import DEFAULT_PRESET, X264_PRESETS
 
 
 def register(subparsers) -> None:
@@ -78,6 +79,9 @@ def register(subparsers) -> None:
     s.add_argument("-o", "--output", required=True, type=Path,
                    help="output .mp4/.mkv/.mov (with audio), .gif, or a directory for PNG frames")
     s.add_argument("--save-params", type=Path, help="also write the predicted V (T, n_a) as .npy")
+    s.add_argument("--crf", type=int_range(0, 51), default=18, help="x264 quality, 0..51 (default 18, visually lossless)")
+    s.add_argument("--preset", default=DEFAULT_PRESET, choices=X264_PRESETS, metavar="PRESET",
+                   help=f"x264 preset: encoding speed against file size (default {DEFAULT_PRESET})")
     s.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
     s.set_defaults(func=_synthesize)
 
@@ -170,8 +174,8 @@ def _synthesize(args) -> int:
     source = args.text if args.text is not None else args.alignment
     t0 = time.perf_counter()
     r = synthesize(model, aam, source, background, args.output, audio=args.audio, tts=args.tts, truth=args.truth,
-                   blend=args.blend, progress=not args.no_progress, time_scale=args.time_scale,
-                   word_alignments=args.word_alignments)
+                   blend=args.blend, crf=args.crf, preset=args.preset, progress=not args.no_progress,
+                   time_scale=args.time_scale, word_alignments=args.word_alignments)
     if args.save_params:
         save_npy(args.save_params, r.V)
     print(f"wrote {r.path}: {r.n_frames} frames ({r.n_frames / 25.0:.2f} s at 25 fps), "
