@@ -43,7 +43,7 @@ from typing import Sequence
 
 import numpy as np
 
-from talkinghead._cliutil import int_range
+from talkinghead._cliutil import examples, int_range
 from talkinghead.errors import CorpusError, FileFormatError
 from talkinghead.fileio import atomic_write, public_mode, write_json
 
@@ -390,14 +390,17 @@ def register(subparsers) -> None:
     """``talkinghead abtest make | score``."""
     from talkinghead.render.composite import BLENDS
 
-    p = subparsers.add_parser("abtest", help="A/B preference test of two systems (Section 5.4, Fig. 4)",
+    p = subparsers.add_parser("abtest", help="make, score: A/B preference test of two systems (Section 5.4, Fig. 4)",
                               description="Make a blind listening-test kit from two runs (a web page that works "
-                              "offline, the videos and the key), then score the listeners' response sheets.")
+                              "offline, the videos and the key), then score the listeners' response sheets.",
+                              epilog=examples("talkinghead abtest make runA/ runB/ --corpus corpus/ -o kit/",
+                                              "talkinghead abtest score kit/ alice.csv bob.csv"))
     sub = p.add_subparsers(dest="abtest", metavar="STEP", required=True)
     m = sub.add_parser("make", help="render N test utterances with both systems and write the test page",
                        description="Draws N utterances of the corpus split, renders each with both systems into "
                        "its recording with the original audio, and writes DIR/index.html, DIR/videos/ and "
-                       "DIR/key.json (left/right randomised and balanced). Open index.html in a browser.")
+                       "DIR/key.json (left/right randomised and balanced). Open index.html in a browser.",
+                       epilog=examples("talkinghead abtest make run_blstm/ run_hmm/ --corpus corpus/ --n 20 -o kit/"))
     m.add_argument("run_a", type=Path, metavar="RUN_A", help="run directory of system A")
     m.add_argument("run_b", type=Path, metavar="RUN_B", help="run directory of system B")
     m.add_argument("--corpus", type=Path, required=True, help="corpus the utterances come from")
@@ -407,13 +410,15 @@ def register(subparsers) -> None:
     m.add_argument("--blend", default="feather", choices=BLENDS, help="how the lower face is stitched in (feather)")
     m.add_argument("--overwrite", action="store_true", help="replace an earlier kit in DIR")
     m.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="kit directory")
+    m.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
     m.set_defaults(func=_make)
 
     s = sub.add_parser("score", help="score response sheets against the kit's key",
                        description="Maps each answer (left/neutral/right) through DIR/key.json, prints the "
                        "preference percentages (as in Fig. 4), a two-sided binomial test of A against B with "
                        "ties excluded and its Clopper-Pearson 95% interval, per-listener counts and the rate of "
-                       "choosing the left side; writes DIR/score.json.")
+                       "choosing the left side; writes DIR/score.json.",
+                       epilog=examples("talkinghead abtest score kit/ responses/*.csv"))
     s.add_argument("kit", type=Path, metavar="DIR", help="kit directory (with key.json)")
     s.add_argument("responses", type=Path, nargs="+", metavar="responses.csv", help="response sheets")
     s.set_defaults(func=_score)
@@ -421,7 +426,7 @@ def register(subparsers) -> None:
 
 def _make(args) -> int:
     key = make_kit(args.run_a, args.run_b, args.corpus, args.output, n=args.n, seed=args.seed, split=args.split,
-                   blend=args.blend, overwrite=args.overwrite, progress=True)
+                   blend=args.blend, overwrite=args.overwrite, progress=not args.no_progress)
     n_left_a = sum(t["left"] == "A" for t in key["trials"])
     print(f"wrote {args.output / PAGE_FILE}: {args.n} trials, A = {key['systems']['A']} (left in {n_left_a}), "
           f"B = {key['systems']['B']} (left in {args.n - n_left_a})")
