@@ -299,6 +299,7 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer="adam"
 
     t0 = time.perf_counter()
     c = open_corpus(corpus)
+    _check_network_fits(topology, n_hidden)
     Network.from_topology(topology, 1, n_hidden, 1)  # a bad topology / size fails now, not after the features
     out = _output_dir(out_dir)
     aam_path = out / "aam.npz"
@@ -352,6 +353,37 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer="adam"
                       seconds=time.perf_counter() - t0, name=name)
     log.info("trained %s: best epoch %d of %d in %.1f s", name, res.best_epoch, res.n_epochs, res.seconds)
     return res
+
+
+def _lstm_params(topology: str, n_hidden, n_in: int = 1, n_out: int = 1) -> int:
+    """Parameters of a topology (Section 4: F = dense ``H (D + 1)``, B = two LSTM directions of
+    ``4H (D + H + 1)`` each, then the linear output layer), counted without building it."""
+    sizes = [int(n_hidden)] * len(topology) if isinstance(n_hidden, (int, np.integer)) else [int(h) for h in n_hidden]
+    total, d = 0, n_in
+    for letter, h in zip(topology.upper(), sizes):
+        if letter == "B":
+            total, d = total + 2 * 4 * h * (d + h + 1), 2 * h
+        else:
+            total, d = total + h * (d + 1), h
+    return total + n_out * (d + 1)
+
+
+def _check_network_fits(topology: str, n_hidden) -> None:
+    """Refuse, before any allocation, a network whose weights, gradients and optimiser state
+    (five float32 copies) exceed the memory available (Linux ``MemAvailable``; elsewhere unchecked)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            avail = next(int(ln.split()[1]) * 1024 for ln in fh if ln.startswith("MemAvailable:"))
+    except (OSError, StopIteration, ValueError, IndexError):
+        return
+    try:
+        need = 5 * 4 * _lstm_params(topology, n_hidden)
+    except (TypeError, ValueError):
+        return  # a malformed topology / size: Network.from_topology names the problem
+    if need > avail:
+        raise TrainingError(f"a {topology}-{n_hidden} network needs about {need / 2**30:.1f} GiB (weights, gradients "
+                            f"and optimiser state) but {avail / 2**30:.1f} GiB of memory is available: use a smaller "
+                            "--hidden")
 
 
 def _diff(old, new) -> str:

@@ -321,5 +321,13 @@ def test_an_alignment_that_does_not_fit_its_audio_is_refused(demo_dir, tmp_path)
 def test_train_with_a_network_too_large_for_memory_is_one_line(demo_dir, tmp_path, capsys):
     assert main(["train", str(demo_dir / "corpus"), "-o", str(tmp_path / "big"), "--hidden", "1000000"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "out of memory" in err and "--hidden" in err
+    assert err.count("\n") == 1 and "GiB of memory is available" in err and "--hidden" in err
     assert not (tmp_path / "big").exists()
+
+
+def test_parameter_count_without_building_matches_the_network():
+    from talkinghead.nn import Network
+    from talkinghead.pipeline import _lstm_params
+
+    for topo, h in (("FBB", 8), ("BF", 5), ("F", 3), ("BBB", 4)):
+        assert _lstm_params(topo, h, 7, 4) == Network.from_topology(topo, 7, h, 4).n_params, topo
