@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import argparse
+
 
 def count_or_fraction(text: str) -> int | float | None:
     """argparse type for a number of model components: ``"66"`` -> 66 (a count >= 1),
     ``"0.99"`` -> 0.99 (a fraction of the energy, 0 < f <= 1), ``"all"`` / ``"none"`` -> None (keep all).
 
     Anything else (``-3``, ``0``, ``1.5``, ``nan``) is a one-line argparse usage error."""
-    import argparse
     import math
 
     if text.lower() in ("all", "none"):
@@ -34,7 +35,6 @@ count_or_fraction.__name__ = "count or fraction"
 def int_range(low: int, high: int | None = None):
     """argparse type factory: an integer ``low <= n`` (``<= high`` when given), else a one-line
     usage error naming the bounds, e.g. ``type=int_range(1)`` for a count, ``int_range(0, 51)`` for x264's crf."""
-    import argparse
 
     def parse(text: str) -> int:
         try:
@@ -55,7 +55,6 @@ def float_range(low: float | None = None, high: float | None = None, low_inclusi
     """argparse type factory: a finite number in the interval from ``low`` to ``high`` (open or
     closed at each end as told; None = unbounded), else a one-line usage error naming the bounds,
     e.g. ``float_range(0, 1000)`` for a frame rate, ``float_range(0, low_inclusive=True)`` for a width."""
-    import argparse
     import math
 
     def parse(text: str) -> float:
@@ -107,30 +106,19 @@ def examples(*lines: str) -> str:
     return ("example:" if len(lines) == 1 else "examples:") + "".join(f"\n  {ln}" for ln in lines)
 
 
-def _help_formatter():
-    import argparse
+class HelpFormatter(argparse.HelpFormatter):
+    """argparse's formatter, except that lines of a description or epilog starting with a space
+    (example commands, :func:`examples`) are kept as written; other lines are wrapped as usual."""
 
-    class HelpFormatter(argparse.HelpFormatter):
-        """argparse's formatter, except that lines of a description or epilog starting with a space
-        (example commands) are kept as written; other lines are wrapped as usual."""
-
-        def _fill_text(self, text, width, indent):
-            out = []
-            for line in text.splitlines():
-                out.append(indent + line if line.startswith(" ") else super()._fill_text(line, width, indent))
-            return "\n".join(out)
-
-    return HelpFormatter
-
-
-HelpFormatter = _help_formatter()
+    def _fill_text(self, text, width, indent):
+        wrap = super()._fill_text
+        return "\n".join(indent + line if line.startswith(" ") else wrap(line, width, indent)
+                         for line in text.splitlines())
 
 
 def apply_formatter(parser) -> None:
     """Give ``parser`` and all its subcommand parsers :class:`HelpFormatter` (called once on
     the whole ``talkinghead`` parser, so each module's ``epilog=examples(...)`` shows as written)."""
-    import argparse
-
     parser.formatter_class = HelpFormatter
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
