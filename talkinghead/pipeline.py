@@ -474,9 +474,10 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
     ``audio``; ``time_scale`` converts the file's time unit to 100 ns, ``word_alignments``
     spreads a word-level file's phones over its words, :func:`talkinghead.labels.words.spread_words`).
     An alignment too fast to be speech, or much shorter or longer than ``audio``, is an
-    :class:`~talkinghead.errors.AlignmentError` (never a video of a frame or two).  ``background`` is a :class:`~talkinghead.render.Background`,
-    a corpus :class:`~talkinghead.corpus.format.Utterance`, or a video/image path with landmarks
-    beside it.  ``truth`` (frames or a video path) adds a left panel for side-by-side viewing.
+    :class:`~talkinghead.errors.AlignmentError` (never a video of a frame or two).
+    ``background`` is a :class:`~talkinghead.render.Background`, a corpus
+    :class:`~talkinghead.corpus.format.Utterance`, or a video/image path with landmarks beside
+    it (one outside the model's training corpus is logged as a warning: another speaker?).  ``truth`` (frames or a video path) adds a left panel for side-by-side viewing.
     ``model`` / ``aam``: objects or files; the AAM must be the model's own.  ``out`` is a
     ``.mp4`` / ``.mkv`` / ``.mov`` (audio muxed), a ``.gif`` or a directory of PNG frames
     (:func:`talkinghead.video.output_kind`); ``crf`` / ``preset`` (None: the default
