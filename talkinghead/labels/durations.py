@@ -168,7 +168,8 @@ _TENS = "_ _ twenty thirty forty fifty sixty seventy eighty ninety".split()
 def spell_number(n: int) -> list[str]:
     """Cardinal ``0 <= n < 10**6`` as words: ``1908 -> ['one', 'thousand', 'nine', 'hundred', 'eight']``."""
     if not 0 <= n < 10**6:
-        raise TTSError(f"number {n} is out of range for the fallback speller (0 .. 999999); use festival")
+        raise TTSError(f"number {n} is out of range for the fallback speller (0 .. 999999); spell it out, or "
+                       "install Festival and use --tts festival")
     if n < 20:
         return [_ONES[n]]
     if n < 100:
@@ -222,7 +223,8 @@ def text_words(text: str, lex: Mapping[str, tuple] | None = None) -> list[tuple[
                 unknown.append(w)
     if unknown:
         raise TTSError(f"words not in the fallback lexicon (ARCTIC prompts only): {sorted(set(unknown))}; "
-                       "use talkinghead.labels.tts.festival for free text")
+                       "for free text install Festival (sudo apt-get install festival festvox-us-slt-hts) and "
+                       "use --tts festival (talkinghead.labels.tts.festival in Python)")
     return out
 
 

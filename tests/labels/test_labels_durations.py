@@ -101,3 +101,17 @@ def test_parse_prompts_names_the_bad_line():
     assert D.parse_prompts('( a1 "Hi there." )\n\n( a2 "Yes." )\n') == [("a1", "Hi there."), ("a2", "Yes.")]
     with pytest.raises(FileFormatError, match=r"p\.data:2: not a prompt line"):
         D.parse_prompts('( a1 "Hi." )\na2 Yes.\n', "p.data")
+
+
+def test_fallback_hints_name_the_cli_option():
+    """Issue 13.11: the hint for a CLI user is --tts festival, not a Python function."""
+    import pytest
+
+    from talkinghead.errors import TTSError
+    from talkinghead.labels.durations import spell_number, text_alignment
+
+    with pytest.raises(TTSError, match="--tts festival") as e:
+        text_alignment("Zorkmids galore.")
+    assert "'Zorkmids'" in str(e.value) and "apt-get install festival" in str(e.value)
+    with pytest.raises(TTSError, match="--tts festival"):
+        spell_number(10**7)
