@@ -91,15 +91,6 @@ frame_rate = float_range(0, 1000)
 frame_rate.__name__ = "fps"
 
 
-def capped_jobs(jobs: int | None, n_items: int) -> int:
-    """Worker processes for ``n_items`` pieces of work: ``jobs`` (default: the CPUs), never more than
-    the items or the CPUs (``--jobs 10000`` must not start 10,000 processes)."""
-    import os
-
-    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, min(jobs or cpus, cpus, max(n_items, 1)))
-
-
 def examples(*lines: str) -> str:
     """An argparse ``epilog`` of example command lines, shown as written at the end of ``--help``
     (see :class:`HelpFormatter`): ``examples("talkinghead labels a.lab --npy L.npy")``."""

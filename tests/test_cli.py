@@ -140,17 +140,6 @@ def test_the_issues_bad_numbers_are_usage_errors(argv, name, capsys):
     assert f"argument {name}" in err and "Traceback" not in err
 
 
-def test_jobs_are_capped_at_the_work_and_the_cpus():
-    import os
-
-    from talkinghead._cliutil import capped_jobs
-
-    cpus = len(os.sched_getaffinity(0))
-    assert capped_jobs(10000, 3) == min(3, cpus)
-    assert capped_jobs(10000, 100000) == cpus
-    assert capped_jobs(None, 1) == 1 and capped_jobs(2, 0) == 1
-
-
 def test_corpus_synth_with_ten_thousand_jobs_finishes(tmp_path, capsys):
     assert main(["corpus", "synth", "-o", str(tmp_path / "c"), "--utterances", "2", "--jobs", "10000",
                  "--no-festival"]) == 0

@@ -107,17 +107,21 @@ def scheme_string(text: str) -> str:
     return scheme_literal(" ".join(text.split()))
 
 
-def festival_script(text: str, outdir: Path, voice: str = DEFAULT_VOICE) -> str:
+def festival_script(text: str, outdir: Path, voice: str = DEFAULT_VOICE, stretch: float = 1.0) -> str:
     """The Scheme program that synthesises ``text`` and writes ``out.wav``,
     ``out.segs`` and ``out.words`` (``start end word`` lines) into ``outdir``.
     ``outdir`` (e.g. under a user's ``$TMPDIR``) is quoted like the text (:func:`scheme_literal`);
-    ``voice`` must be a Festival voice name (letters, digits, ``_``)."""
+    ``voice`` must be a Festival voice name (letters, digits, ``_``).
+
+    ``stretch`` > 1 speaks slower: HTS voices take it as the engine's speaking rate
+    ``-r 1/stretch`` (they ignore Festival's ``Duration_Stretch``, which is set too,
+    for the other voices)."""
     if not voice or not all(c.isascii() and (c.isalnum() or c == "_") for c in voice):
         raise TTSError(f"not a Festival voice name: {voice!r}")
     d = Path(outdir).as_posix()  # '/' separators on Windows; a POSIX name keeps its backslashes
     wav, segs, words = (scheme_literal(f"{d}/{name}") for name in ("out.wav", "out.segs", "out.words"))
     return f"""(voice_{voice})
-(set! u (Utterance Text {scheme_string(text)}))
+{_stretch_scheme(stretch)}(set! u (Utterance Text {scheme_string(text)}))
 (utt.synth u)
 (utt.save.wave u {wav} 'riff)
 (utt.save.segs u {segs})
@@ -162,6 +166,17 @@ def festival_lexicon(words, voice: str = DEFAULT_VOICE, timeout: float = 120.0) 
         if phones:
             out[w.lower()] = phones
     return out
+
+
+def _stretch_scheme(stretch: float) -> str:
+    """Scheme lines that make the current voice speak ``stretch`` times slower ("" for 1)."""
+    if float(stretch) == 1.0:
+        return ""
+    if not 0.1 <= float(stretch) <= 10.0:
+        raise ValueError(f"duration stretch must be in [0.1, 10], got {stretch}")
+    return (f"(Parameter.set 'Duration_Stretch {float(stretch):.6f})\n"
+            f"(if (boundp 'hts_engine_params) (set! hts_engine_params (append hts_engine_params "
+            f"(list (list \"-r\" {1.0 / float(stretch):.6f})))))\n")
 
 
 def read_wav(path) -> tuple[np.ndarray, int]:
