@@ -10,8 +10,8 @@ from talkinghead._cliutil import examples, frame_rate, int_range, positive_float
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("corpus", help="synth, ingest, resplit, info: make, import, re-split and inspect "
-                              "A/V corpora",
+    p = subparsers.add_parser("corpus", help="synth, ingest, resplit, info, tracker-noise: make, import, "
+                              "re-split and inspect A/V corpora; fit the tracker-noise model",
                               description="Audio/visual corpora: the built-in synthetic speaker, ingestion of "
                               "real recordings, a new split, and a summary / validation of a corpus directory.",
                               epilog=examples("talkinghead corpus synth -o corpus/ --utterances 60",
@@ -45,8 +45,9 @@ def register(subparsers) -> None:
                        description="Fit the per-group AR(1) model of a face tracker's landmark error "
                        "(talkinghead.corpus.tracker_noise) from tracked landmark sequences: .npz files of "
                        "(T, 68, 2) arrays, .npy files or directories of per-frame .pts. The shipped model "
-                       "is: talkinghead corpus tracker-noise tests/data/faces/grid_landmarks.npz -o "
-                       "talkinghead/data/speaker/tracker_noise.json")
+                       "is made by the example below.",
+                       epilog=examples("talkinghead corpus tracker-noise tests/data/faces/grid_landmarks.npz -o "
+                                       "talkinghead/data/speaker/tracker_noise.json"))
     n.add_argument("clips", nargs="+", type=Path, help="tracked landmark sequences (.npz, .npy or .pts directory)")
     n.add_argument("-o", "--output", type=Path, default=None, help="write the model JSON here (default: print it)")
     n.set_defaults(func=_tracker_noise)
