@@ -164,7 +164,7 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
                "landmarks": str(Path(landmarks_dir).resolve()) if landmarks_dir is not None else None,
                "tracker": tracker if isinstance(tracker, str) or tracker is None else type(tracker).__name__,
                "time_scale": float(time_scale), "fps": fps, "name": name, "seed": int(seed),
-               "tolerance_frames": int(tolerance_frames), "word_alignments": bool(word_alignments)}
+               "tolerance_frames": int(tolerance_frames)}  # not word_alignments: a refused word-level run resumes
     root, state = start_build(out, options, resume=resume, overwrite=overwrite)
     if state == "complete":
         m = read_manifest(root)
