@@ -8,6 +8,7 @@ evaluation, rendering); the other tests reuse its corpus and run directory.
 import json
 import math
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -82,11 +83,17 @@ def test_demo_writes_corpus_run_metrics_and_videos(demo_dir, capsys):
         assert summary["tts_video"] is None
 
 
-def test_train_resumes_a_finished_run_without_training(demo_dir):
+def test_train_resumes_a_finished_run_without_training(demo_dir, caplog):
+    import logging
+
     s = QUICK
     before = np.load(demo_dir / "run" / "model.npz")
-    res = train(demo_dir / "corpus", demo_dir / "run", progress=False, **s.train_kwargs())
+    aam_stamp = (demo_dir / "run" / "aam.npz").stat().st_mtime_ns
+    with caplog.at_level(logging.INFO, logger="talkinghead.pipeline"):
+        res = train(demo_dir / "corpus", demo_dir / "run", progress=False, **s.train_kwargs())
     assert res.n_epochs == 2 and len(res.history) == 2
+    # the AAM of the run is reused, not rebuilt (issue 13.3)
+    assert "reusing the AAM" in caplog.text and (demo_dir / "run" / "aam.npz").stat().st_mtime_ns == aam_stamp
     after = np.load(res.model_path)
     for k in before.files:
         if k.startswith("param/"):
@@ -304,3 +311,131 @@ def test_cli_demo_passes_the_recipe_options_to_demo_settings(monkeypatch, tmp_pa
         main(["demo", "-o", str(tmp_path), "--patience", "5"])
     s = got.value.args[0]
     assert s.patience == 5 and s.recipe == "fast" and s.train_kwargs()["lr"] == 2e-3
+
+
+def test_aam_is_reused_when_the_deciding_inputs_match_and_rebuilt_when_one_changes(demo_dir, tmp_path, caplog):
+    """Issue 13.3: aam.json records timings and component counts beside the inputs; only the
+    inputs (corpus, training frames, sample, parameters, seed) decide whether to rebuild."""
+    import logging
+
+    from talkinghead.corpus.features import aam_fingerprint
+    from talkinghead.pipeline import build_or_load_aam
+
+    shutil.copy(demo_dir / "run" / "aam.npz", tmp_path / "aam.npz")
+    shutil.copy(demo_dir / "run" / "aam.json", tmp_path / "aam.json")
+    recorded = json.loads((tmp_path / "aam.json").read_text())
+    assert "seconds" in recorded and "n_appearance" in recorded  # recorded, but not compared
+    stamp = (tmp_path / "aam.npz").stat().st_mtime_ns
+    s = QUICK
+    with caplog.at_level(logging.INFO, logger="talkinghead.pipeline"):
+        aam = build_or_load_aam(demo_dir / "corpus", tmp_path / "aam.npz", s.aam_sample, s.aam_params, s.seed)
+    assert "reusing the AAM" in caplog.text and (tmp_path / "aam.npz").stat().st_mtime_ns == stamp
+    assert aam_fingerprint(aam) == aam_fingerprint(load_run(demo_dir / "run")[1])
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="talkinghead.pipeline"):
+        build_or_load_aam(demo_dir / "corpus", tmp_path / "aam.npz", s.aam_sample, s.aam_params, s.seed + 1)
+    assert "other settings: rebuilding" in caplog.text
+    assert json.loads((tmp_path / "aam.json").read_text())["seed"] == s.seed + 1
+
+
+
+def test_text_is_never_taken_for_a_file_name(demo_dir, tmp_path, monkeypatch, capsys):
+    """Issue 13.6: --text over 255 bytes, and --text that names an existing file, are spoken."""
+    run = demo_dir / "run"
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / TEXT).write_text("this is not an alignment\n")
+    out = tmp_path / "named.mp4"
+    assert main(["synthesize", str(run), "--text", TEXT, "--tts", "durations", "-o", str(out)]) == 0
+    long_text = " ".join([TEXT] * 12)
+    assert len(long_text.encode()) > 255
+    assert main(["synthesize", str(run), "--text", long_text, "--tts", "durations", "-o", str(tmp_path / "long.mp4")]) == 0
+    n_named, n_long = _frames(out)[0], _frames(tmp_path / "long.mp4")[0]
+    assert n_long > 10 * n_named > 0
+    # the library: a str is text, a Path is an alignment file
+    model, aam = load_run(run)
+    bg = open_corpus(demo_dir / "corpus").split("train")[0]
+    r = synthesize(model, aam, TEXT, bg, tmp_path / "lib.gif", tts="durations")
+    assert r.n_frames == n_named
+
+
+def test_typographic_text_is_spoken_with_and_without_festival(demo_dir, tmp_path):
+    """Issue 13.7: curly quotes, dashes and ellipses become ASCII before timing (either TTS)."""
+    model, aam = load_run(demo_dir / "run")
+    bg = open_corpus(demo_dir / "corpus").split("train")[0]
+    fancy = "\u201cAuthor\u201d of the danger trail\u2026"
+    r = synthesize(model, aam, fancy, bg, tmp_path / "d.gif", tts="durations")
+    assert r.n_frames > 10 and [w.phone for w in r.alignment.words] == ["Author", "of", "the", "danger", "trail"]
+    if festival_available():
+        r = synthesize(model, aam, "Caf\u00e9 na\u00efve \u2014 \u201cyes\u201d.", bg, tmp_path / "f.gif", tts="festival")
+        assert r.n_frames > 10 and r.audio
+
+
+@pytest.mark.skipif(not festival_available(), reason="festival is not installed")
+def test_demo_refuses_unspeakable_text_before_any_work(tmp_path, capsys, caplog):
+    out = tmp_path / "d"
+    assert main(["demo", "-o", str(out), "--quick", "--no-progress", "--text", "\u6f22\u5b57 \U0001F642"]) == 2
+    err = capsys.readouterr().err
+    assert "nothing to speak" in err and "left out '\u6f22' '\u5b57'" in caplog.text
+    assert not (out / "corpus").exists() and not (out / "run").exists()
+
+
+GRID = Path(__file__).resolve().parent / "data" / "faces" / "grid"
+
+
+def test_synthesize_grid_alignment_needs_its_time_scale_and_never_writes_a_stub(demo_dir, tmp_path, capsys, caplog):
+    """Issue 13.8: a GRID .align read as 100 ns units lasts 7 ms; refuse it, and accept it with
+    --time-scale 400 --word-alignments.  Issue 13.11: its background is another speaker: a warning."""
+    import logging
+
+    run, align = demo_dir / "run", GRID / "id2_vcd_swwp2s.align"
+    bg = GRID / "id2_vcd_swwp2s.mpg"
+    out = tmp_path / "grid.mp4"
+    assert main(["synthesize", str(run), "--alignment", str(align), "--background", str(bg), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--time-scale" in err and not out.exists()
+    with caplog.at_level(logging.WARNING):
+        assert main(["synthesize", str(run), "--alignment", str(align), "--time-scale", "400", "--word-alignments",
+                     "--background", str(bg), "-o", str(out), "--save-params", str(tmp_path / "V.npy")]) == 0
+    assert _frames(out)[0] == 75
+    assert "not from the model FBB-8's training corpus" in caplog.text
+    # the same warning from `talkinghead render` with the run's AAM (aam.json names its corpus)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING):
+        assert main(["render", "--aam", str(run / "aam.npz"), "--params", str(tmp_path / "V.npy"), "--background",
+                     str(bg), "-o", str(tmp_path / "r.gif"), "--no-progress"]) == 0
+    assert "not from the AAM" in caplog.text and "training corpus" in caplog.text
+    # and none for the speaker's own video
+    caplog.clear()
+    c = open_corpus(demo_dir / "corpus")
+    with caplog.at_level(logging.WARNING):
+        synthesize(load_run(run)[0], load_run(run)[1], TEXT, c.split("train")[0], tmp_path / "own.gif", tts="durations")
+    assert "training corpus" not in caplog.text
+
+
+def test_an_alignment_that_does_not_fit_its_audio_is_refused(demo_dir, tmp_path):
+    from talkinghead.errors import AlignmentError
+
+    c = open_corpus(demo_dir / "corpus")
+    if not any(u.audio for u in c):
+        pytest.skip("the demo corpus has no audio (no Festival)")
+    us = sorted(c, key=lambda u: u.n_frames)
+    short, long_ = us[0], us[-1]
+    model, aam = load_run(demo_dir / "run")
+    with pytest.raises(AlignmentError, match="lasts .* but the audio"):
+        synthesize(model, aam, Path(short.alignment), short, tmp_path / "x.gif", audio=long_.audio)
+    assert not (tmp_path / "x.gif").exists()
+
+
+def test_train_with_a_network_too_large_for_memory_is_one_line(demo_dir, tmp_path, capsys):
+    assert main(["train", str(demo_dir / "corpus"), "-o", str(tmp_path / "big"), "--hidden", "1000000"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "GiB of memory is available" in err and "--hidden" in err
+    assert not (tmp_path / "big").exists()
+
+
+def test_parameter_count_without_building_matches_the_network():
+    from talkinghead.nn import Network
+    from talkinghead.pipeline import _lstm_params
+
+    for topo, h in (("FBB", 8), ("BF", 5), ("F", 3), ("BBB", 4)):
+        assert _lstm_params(topo, h, 7, 4) == Network.from_topology(topo, 7, h, 4).n_params, topo

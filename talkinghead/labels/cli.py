@@ -10,11 +10,13 @@ from __future__ import annotations
 import argparse
 import warnings
 
-from talkinghead._cliutil import positive_float
+from talkinghead._cliutil import examples, float_range, frame_rate, int_range, positive_float
 from talkinghead.fileio import save_npy
+from talkinghead.labels.alignment import check_time_unit, scale_alignment
 from talkinghead.labels.encode import LabelWarning, encode_frame_labels, frame_count, frame_labels
 from talkinghead.labels.phoneset import ALPHABETS, get_phone_set
 from talkinghead.labels.readers import FORMATS, read_alignment
+from talkinghead.labels.words import spread_words
 
 
 def register(subparsers) -> None:
@@ -23,10 +25,16 @@ def register(subparsers) -> None:
         help="read a phone alignment and encode it as frame-level labels L (Section 3.1)",
         description="Read an alignment (HTK/HTS .lab, Festival/ESPS xlabel or .segs, Praat TextGrid, MBROLA .pho, "
         "MLF), print a summary (phones, frames, warnings) and optionally write the (T, 3K+3) label matrix L.",
+        epilog=examples("talkinghead labels arctic_a0001.lab --fps 25 --npy L.npy",
+                        "talkinghead labels swwp2s.align --time-scale 400 --word-alignments"),
     )
     p.add_argument("file", help="alignment file")
-    p.add_argument("--fps", type=positive_float, default=25.0, help="video frame rate (default 25)")
-    p.add_argument("--frames", type=int, default=None,
+    p.add_argument("--fps", type=frame_rate, default=25.0, help="video frame rate (default 25)")
+    p.add_argument("--time-scale", type=positive_float, default=1.0,
+                   help="multiply the file's times by this to get 100 ns units (GRID .align: 400)")
+    p.add_argument("--word-alignments", action="store_true",
+                   help="the file times words (GRID .align): spread each word's phones over its interval")
+    p.add_argument("--frames", type=int_range(1), default=None,
                    help="number of video frames T (default: from the alignment by --frame-rule)")
     p.add_argument("--frame-rule", choices=("ceil", "centres"), default="ceil",
                    help="frame count when --frames is not given: ceil(duration*fps) or frame centres inside")
@@ -41,7 +49,7 @@ def register(subparsers) -> None:
                    help="explicit symbol mapping, repeatable (e.g. --map 'xx=sil')")
     p.add_argument("--states", choices=("auto", "thirds", "hts"), default="auto", help="state rule")
     p.add_argument("--keep-short-phones", action="store_true", help="give phones shorter than a frame one frame")
-    p.add_argument("--tolerance", type=float, default=0.2, help="seconds of length mismatch padded / cut")
+    p.add_argument("--tolerance", type=float_range(0, low_inclusive=True), default=0.2, help="seconds of length mismatch padded / cut")
     p.set_defaults(func=run)
 
 
@@ -57,6 +65,12 @@ def run(args) -> int:
     al = read_alignment(args.file, format=args.format, tier=args.tier, utterance=args.utterance,
                         encoding=args.encoding)
     ps = get_phone_set(args.phone_set)
+    if args.time_scale != 1:
+        al = scale_alignment(al, args.time_scale)
+    if args.word_alignments:
+        al = spread_words(al, ps)
+    if args.frames is None:
+        check_time_unit(al)  # too fast to be speech: a unit error, not a 1-frame L
     n = args.frames if args.frames is not None else frame_count(al, args.fps, args.frame_rule)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LabelWarning)
