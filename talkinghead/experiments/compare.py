@@ -21,6 +21,7 @@ import math
 from pathlib import Path
 from typing import Mapping, Sequence
 
+from talkinghead._cliutil import examples
 from talkinghead.errors import AAMError
 
 __all__ = ["compare_runs", "markdown_table", "register"]
@@ -82,10 +83,12 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("compare", help="Table 3 analogue: the metrics of several runs side by side",
                               description="Shape / texture / appearance RMSE and correlation (Eqs. 16-19) of "
                               "each run (network or HMM baseline) on one corpus split, with the frame-wise "
-                              "baselines and the paper's Table 3 rows. The runs must share one AAM.")
+                              "baselines and the paper's Table 3 rows. The runs must share one AAM.",
+                              epilog=examples("talkinghead compare fbb128/ hmm/ --corpus corpus/ -o table3.json"))
     p.add_argument("runs", nargs="+", type=Path, help="run directories (talkinghead train / baseline train)")
     p.add_argument("--corpus", required=True, type=Path, help="corpus directory")
-    p.add_argument("--split", choices=("train", "valid", "test"), default="test")
+    p.add_argument("--split", choices=("train", "valid", "test"), default="test",
+                   help="the corpus split to measure (default test)")
     p.add_argument("--no-baselines", action="store_true", help="leave out the frame-wise baselines")
     p.add_argument("--no-paper", action="store_true", help="leave out the paper's rows")
     p.add_argument("-o", "--output", type=Path, help="write the JSON here (and the Markdown beside it, .md)")

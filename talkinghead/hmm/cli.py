@@ -11,19 +11,22 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from talkinghead._cliutil import count_or_fraction, int_range
+from talkinghead._cliutil import count_or_fraction, examples, float_range, int_range
 
 
 def register(subparsers) -> None:
-    b = subparsers.add_parser("baseline", help="the HMM baseline of Section 5.3 (ML + MGE, trajectories by MLPG)",
+    b = subparsers.add_parser("baseline", help="train: the HMM baseline of Section 5.3 (ML + MGE, trajectories by MLPG)",
                               description="Five-state left-to-right phone HMMs over [V | ΔV | ΔΔV], trained "
                               "within the phone boundaries, refined by minimum generation error; synthesis by "
                               "MLPG. The run directory takes the place of a network run in evaluate, "
-                              "synthesize and compare.")
+                              "synthesize and compare.",
+                              epilog=examples("talkinghead baseline train corpus/ -o hmm/ --like fbb128/"))
     sub = b.add_subparsers(dest="baseline", metavar="ACTION", required=True)
     t = sub.add_parser("train", help="train the HMM baseline on a corpus",
                        description="Writes aam.npz, hmm.npz, run.json and train/history.json into the run "
-                       "directory (the shape of a network run).")
+                       "directory (the shape of a network run).",
+                       epilog=examples("talkinghead baseline train corpus/ -o hmm/ --like fbb128/",
+                                       "talkinghead baseline train corpus/ -o hmm-tri/ --like fbb128/ --context tri"))
     t.add_argument("corpus", type=Path, help="corpus directory")
     t.add_argument("-o", "--output", required=True, type=Path, help="run directory")
     t.add_argument("--like", type=Path, help="a network run whose AAM and label settings to reuse (same V)")
@@ -31,19 +34,20 @@ def register(subparsers) -> None:
                    help="monophones (default) or triphones backing off to monophones below --min-count")
     t.add_argument("--min-count", type=int_range(1), default=10, help="segments a triphone needs (default 10)")
     t.add_argument("--mge-epochs", type=int_range(0), default=10, help="MGE epochs (default 10; 0: ML only)")
-    t.add_argument("--mge-lr", type=float, default=1.0, help="MGE first step, as a fraction of the exact line-search step (default 1.0; "
+    t.add_argument("--mge-lr", type=float_range(0), default=1.0, help="MGE first step, as a fraction of the exact line-search step (default 1.0; "
                    "it decays over the epochs)")
     t.add_argument("--max-iter", type=int_range(1), default=20, help="Viterbi re-estimation passes (default 20)")
     t.add_argument("--upsample", type=int_range(1), default=5,
                    help="HMM frames per video frame (default 5: every phone spans >= 5 HMM frames)")
-    t.add_argument("--var-floor", type=float, default=0.01, help="variance floor, fraction of the global (0.01)")
+    t.add_argument("--var-floor", type=float_range(0, 1), default=0.01, help="variance floor, fraction of the global (0.01)")
     t.add_argument("--aam", type=Path, help="use this AAM file (without --like) instead of building one")
     t.add_argument("--aam-sample", type=int_range(1), default=20000, help="random training frames for the AAM")
     t.add_argument("--n-shape", type=count_or_fraction, default=66, help="shape components (66)")
     t.add_argument("--n-texture", type=count_or_fraction, default=100, help="texture components (100)")
     t.add_argument("--n-appearance", type=count_or_fraction, default=87, help="appearance components (87)")
-    t.add_argument("--seed", type=int_range(0), default=0)
+    t.add_argument("--seed", type=int_range(0), default=0, help="seed of the AAM sample (default 0)")
     t.add_argument("--overwrite", action="store_true", help="replace a run with other settings in the directory")
+    t.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
     t.set_defaults(func=_train)
 
 
@@ -55,7 +59,7 @@ def _train(args) -> int:
                        aam_params={"n_shape": args.n_shape, "n_texture": args.n_texture,
                                    "n_appearance": args.n_appearance},
                        min_count=args.min_count, max_iter=args.max_iter, mge_lr=args.mge_lr, seed=args.seed,
-                       overwrite=args.overwrite)
+                       overwrite=args.overwrite, progress=not args.no_progress)
     s = r.seconds
     print(f"trained {r.name}: {r.n_models} models on {r.n_train} utterances ({r.n_valid} validation), "
           f"{r.ml_iterations} ML passes; {s['ml']:.1f} s ML + {s['mge']:.1f} s MGE ({s['total']:.1f} s in all)")
