@@ -29,6 +29,7 @@ COMMANDS: list[str] = [
     "talkinghead.render.cli",
     "talkinghead.corpus.cli",
     "talkinghead.pipeline_cli",
+    "talkinghead.experiments.sweep",
 ]
 
 #: ``talkinghead bench NAME`` -> module defining ``add_arguments(parser)`` and ``run(args)``.

@@ -1,0 +1,551 @@
+"""Tables 1–2 of Fan et al. (2015) as one command: the topology × nodes × seed grid.
+
+Section 5.2 of the paper trains every network of Table 2 — the 14 topologies F, B, BB, BF, FB,
+FF, BBB, BBF, BFB, BFF, FBB, FBF, FFB, FFF, each with 128, 256 and 512 nodes per layer — on the
+same data, and Table 1 lists the four objective metrics (Eqs. 16–19) of each.  :func:`sweep`
+does that::
+
+    from talkinghead.experiments import sweep as S
+    rows = S.sweep("corpus/", "sweep/", topologies=["FBB", "FFF"], nodes=[128], seeds=[0, 1, 2],
+                   train_options={"epochs": 40})
+
+1. the client builds the AAM on the training split once (``DIR/aam.npz``, reused when its
+   settings match) and extracts L and V of the three splits once (:func:`prepare`);
+2. each job — one (topology, nodes, seed) — is a call of :func:`run_job` on an executor: it
+   trains ``Network.from_topology(topology, 3K+3, nodes, n_a, seed=seed)`` with early stopping
+   on the validation split and scores it on the test split.  It touches no disk: it gets the
+   arrays (scattered once to Dask workers, see :mod:`.executors`) and returns the model file's
+   bytes, the history and the metrics;
+3. the client writes ``DIR/jobs/<TOPOLOGY>-<NODES>-s<SEED>/{model.npz, history.json,
+   metrics.json}`` as each job finishes (each file atomically, ``metrics.json`` last: it is the
+   mark of a finished job), then ``DIR/results.json``, ``DIR/table1.md``, ``DIR/table1.csv`` and
+   ``DIR/sweep.png`` (:mod:`.table1`).
+
+A rerun **resumes**: a job whose three files are there, readable and written with the same
+settings is skipped (its files are not touched); a missing or broken one is run again.  The
+settings that decide a job's result (corpus, AAM, labels, training options) are kept in
+``DIR/sweep.json``; a rerun with other ones is refused with the list of what differs.  The grid
+itself (topologies, nodes, seeds) may change between runs: ``results.json`` and the tables hold
+every finished job of the directory, so a grid can be filled over several sessions.
+
+A job gives the same metrics, bit for bit, on every executor: the same arrays, the same seeds
+and one BLAS thread in every worker (:func:`talkinghead.threads.blas_threads`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import inspect
+import json
+import logging
+import tempfile
+import time
+from concurrent.futures import Executor, as_completed
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+from talkinghead.errors import FileFormatError, ModelFileError, NetworkError, TrainingError
+from talkinghead.fileio import atomic_write, write_json
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "TABLE1_NODES",
+    "TABLE2_TOPOLOGIES",
+    "Job",
+    "SweepData",
+    "grid",
+    "prepare",
+    "register",
+    "run_job",
+    "sweep",
+    "resolve_train_options",
+]
+
+#: Table 2 of the paper: the 14 topologies, read from input to output (F feed-forward, B BLSTM).
+TABLE2_TOPOLOGIES = ("F", "B", "BB", "BF", "FB", "FF", "BBB", "BBF", "BFB", "BFF", "FBB", "FBF", "FFB", "FFF")
+#: The node counts per layer of Table 1.
+TABLE1_NODES = (128, 256, 512)
+
+SWEEP_FORMAT = "talkinghead.sweep"
+SWEEP_VERSION = 1
+SETTINGS_NAME = "sweep.json"
+RESULTS_NAME = "results.json"
+JOB_FILES = ("model.npz", "history.json", "metrics.json")
+
+#: Keywords of :func:`talkinghead.pipeline.train` that are not training options of a sweep job:
+#: the data, the grid coordinates, the AAM and the run-directory handling are the sweep's own.
+_NOT_TRAIN_OPTIONS = frozenset({"corpus", "out_dir", "topology", "n_hidden", "seed", "aam", "aam_params",
+                                "aam_sample", "labels", "resume", "overwrite", "progress"})
+
+
+# ----------------------------------------------------------------------------- the grid
+
+@dataclass(frozen=True, order=True)
+class Job:
+    """One cell of Table 1 for one seed: ``Job("FBB", 128, 0).name == "FBB-128-s0"``."""
+
+    topology: str
+    nodes: int
+    seed: int = 0
+
+    @property
+    def name(self) -> str:
+        return f"{self.topology}-{self.nodes}-s{self.seed}"
+
+    def to_dict(self) -> dict:
+        return {"topology": self.topology, "nodes": int(self.nodes), "seed": int(self.seed)}
+
+
+def _topology_rank(topology: str) -> tuple:
+    return (TABLE2_TOPOLOGIES.index(topology), "") if topology in TABLE2_TOPOLOGIES else (len(TABLE2_TOPOLOGIES),
+                                                                                          topology)
+
+
+def grid(topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes: Iterable[int] = TABLE1_NODES,
+         seeds: Iterable[int] = (0,)) -> list[Job]:
+    """The jobs of a grid, each once, in the order they are run: seed, then nodes, then the
+    topologies in the order of Table 2 (so a sweep cut short has whole rows of seed 0 first).
+    A topology string that is not F/B layers raises :class:`NetworkError` naming it."""
+    from talkinghead.nn import Network
+
+    tops = list(dict.fromkeys(str(t).strip().upper() for t in topologies))
+    for t in tops:
+        Network.from_topology(t, 1, 1, 1)  # a bad topology fails before any work
+    ns = sorted({int(n) for n in nodes})
+    if not tops or not ns:
+        raise NetworkError("the grid is empty: give at least one topology and one node count")
+    if ns[0] < 1:
+        raise NetworkError(f"node counts must be >= 1, got {ns[0]}")
+    ss = sorted({int(s) for s in seeds}) or [0]
+    return [Job(t, n, s) for s in ss for n in ns for t in sorted(tops, key=_topology_rank)]
+
+
+# ----------------------------------------------------------------------------- options
+
+def _train_defaults() -> dict:
+    """The training keywords of :func:`talkinghead.pipeline.train` and their defaults
+    (everything but the data, grid and run-directory keywords, see ``_NOT_TRAIN_OPTIONS``)."""
+    from talkinghead.pipeline import train
+
+    return {name: p.default for name, p in inspect.signature(train).parameters.items()
+            if name not in _NOT_TRAIN_OPTIONS and p.default is not inspect.Parameter.empty}
+
+
+def resolve_train_options(options: Mapping | None = None) -> dict:
+    """The full training options of a sweep job: :func:`talkinghead.pipeline.train`'s defaults
+    updated with ``options`` (e.g. ``{"epochs": 40, "optimizer": "sgd"}``).  An unknown key is a
+    :class:`TypeError` naming it and the known ones."""
+    defaults = _train_defaults()
+    unknown = sorted(set(options or {}) - set(defaults))
+    if unknown:
+        raise TypeError(f"unknown training option(s) {unknown}; known: {sorted(defaults)}")
+    return json.loads(json.dumps({**defaults, **dict(options or {})}))
+
+
+# ----------------------------------------------------------------------------- data
+
+@dataclass
+class SweepData:
+    """What every job needs, computed once by the client (:func:`prepare`): the AAM (for the
+    metrics of Eqs. 16–17) and L ``(T_k, 3K+3)`` / V ``(T_k, n_a)`` of the three splits."""
+
+    aam: object
+    train_L: list
+    train_V: list
+    valid_L: list
+    valid_V: list
+    test_L: list
+    test_V: list
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def n_in(self) -> int:
+        return int(self.train_L[0].shape[1])
+
+    @property
+    def n_out(self) -> int:
+        return int(self.train_V[0].shape[1])
+
+
+def _split_digest(corpus) -> str:
+    split = {k: list(corpus.manifest["split"][k]) for k in ("train", "valid", "test")}
+    return hashlib.sha256(json.dumps(split, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _corpus_key(corpus) -> dict:
+    """What identifies the data of a corpus for a sweep (not its path: a moved corpus is the same)."""
+    return {"utterances": len(corpus), "frames": int(corpus.n_frames), "fps": float(corpus.fps),
+            "split": _split_digest(corpus)}
+
+
+def prepare(corpus, out_dir, aam_params: Mapping | None = None, aam_sample: int | None = 20000, aam_seed: int = 0,
+            progress: bool = False) -> SweepData:
+    """Step 1 of a sweep, on the client: the AAM of the training split (``out_dir/aam.npz``,
+    :func:`talkinghead.pipeline.build_or_load_aam`) and L/V of every split (cached beside the corpus)."""
+    from talkinghead.corpus.features import LabelSettings, aam_fingerprint
+    from talkinghead.errors import CorpusError
+    from talkinghead.pipeline import build_or_load_aam, features, open_corpus
+
+    c = open_corpus(corpus)
+    aam = build_or_load_aam(c, Path(out_dir) / "aam.npz", aam_sample, aam_params, aam_seed, progress)
+    labels = LabelSettings(phone_set=c.phone_set)
+    parts = {}
+    for split in ("train", "valid", "test"):
+        _, L, V = features(c, aam, split, labels, progress)
+        parts[split] = (L, V)
+    for split in ("train", "test"):
+        if not parts[split][0]:
+            raise CorpusError(f"the {split} split is empty: a sweep needs training and test utterances", c.root)
+    meta = {"aam_fingerprint": aam_fingerprint(aam), "labels": labels.key(c.fps), "fps": float(c.fps),
+            "corpus": str(Path(c.root).resolve()),
+            "n_utterances": {k: len(v[0]) for k, v in parts.items()}}
+    return SweepData(aam, *parts["train"], *parts["valid"], *parts["test"], meta=meta)
+
+
+# ----------------------------------------------------------------------------- one job
+
+def _fit(data: SweepData, job: Job, options: Mapping):
+    """Section 4 for one job: ``Network.from_topology`` + :class:`talkinghead.nn.train.Trainer`
+    with the options of :func:`talkinghead.pipeline.train` (optimizer, lr, momentum, batch_size,
+    epochs, patience); the same construction as ``pipeline.train``, on arrays instead of a corpus."""
+    from talkinghead.nn import Network
+    from talkinghead.nn.train import Trainer
+    from talkinghead.pipeline import make_optimizer
+
+    known = {"optimizer", "lr", "momentum", "batch_size", "epochs", "patience"}
+    extra = sorted(k for k in options if k not in known)
+    if extra:
+        raise TrainingError(f"the sweep job does not implement the training option(s) {extra} yet")
+    net = Network.from_topology(job.topology, n_in=data.n_in, n_hidden=job.nodes, n_out=data.n_out, seed=job.seed)
+    trainer = Trainer(make_optimizer(options["optimizer"], options["lr"], options["momentum"]),
+                      batch_size=options["batch_size"], max_epochs=options["epochs"], patience=options["patience"],
+                      seed=job.seed, progress=False)
+    valid = (data.valid_L, data.valid_V) if data.valid_L else (None, None)
+    trainer.fit(net, data.train_L, data.train_V, *valid)
+    return net, trainer
+
+
+def _model_bytes(trainer, meta: dict) -> bytes:
+    """The model file (talkinghead.nn.model, :meth:`Trainer.save_model`) as bytes, written in a
+    private temporary directory of the worker and read back."""
+    with tempfile.TemporaryDirectory(prefix="talkinghead-job-") as tmp:
+        return trainer.save_model(Path(tmp) / "model.npz", meta=meta).read_bytes()
+
+
+def run_job(data: SweepData, job: Job, options: Mapping) -> dict:
+    """One job of the sweep, as it runs on a worker: train ``job`` on ``data`` with the training
+    ``options`` (:func:`resolve_train_options`), score it on the test split (Eqs. 16–19,
+    :func:`talkinghead.evaluate.evaluate_predictions`).  Reads and keeps no file.
+
+    Returns ``{"job", "model" (bytes of model.npz), "history", "metrics", "n_params", "epochs",
+    "best_epoch", "stopped_early", "seconds"}``."""
+    from talkinghead.evaluate import evaluate_predictions
+    from talkinghead.nn.modelio import Model
+    from talkinghead.threads import blas_threads
+
+    t0 = time.perf_counter()
+    with blas_threads(1):
+        net, trainer = _fit(data, job, options)
+        V_hat = Model(net, trainer.normaliser_).predict(data.test_L)
+        metrics = evaluate_predictions(data.aam, V_hat, data.test_V)
+    meta = {"pipeline": {"name": f"{job.topology}-{job.nodes}", "aam_fingerprint": data.meta.get("aam_fingerprint"),
+                         "labels": data.meta.get("labels"), "fps": data.meta.get("fps"),
+                         "corpus": data.meta.get("corpus"), "aam_file": "../../aam.npz"},
+            "sweep": {"job": job.to_dict(), "options": dict(options)}}
+    return {"job": job.to_dict(), "model": _model_bytes(trainer, meta), "history": list(trainer.history_),
+            "metrics": metrics, "n_params": int(net.n_params), "epochs": int(trainer.n_epochs_),
+            "best_epoch": int(trainer.best_epoch_), "stopped_early": bool(trainer.stopped_early_),
+            "seconds": round(time.perf_counter() - t0, 3)}
+
+
+# ----------------------------------------------------------------------------- files of a sweep
+
+def _flatten(d, prefix: str = "") -> dict:
+    out = {}
+    for k, v in (d or {}).items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def settings_diff(old: Mapping, new: Mapping) -> list[str]:
+    """``["train.epochs: 2 -> 3", ...]``: the settings that differ, as dotted names."""
+    a, b = _flatten(old), _flatten(new)
+    return [f"{k}: {a.get(k, '(unset)')!r} -> {b.get(k, '(unset)')!r}"
+            for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
+
+
+def _digest(settings: Mapping) -> str:
+    return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _check_settings(out: Path, settings: dict) -> None:
+    """Refuse a sweep directory made with other settings (:class:`TrainingError` naming each
+    difference); record the settings in a new one."""
+    path = out / SETTINGS_NAME
+    if path.exists():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as exc:
+            raise FileFormatError(f"not readable JSON ({exc})", path) from exc
+        if old.get("format") != SWEEP_FORMAT or old.get("version") != SWEEP_VERSION:
+            raise FileFormatError(f"not a {SWEEP_FORMAT} v{SWEEP_VERSION} file", path)
+        diff = settings_diff(old.get("settings") or {}, settings)
+        if diff:
+            raise TrainingError(f"{out} holds a sweep with other settings ({'; '.join(diff)}); use another "
+                                "output directory, or the settings it was made with")
+        return
+    write_json(path, {"format": SWEEP_FORMAT, "version": SWEEP_VERSION, "settings": settings})
+
+
+def job_dir(out_dir, job: Job) -> Path:
+    return Path(out_dir) / "jobs" / job.name
+
+
+def _read_finished(directory: Path, digest: str) -> dict | None:
+    """The ``metrics.json`` record of a finished job in ``directory``, or None when any of its
+    files is missing or unreadable or it was made with other settings (then the job is redone)."""
+    from talkinghead.nn.modelio import load_model
+
+    try:
+        rec = json.loads((directory / "metrics.json").read_text(encoding="utf-8"))
+        json.loads((directory / "history.json").read_text(encoding="utf-8"))
+        load_model(directory / "model.npz")
+    except (OSError, ValueError, ModelFileError) as exc:   # JSONDecodeError is a ValueError
+        if (directory / "metrics.json").exists():
+            log.warning("job %s is broken (%s): it will be run again", directory.name, exc)
+        return None
+    if rec.get("settings_digest") != digest:
+        log.warning("job %s was made with other settings: it will be run again", directory.name)
+        return None
+    return rec
+
+
+def _write_job(out_dir: Path, result: dict, digest: str) -> dict:
+    """The client's half of a job: ``model.npz``, ``history.json``, then ``metrics.json`` (the
+    mark of a finished job), each atomically.  Returns the ``metrics.json`` record."""
+    job = Job(**result["job"])
+    d = job_dir(out_dir, job)
+    with atomic_write(d / "model.npz", "wb") as fh:
+        fh.write(result["model"])
+    write_json(d / "history.json", result["history"])
+    rec = {k: v for k, v in result.items() if k not in ("model", "history")}
+    rec.update(name=job.name, settings_digest=digest)
+    write_json(d / "metrics.json", rec)
+    return rec
+
+
+#: What ``results.json`` holds of each job's ``metrics.json``, after topology, nodes and seed.
+_RESULT_KEYS = ("name", "metrics", "n_params", "epochs", "best_epoch", "stopped_early", "seconds")
+
+
+def collect(out_dir, digest: str) -> list[dict]:
+    """Every finished job of a sweep directory (any grid), as ``results.json`` rows, in the order
+    of Table 2, then nodes, then seed."""
+    rows = []
+    for d in sorted((Path(out_dir) / "jobs").glob("*")):
+        rec = _read_finished(d, digest) if d.is_dir() else None
+        if rec is not None:
+            rows.append({**rec["job"], **{k: rec[k] for k in _RESULT_KEYS}})
+    rows.sort(key=lambda r: (_topology_rank(r["topology"]), r["nodes"], r["seed"]))
+    return rows
+
+
+def write_outputs(out_dir, rows: Sequence[Mapping]) -> None:
+    """``results.json``, ``table1.md``, ``table1.csv`` and ``sweep.png`` from the finished jobs."""
+    from talkinghead.experiments import table1
+
+    out = Path(out_dir)
+    write_json(out / RESULTS_NAME, list(rows))
+    if rows:
+        summary = table1.summarise(rows)
+        with atomic_write(out / "table1.md", "w") as fh:
+            fh.write(table1.to_markdown(summary))
+        with atomic_write(out / "table1.csv", "w") as fh:
+            fh.write(table1.to_csv(summary))
+        table1.plot(summary, out / "sweep.png")
+
+
+# ----------------------------------------------------------------------------- the sweep
+
+def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes: Iterable[int] = TABLE1_NODES,
+          seeds: Iterable[int] = (0,), train_options: Mapping | None = None, aam_params: Mapping | None = None,
+          aam_sample: int | None = 20000, aam_seed: int = 0, executor: Executor | None = None,
+          progress: bool = True) -> list[dict]:
+    """Run the grid ``topologies × nodes × seeds`` on ``corpus`` into ``out_dir`` (see the module
+    docstring); returns the rows of ``results.json``.
+
+    ``train_options``: keywords of :func:`talkinghead.pipeline.train` for every job (see
+    :func:`resolve_train_options`); ``aam_params`` / ``aam_sample`` / ``aam_seed``: the AAM, as for
+    ``train``.  ``executor``: any :class:`concurrent.futures.Executor`
+    (:func:`.executors.local_executor`, :func:`.executors.dask_executor`, a thread pool...);
+    None runs the jobs one after the other in this process.  Jobs already finished in
+    ``out_dir`` are skipped; a directory made with other settings is refused
+    (:class:`TrainingError`).  A job that fails is logged and the others go on; the failures are
+    raised together (:class:`TrainingError`) after the finished jobs are written.
+    """
+    from tqdm.auto import tqdm
+
+    from talkinghead.corpus.features import aam_fingerprint
+    from talkinghead.experiments.executors import ship
+    from talkinghead.pipeline import PAPER_AAM, _output_dir, open_corpus
+
+    jobs = grid(topologies, nodes, seeds)
+    options = resolve_train_options(train_options)
+    c = open_corpus(corpus)
+    out = _output_dir(out_dir)
+    settings = {"corpus": _corpus_key(c),
+                "aam": {"params": dict(sorted(dict(PAPER_AAM if aam_params is None else aam_params).items())),
+                        "sample": aam_sample, "seed": int(aam_seed)},
+                "train": options}
+    settings = json.loads(json.dumps(settings))
+    _check_settings(out, settings)     # before the AAM: a changed setting is refused at once
+    data = prepare(c, out, aam_params, aam_sample, aam_seed, progress)
+    settings["aam"]["fingerprint"] = aam_fingerprint(data.aam)
+    settings["labels"] = data.meta["labels"]
+    digest = _digest(settings)
+
+    todo = [j for j in jobs if _read_finished(job_dir(out, j), digest) is None]
+    log.info("sweep: %d job(s), %d finished already, %d to run", len(jobs), len(jobs) - len(todo), len(todo))
+    failures = []
+    if todo:
+        failures = _run(todo, data, options, executor, out, digest, progress, tqdm, ship)
+    rows = collect(out, digest)
+    write_outputs(out, rows)
+    if failures:
+        raise TrainingError(f"{len(failures)} job(s) failed: " + "; ".join(f"{j.name}: {e}" for j, e in failures))
+    return rows
+
+
+def _run(todo, data, options, executor, out, digest, progress, tqdm, ship) -> list:
+    """Submit ``todo`` to ``executor`` (None: run here), write each result as it arrives and
+    refresh ``results.json`` and the tables; returns ``[(job, exception)]`` of failed jobs."""
+    failures = []
+    bar = tqdm(total=len(todo), desc="sweep", unit="job", disable=not progress)
+
+    def done(job, result):
+        _write_job(out, result, digest)
+        write_outputs(out, collect(out, digest))
+        m = result["metrics"]
+        log.info("%s: shape %.4g, texture %.4g, appearance %.4g, corr %s; %d epochs, %.0f s", job.name,
+                 m["shape_rmse"], m["texture_rmse"], m["appearance_rmse"], m["correlation"], result["epochs"],
+                 result["seconds"])
+        bar.update(1)
+
+    try:
+        if executor is None:
+            for job in todo:
+                try:
+                    done(job, run_job(data, job, options))
+                except (TrainingError, NetworkError) as exc:
+                    log.error("job %s failed: %s", job.name, exc)
+                    failures.append((job, exc))
+            return failures
+        shipped = ship(executor, data)
+        futures = {executor.submit(run_job, shipped, job, options): job for job in todo}
+        try:
+            for fut in as_completed(futures):
+                job = futures[fut]
+                try:
+                    result = fut.result()
+                except Exception as exc:   # a failure in a worker arrives here, whatever its type
+                    log.error("job %s failed: %s", job.name, exc)
+                    failures.append((job, exc))
+                    continue
+                done(job, result)
+        finally:
+            for fut in futures:
+                fut.cancel()
+        return failures
+    finally:
+        bar.close()
+
+
+# ----------------------------------------------------------------------------- command line
+
+#: Options of ``talkinghead train`` that a sweep takes over unchanged, with the keyword of
+#: :func:`talkinghead.pipeline.train` each sets (the rest of ``train``'s options map by name).
+_AAM_DESTS = {"aam_sample": "aam_sample", "n_shape": "n_shape", "n_texture": "n_texture",
+              "n_appearance": "n_appearance"}
+
+
+def _train_actions() -> list:
+    """The argparse actions of ``talkinghead train`` that set a training option or the AAM, so
+    that ``sweep`` offers every option ``train`` has (``--recipe``, ``--patience``...), with the
+    same help and checks, without restating them."""
+    from talkinghead import pipeline_cli
+
+    sub = argparse.ArgumentParser(add_help=False).add_subparsers()
+    pipeline_cli.register(sub)
+    train_parser = sub.choices["train"]
+    wanted = set(_train_defaults()) | set(_AAM_DESTS)
+    return [a for a in train_parser._actions if a.dest in wanted and a.option_strings]
+
+
+def _csv(kind):
+    def parse(text: str):
+        try:
+            return [kind(x) for x in text.split(",") if x.strip()]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a comma-separated list, got {text!r}") from None
+
+    parse.__name__ = "list"
+    return parse
+
+
+def register(subparsers) -> None:
+    from talkinghead._cliutil import int_range
+
+    p = subparsers.add_parser(
+        "sweep", help="Tables 1-2: train and score a topology x nodes x seed grid (resumable, local or Dask)",
+        description="Section 5.2: every topology of Table 2 with every node count of Table 1, trained on the "
+        "same AAM and features and scored on the test split (Eqs. 16-19). Writes DIR/jobs/<TOPOLOGY>-<NODES>-"
+        "s<SEED>/ (model.npz, history.json, metrics.json), DIR/results.json, DIR/table1.md, DIR/table1.csv and "
+        "DIR/sweep.png. A rerun skips finished jobs and redoes broken ones; other settings are refused.")
+    p.add_argument("corpus", type=Path, help="corpus directory (talkinghead corpus synth / ingest)")
+    p.add_argument("-o", "--output", required=True, type=Path, help="sweep directory")
+    p.add_argument("--topologies", type=_csv(str), default=list(TABLE2_TOPOLOGIES),
+                   help="comma-separated topologies (default: the 14 of Table 2)")
+    p.add_argument("--nodes", type=_csv(int), default=list(TABLE1_NODES),
+                   help="comma-separated nodes per layer (default 128,256,512)")
+    p.add_argument("--seeds", type=_csv(int), default=[0], help="comma-separated seeds (default 0)")
+    g = p.add_argument_group("training and AAM options (as for talkinghead train)")
+    for action in _train_actions():
+        g._add_action(action)
+    e = p.add_argument_group("where the jobs run")
+    e.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="local: a process pool (default); dask: dask.distributed (extra [distributed])")
+    e.add_argument("--workers", type=int_range(1), default=1,
+                   help="worker processes, each with one BLAS thread (default 1)")
+    e.add_argument("--scheduler", default=None,
+                   help="dask scheduler address (tcp://host:8786) to join instead of starting a LocalCluster")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cli)
+
+
+def _cli(args) -> int:
+    from talkinghead.experiments import table1
+    from talkinghead.experiments.executors import dask_executor, local_executor
+
+    defaults = _train_defaults()
+    options = {k: getattr(args, k) for k in defaults if hasattr(args, k)}
+    aam_params = {k: getattr(args, k) for k in ("n_shape", "n_texture", "n_appearance")}
+    if args.scheduler and args.executor != "dask":
+        raise TrainingError("--scheduler is an address of a dask cluster: add --executor dask")
+    make = (lambda: dask_executor(args.workers, args.scheduler)) if args.executor == "dask" else \
+        (lambda: local_executor(args.workers))
+    t0 = time.perf_counter()
+    with make() as ex:
+        rows = sweep(args.corpus, args.output, args.topologies, args.nodes, args.seeds, train_options=options,
+                     aam_params=aam_params, aam_sample=args.aam_sample, executor=ex, progress=not args.no_progress)
+    print(table1.to_markdown(table1.summarise(rows)), end="")
+    print(f"{len(rows)} finished job(s) in {args.output}; this run took {time.perf_counter() - t0:.0f} s")
+    return 0
