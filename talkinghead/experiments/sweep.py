@@ -277,33 +277,48 @@ def _flatten(d, prefix: str = "") -> dict:
 
 
 def settings_diff(old: Mapping, new: Mapping) -> list[str]:
-    """``["train.epochs: 2 -> 3", ...]``: the settings that differ, as dotted names."""
+    """``["train.epochs: 2 -> 3", ...]``: the settings that differ, as dotted names.
+
+    A training option that ``old`` lacks and ``new`` has at its default is no difference: it is
+    one that a later talkinghead added, whose default keeps the earlier behaviour, so an older
+    sweep directory still resumes."""
     a, b = _flatten(old), _flatten(new)
+    defaults = {f"train.{k}": v for k, v in json.loads(json.dumps(_train_defaults())).items()}
     return [f"{k}: {a.get(k, '(unset)')!r} -> {b.get(k, '(unset)')!r}"
-            for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
+            for k in sorted(set(a) | set(b))
+            if a.get(k) != b.get(k) and not (k not in a and k in defaults and b[k] == defaults[k])]
 
 
 def _digest(settings: Mapping) -> str:
     return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def _check_settings(out: Path, settings: dict) -> None:
-    """Refuse a sweep directory made with other settings (:class:`TrainingError` naming each
-    difference); record the settings in a new one."""
+def _read_settings(out: Path) -> dict | None:
+    """The ``sweep.json`` record of a sweep directory (None for a new one)."""
     path = out / SETTINGS_NAME
-    if path.exists():
-        try:
-            old = json.loads(path.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise FileFormatError(f"not readable JSON ({exc})", path) from exc
-        if old.get("format") != SWEEP_FORMAT or old.get("version") != SWEEP_VERSION:
-            raise FileFormatError(f"not a {SWEEP_FORMAT} v{SWEEP_VERSION} file", path)
-        diff = settings_diff(old.get("settings") or {}, settings)
-        if diff:
-            raise TrainingError(f"{out} holds a sweep with other settings ({'; '.join(diff)}); use another "
-                                "output directory, or the settings it was made with")
+    if not path.exists():
+        return None
+    try:
+        rec = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise FileFormatError(f"not readable JSON ({exc})", path) from exc
+    if rec.get("format") != SWEEP_FORMAT or rec.get("version") != SWEEP_VERSION or "digest" not in rec:
+        raise FileFormatError(f"not a {SWEEP_FORMAT} v{SWEEP_VERSION} file", path)
+    return rec
+
+
+def _refuse_changes(out: Path, old: Mapping | None, settings: Mapping) -> None:
+    """:class:`TrainingError` naming each setting that differs from the directory's ``sweep.json``
+    (only the keys ``settings`` has are compared: the AAM fingerprint is checked once it is known)."""
+    if old is None:
         return
-    write_json(path, {"format": SWEEP_FORMAT, "version": SWEEP_VERSION, "settings": settings})
+    stored = {k: v for k, v in old["settings"].items() if k in settings}
+    if "aam" in settings and "fingerprint" not in settings["aam"]:
+        stored["aam"] = {k: v for k, v in stored.get("aam", {}).items() if k != "fingerprint"}
+    diff = settings_diff(stored, settings)
+    if diff:
+        raise TrainingError(f"{out} holds a sweep with other settings ({'; '.join(diff)}); use another "
+                            "output directory, or the settings it was made with")
 
 
 def job_dir(out_dir, job: Job) -> Path:
@@ -407,11 +422,18 @@ def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes:
                         "sample": aam_sample, "seed": int(aam_seed)},
                 "train": options}
     settings = json.loads(json.dumps(settings))
-    _check_settings(out, settings)     # before the AAM: a changed setting is refused at once
+    old = _read_settings(out)
+    _refuse_changes(out, old, settings)      # before the AAM: a changed setting is refused at once
     data = prepare(c, out, aam_params, aam_sample, aam_seed, progress)
     settings["aam"]["fingerprint"] = aam_fingerprint(data.aam)
     settings["labels"] = data.meta["labels"]
-    digest = _digest(settings)
+    _refuse_changes(out, old, settings)
+    if old is None:
+        digest = _digest(settings)
+        write_json(out / SETTINGS_NAME, {"format": SWEEP_FORMAT, "version": SWEEP_VERSION, "settings": settings,
+                                         "digest": digest, "corpus_path": data.meta["corpus"]})
+    else:
+        digest = old["digest"]                # the jobs of the directory carry this one
 
     todo = [j for j in jobs if _read_finished(job_dir(out, j), digest) is None]
     log.info("sweep: %d job(s), %d finished already, %d to run", len(jobs), len(jobs) - len(todo), len(todo))

@@ -1,0 +1,276 @@
+"""talkinghead.experiments.sweep: the grid of Tables 1-2 on a tiny corpus (2 epochs, a few
+nodes), on the in-process path, the local process pool and a Dask LocalCluster; resume after
+a kill; a changed setting refused; Table 1 and the figure from hand-made rows."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from talkinghead.cli import main
+from talkinghead.errors import MissingDependencyError, NetworkError, TrainingError
+from talkinghead.experiments import sweep as S
+from talkinghead.experiments import table1
+from talkinghead.experiments.executors import dask_executor, local_executor
+from talkinghead.nn.modelio import load_model
+
+REPO = Path(__file__).resolve().parents[2]
+GRID = dict(topologies=["FBB", "F", "BF"], nodes=[4, 6], seeds=[0])
+OPTIONS = {"epochs": 2, "patience": 2, "batch_size": 2}
+
+
+#: A small AAM: enough components to give non-trivial metrics, built from few frames.
+AAM_PARAMS = {"n_shape": 0.99, "n_texture": 10, "n_appearance": 0.98}
+AAM_SAMPLE = 300
+
+
+@pytest.fixture(scope="session")
+def tiny_corpus(tmp_path_factory):
+    """Six ARCTIC utterances of the built-in speaker (4 train / 1 valid / 1 test), no audio."""
+    from talkinghead.corpus.build import synthesize_corpus
+
+    root = tmp_path_factory.mktemp("corpus") / "synth6"
+    synthesize_corpus(root, n_utterances=6, seed=3, use_festival=False, jobs=1, progress=False)
+    return root
+
+
+@pytest.fixture(scope="session")
+def tiny_aam(tiny_corpus, tmp_path_factory):
+    """``aam.npz`` + ``aam.json`` of the tiny corpus as a sweep directory would hold them."""
+    from talkinghead.pipeline import build_or_load_aam
+
+    d = tmp_path_factory.mktemp("aam")
+    build_or_load_aam(tiny_corpus, d / "aam.npz", AAM_SAMPLE, AAM_PARAMS, 0)
+    return d
+
+
+def _new_sweep_dir(parent: Path, aam_dir: Path) -> Path:
+    """A sweep directory holding the session's AAM (``build_or_load_aam`` then reuses it)."""
+    d = parent / "sweep"
+    d.mkdir()
+    for name in ("aam.npz", "aam.json"):
+        shutil.copy2(aam_dir / name, d / name)
+    return d
+
+
+@pytest.fixture
+def sweep_dir(tmp_path, tiny_aam):
+    return _new_sweep_dir(tmp_path, tiny_aam)
+
+
+def _sweep(corpus, out, executor=None, options=OPTIONS, **grid):
+    return S.sweep(corpus, out, **{**GRID, **grid}, train_options=options, aam_params=AAM_PARAMS,
+                   aam_sample=AAM_SAMPLE, executor=executor, progress=False)
+
+
+def _without_time(rows):
+    return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
+
+
+def _stamps(d: Path) -> dict:
+    return {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in sorted(d.iterdir())}
+
+
+@pytest.fixture(scope="module")
+def local_run(tiny_corpus, tiny_aam, tmp_path_factory):
+    """The grid on a local process pool of one worker."""
+    out = _new_sweep_dir(tmp_path_factory.mktemp("local"), tiny_aam)
+    with local_executor(1) as ex:
+        rows = _sweep(tiny_corpus, out, ex)
+    return out, rows
+
+
+# ----------------------------------------------------------------------------- the grid and options
+
+def test_grid_is_table2_order_seed_major_and_checks_topologies():
+    jobs = S.grid(["fbb", "F", "BBB", "F"], [256, 128], [1, 0])
+    assert [j.name for j in jobs[:3]] == ["F-128-s0", "BBB-128-s0", "FBB-128-s0"]
+    assert len(jobs) == 3 * 2 * 2 and jobs[-1].name == "FBB-256-s1"
+    full = S.grid()
+    assert len(full) == 14 * 3 and {j.topology for j in full} == set(S.TABLE2_TOPOLOGIES)
+    with pytest.raises(NetworkError, match="X"):
+        S.grid(["FBX"], [128])
+
+
+def test_train_options_are_pipeline_train_keywords():
+    from talkinghead.pipeline import train
+
+    opts = S.resolve_train_options({"epochs": 3})
+    assert opts["epochs"] == 3 and opts["patience"] == 8 and opts["optimizer"] == "adam"
+    assert set(opts) <= set(train.__code__.co_varnames)
+    with pytest.raises(TypeError, match="nodes_per_layer"):
+        S.resolve_train_options({"nodes_per_layer": 3})
+
+
+# ----------------------------------------------------------------------------- a sweep end to end
+
+def test_sweep_writes_jobs_results_tables_and_figure(local_run):
+    out, rows = local_run
+    assert [r["name"] for r in rows] == ["F-4-s0", "F-6-s0", "BF-4-s0", "BF-6-s0", "FBB-4-s0", "FBB-6-s0"]
+    assert json.loads((out / "results.json").read_text()) == rows
+    for r in rows:
+        d = out / "jobs" / r["name"]
+        assert sorted(p.name for p in d.iterdir()) == ["history.json", "metrics.json", "model.npz"]
+        model = load_model(d / "model.npz")
+        assert model.net.n_params == r["n_params"]
+        assert model.meta["sweep"]["job"] == {"topology": r["topology"], "nodes": r["nodes"], "seed": 0}
+        assert len(json.loads((d / "history.json").read_text())) == r["epochs"] == 2
+        assert all(np.isfinite(r["metrics"][m]) and r["metrics"][m] > 0 for m in ("shape_rmse", "texture_rmse",
+                                                                                 "appearance_rmse"))
+    # more nodes, more parameters; a BLSTM layer has more than a feed-forward one
+    by = {r["name"]: r["n_params"] for r in rows}
+    assert by["F-4-s0"] < by["F-6-s0"] and by["F-4-s0"] < by["BF-4-s0"]
+    md = (out / "table1.md").read_text()
+    assert md.count("\n| ") == 3 and "| FBB |" in md and md.count("**") == 2 * 4
+    csv_rows = (out / "table1.csv").read_text().splitlines()
+    assert csv_rows[0].startswith("topology,shape_rmse@4,shape_rmse@4_sd,shape_rmse@4_n")
+    assert [line.split(",")[0] for line in csv_rows[1:]] == ["F", "BF", "FBB"]
+    img = cv2.imread(str(out / "sweep.png"))
+    assert img is not None and img.shape[0] > 300 and img.std() > 10
+
+
+def test_dask_gives_the_local_results_bit_for_bit(local_run, tiny_corpus, sweep_dir):
+    pytest.importorskip("distributed")
+    out, rows = local_run
+    with dask_executor(workers=2) as ex:
+        dask_rows = _sweep(tiny_corpus, sweep_dir, ex)
+    assert _without_time(dask_rows) == _without_time(rows)
+    for r in rows:
+        a = load_model(out / "jobs" / r["name"] / "model.npz").net.flat
+        b = load_model(sweep_dir / "jobs" / r["name"] / "model.npz").net.flat
+        assert np.array_equal(a, b), r["name"]
+
+
+def test_in_process_path_gives_the_same_results(local_run, tiny_corpus, sweep_dir):
+    _, rows = local_run
+    mine = _sweep(tiny_corpus, sweep_dir, None, topologies=["BF"], nodes=[6])
+    assert _without_time(mine) == _without_time([r for r in rows if r["name"] == "BF-6-s0"])
+
+
+# ----------------------------------------------------------------------------- resuming
+
+def test_rerun_skips_finished_redoes_broken_and_accumulates(local_run, tiny_corpus, sweep_dir, caplog):
+    out, rows = local_run
+    _sweep(tiny_corpus, sweep_dir, None, topologies=["F", "BF"], nodes=[4])
+    jobs = sweep_dir / "jobs"
+    before = {n: _stamps(jobs / n) for n in ("F-4-s0", "BF-4-s0")}
+    (jobs / "BF-4-s0" / "model.npz").write_bytes(b"PK\x03\x04 truncated")     # broken: redone
+    time.sleep(0.01)
+    again = _sweep(tiny_corpus, sweep_dir, None, topologies=["F", "BF", "FBB"], nodes=[4])
+    assert _stamps(jobs / "F-4-s0") == before["F-4-s0"]                      # untouched
+    assert _stamps(jobs / "BF-4-s0")["model.npz"][1] != b"PK\x03\x04 truncated"
+    assert "BF-4-s0 is broken" in caplog.text
+    assert [r["name"] for r in again] == ["F-4-s0", "BF-4-s0", "FBB-4-s0"]
+    assert _without_time(again) == _without_time([r for r in rows if r["nodes"] == 4])
+    # a smaller grid later still lists every finished job of the directory
+    assert len(_sweep(tiny_corpus, sweep_dir, None, topologies=["F"], nodes=[4])) == 3
+
+
+def test_changed_settings_are_refused_naming_them(local_run, tiny_corpus, capsys):
+    out, _ = local_run
+    with pytest.raises(TrainingError, match=r"train\.epochs: 2 -> 3"):
+        _sweep(tiny_corpus, out, None, options={**OPTIONS, "epochs": 3})
+    with pytest.raises(TrainingError, match=r"aam\.params\.n_texture: 10 -> 12"):
+        S.sweep(tiny_corpus, out, **GRID, train_options=OPTIONS, aam_params={**AAM_PARAMS, "n_texture": 12},
+                aam_sample=AAM_SAMPLE, progress=False)
+    args = ["sweep", str(tiny_corpus), "-o", str(out), "--topologies", "F", "--nodes", "4", "--epochs", "2",
+            "--patience", "2", "--batch-size", "3", "--aam-sample", str(AAM_SAMPLE), "--n-shape", "0.99",
+            "--n-texture", "10", "--n-appearance", "0.98", "--no-progress"]
+    assert main(args) == 2
+    assert "train.batch_size: 2 -> 3" in capsys.readouterr().err
+
+
+def test_killed_sweep_resumes(tiny_corpus, sweep_dir, local_run):
+    """SIGKILL the whole process group (client and pool worker) while the second job trains;
+    the rerun keeps the first job's files as they were and finishes the grid."""
+    out, _ = local_run
+    opts = ["--epochs", "60", "--patience", "60", "--batch-size", "2"]
+    args = [sys.executable, "-m", "talkinghead", "sweep", str(tiny_corpus), "-o", str(sweep_dir), "--topologies",
+            "F,FBB", "--nodes", "6", "--aam-sample", str(AAM_SAMPLE), "--n-shape", "0.99", "--n-texture", "10",
+            "--n-appearance", "0.98", "--no-progress", *opts]
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen(args, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    first = sweep_dir / "jobs" / "F-6-s0" / "metrics.json"
+    second = sweep_dir / "jobs" / "FBB-6-s0" / "metrics.json"
+    deadline = time.monotonic() + 120
+    while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert first.exists(), proc.stderr.read().decode()
+    assert not second.exists(), "the second job finished before the kill: make it slower"
+    kept = _stamps(first.parent)
+    rerun = subprocess.run(args, env=env, capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    assert _stamps(first.parent) == kept and second.exists()
+    rows = json.loads((sweep_dir / "results.json").read_text())
+    assert [r["name"] for r in rows] == ["F-6-s0", "FBB-6-s0"] and all(r["epochs"] == 60 for r in rows)
+    assert not list(sweep_dir.rglob("*.tmp"))
+
+
+# ----------------------------------------------------------------------------- executors
+
+def _blas_threads(_):
+    from talkinghead.threads import get_blas_threads
+
+    return get_blas_threads()
+
+
+def test_local_workers_use_one_blas_thread():
+    with local_executor(2) as ex:
+        assert set(ex.map(_blas_threads, range(4))) <= {1, None}
+
+
+def test_dask_missing_is_a_clear_error(monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    with pytest.raises(MissingDependencyError, match=r"talkinghead\[distributed\]"):
+        with dask_executor(1):
+            pass
+
+
+# ----------------------------------------------------------------------------- Table 1 by hand
+
+def _row(t, n, seed, shape, corr):
+    return {"topology": t, "nodes": n, "seed": seed, "n_params": n * 10, "name": f"{t}-{n}-s{seed}",
+            "metrics": {"shape_rmse": shape, "texture_rmse": 2 * shape, "appearance_rmse": 3 * shape,
+                        "correlation": corr}}
+
+
+ROWS = [_row("FBB", 128, 0, 1.0, 0.6), _row("FBB", 128, 1, 2.0, 0.4), _row("FBB", 128, 2, 3.0, 0.5),
+        _row("F", 128, 0, 1.5, 0.7), _row("F", 256, 0, 0.5, None), _row("BB", 256, 0, 4.0, 0.1)]
+
+
+def test_table1_mean_sd_over_seeds_and_best():
+    s = table1.summarise(ROWS)
+    assert s.topologies == ["F", "BB", "FBB"] and s.nodes == [128, 256]
+    mean, sd, n = s.cells[("FBB", 128)]["shape_rmse"]
+    assert (mean, n) == (2.0, 3) and sd == pytest.approx(1.0)              # sd of 1, 2, 3 (ddof=1)
+    assert s.cells[("F", 128)]["shape_rmse"] == (1.5, None, 1)
+    assert "correlation" not in s.cells[("F", 256)]                         # undefined: left out
+    assert s.best == {"shape_rmse": ("F", 256), "texture_rmse": ("F", 256), "appearance_rmse": ("F", 256),
+                      "correlation": ("F", 128)}
+    md = table1.to_markdown(s)
+    assert "| FBB | 2.000 ± 1.000 (n=3) | 4.000 ± 2.000 (n=3) |" in md
+    assert "| BB | — | — | — | — | 4.000 |" in md and "**0.700**" in md and "**0.500**" in md
+    lines = table1.to_csv(s).splitlines()
+    f_row = dict(zip(lines[0].split(","), lines[1].split(",")))
+    assert f_row["topology"] == "F" and float(f_row["shape_rmse@256"]) == 0.5 and f_row["correlation@256"] == ""
+    assert f_row["best"] == "shape_rmse@256;texture_rmse@256;appearance_rmse@256;correlation@128"
+
+
+def test_figure_without_matplotlib_is_drawn_with_opencv(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    table1.plot(table1.summarise(ROWS), tmp_path / "sweep.png")
+    img = cv2.imread(str(tmp_path / "sweep.png"))
+    assert img.shape == (680, 1080, 3)
+    colours = {tuple(int(c) for c in px) for px in img.reshape(-1, 3)[::7]}
+    assert (180, 119, 31) in colours and (14, 127, 255) in colours          # one line per node count
