@@ -237,6 +237,16 @@ def _model_bytes(trainer, meta: dict) -> bytes:
         return trainer.save_model(Path(tmp) / "model.npz", meta=meta).read_bytes()
 
 
+def score(data: SweepData, model) -> dict:
+    """The metrics of Table 1 (Eqs. 16–19, :func:`talkinghead.evaluate.evaluate_predictions`) of a
+    :class:`~talkinghead.nn.modelio.Model` on the test split, with one BLAS thread (as in a job)."""
+    from talkinghead.evaluate import evaluate_predictions
+    from talkinghead.threads import blas_threads
+
+    with blas_threads(1):
+        return evaluate_predictions(data.aam, model.predict(data.test_L), data.test_V)
+
+
 def run_job(data: SweepData, job: Job, options: Mapping) -> dict:
     """One job of the sweep, as it runs on a worker: train ``job`` on ``data`` with the training
     ``options`` (:func:`resolve_train_options`), score it on the test split (Eqs. 16–19,
@@ -244,15 +254,13 @@ def run_job(data: SweepData, job: Job, options: Mapping) -> dict:
 
     Returns ``{"job", "model" (bytes of model.npz), "history", "metrics", "n_params", "epochs",
     "best_epoch", "stopped_early", "seconds"}``."""
-    from talkinghead.evaluate import evaluate_predictions
     from talkinghead.nn.modelio import Model
     from talkinghead.threads import blas_threads
 
     t0 = time.perf_counter()
     with blas_threads(1):
         net, trainer = _fit(data, job, options)
-        V_hat = Model(net, trainer.normaliser_).predict(data.test_L)
-        metrics = evaluate_predictions(data.aam, V_hat, data.test_V)
+        metrics = score(data, Model(net, trainer.normaliser_))
     meta = {"pipeline": {"name": f"{job.topology}-{job.nodes}", "aam_fingerprint": data.meta.get("aam_fingerprint"),
                          "labels": data.meta.get("labels"), "fps": data.meta.get("fps"),
                          "corpus": data.meta.get("corpus"), "aam_file": "../../aam.npz"},
@@ -374,8 +382,9 @@ def collect(out_dir, digest: str) -> list[dict]:
     return rows
 
 
-def write_outputs(out_dir, rows: Sequence[Mapping]) -> None:
-    """``results.json``, ``table1.md``, ``table1.csv`` and ``sweep.png`` from the finished jobs."""
+def write_outputs(out_dir, rows: Sequence[Mapping], figure: bool = True) -> None:
+    """``results.json``, ``table1.md``, ``table1.csv`` and (with ``figure``) ``sweep.png`` from
+    the finished jobs."""
     from talkinghead.experiments import table1
 
     out = Path(out_dir)
@@ -386,7 +395,22 @@ def write_outputs(out_dir, rows: Sequence[Mapping]) -> None:
             fh.write(table1.to_markdown(summary))
         with atomic_write(out / "table1.csv", "w") as fh:
             fh.write(table1.to_csv(summary))
-        table1.plot(summary, out / "sweep.png")
+        if figure:
+            table1.plot(summary, out / "sweep.png")
+
+
+def remove_stale_temporaries(out_dir) -> int:
+    """Delete the temporary files (``.<name>.<random>.tmp``, :func:`talkinghead.fileio.atomic_write`)
+    that a killed sweep left in ``out_dir`` and its job directories; the files under their final
+    names are whole, so nothing else needs repair.  Returns how many were removed."""
+    out = Path(out_dir)
+    stale = [p for d in [out, *sorted((out / "jobs").glob("*"))] if d.is_dir()
+             for p in d.glob(".*.tmp*") if p.is_file()]
+    for p in stale:
+        p.unlink(missing_ok=True)
+    if stale:
+        log.info("removed %d temporary file(s) of an interrupted run", len(stale))
+    return len(stale)
 
 
 # ----------------------------------------------------------------------------- the sweep
@@ -394,7 +418,7 @@ def write_outputs(out_dir, rows: Sequence[Mapping]) -> None:
 def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes: Iterable[int] = TABLE1_NODES,
           seeds: Iterable[int] = (0,), train_options: Mapping | None = None, aam_params: Mapping | None = None,
           aam_sample: int | None = 20000, aam_seed: int = 0, executor: Executor | None = None,
-          progress: bool = True) -> list[dict]:
+          rescore: bool = False, progress: bool = True) -> list[dict]:
     """Run the grid ``topologies × nodes × seeds`` on ``corpus`` into ``out_dir`` (see the module
     docstring); returns the rows of ``results.json``.
 
@@ -406,6 +430,8 @@ def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes:
     ``out_dir`` are skipped; a directory made with other settings is refused
     (:class:`TrainingError`).  A job that fails is logged and the others go on; the failures are
     raised together (:class:`TrainingError`) after the finished jobs are written.
+    ``rescore`` first computes the metrics of the finished jobs again from their ``model.npz``
+    (after a change of :mod:`talkinghead.evaluate`; the models and histories are not touched).
     """
     from tqdm.auto import tqdm
 
@@ -424,6 +450,7 @@ def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes:
     settings = json.loads(json.dumps(settings))
     old = _read_settings(out)
     _refuse_changes(out, old, settings)      # before the AAM: a changed setting is refused at once
+    remove_stale_temporaries(out)
     data = prepare(c, out, aam_params, aam_sample, aam_seed, progress)
     settings["aam"]["fingerprint"] = aam_fingerprint(data.aam)
     settings["labels"] = data.meta["labels"]
@@ -435,6 +462,8 @@ def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes:
     else:
         digest = old["digest"]                # the jobs of the directory carry this one
 
+    if rescore:
+        _rescore(out, data, digest)
     todo = [j for j in jobs if _read_finished(job_dir(out, j), digest) is None]
     log.info("sweep: %d job(s), %d finished already, %d to run", len(jobs), len(jobs) - len(todo), len(todo))
     failures = []
@@ -447,6 +476,18 @@ def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes:
     return rows
 
 
+def _rescore(out: Path, data: SweepData, digest: str) -> None:
+    """Recompute ``metrics`` in the ``metrics.json`` of every finished job from its model."""
+    from talkinghead.nn.modelio import load_model
+
+    for d in sorted((out / "jobs").glob("*")):
+        rec = _read_finished(d, digest) if d.is_dir() else None
+        if rec is not None:
+            rec["metrics"] = score(data, load_model(d / "model.npz"))
+            write_json(d / "metrics.json", rec)
+            log.info("rescored %s", d.name)
+
+
 def _run(todo, data, options, executor, out, digest, progress, tqdm, ship) -> list:
     """Submit ``todo`` to ``executor`` (None: run here), write each result as it arrives and
     refresh ``results.json`` and the tables; returns ``[(job, exception)]`` of failed jobs."""
@@ -455,7 +496,7 @@ def _run(todo, data, options, executor, out, digest, progress, tqdm, ship) -> li
 
     def done(job, result):
         _write_job(out, result, digest)
-        write_outputs(out, collect(out, digest))
+        write_outputs(out, collect(out, digest), figure=False)   # the figure once, at the end
         m = result["metrics"]
         log.info("%s: shape %.4g, texture %.4g, appearance %.4g, corr %s; %d epochs, %.0f s", job.name,
                  m["shape_rmse"], m["texture_rmse"], m["appearance_rmse"], m["correlation"], result["epochs"],
@@ -549,6 +590,9 @@ def register(subparsers) -> None:
                    help="worker processes, each with one BLAS thread (default 1)")
     e.add_argument("--scheduler", default=None,
                    help="dask scheduler address (tcp://host:8786) to join instead of starting a LocalCluster")
+    p.add_argument("--rescore", action="store_true",
+                   help="first compute the metrics of the finished jobs again from their models (after an "
+                   "update of the metrics); models and histories are kept")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cli)
 
@@ -567,7 +611,8 @@ def _cli(args) -> int:
     t0 = time.perf_counter()
     with make() as ex:
         rows = sweep(args.corpus, args.output, args.topologies, args.nodes, args.seeds, train_options=options,
-                     aam_params=aam_params, aam_sample=args.aam_sample, executor=ex, progress=not args.no_progress)
+                     aam_params=aam_params, aam_sample=args.aam_sample, executor=ex, rescore=args.rescore,
+                     progress=not args.no_progress)
     print(table1.to_markdown(table1.summarise(rows)), end="")
     print(f"{len(rows)} finished job(s) in {args.output}; this run took {time.perf_counter() - t0:.0f} s")
     return 0

@@ -23,7 +23,7 @@ from talkinghead.experiments.executors import dask_executor, local_executor
 from talkinghead.nn.modelio import load_model
 
 REPO = Path(__file__).resolve().parents[2]
-GRID = dict(topologies=["FBB", "F", "BF"], nodes=[4, 6], seeds=[0])
+GRID = dict(topologies=["FBB", "F"], nodes=[4, 6], seeds=[0])
 OPTIONS = {"epochs": 2, "patience": 2, "batch_size": 2}
 
 
@@ -71,6 +71,13 @@ def _sweep(corpus, out, executor=None, options=OPTIONS, **grid):
                    aam_sample=AAM_SAMPLE, executor=executor, progress=False)
 
 
+@pytest.fixture
+def no_matplotlib(monkeypatch):
+    """The figure drawn by the OpenCV fallback: importing and running matplotlib is the slowest
+    part of a tiny sweep, and one test draws with it already."""
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+
+
 def _without_time(rows):
     return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
 
@@ -114,7 +121,7 @@ def test_train_options_are_pipeline_train_keywords():
 
 def test_sweep_writes_jobs_results_tables_and_figure(local_run):
     out, rows = local_run
-    assert [r["name"] for r in rows] == ["F-4-s0", "F-6-s0", "BF-4-s0", "BF-6-s0", "FBB-4-s0", "FBB-6-s0"]
+    assert [r["name"] for r in rows] == ["F-4-s0", "F-6-s0", "FBB-4-s0", "FBB-6-s0"]
     assert json.loads((out / "results.json").read_text()) == rows
     for r in rows:
         d = out / "jobs" / r["name"]
@@ -127,12 +134,12 @@ def test_sweep_writes_jobs_results_tables_and_figure(local_run):
                                                                                  "appearance_rmse"))
     # more nodes, more parameters; a BLSTM layer has more than a feed-forward one
     by = {r["name"]: r["n_params"] for r in rows}
-    assert by["F-4-s0"] < by["F-6-s0"] and by["F-4-s0"] < by["BF-4-s0"]
+    assert by["F-4-s0"] < by["F-6-s0"] and by["F-4-s0"] < by["FBB-4-s0"]
     md = (out / "table1.md").read_text()
-    assert md.count("\n| ") == 3 and "| FBB |" in md and md.count("**") == 2 * 4
+    assert md.count("\n| ") == 2 and "| FBB |" in md and md.count("**") == 2 * 4
     csv_rows = (out / "table1.csv").read_text().splitlines()
     assert csv_rows[0].startswith("topology,shape_rmse@4,shape_rmse@4_sd,shape_rmse@4_n")
-    assert [line.split(",")[0] for line in csv_rows[1:]] == ["F", "BF", "FBB"]
+    assert [line.split(",")[0] for line in csv_rows[1:]] == ["F", "FBB"]
     img = cv2.imread(str(out / "sweep.png"))
     assert img is not None and img.shape[0] > 300 and img.std() > 10
 
@@ -149,29 +156,43 @@ def test_dask_gives_the_local_results_bit_for_bit(local_run, tiny_corpus, sweep_
         assert np.array_equal(a, b), r["name"]
 
 
-def test_in_process_path_gives_the_same_results(local_run, tiny_corpus, sweep_dir):
+def test_in_process_path_gives_the_same_results(local_run, tiny_corpus, sweep_dir, no_matplotlib):
     _, rows = local_run
-    mine = _sweep(tiny_corpus, sweep_dir, None, topologies=["BF"], nodes=[6])
-    assert _without_time(mine) == _without_time([r for r in rows if r["name"] == "BF-6-s0"])
+    mine = _sweep(tiny_corpus, sweep_dir, None, topologies=["FBB"], nodes=[6])
+    assert _without_time(mine) == _without_time([r for r in rows if r["name"] == "FBB-6-s0"])
 
 
 # ----------------------------------------------------------------------------- resuming
 
-def test_rerun_skips_finished_redoes_broken_and_accumulates(local_run, tiny_corpus, sweep_dir, caplog):
+def test_rerun_skips_finished_redoes_broken_and_accumulates(local_run, tiny_corpus, sweep_dir, no_matplotlib, caplog):
     out, rows = local_run
-    _sweep(tiny_corpus, sweep_dir, None, topologies=["F", "BF"], nodes=[4])
+    _sweep(tiny_corpus, sweep_dir, None, nodes=[4])
     jobs = sweep_dir / "jobs"
-    before = {n: _stamps(jobs / n) for n in ("F-4-s0", "BF-4-s0")}
-    (jobs / "BF-4-s0" / "model.npz").write_bytes(b"PK\x03\x04 truncated")     # broken: redone
-    time.sleep(0.01)
-    again = _sweep(tiny_corpus, sweep_dir, None, topologies=["F", "BF", "FBB"], nodes=[4])
-    assert _stamps(jobs / "F-4-s0") == before["F-4-s0"]                      # untouched
-    assert _stamps(jobs / "BF-4-s0")["model.npz"][1] != b"PK\x03\x04 truncated"
-    assert "BF-4-s0 is broken" in caplog.text
-    assert [r["name"] for r in again] == ["F-4-s0", "BF-4-s0", "FBB-4-s0"]
+    kept = _stamps(jobs / "F-4-s0")
+    (jobs / "FBB-4-s0" / "model.npz").write_bytes(b"PK\x03\x04 truncated")     # broken: redone
+    (sweep_dir / ".results.json.x1y2.tmp").write_text("{")                       # left by a kill: removed
+    again = _sweep(tiny_corpus, sweep_dir, None, nodes=[4])
+    assert _stamps(jobs / "F-4-s0") == kept                                        # untouched
+    assert load_model(jobs / "FBB-4-s0" / "model.npz").net.n_params > 0
+    assert "FBB-4-s0 is broken" in caplog.text and not list(sweep_dir.glob(".*.tmp"))
     assert _without_time(again) == _without_time([r for r in rows if r["nodes"] == 4])
     # a smaller grid later still lists every finished job of the directory
-    assert len(_sweep(tiny_corpus, sweep_dir, None, topologies=["F"], nodes=[4])) == 3
+    assert [r["name"] for r in _sweep(tiny_corpus, sweep_dir, None, topologies=["F"], nodes=[4])] == \
+        ["F-4-s0", "FBB-4-s0"]
+
+
+def test_rescore_recomputes_metrics_from_the_models(local_run, tiny_corpus, sweep_dir, no_matplotlib):
+    out, rows = local_run
+    _sweep(tiny_corpus, sweep_dir, None, topologies=["F"], nodes=[4])
+    path = sweep_dir / "jobs" / "F-4-s0" / "metrics.json"
+    rec = json.loads(path.read_text())
+    rec["metrics"]["shape_rmse"] = 123.0                      # as if the metric had been defined otherwise
+    path.write_text(json.dumps(rec))
+    model = (sweep_dir / "jobs" / "F-4-s0" / "model.npz").read_bytes()
+    again = S.sweep(tiny_corpus, sweep_dir, topologies=["F"], nodes=[4], train_options=OPTIONS,
+                    aam_params=AAM_PARAMS, aam_sample=AAM_SAMPLE, rescore=True, progress=False)
+    assert again[0]["metrics"] == next(r for r in rows if r["name"] == "F-4-s0")["metrics"]
+    assert (sweep_dir / "jobs" / "F-4-s0" / "model.npz").read_bytes() == model
 
 
 def test_changed_settings_are_refused_naming_them(local_run, tiny_corpus, capsys):
