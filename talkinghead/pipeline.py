@@ -203,7 +203,9 @@ def build_or_load_aam(corpus, path, sample: int | None = 20000, params: Mapping 
     spec_path = path.with_suffix(".json")
     if path.exists() and spec_path.exists():
         try:
-            if json.loads(spec_path.read_text(encoding="utf-8")) == json.loads(json.dumps(spec)):
+            stored = json.loads(spec_path.read_text(encoding="utf-8"))
+            # aam.json also holds what the build gave (seconds, component counts): compare the spec's keys
+            if isinstance(stored, dict) and {k: stored.get(k) for k in spec} == json.loads(json.dumps(spec)):
                 log.info("reusing the AAM in %s", path)
                 return AAM.load(path)
         except json.JSONDecodeError:

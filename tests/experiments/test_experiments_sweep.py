@@ -171,7 +171,9 @@ def test_rerun_skips_finished_redoes_broken_and_accumulates(local_run, tiny_corp
     kept = _stamps(jobs / "F-4-s0")
     (jobs / "FBB-4-s0" / "model.npz").write_bytes(b"PK\x03\x04 truncated")     # broken: redone
     (sweep_dir / ".results.json.x1y2.tmp").write_text("{")                       # left by a kill: removed
+    aam_stamp = (sweep_dir / "aam.npz").stat().st_mtime_ns
     again = _sweep(tiny_corpus, sweep_dir, None, nodes=[4])
+    assert (sweep_dir / "aam.npz").stat().st_mtime_ns == aam_stamp                 # the AAM is reused
     assert _stamps(jobs / "F-4-s0") == kept                                        # untouched
     assert load_model(jobs / "FBB-4-s0" / "model.npz").net.n_params > 0
     assert "FBB-4-s0 is broken" in caplog.text and not list(sweep_dir.glob(".*.tmp"))
