@@ -75,6 +75,7 @@ SWEEP_FORMAT = "talkinghead.sweep"
 SWEEP_VERSION = 1
 SETTINGS_NAME = "sweep.json"
 RESULTS_NAME = "results.json"
+RUNS_NAME = "runs.json"
 JOB_FILES = ("model.npz", "history.json", "metrics.json")
 
 #: Keywords of :func:`talkinghead.pipeline.train` that are not training options of a sweep job:
@@ -468,7 +469,9 @@ def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes:
     log.info("sweep: %d job(s), %d finished already, %d to run", len(jobs), len(jobs) - len(todo), len(todo))
     failures = []
     if todo:
+        t0 = time.perf_counter()
         failures = _run(todo, data, options, executor, out, digest, progress, tqdm, ship)
+        _log_run(out, executor, len(todo) - len(failures), time.perf_counter() - t0)
     rows = collect(out, digest)
     write_outputs(out, rows)
     if failures:
@@ -486,6 +489,31 @@ def _rescore(out: Path, data: SweepData, digest: str) -> None:
             rec["metrics"] = score(data, load_model(d / "model.npz"))
             write_json(d / "metrics.json", rec)
             log.info("rescored %s", d.name)
+
+
+def _log_run(out: Path, executor, n_done: int, seconds: float) -> dict:
+    """Append this run's throughput to ``DIR/runs.json``: jobs finished, wall seconds of the job
+    phase (submit to last result; the AAM and features excluded), configurations per hour, the
+    executor and the load average at the end (the machine may be shared)."""
+    import os
+
+    runs_path = out / RUNS_NAME
+    try:
+        runs = json.loads(runs_path.read_text(encoding="utf-8")) if runs_path.exists() else []
+    except json.JSONDecodeError:
+        runs = []
+    workers = getattr(executor, "_max_workers", None)
+    client = getattr(executor, "_client", None)
+    if client is not None:
+        workers = len(client.scheduler_info().get("workers", {}))
+    entry = {"finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "jobs": n_done,
+             "seconds": round(seconds, 1), "configurations_per_hour": round(3600.0 * n_done / seconds, 2),
+             "executor": "in-process" if executor is None else type(executor).__name__, "workers": workers,
+             "load_average": [round(x, 2) for x in os.getloadavg()]}
+    write_json(runs_path, [*runs, entry])
+    log.info("ran %d job(s) in %.0f s: %.1f configurations per hour (%s, %s workers)", n_done, seconds,
+             entry["configurations_per_hour"], entry["executor"], workers)
+    return entry
 
 
 def _run(todo, data, options, executor, out, digest, progress, tqdm, ship) -> list:
@@ -609,10 +637,16 @@ def _cli(args) -> int:
     make = (lambda: dask_executor(args.workers, args.scheduler)) if args.executor == "dask" else \
         (lambda: local_executor(args.workers))
     t0 = time.perf_counter()
+    started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     with make() as ex:
         rows = sweep(args.corpus, args.output, args.topologies, args.nodes, args.seeds, train_options=options,
                      aam_params=aam_params, aam_sample=args.aam_sample, executor=ex, rescore=args.rescore,
                      progress=not args.no_progress)
-    print(table1.to_markdown(table1.summarise(rows)), end="")
+    print(table1.to_markdown(table1.summarise(rows)) if rows else "no finished job", end="")
+    runs_path = Path(args.output) / RUNS_NAME
+    last = json.loads(runs_path.read_text(encoding="utf-8"))[-1] if runs_path.exists() else None
+    if last is not None and last["finished"] >= started:
+        print(f"ran {last['jobs']} job(s) in {last['seconds']:.0f} s: {last['configurations_per_hour']:.1f} "
+              f"configurations per hour ({last['executor']}, {last['workers']} workers)")
     print(f"{len(rows)} finished job(s) in {args.output}; this run took {time.perf_counter() - t0:.0f} s")
     return 0
