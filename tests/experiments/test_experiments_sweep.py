@@ -19,7 +19,7 @@ from talkinghead.cli import main
 from talkinghead.errors import MissingDependencyError, NetworkError, TrainingError
 from talkinghead.experiments import sweep as S
 from talkinghead.experiments import table1
-from talkinghead.experiments.executors import dask_executor, local_executor
+from talkinghead.experiments.executors import dask_executor, local_executor, ship
 from talkinghead.nn.modelio import load_model
 
 REPO = Path(__file__).resolve().parents[2]
@@ -147,8 +147,12 @@ def test_sweep_writes_jobs_results_tables_and_figure(local_run):
 def test_dask_gives_the_local_results_bit_for_bit(local_run, tiny_corpus, sweep_dir):
     pytest.importorskip("distributed")
     out, rows = local_run
+    import distributed
+
     with dask_executor(workers=2) as ex:
+        assert isinstance(ship(ex, np.arange(3)), distributed.Future)     # scattered once, not sent per job
         dask_rows = _sweep(tiny_corpus, sweep_dir, ex)
+    assert json.loads((sweep_dir / "runs.json").read_text())[-1]["workers"] == 2
     assert _without_time(dask_rows) == _without_time(rows)
     for r in rows:
         a = load_model(out / "jobs" / r["name"] / "model.npz").net.flat
