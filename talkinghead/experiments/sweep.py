@@ -42,11 +42,9 @@ import logging
 import tempfile
 import time
 from concurrent.futures import Executor, as_completed
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence
-
-import numpy as np
 
 from talkinghead.errors import FileFormatError, ModelFileError, NetworkError, TrainingError
 from talkinghead.fileio import atomic_write, write_json
@@ -434,10 +432,7 @@ def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes:
     ``rescore`` first computes the metrics of the finished jobs again from their ``model.npz``
     (after a change of :mod:`talkinghead.evaluate`; the models and histories are not touched).
     """
-    from tqdm.auto import tqdm
-
     from talkinghead.corpus.features import aam_fingerprint
-    from talkinghead.experiments.executors import ship
     from talkinghead.pipeline import PAPER_AAM, _output_dir, open_corpus
 
     jobs = grid(topologies, nodes, seeds)
@@ -470,7 +465,7 @@ def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes:
     failures = []
     if todo:
         t0 = time.perf_counter()
-        failures = _run(todo, data, options, executor, out, digest, progress, tqdm, ship)
+        failures = _run(todo, data, options, executor, out, digest, progress)
         _log_run(out, executor, len(todo) - len(failures), time.perf_counter() - t0)
     rows = collect(out, digest)
     write_outputs(out, rows)
@@ -516,9 +511,13 @@ def _log_run(out: Path, executor, n_done: int, seconds: float) -> dict:
     return entry
 
 
-def _run(todo, data, options, executor, out, digest, progress, tqdm, ship) -> list:
+def _run(todo, data, options, executor, out, digest, progress) -> list:
     """Submit ``todo`` to ``executor`` (None: run here), write each result as it arrives and
     refresh ``results.json`` and the tables; returns ``[(job, exception)]`` of failed jobs."""
+    from tqdm.auto import tqdm
+
+    from talkinghead.experiments.executors import ship
+
     failures = []
     bar = tqdm(total=len(todo), desc="sweep", unit="job", disable=not progress)
 
