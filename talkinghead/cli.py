@@ -30,6 +30,8 @@ COMMANDS: list[str] = [
     "talkinghead.corpus.cli",
     "talkinghead.pipeline_cli",
     "talkinghead.experiments.sweep",
+    "talkinghead.hmm.cli",
+    "talkinghead.experiments.compare",
     "talkinghead.experiments.abtest",
 ]
 

@@ -79,7 +79,7 @@ JOB_FILES = ("model.npz", "history.json", "metrics.json")
 #: Keywords of :func:`talkinghead.pipeline.train` that are not training options of a sweep job:
 #: the data, the grid coordinates, the AAM and the run-directory handling are the sweep's own.
 _NOT_TRAIN_OPTIONS = frozenset({"corpus", "out_dir", "topology", "n_hidden", "seed", "aam", "aam_params",
-                                "aam_sample", "labels", "resume", "overwrite", "progress"})
+                                "aam_sample", "labels", "resume", "overwrite", "progress", "shape_weight"})
 
 
 # ----------------------------------------------------------------------------- the grid
@@ -209,21 +209,27 @@ def prepare(corpus, out_dir, aam_params: Mapping | None = None, aam_sample: int 
 # ----------------------------------------------------------------------------- one job
 
 def _fit(data: SweepData, job: Job, options: Mapping):
-    """Section 4 for one job: ``Network.from_topology`` + :class:`talkinghead.nn.train.Trainer`
-    with the options of :func:`talkinghead.pipeline.train` (optimizer, lr, momentum, batch_size,
-    epochs, patience); the same construction as ``pipeline.train``, on arrays instead of a corpus."""
+    """Section 4 for one job, built as :func:`talkinghead.pipeline.train` builds it, on arrays
+    instead of a corpus: the recipe (:func:`talkinghead.nn.recipe.resolve_recipe`: optimiser,
+    z-scoring, initial weights) with ``optimizer`` / ``lr`` / ``momentum`` overriding it, the
+    cells per layer from ``nodes`` read as ``blstm_nodes``
+    (:func:`talkinghead.nn.recipe.hidden_sizes`), and early stopping after ``patience`` epochs
+    without a relative improvement above ``min_delta``."""
     from talkinghead.nn import Network
+    from talkinghead.nn.recipe import hidden_sizes, resolve_recipe
     from talkinghead.nn.train import Trainer
     from talkinghead.pipeline import make_optimizer
 
-    known = {"optimizer", "lr", "momentum", "batch_size", "epochs", "patience"}
-    extra = sorted(k for k in options if k not in known)
-    if extra:
-        raise TrainingError(f"the sweep job does not implement the training option(s) {extra} yet")
-    net = Network.from_topology(job.topology, n_in=data.n_in, n_hidden=job.nodes, n_out=data.n_out, seed=job.seed)
-    trainer = Trainer(make_optimizer(options["optimizer"], options["lr"], options["momentum"]),
-                      batch_size=options["batch_size"], max_epochs=options["epochs"], patience=options["patience"],
-                      seed=job.seed, progress=False)
+    rec = resolve_recipe(options["recipe"], options["optimizer"], options["lr"], options["momentum"])
+    sizes = hidden_sizes(job.topology, job.nodes, options["blstm_nodes"])
+    net = Network.from_topology(job.topology, n_in=data.n_in, n_hidden=sizes, n_out=data.n_out, seed=job.seed,
+                                init_std=rec["init_std"])
+    opt = make_optimizer(rec["optimizer"], rec["lr"], rec["momentum"] if rec["momentum"] is not None
+                         else options["momentum"])
+    trainer = Trainer(opt, batch_size=options["batch_size"], max_epochs=options["epochs"],
+                      patience=options["patience"], normalise_inputs=rec["normalise_inputs"],
+                      normalise_targets=rec["normalise_targets"], min_delta=options["min_delta"],
+                      relative_delta=True, seed=job.seed, progress=False)
     valid = (data.valid_L, data.valid_V) if data.valid_L else (None, None)
     trainer.fit(net, data.train_L, data.train_V, *valid)
     return net, trainer
@@ -314,6 +320,20 @@ def _read_settings(out: Path) -> dict | None:
     return rec
 
 
+def _effective_train(train: Mapping) -> dict:
+    """Training options as what they imply: the recipe resolved (optimiser, learning rate,
+    momentum, z-scoring, initial weights), so that ``optimizer=None`` (the recipe's) and
+    ``optimizer="adam"`` of the fast recipe compare equal, and options a later talkinghead added
+    take their defaults."""
+    from talkinghead.nn.recipe import resolve_recipe
+
+    t = {**_train_defaults(), **dict(train)}
+    rec = resolve_recipe(t["recipe"], t["optimizer"], t["lr"], t["momentum"])
+    t.update({k: rec[k] for k in ("optimizer", "lr", "momentum", "normalise_inputs", "normalise_targets",
+                                  "init_std")})
+    return json.loads(json.dumps(t))
+
+
 def _refuse_changes(out: Path, old: Mapping | None, settings: Mapping) -> None:
     """:class:`TrainingError` naming each setting that differs from the directory's ``sweep.json``
     (only the keys ``settings`` has are compared: the AAM fingerprint is checked once it is known)."""
@@ -322,7 +342,9 @@ def _refuse_changes(out: Path, old: Mapping | None, settings: Mapping) -> None:
     stored = {k: v for k, v in old["settings"].items() if k in settings}
     if "aam" in settings and "fingerprint" not in settings["aam"]:
         stored["aam"] = {k: v for k, v in stored.get("aam", {}).items() if k != "fingerprint"}
-    diff = settings_diff(stored, settings)
+    new = dict(settings, train=_effective_train(settings.get("train", {})))
+    stored["train"] = _effective_train(stored.get("train", {}))
+    diff = settings_diff(stored, new)
     if diff:
         raise TrainingError(f"{out} holds a sweep with other settings ({'; '.join(diff)}); use another "
                             "output directory, or the settings it was made with")
@@ -564,7 +586,7 @@ def _run(todo, data, options, executor, out, digest, progress) -> list:
 #: Options of ``talkinghead train`` that a sweep takes over unchanged, with the keyword of
 #: :func:`talkinghead.pipeline.train` each sets (the rest of ``train``'s options map by name).
 _AAM_DESTS = {"aam_sample": "aam_sample", "n_shape": "n_shape", "n_texture": "n_texture",
-              "n_appearance": "n_appearance"}
+              "n_appearance": "n_appearance", "shape_weight": "shape_weight"}
 
 
 def _train_actions() -> list:
@@ -630,7 +652,10 @@ def _cli(args) -> int:
 
     defaults = _train_defaults()
     options = {k: getattr(args, k) for k in defaults if hasattr(args, k)}
-    aam_params = {k: getattr(args, k) for k in ("n_shape", "n_texture", "n_appearance")}
+    from talkinghead.pipeline import _aam_with_shape_weight
+
+    aam_params = _aam_with_shape_weight({k: getattr(args, k) for k in ("n_shape", "n_texture", "n_appearance")},
+                                        args.shape_weight)
     if args.scheduler and args.executor != "dask":
         raise TrainingError("--scheduler is an address of a dask cluster: add --executor dask")
     make = (lambda: dask_executor(args.workers, args.scheduler)) if args.executor == "dask" else \

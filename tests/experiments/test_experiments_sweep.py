@@ -111,7 +111,12 @@ def test_train_options_are_pipeline_train_keywords():
     from talkinghead.pipeline import train
 
     opts = S.resolve_train_options({"epochs": 3})
-    assert opts["epochs"] == 3 and opts["patience"] == 8 and opts["optimizer"] == "adam"
+    assert opts["epochs"] == 3 and opts["patience"] == 8 and opts["recipe"] == "fast"
+    assert "shape_weight" not in opts                               # an AAM setting, not a training one
+    # a sweep recorded before the recipes existed (optimizer "adam", no recipe) is the fast recipe
+    legacy = {"optimizer": "adam", "lr": None, "momentum": 0.9, "batch_size": 8, "epochs": 3, "patience": 8}
+    assert S._effective_train(legacy) == S._effective_train(opts)
+    assert S._effective_train({**opts, "recipe": "paper"})["optimizer"] == "sgd"
     assert set(opts) <= set(train.__code__.co_varnames)
     with pytest.raises(TypeError, match="nodes_per_layer"):
         S.resolve_train_options({"nodes_per_layer": 3})
@@ -201,10 +206,20 @@ def test_rescore_recomputes_metrics_from_the_models(local_run, tiny_corpus, swee
     assert (sweep_dir / "jobs" / "F-4-s0" / "model.npz").read_bytes() == model
 
 
+def test_paper_recipe_reaches_the_jobs(tiny_corpus, sweep_dir, no_matplotlib):
+    rows = _sweep(tiny_corpus, sweep_dir, None, options={**OPTIONS, "recipe": "paper"}, topologies=["F"], nodes=[4])
+    model = load_model(sweep_dir / "jobs" / "F-4-s0" / "model.npz")
+    assert model.meta["training"]["trainer"]["optimizer"]["kind"] == "MomentumSGD"
+    assert not model.meta["training"]["trainer"]["normalise_targets"]          # raw appearance vectors
+    assert np.isfinite(rows[0]["metrics"]["appearance_rmse"])
+
+
 def test_changed_settings_are_refused_naming_them(local_run, tiny_corpus, capsys):
     out, _ = local_run
     with pytest.raises(TrainingError, match=r"train\.epochs: 2 -> 3"):
         _sweep(tiny_corpus, out, None, options={**OPTIONS, "epochs": 3})
+    with pytest.raises(TrainingError, match=r"train\.recipe: 'fast' -> 'paper'"):
+        _sweep(tiny_corpus, out, None, options={**OPTIONS, "recipe": "paper"})
     with pytest.raises(TrainingError, match=r"aam\.params\.n_texture: 10 -> 12"):
         S.sweep(tiny_corpus, out, **GRID, train_options=OPTIONS, aam_params={**AAM_PARAMS, "n_texture": 12},
                 aam_sample=AAM_SAMPLE, progress=False)
