@@ -31,6 +31,7 @@ COMMANDS: list[str] = [
     "talkinghead.render.cli",
     "talkinghead.corpus.cli",
     "talkinghead.pipeline_cli",
+    "talkinghead.experiments.sweep",
     "talkinghead.hmm.cli",
     "talkinghead.experiments.compare",
     "talkinghead.experiments.abtest",
