@@ -614,14 +614,16 @@ def _csv(kind):
 
 
 def register(subparsers) -> None:
-    from talkinghead._cliutil import int_range
+    from talkinghead._cliutil import examples, int_range
 
     p = subparsers.add_parser(
         "sweep", help="Tables 1-2: train and score a topology x nodes x seed grid (resumable, local or Dask)",
         description="Section 5.2: every topology of Table 2 with every node count of Table 1, trained on the "
         "same AAM and features and scored on the test split (Eqs. 16-19). Writes DIR/jobs/<TOPOLOGY>-<NODES>-"
         "s<SEED>/ (model.npz, history.json, metrics.json), DIR/results.json, DIR/table1.md, DIR/table1.csv and "
-        "DIR/sweep.png. A rerun skips finished jobs and redoes broken ones; other settings are refused.")
+        "DIR/sweep.png. A rerun skips finished jobs and redoes broken ones; other settings are refused.",
+        epilog=examples("talkinghead sweep corpus/ -o sweep/ --nodes 128 --seeds 0,1,2",
+                        "talkinghead sweep corpus/ -o sweep/ --executor dask --workers 2"))
     p.add_argument("corpus", type=Path, help="corpus directory (talkinghead corpus synth / ingest)")
     p.add_argument("-o", "--output", required=True, type=Path, help="sweep directory")
     p.add_argument("--topologies", type=_csv(str), default=list(TABLE2_TOPOLOGIES),
