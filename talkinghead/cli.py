@@ -30,6 +30,7 @@ COMMANDS: list[str] = [
     "talkinghead.corpus.cli",
     "talkinghead.pipeline_cli",
     "talkinghead.experiments.abtest",
+    "talkinghead.report.cli",
 ]
 
 #: ``talkinghead bench NAME`` -> module defining ``add_arguments(parser)`` and ``run(args)``.

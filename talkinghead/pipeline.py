@@ -568,13 +568,15 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
     speaker, with Festival audio when installed), ``run/`` (AAM on the training split, FBB
     network, :func:`train`), ``metrics.json`` (test split, network vs frame-wise baselines),
     ``demo.mp4`` (a held-out test utterance: recorded | AAM resynthesis | network | baseline,
-    with its audio), ``tts.mp4`` (:data:`DEMO_TEXT` spoken by Festival, when installed) and
-    ``demo.json`` (settings, timings, metrics).  Each stage reuses what an earlier run left.
-    Returns the content of ``demo.json``.
+    with its audio), ``tts.mp4`` (:data:`DEMO_TEXT` spoken by Festival, when installed),
+    ``report.html`` (:mod:`talkinghead.report`: metrics beside the paper's, curves, trajectories,
+    key frames, links to the videos) and ``demo.json`` (settings, timings, metrics).  Each stage
+    reuses what an earlier run left.  Returns the content of ``demo.json``.
     """
     from talkinghead.corpus.build import synthesize_corpus
     from talkinghead.evaluate import PhoneMeanBaseline
     from talkinghead.labels import festival_available
+    from talkinghead.report import write_report
 
     s = settings or DemoSettings()
     out = _output_dir(out_dir)
@@ -621,6 +623,12 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
         r = synthesize(model, aam, s.text, bg_utt, out / "tts.mp4", tts="festival", progress=progress)
         tts_info = {"path": "tts.mp4", "text": s.text, "n_frames": r.n_frames, "background": bg_utt.id}
         timings["render_tts"] = time.perf_counter() - t
+    t = time.perf_counter()
+    videos = [(out / "demo.mp4", f"held-out utterance {u.id}: {' | '.join(['recorded', *systems])}, with its audio")]
+    if tts_info:
+        videos.append((out / "tts.mp4", f"\u201c{s.text}\u201d: Festival TTS -> {res.name} -> rendered into {bg_utt.id}"))
+    write_report(out / "report.html", res.out_dir, c, metrics=rows, utterance=u.id, videos=videos, progress=progress)
+    timings["report"] = time.perf_counter() - t
     timings["total"] = sum(timings.values())
     summary = {
         "settings": {k: v for k, v in vars(s).items()},
@@ -633,6 +641,7 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
         "metrics": rows,
         "demo_video": {"path": "demo.mp4", "utterance": u.id, "n_frames": n_demo, "panels": ["recorded", *systems]},
         "tts_video": tts_info,
+        "report": "report.html",
         "timings_s": {k: round(v, 2) for k, v in timings.items()},
     }
     write_json(out / "demo.json", summary)

@@ -207,5 +207,6 @@ def _demo(args) -> int:
           f"{' | '.join(s['demo_video']['panels'])})")
     if s["tts_video"]:
         print(f"wrote {out / 'tts.mp4'} ({s['tts_video']['text']!r})")
+    print(f"wrote {out / s['report']} (metrics, curves, trajectories, key frames; open it in a browser)")
     print(f"total {time.perf_counter() - t0:.1f} s; details in {out / 'demo.json'}")
     return 0

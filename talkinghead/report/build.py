@@ -1,0 +1,198 @@
+"""Put a run's report together: load the run, compute what the page shows, write ``report.html``.
+
+:func:`make_page` gathers the report of a training run directory (:func:`talkinghead.pipeline.train`)
+on a corpus into a :class:`~talkinghead.report.page.ReportPage`; :func:`write_report` renders it
+and writes the HTML atomically (:func:`talkinghead.fileio.atomic_write`).
+
+The systems compared on the test utterance are the ones of ``demo.mp4``: the AAM resynthesis of
+the true V (the AAM projection of the recorded frames: the network's target), the network, and the
+frame-wise (current phone, state) mean of V fitted on the training split
+(:class:`talkinghead.evaluate.PhoneMeanBaseline`).
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import logging
+import os
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from talkinghead import __version__
+from talkinghead.errors import AAMError, CorpusError, FileFormatError
+from talkinghead.fileio import atomic_write
+from talkinghead.report import content, plots
+from talkinghead.report.page import Figure, ReportPage, Video, render_page
+
+log = logging.getLogger(__name__)
+
+__all__ = ["DEFAULT_VIDEOS", "make_page", "pick_utterance", "read_metrics", "write_report"]
+
+#: Videos linked when they lie beside the report (``talkinghead demo`` writes them), with captions.
+DEFAULT_VIDEOS = {
+    "demo.mp4": "a held-out utterance side by side: recorded | AAM resynthesis | network | baseline, with its audio",
+    "tts.mp4": "text through Festival TTS, the network and the renderer, with the TTS audio",
+}
+BASELINE = "phone-state mean"
+RESYNTHESIS = "AAM resynthesis (true V)"
+PLOT_SIZE = (600, 330)
+
+
+def read_metrics(path) -> dict:
+    """The ``{system: {metric: value}}`` JSON of ``talkinghead evaluate -o`` / ``demo``'s ``metrics.json``."""
+    path = Path(path)
+    try:
+        rows = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise FileFormatError(f"not JSON ({exc.msg})", path, exc.lineno) from None
+    if not isinstance(rows, dict) or not all(isinstance(r, dict) for r in rows.values()):
+        raise FileFormatError("expected {system: {metric: value}} (talkinghead evaluate -o)", path)
+    return rows
+
+
+def pick_utterance(corpus, split: str = "test", utterance: str | None = None):
+    """The utterance the report (and ``demo.mp4``) shows: ``utterance`` by id, else the longest of
+    ``split`` (the validation split, then any, when it is empty)."""
+    if utterance is not None:
+        if utterance not in {u.id for u in corpus}:
+            raise CorpusError(f"the corpus has no utterance {utterance!r}", corpus.root)
+        return corpus[utterance]
+    pool = corpus.split(split) or corpus.split("valid") or list(corpus)
+    return max(pool, key=lambda u: u.n_frames)
+
+
+def _history(run_dir: Path) -> list:
+    path = run_dir / "train" / "history.json"
+    if not path.exists():
+        log.warning("%s: no training history; the report shows no curves", path)
+        return []
+    try:
+        hist = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise FileFormatError(f"not JSON ({exc.msg})", path, exc.lineno) from None
+    if not isinstance(hist, list) or not all(isinstance(h, dict) and "epoch" in h for h in hist):
+        raise FileFormatError("expected a list of per-epoch records with an 'epoch' entry", path)
+    return hist
+
+
+def _videos(videos, page_dir: Path) -> list[Video]:
+    """``[Video]`` of the given paths (or ``(path, caption)`` pairs), relative to the page; with
+    ``videos=None`` the :data:`DEFAULT_VIDEOS` that exist beside the page."""
+    if videos is None:
+        videos = [(page_dir / name, cap) for name, cap in DEFAULT_VIDEOS.items() if (page_dir / name).is_file()]
+    out = []
+    for v in videos:
+        path, cap = (v if isinstance(v, tuple) else (v, DEFAULT_VIDEOS.get(Path(v).name, "")))
+        path = Path(path)
+        if not path.is_file():
+            raise FileFormatError("no such video", path)
+        rel = os.path.relpath(path.resolve(), page_dir.resolve())
+        out.append(Video(Path(rel).as_posix(), cap))
+    return out
+
+
+def make_page(run_dir, corpus=None, metrics=None, split: str = "test", utterance: str | None = None,
+              videos: Sequence | None = (), page_dir=None, backend: str = "auto", dims: int = 3,
+              n_key_frames: int = 4, progress: bool = False) -> ReportPage:
+    """The :class:`ReportPage` of training run ``run_dir`` on ``corpus`` (path or opened; default the
+    run's training corpus).
+
+    ``metrics``: rows ``{system: {metric: value}}``, a JSON file of them, or None (computed now by
+    :func:`talkinghead.pipeline.evaluate` on ``split``).  ``utterance``: the test utterance shown
+    (default :func:`pick_utterance`).  ``videos``: paths to link (relative to ``page_dir``), or None
+    for the :data:`DEFAULT_VIDEOS` found in ``page_dir``.  ``backend``: ``auto`` / ``matplotlib`` /
+    ``opencv`` (:mod:`talkinghead.report.plots`).  ``dims``: appearance dimensions plotted;
+    ``n_key_frames``: rows of the key-frame strip.
+    """
+    from talkinghead.evaluate import PhoneMeanBaseline
+    from talkinghead.pipeline import (background_from_utterance, evaluate, features, label_settings_from_meta,
+                                      load_run, open_corpus, predict)
+
+    run_dir = Path(run_dir)
+    page_dir = Path(page_dir) if page_dir is not None else run_dir
+    backend = plots.resolve_backend(backend)
+    model, aam = load_run(run_dir)
+    pipe = (model.meta or {}).get("pipeline") or {}
+    name = pipe.get("name") or "network"
+    if corpus is None:
+        corpus = pipe.get("corpus")
+        if not corpus or not Path(corpus).exists():
+            raise FileFormatError("the run does not name an existing corpus: give the corpus (--corpus)", run_dir)
+    c = open_corpus(corpus)
+    if metrics is None:
+        rows = evaluate(model, aam, c, split, name=name, progress=progress)
+    elif isinstance(metrics, (str, Path)):
+        rows = read_metrics(metrics)
+    else:
+        rows = {k: dict(v) for k, v in metrics.items()}
+
+    def draw(p):
+        return plots.draw(p, PLOT_SIZE, backend)
+
+    history = _history(run_dir)
+    curves = [Figure(draw(p), p.caption or p.title) for p in content.history_plots(history)]
+
+    u = pick_utterance(c, split, utterance)
+    labels = label_settings_from_meta(model.meta, c.phone_set)
+    _, (L,), (V,) = features(c, aam, [u], labels, progress)
+    _, trL, trV = features(c, aam, "train", labels, progress)
+    systems = {name: predict(model, [L])[0], BASELINE: PhoneMeanBaseline().fit(trL, trV).predict([L])[0]}
+    keys = content.key_frame_indices(u.n_frames, n_key_frames)
+    vlines = [k / c.fps for k in keys]
+    notes = []
+    lip = None
+    try:
+        lip = {"truth": content.inner_lip_opening(aam, V), **{n: content.inner_lip_opening(aam, S)
+                                                               for n, S in systems.items()}}
+        lip["landmarks"] = content.landmark_lip_opening(aam, u.load_landmarks()[:u.n_frames])
+    except AAMError as exc:
+        notes.append(f"no inner-lip plot: {exc}")
+    traj = [Figure(draw(p), p.caption or p.title) for p in content.trajectory_plots(V, systems, c.fps, dims, lip, vlines)]
+
+    bg = background_from_utterance(u, c.fps, aam.scheme_.name)
+    strip = content.key_frame_strip(aam, bg, {"resynthesis": V, **systems}, keys, c.fps, height=200)
+    key_fig = Figure(strip, f"utterance {u.id}, frames {', '.join(str(int(k)) for k in keys)} (the dotted lines in "
+                            f"the plots above), one row each: recorded | {RESYNTHESIS} | {name} | {BASELINE}, "
+                            "each rendered into the recorded frame and cropped to the face")
+
+    n_frames = next((r.get("n_frames") for r in rows.values() if r.get("n_frames")), None)
+    n_utts = next((r.get("n_utterances") for r in rows.values() if r.get("n_utterances")), None)
+    metrics_note = f"{split} split" + (f", {n_utts} utterances" if n_utts else "") + \
+        (f", {n_frames:,} frames" if isinstance(n_frames, int) else "")
+    training = (model.meta or {}).get("training") or {}
+    facts = [("run", str(run_dir.resolve())), ("corpus", f"{Path(c.root).resolve()} ({len(c)} utterances, "
+                                                          f"{c.n_frames:,} frames at {c.fps:g} fps)"),
+             ("split", ", ".join(f"{k} {len(c.split(k))}" for k in ("train", "valid", "test"))),
+             ("AAM", f"{aam.n_shape_} shape, {aam.n_texture_} texture, {aam.n_appearance_} appearance components"),
+             ("network", f"{name}: best epoch {training.get('best_epoch', '?')} of {training.get('n_epochs', '?')}"
+                         + (", stopped early" if training.get("stopped_early") else "")),
+             ("test utterance", f"{u.id} ({u.n_frames} frames, {u.n_frames / c.fps:.2f} s)")]
+    traj_note = (f"Utterance {u.id}. True V is the AAM projection of the recorded frames (the network's target); "
+                 f"the first {min(dims, aam.n_appearance_)} of {aam.n_appearance_} appearance dimensions, then the "
+                 "inner-lip opening y66 \u2212 y62 of the shapes reconstructed from V by Eq. 7 (and of the recorded "
+                 "landmarks, pose-normalised). Dotted vertical lines: the key frames below.")
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    return ReportPage(
+        title=f"talkinghead report: {name}", facts=facts, metrics=rows, metrics_note=metrics_note, curves=curves,
+        trajectories=traj, trajectory_note=traj_note, key_frames=key_fig, videos=_videos(videos, page_dir),
+        notes=notes, footer=f"talkinghead {__version__}; plots drawn by {backend}; written {stamp}.")
+
+
+def write_report(out, run_dir, corpus=None, metrics=None, split: str = "test", utterance: str | None = None,
+                 videos: Sequence | None = None, backend: str = "auto", dims: int = 3, n_key_frames: int = 4,
+                 progress: bool = False) -> Path:
+    """Write the report of ``run_dir`` to ``out`` (an ``.html`` file; images inlined, videos linked
+    relative to it; see :func:`make_page`, whose ``page_dir`` is ``out``'s directory).  Returns ``out``."""
+    out = Path(out)
+    if out.suffix.lower() not in (".html", ".htm"):
+        raise FileFormatError("the report is an HTML file: give a name ending in .html", out)
+    page = make_page(run_dir, corpus, metrics, split, utterance, videos, out.parent, backend, dims, n_key_frames,
+                     progress)
+    text = render_page(page)
+    with atomic_write(out, "wb") as fh:
+        fh.write(text.encode("utf-8"))
+    log.info("wrote %s (%d kB)", out, len(text) // 1024)
+    return out
