@@ -90,8 +90,32 @@ def _videos(videos, page_dir: Path) -> list[Video]:
         if not path.is_file():
             raise FileFormatError("no such video", path)
         rel = os.path.relpath(path.resolve(), page_dir.resolve())
-        out.append(Video(Path(rel).as_posix(), cap))
+        out.append(Video(Path(rel).as_posix(), cap, _poster(path)))
     return out
+
+
+def _poster(path: Path, at: float = 0.3, width: int = 960):
+    """A still of the video ``path`` (the frame ``at`` of the way in, at most ``width`` pixels wide),
+    or None when it cannot be decoded (the page then shows the browser's own first frame)."""
+    import cv2
+
+    from talkinghead.errors import TalkingHeadError
+    from talkinghead.video import iter_frames, video_info
+
+    try:
+        n = video_info(path, count_frames=False).n_frames
+        frame = None
+        for k, frame in enumerate(iter_frames(path)):
+            if k >= int(at * max(n - 1, 0)):
+                break
+    except (TalkingHeadError, OSError) as exc:
+        log.warning("%s: no poster (%s)", path, exc)
+        return None
+    if frame is None:
+        return None
+    if frame.shape[1] > width:
+        frame = cv2.resize(frame, (width, round(frame.shape[0] * width / frame.shape[1])), interpolation=cv2.INTER_AREA)
+    return frame
 
 
 def make_page(run_dir, corpus=None, metrics=None, split: str = "test", utterance: str | None = None,
@@ -114,6 +138,7 @@ def make_page(run_dir, corpus=None, metrics=None, split: str = "test", utterance
     run_dir = Path(run_dir)
     page_dir = Path(page_dir) if page_dir is not None else run_dir
     backend = plots.resolve_backend(backend)
+    linked = _videos(videos, page_dir)  # a missing video fails before any work
     model, aam = load_run(run_dir)
     pipe = (model.meta or {}).get("pipeline") or {}
     name = pipe.get("name") or "network"
@@ -177,7 +202,7 @@ def make_page(run_dir, corpus=None, metrics=None, split: str = "test", utterance
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     return ReportPage(
         title=f"talkinghead report: {name}", facts=facts, metrics=rows, metrics_note=metrics_note, curves=curves,
-        trajectories=traj, trajectory_note=traj_note, key_frames=key_fig, videos=_videos(videos, page_dir),
+        trajectories=traj, trajectory_note=traj_note, key_frames=key_fig, videos=linked,
         notes=notes, footer=f"talkinghead {__version__}; plots drawn by {backend}; written {stamp}.")
 
 

@@ -67,10 +67,12 @@ class Figure:
 
 @dataclass
 class Video:
-    """A video beside the page: ``path`` relative to the page's directory, and what it shows."""
+    """A video beside the page: ``path`` relative to the page's directory, what it shows, and
+    optionally a still ``poster`` (RGB uint8) shown before it plays."""
 
     path: str
     caption: str = ""
+    poster: np.ndarray | None = None
 
 
 @dataclass
@@ -93,15 +95,19 @@ class ReportPage:
     footer: str = ""
 
 
-def png_data_uri(image: np.ndarray) -> str:
-    """``data:image/png;base64,...`` of an RGB uint8 ``(H, W, 3)`` image."""
+def png_data_uri(image: np.ndarray, kind: str = "png") -> str:
+    """``data:image/png;base64,...`` of an RGB uint8 ``(H, W, 3)`` image (``kind="jpeg"``: a
+    JPEG at quality 88, for photographic stills such as video posters)."""
     img = np.asarray(image)
     if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
         raise RenderError(f"expected an RGB uint8 (H, W, 3) image, got {img.dtype} {img.shape}")
-    ok, buf = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    if kind not in ("png", "jpeg"):
+        raise RenderError(f"image kind must be png or jpeg, got {kind!r}")
+    params = [cv2.IMWRITE_JPEG_QUALITY, 88] if kind == "jpeg" else []
+    ok, buf = cv2.imencode(f".{'jpg' if kind == 'jpeg' else 'png'}", cv2.cvtColor(img, cv2.COLOR_RGB2BGR), params)
     if not ok:
-        raise RenderError("cv2 could not encode the image as PNG")
-    return "data:image/png;base64," + base64.b64encode(buf.tobytes()).decode("ascii")
+        raise RenderError(f"cv2 could not encode the image as {kind}")
+    return f"data:image/{kind};base64," + base64.b64encode(buf.tobytes()).decode("ascii")
 
 
 def relative_href(path: str) -> str:
@@ -197,7 +203,8 @@ def _figure(f: Figure) -> str:
 def _video(v: Video) -> str:
     href = _e(relative_href(v.path))
     cap = _e(v.caption or v.path)
-    return (f"<figure><video controls preload=\"metadata\" src=\"{href}\"></video>"
+    poster = f" poster=\"{png_data_uri(v.poster, 'jpeg')}\"" if v.poster is not None else ""
+    return (f"<figure><video controls preload=\"metadata\"{poster} src=\"{href}\"></video>"
             f"<figcaption><a href=\"{href}\">{_e(v.path)}</a> \u2014 {cap}</figcaption></figure>")
 
 
