@@ -17,9 +17,7 @@ import json
 import logging
 import os
 from pathlib import Path
-from typing import Mapping, Sequence
-
-import numpy as np
+from typing import Sequence
 
 from talkinghead import __version__
 from talkinghead.errors import AAMError, CorpusError, FileFormatError

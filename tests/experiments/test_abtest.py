@@ -11,7 +11,6 @@ import csv
 import json
 import math
 import re
-import shutil
 import time
 
 import numpy as np
@@ -293,31 +292,6 @@ def test_make_refuses_bad_requests_and_leaves_nothing_when_interrupted(runs, kit
 
 # ----------------------------------------------------------------------------- in a browser
 
-CHROME_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                "--window-size=1100,800")
-
-
-def _chromium(tmp_path, downloads):
-    """A selenium driver of headless Chromium that saves downloads into ``downloads``, or a skip."""
-    webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed (pip install -e .[test])")
-    from selenium.webdriver.chrome.service import Service
-
-    browser = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
-    driver = shutil.which("chromedriver")
-    if not browser or not driver:
-        pytest.skip("no Chromium and chromedriver on PATH (Debian: apt-get install chromium chromium-driver)")
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = browser
-    for flag in CHROME_FLAGS:
-        opts.add_argument(flag)
-    opts.add_argument(f"--user-data-dir={tmp_path / 'profile'}")
-    opts.set_capability("goog:loggingPrefs", {"performance": "ALL"})
-    d = webdriver.Chrome(service=Service(driver), options=opts)
-    d.execute_cdp_cmd("Browser.setDownloadBehavior", {"behavior": "allow", "downloadPath": str(downloads)})
-    return d
-
-
 def _video_rect_std(driver, element) -> float:
     """Standard deviation of the screenshot's pixels inside ``element`` (0 for a blank video)."""
     import cv2
@@ -330,7 +304,7 @@ def _video_rect_std(driver, element) -> float:
     return float(shot[y:y + h, x:x + w].std())
 
 
-def test_browser_plays_answers_saves_and_scores(runs, kit, tmp_path):
+def test_browser_plays_answers_saves_and_scores(runs, kit, tmp_path, chromium):
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import WebDriverWait
 
@@ -338,7 +312,7 @@ def test_browser_plays_answers_saves_and_scores(runs, kit, tmp_path):
 
     downloads = tmp_path / "downloads"
     downloads.mkdir()
-    d = _chromium(tmp_path, downloads)
+    d = chromium(downloads=downloads)
     c = open_corpus(runs / "corpus")
     key = read_key(kit)
     # the listener prefers A in trial 1 and has no preference in trial 2

@@ -164,29 +164,12 @@ def test_tts_video_beside_the_page_is_linked_too(demo_dir, tmp_path):
 
 # ----------------------------------------------------------------------------- in a browser
 
-CHROME_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                "--window-size=1200,3000")
-
-
-def test_report_in_chromium_loads_only_itself_and_its_video(demo_dir, tmp_path):
+def test_report_in_chromium_loads_only_itself_and_its_video(demo_dir, tmp_path, chromium):
     """The page in headless Chromium: every picture decodes, the video's metadata loads, and the
     page asks for nothing but itself and demo.mp4 (DevTools network log)."""
-    webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed (pip install -e .[test])")
-    from selenium.webdriver.chrome.service import Service
     from selenium.webdriver.support.ui import WebDriverWait
 
-    browser = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
-    driver = shutil.which("chromedriver")
-    if not browser or not driver:
-        pytest.skip("no Chromium and chromedriver on PATH (Debian: apt-get install chromium chromium-driver)")
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = browser
-    for flag in CHROME_FLAGS:
-        opts.add_argument(flag)
-    opts.add_argument(f"--user-data-dir={tmp_path / 'profile'}")
-    opts.set_capability("goog:loggingPrefs", {"performance": "ALL"})
-    d = webdriver.Chrome(service=Service(driver), options=opts)
+    d = chromium(window="1200,3000")
     try:
         d.get((demo_dir / "report.html").as_uri())
         WebDriverWait(d, 30).until(lambda _: d.execute_script(

@@ -1,0 +1,39 @@
+"""Fixtures shared by several test areas."""
+
+import shutil
+
+import pytest
+
+#: Headless Chromium as root, offline: no sandbox, no GPU, none of the browser's own network traffic.
+CHROME_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                "--disable-background-networking", "--disable-component-update", "--disable-sync")
+
+
+@pytest.fixture
+def chromium(tmp_path):
+    """A factory ``chromium(window="1100,800", downloads=None)`` of selenium drivers of headless
+    Chromium (a fresh profile in ``tmp_path``, DevTools performance log on, downloads saved into
+    ``downloads``), or a skip when selenium, Chromium or chromedriver is missing.  The caller quits
+    the driver."""
+    webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed (pip install -e .[test])")
+    from selenium.webdriver.chrome.service import Service
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+    driver = shutil.which("chromedriver")
+    if not browser or not driver:
+        pytest.skip("no Chromium and chromedriver on PATH (Debian: apt-get install chromium chromium-driver)")
+
+    def make(window: str = "1100,800", downloads=None):
+        opts = webdriver.ChromeOptions()
+        opts.binary_location = browser
+        for flag in CHROME_FLAGS:
+            opts.add_argument(flag)
+        opts.add_argument(f"--window-size={window}")
+        opts.add_argument(f"--user-data-dir={tmp_path / 'profile'}")
+        opts.set_capability("goog:loggingPrefs", {"performance": "ALL"})
+        d = webdriver.Chrome(service=Service(driver), options=opts)
+        if downloads is not None:
+            d.execute_cdp_cmd("Browser.setDownloadBehavior", {"behavior": "allow", "downloadPath": str(downloads)})
+        return d
+
+    return make
