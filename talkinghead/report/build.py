@@ -5,8 +5,9 @@ on a corpus into a :class:`~talkinghead.report.page.ReportPage`; :func:`write_re
 and writes the HTML atomically (:func:`talkinghead.fileio.atomic_write`).
 
 The systems compared on the test utterance are the ones of ``demo.mp4``: the AAM resynthesis of
-the true V (the AAM projection of the recorded frames: the network's target), the network, and the
-frame-wise (current phone, state) mean of V fitted on the training split
+the true V (the AAM projection of the recorded frames: the network's target), the network, any
+further runs given on the same AAM (another network, the HMM baseline: :func:`load_systems`), and
+the frame-wise (current phone, state) mean of V fitted on the training split
 (:class:`talkinghead.evaluate.PhoneMeanBaseline`).
 """
 
@@ -19,6 +20,8 @@ import os
 from pathlib import Path
 from typing import Sequence
 
+import numpy as np
+
 from talkinghead import __version__
 from talkinghead.errors import AAMError, CorpusError, FileFormatError
 from talkinghead.fileio import atomic_write
@@ -27,7 +30,7 @@ from talkinghead.report.page import Figure, ReportPage, Video, render_page
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DEFAULT_VIDEOS", "make_page", "pick_utterance", "read_metrics", "write_report"]
+__all__ = ["DEFAULT_VIDEOS", "load_systems", "make_page", "pick_utterance", "read_metrics", "write_report"]
 
 #: Videos linked when they lie beside the report (``talkinghead demo`` writes them), with captions.
 DEFAULT_VIDEOS = {
@@ -116,9 +119,95 @@ def _poster(path: Path, at: float = 0.3, width: int = 960):
     return frame
 
 
+def load_systems(run_dir, others: Sequence = ()) -> tuple[object, dict]:
+    """``(aam, {name: model})`` of the run ``run_dir`` and of each run in ``others`` (any run
+    :func:`talkinghead.pipeline.load_run` reads: a network, or an HMM system once that exists),
+    all on the same AAM (the first run's; another is an :class:`AAMError`).  Names come from the
+    models' metadata (``pipeline.name``), made unique with the run directory's name."""
+    from talkinghead.corpus.features import aam_fingerprint
+    from talkinghead.pipeline import load_run
+
+    model, aam = load_run(run_dir)
+    systems = {_system_name(model, run_dir): model}
+    for other in others:
+        m, a = load_run(other)
+        if aam_fingerprint(a) != aam_fingerprint(aam):
+            raise AAMError(f"{other} uses another AAM than {run_dir}: the systems of one report share one AAM")
+        name = _system_name(m, other)
+        systems[name if name not in systems else f"{name} ({Path(other).name})"] = m
+    return aam, systems
+
+
+def _system_name(model, run_dir) -> str:
+    return ((model.meta or {}).get("pipeline") or {}).get("name") or Path(run_dir).name
+
+
+def _metric_rows(metrics, models: dict, aam, corpus, split: str, progress: bool) -> dict:
+    """The table's rows: given (``{system: row}`` or a JSON file of them) or evaluated now
+    (the first system with the frame-wise baselines, the others alone)."""
+    from talkinghead.pipeline import evaluate
+
+    if isinstance(metrics, (str, Path)):
+        return read_metrics(metrics)
+    if metrics is not None:
+        return {k: dict(v) for k, v in metrics.items()}
+    (first, model), *rest = models.items()
+    rows = evaluate(model, aam, corpus, split, name=first, progress=progress)
+    base = {k: rows.pop(k) for k in list(rows) if k != first}
+    for name, m in rest:
+        rows.update(evaluate(m, aam, corpus, split, baselines=False, name=name, progress=progress))
+    return {**rows, **base}
+
+
+def _predictions(models: dict, aam, corpus, u) -> tuple[np.ndarray, dict]:
+    """``(V (T, n_a), {system: V̂ (T, n_a)})`` for utterance ``u``: the true V, each model's
+    prediction and the frame-wise baseline fitted on the training split."""
+    from talkinghead.evaluate import PhoneMeanBaseline
+    from talkinghead.pipeline import features, label_settings_from_meta, predict
+
+    first = next(iter(models.values()))
+    labels = label_settings_from_meta(first.meta, corpus.phone_set)
+    _, (L,), (V,) = features(corpus, aam, [u], labels)
+    _, trL, trV = features(corpus, aam, "train", labels)
+    systems = {}
+    for name, m in models.items():
+        lab = label_settings_from_meta(m.meta, corpus.phone_set)
+        systems[name] = predict(m, [L if lab == labels else features(corpus, aam, [u], lab)[1][0]])[0]
+    systems[BASELINE] = PhoneMeanBaseline().fit(trL, trV).predict([L])[0]
+    return V, systems
+
+
+def _lip_openings(aam, V, systems: dict, u, notes: list) -> dict | None:
+    """``{"truth", "landmarks", system...: (T,)}`` inner-lip openings, or None (with a note) when
+    the AAM's scheme has no inner lips."""
+    try:
+        lip = {"truth": content.inner_lip_opening(aam, V),
+               **{n: content.inner_lip_opening(aam, S) for n, S in systems.items()}}
+        lip["landmarks"] = content.landmark_lip_opening(aam, u.load_landmarks()[:u.n_frames])
+    except AAMError as exc:
+        notes.append(f"no inner-lip plot: {exc}")
+        return None
+    return lip
+
+
+def _facts(run_dir: Path, corpus, aam, models: dict, u) -> list[tuple[str, str]]:
+    facts = [("run", str(run_dir.resolve())),
+             ("corpus", f"{Path(corpus.root).resolve()} ({len(corpus)} utterances, {corpus.n_frames:,} frames at "
+                        f"{corpus.fps:g} fps)"),
+             ("split", ", ".join(f"{k} {len(corpus.split(k))}" for k in ("train", "valid", "test"))),
+             ("AAM", f"{aam.n_shape_} shape, {aam.n_texture_} texture, {aam.n_appearance_} appearance components")]
+    for name, m in models.items():
+        tr = (m.meta or {}).get("training") or {}
+        how = (f": best epoch {tr['best_epoch']} of {tr['n_epochs']}" + (", stopped early" if tr.get("stopped_early")
+                                                                        else "")) if "best_epoch" in tr else ""
+        facts.append(("system", name + how))
+    facts.append(("test utterance", f"{u.id} ({u.n_frames} frames, {u.n_frames / corpus.fps:.2f} s)"))
+    return facts
+
+
 def make_page(run_dir, corpus=None, metrics=None, split: str = "test", utterance: str | None = None,
               videos: Sequence | None = (), page_dir=None, backend: str = "auto", dims: int = 3,
-              n_key_frames: int = 4, progress: bool = False) -> ReportPage:
+              n_key_frames: int = 4, others: Sequence = (), progress: bool = False) -> ReportPage:
     """The :class:`ReportPage` of training run ``run_dir`` on ``corpus`` (path or opened; default the
     run's training corpus).
 
@@ -127,93 +216,65 @@ def make_page(run_dir, corpus=None, metrics=None, split: str = "test", utterance
     (default :func:`pick_utterance`).  ``videos``: paths to link (relative to ``page_dir``), or None
     for the :data:`DEFAULT_VIDEOS` found in ``page_dir``.  ``backend``: ``auto`` / ``matplotlib`` /
     ``opencv`` (:mod:`talkinghead.report.plots`).  ``dims``: appearance dimensions plotted;
-    ``n_key_frames``: rows of the key-frame strip.
+    ``n_key_frames``: rows of the key-frame strip.  ``others``: more run directories on the same
+    AAM, shown as further systems (:func:`load_systems`).
     """
-    from talkinghead.evaluate import PhoneMeanBaseline
-    from talkinghead.pipeline import (background_from_utterance, evaluate, features, label_settings_from_meta,
-                                      load_run, open_corpus, predict)
+    from talkinghead.pipeline import background_from_utterance, open_corpus
 
     run_dir = Path(run_dir)
     page_dir = Path(page_dir) if page_dir is not None else run_dir
     backend = plots.resolve_backend(backend)
     linked = _videos(videos, page_dir)  # a missing video fails before any work
-    model, aam = load_run(run_dir)
-    pipe = (model.meta or {}).get("pipeline") or {}
-    name = pipe.get("name") or "network"
+    aam, models = load_systems(run_dir, others)
+    name = next(iter(models))
     if corpus is None:
-        corpus = pipe.get("corpus")
+        corpus = ((models[name].meta or {}).get("pipeline") or {}).get("corpus")
         if not corpus or not Path(corpus).exists():
             raise FileFormatError("the run does not name an existing corpus: give the corpus (--corpus)", run_dir)
     c = open_corpus(corpus)
-    if metrics is None:
-        rows = evaluate(model, aam, c, split, name=name, progress=progress)
-    elif isinstance(metrics, (str, Path)):
-        rows = read_metrics(metrics)
-    else:
-        rows = {k: dict(v) for k, v in metrics.items()}
-
-    def draw(p):
-        return plots.draw(p, PLOT_SIZE, backend)
-
-    history = _history(run_dir)
-    curves = [Figure(draw(p), p.caption or p.title) for p in content.history_plots(history)]
-
     u = pick_utterance(c, split, utterance)
-    labels = label_settings_from_meta(model.meta, c.phone_set)
-    _, (L,), (V,) = features(c, aam, [u], labels, progress)
-    _, trL, trV = features(c, aam, "train", labels, progress)
-    systems = {name: predict(model, [L])[0], BASELINE: PhoneMeanBaseline().fit(trL, trV).predict([L])[0]}
-    keys = content.key_frame_indices(u.n_frames, n_key_frames)
-    vlines = [k / c.fps for k in keys]
-    notes = []
-    lip = None
-    try:
-        lip = {"truth": content.inner_lip_opening(aam, V), **{n: content.inner_lip_opening(aam, S)
-                                                               for n, S in systems.items()}}
-        lip["landmarks"] = content.landmark_lip_opening(aam, u.load_landmarks()[:u.n_frames])
-    except AAMError as exc:
-        notes.append(f"no inner-lip plot: {exc}")
-    traj = [Figure(draw(p), p.caption or p.title) for p in content.trajectory_plots(V, systems, c.fps, dims, lip, vlines)]
+    rows = _metric_rows(metrics, models, aam, c, split, progress)
 
+    def figure(p):
+        return Figure(plots.draw(p, PLOT_SIZE, backend), p.caption or p.title)
+
+    curves = [figure(p) for p in content.history_plots(_history(run_dir))]
+    V, systems = _predictions(models, aam, c, u)
+    keys = content.key_frame_indices(u.n_frames, n_key_frames)
+    notes: list[str] = []
+    lip = _lip_openings(aam, V, systems, u, notes)
+    traj = [figure(p) for p in content.trajectory_plots(V, systems, c.fps, dims, lip, [k / c.fps for k in keys])]
     bg = background_from_utterance(u, c.fps, aam.scheme_.name)
     strip = content.key_frame_strip(aam, bg, {"resynthesis": V, **systems}, keys, c.fps, height=200)
     key_fig = Figure(strip, f"utterance {u.id}, frames {', '.join(str(int(k)) for k in keys)} (the dotted lines in "
-                            f"the plots above), one row each: recorded | {RESYNTHESIS} | {name} | {BASELINE}, "
+                            f"the plots above), one row each: {' | '.join(['recorded', RESYNTHESIS, *systems])}, "
                             "each rendered into the recorded frame and cropped to the face")
 
     n_frames = next((r.get("n_frames") for r in rows.values() if r.get("n_frames")), None)
     n_utts = next((r.get("n_utterances") for r in rows.values() if r.get("n_utterances")), None)
     metrics_note = f"{split} split" + (f", {n_utts} utterances" if n_utts else "") + \
         (f", {n_frames:,} frames" if isinstance(n_frames, int) else "")
-    training = (model.meta or {}).get("training") or {}
-    facts = [("run", str(run_dir.resolve())), ("corpus", f"{Path(c.root).resolve()} ({len(c)} utterances, "
-                                                          f"{c.n_frames:,} frames at {c.fps:g} fps)"),
-             ("split", ", ".join(f"{k} {len(c.split(k))}" for k in ("train", "valid", "test"))),
-             ("AAM", f"{aam.n_shape_} shape, {aam.n_texture_} texture, {aam.n_appearance_} appearance components"),
-             ("network", f"{name}: best epoch {training.get('best_epoch', '?')} of {training.get('n_epochs', '?')}"
-                         + (", stopped early" if training.get("stopped_early") else "")),
-             ("test utterance", f"{u.id} ({u.n_frames} frames, {u.n_frames / c.fps:.2f} s)")]
     traj_note = (f"Utterance {u.id}. True V is the AAM projection of the recorded frames (the network's target); "
                  f"the first {min(dims, aam.n_appearance_)} of {aam.n_appearance_} appearance dimensions, then the "
                  "inner-lip opening y66 \u2212 y62 of the shapes reconstructed from V by Eq. 7 (and of the recorded "
                  "landmarks, pose-normalised). Dotted vertical lines: the key frames below.")
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     return ReportPage(
-        title=f"talkinghead report: {name}", facts=facts, metrics=rows, metrics_note=metrics_note, curves=curves,
-        trajectories=traj, trajectory_note=traj_note, key_frames=key_fig, videos=linked,
-        notes=notes, footer=f"talkinghead {__version__}; plots drawn by {backend}; written {stamp}.")
+        title=f"talkinghead report: {name}", facts=_facts(run_dir, c, aam, models, u), metrics=rows,
+        metrics_note=metrics_note, curves=curves, trajectories=traj, trajectory_note=traj_note, key_frames=key_fig,
+        videos=linked, notes=notes, footer=f"talkinghead {__version__}; plots drawn by {backend}; written {stamp}.")
 
 
 def write_report(out, run_dir, corpus=None, metrics=None, split: str = "test", utterance: str | None = None,
                  videos: Sequence | None = None, backend: str = "auto", dims: int = 3, n_key_frames: int = 4,
-                 progress: bool = False) -> Path:
+                 others: Sequence = (), progress: bool = False) -> Path:
     """Write the report of ``run_dir`` to ``out`` (an ``.html`` file; images inlined, videos linked
     relative to it; see :func:`make_page`, whose ``page_dir`` is ``out``'s directory).  Returns ``out``."""
     out = Path(out)
     if out.suffix.lower() not in (".html", ".htm"):
         raise FileFormatError("the report is an HTML file: give a name ending in .html", out)
     page = make_page(run_dir, corpus, metrics, split, utterance, videos, out.parent, backend, dims, n_key_frames,
-                     progress)
+                     others, progress)
     text = render_page(page)
     with atomic_write(out, "wb") as fh:
         fh.write(text.encode("utf-8"))

@@ -1,4 +1,4 @@
-"""``talkinghead report RUN [--corpus C] [-o report.html]``: the HTML report of a training run."""
+"""``talkinghead report RUN [RUN ...] [--corpus C] [-o report.html]``: the HTML report of a training run."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from talkinghead._cliutil import int_range
 EXAMPLES = """examples:
   talkinghead report run/ --corpus corpus/ -o report.html
   talkinghead report demo/run --metrics demo/metrics.json -o demo/report.html --backend opencv
+  talkinghead report run/ other_run/ --corpus corpus/ -o both.html
 """
 
 
@@ -24,9 +25,12 @@ def register(subparsers) -> None:
         "of the inner-lip opening for a test utterance, a strip of key frames (recorded | AAM resynthesis | "
         "network | baseline) and links to the videos beside the page (demo.mp4, tts.mp4).",
         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("run", type=Path, metavar="RUN", help="run directory written by 'talkinghead train' or 'demo'")
+    p.add_argument("runs", type=Path, nargs="+", metavar="RUN",
+                   help="run directory written by 'talkinghead train' or 'demo'; further runs on the same AAM "
+                   "(another network, an HMM baseline) are shown as more systems")
     p.add_argument("--corpus", type=Path, help="corpus (default: the run's training corpus)")
-    p.add_argument("-o", "--output", type=Path, default=None, help="the HTML file (default RUN/report.html)")
+    p.add_argument("-o", "--output", type=Path, default=None,
+                   help="the HTML file (default report.html in the first RUN)")
     p.add_argument("--metrics", type=Path, default=None,
                    help="metrics JSON of 'talkinghead evaluate -o' or demo's metrics.json (default: evaluate now)")
     p.add_argument("--split", choices=("train", "valid", "test"), default="test",
@@ -45,9 +49,10 @@ def register(subparsers) -> None:
 def _report(args) -> int:
     from talkinghead.report.build import write_report
 
-    out = args.output if args.output is not None else args.run / "report.html"
-    path = write_report(out, args.run, corpus=args.corpus, metrics=args.metrics, split=args.split,
+    run, *others = args.runs
+    out = args.output if args.output is not None else run / "report.html"
+    path = write_report(out, run, corpus=args.corpus, metrics=args.metrics, split=args.split,
                         utterance=args.utterance, videos=args.video, backend=args.backend, dims=args.dims,
-                        n_key_frames=args.key_frames, progress=not args.no_progress)
+                        n_key_frames=args.key_frames, others=others, progress=not args.no_progress)
     print(f"wrote {path} (open it in a browser; it needs no network)")
     return 0

@@ -190,3 +190,25 @@ def test_report_in_chromium_loads_only_itself_and_its_video(demo_dir, tmp_path, 
     files = {u for u in urls if u.startswith("file:")}
     assert files == {(demo_dir / "report.html").as_uri(), (demo_dir / "demo.mp4").as_uri()}
     assert not [u for u in urls if re.match(r"(https?|wss?|ftp):", u)]    # (chrome:// is the browser's own tab)
+
+
+def test_further_runs_on_the_same_aam_are_more_systems(demo_dir, tmp_path):
+    from talkinghead.pipeline import train
+
+    other = train(demo_dir / "corpus", tmp_path / "ff", "FF", 4, epochs=1, aam=demo_dir / "run" / "aam.npz",
+                  progress=False)
+    out = tmp_path / "both.html"
+    assert main(["report", str(demo_dir / "run"), str(other.out_dir), "--corpus", str(demo_dir / "corpus"),
+                 "-o", str(out), "--key-frames", "1", "--dims", "1", "--no-progress", "--backend", "opencv"]) == 0
+    text = out.read_text(encoding="utf-8")
+    body = " ".join(Tags(text).text)
+    assert "FF-4" in body and "FBB-8" in body and "phone-state mean" in body
+    assert text.index("<td>FBB-8</td>") < text.index("<td>FF-4</td>") < text.index("<td>phone-state mean</td>")
+    strip = _figures(text)[-1]
+    assert strip.shape[1] > 5 * 120                                     # recorded | resynthesis | FBB | FF | mean
+    # a run on another AAM is refused, naming both
+    solo = train(demo_dir / "corpus", tmp_path / "solo", "F", 2, epochs=1, aam_sample=60,
+                 aam_params={"n_shape": 2, "n_texture": 2, "n_appearance": 2}, progress=False)
+    with pytest.raises(AAMError, match="another AAM"):
+        make_page(demo_dir / "run", demo_dir / "corpus", metrics=demo_dir / "metrics.json",
+                  others=[solo.out_dir], backend="opencv", n_key_frames=1)
