@@ -297,6 +297,16 @@ class _Canvas:
         return cv2.resize(self.img, size, interpolation=cv2.INTER_AREA)
 
 
+def _along(P: np.ndarray, step: float = 4.0) -> np.ndarray:
+    """Points every ``step`` pixels along the polyline ``P (n, 2)`` (its vertices included), so that
+    a legend over a long straight segment is seen to cover it."""
+    if len(P) < 2:
+        return P
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(P, axis=0).T))])
+    ts = np.union1d(s, np.arange(0.0, s[-1], step))
+    return np.stack([np.interp(ts, s, P[:, 0]), np.interp(ts, s, P[:, 1])], axis=1)
+
+
 def _legend_corner(boxes: dict[str, tuple[float, float, float, float]], points: np.ndarray) -> str:
     """The place whose legend box ``(x0, y0, x1, y1)`` covers the fewest of ``points (n, 2)``
     (ties: the order of ``boxes``, upper right first)."""
@@ -363,10 +373,10 @@ def draw_opencv(plot: LinePlot, size: tuple[int, int] = (600, 340), ss: int = 2)
         P = np.stack([px(s.x), py(s.y)], axis=1)
         for a, b in _runs(ok):
             cv.polyline(P[a:b], color, s.width, s.style)
+            all_pts.append(_along(P[a:b]))
         if ok.sum() <= MARKER_MAX_POINTS:
             for x, y in P[ok]:
                 cv.marker(x, y, color)
-        all_pts.append(P[ok])
     ax0, ay0, ax1, ay1 = cv.p(x0, y0) + cv.p(x1, y1)
     pad = cv.thick(3)
     keep = under.copy()
