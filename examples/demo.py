@@ -31,6 +31,7 @@ def main(argv=None) -> int:
     print(format_table(summary["metrics"]))
     print("timings (s):", summary["timings_s"])
     print(f"videos: {args.output}/demo.mp4" + (f", {args.output}/tts.mp4" if summary["tts_video"] else ""))
+    print(f"report: {args.output}/{summary['report']}")
     return 0
 
 
