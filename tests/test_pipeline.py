@@ -55,18 +55,23 @@ def test_demo_writes_corpus_run_metrics_and_videos(demo_dir, capsys):
     assert [h["epoch"] for h in hist] == [1, 2]
     # metrics: the network and both baselines, finite where defined
     rows = json.loads((demo_dir / "metrics.json").read_text())
-    assert set(rows) == {"FBB-8", "phone-state mean", "global mean"}
+    assert set(rows) == {"FBB-8", "HMM-mono+MGE", "phone-state mean", "global mean"}
+    assert summary["hmm"]["name"] == "HMM-mono+MGE" and (demo_dir / "hmm" / "hmm.npz").exists()
     for name, r in rows.items():
         for m in ("shape_rmse", "texture_rmse", "appearance_rmse"):
             assert math.isfinite(r[m]) and r[m] > 0, (name, m)
-    assert rows["global mean"]["correlation"] is None
-    assert -1 <= rows["phone-state mean"]["correlation"] <= 1
-    # demo.mp4: one frame per frame of the held-out utterance, four panels side by side
+    # Eq. 19 per frame gives every system a number; the per-dimension reading has none for a constant
+    assert rows["global mean"]["correlation_per_dim"] is None
+    for name in rows:
+        assert -1 <= rows[name]["correlation"] <= 1
+        assert rows[name]["pooled_appearance_rmse"] >= rows[name]["appearance_rmse"]
+    # demo.mp4: one frame per frame of the held-out utterance, five panels side by side
     u = c[summary["demo_video"]["utterance"]]
     assert u.id in c.manifest["split"]["test"]
     n, w, h = _frames(demo_dir / "demo.mp4")
     assert n == u.n_frames == summary["demo_video"]["n_frames"]
-    assert w >= 4 * c.frame_size[0] and h > c.frame_size[1]
+    assert w >= 5 * c.frame_size[0] and h > c.frame_size[1]
+    assert summary["demo_video"]["panels"] == ["recorded", "AAM (true V)", "FBB-8", "HMM-mono+MGE", "phone-state mean"]
     if summary["festival"]:
         wave, sr = read_audio(demo_dir / "demo.mp4")
         assert abs(len(wave) / sr - n / c.fps) < 0.1
@@ -80,9 +85,7 @@ def test_demo_writes_corpus_run_metrics_and_videos(demo_dir, capsys):
 def test_train_resumes_a_finished_run_without_training(demo_dir):
     s = QUICK
     before = np.load(demo_dir / "run" / "model.npz")
-    res = train(demo_dir / "corpus", demo_dir / "run", topology=s.topology, n_hidden=s.n_hidden, lr=s.lr,
-                batch_size=s.batch_size, epochs=s.epochs, patience=s.patience, seed=s.seed,
-                aam_params=s.aam_params, aam_sample=s.aam_sample, progress=False)
+    res = train(demo_dir / "corpus", demo_dir / "run", progress=False, **s.train_kwargs())
     assert res.n_epochs == 2 and len(res.history) == 2
     after = np.load(res.model_path)
     for k in before.files:
@@ -196,3 +199,108 @@ def test_synthesize_writes_a_gif_by_name(demo_dir, tmp_path):
     from talkinghead.video import read_frames
 
     assert read_frames(r.path).shape[0] == r.n_frames == len(r.V)
+
+
+def test_cli_train_paper_recipe_total_blstm_nodes_is_recorded(demo_dir, tmp_path, capsys):
+    from talkinghead.nn.train import Trainer  # noqa: F401  (the trainer the run used)
+
+    run = tmp_path / "paper"
+    capsys.readouterr()
+    assert main(["train", str(demo_dir / "corpus"), "-o", str(run), "--aam", str(demo_dir / "run" / "aam.npz"),
+                 "--topology", "FB", "--hidden", "6", "--recipe", "paper", "--blstm-nodes", "total",
+                 "--epochs", "2", "--patience", "3", "--min-delta", "0.01", "--batch-size", "3"]) == 0
+    out = capsys.readouterr().out
+    info = json.loads((run / "run.json").read_text())
+    rec, net = info["recipe"], info["network"]
+    assert rec["name"] == "paper" and info["settings"]["recipe"] == "paper"
+    assert rec["optimizer"]["kind"] == "MomentumSGD" and rec["optimizer"]["lr"] == 1e-6
+    assert rec["optimizer"]["momentum"] == 0.9
+    assert rec["normalise_inputs"] is False and rec["normalise_targets"] is False
+    assert rec["init"]["kind"] == "gaussian" and rec["batch_size"] == {"utterances": 3}
+    assert rec["early_stopping"] == {"patience": 3, "min_delta": 0.01, "min_delta_mode": "relative",
+                                     "watches": rec["early_stopping"]["watches"]}
+    assert net["blstm_nodes"] == "total" and net["cells_per_direction"] == [6, 3]
+    model, aam = load_run(run)
+    assert model.net.n_hidden == [6, 3] and model.net.n_params == net["n_params"]
+    assert f"{net['n_params']} parameters, recipe paper" in out
+    # no z-scoring: the model's normaliser is the identity on both sides
+    assert model.normaliser.x_mean_ is None and model.normaliser.y_mean_ is None
+    assert info["aam"]["shape_weight"] == "cootes" and info["aam"]["r"] == pytest.approx(aam.shape_weight_)
+    # the validation loss is the per-frame ½‖v̂ − v‖² of the raw appearance vectors
+    _, vL, vV = features(demo_dir / "corpus", aam, "valid")
+    V_hat = predict(model, vL)
+    want = sum(0.5 * np.sum((a - b) ** 2) for a, b in zip(V_hat, vV)) / sum(len(v) for v in vV)
+    best = [h for h in json.loads((run / "train" / "history.json").read_text()) if h["best"]][-1]
+    assert best["val_loss"] == pytest.approx(want, rel=1e-4)
+    # a rerun with another recipe is refused, naming it
+    with pytest.raises(TrainingError, match="recipe"):
+        train(demo_dir / "corpus", run, topology="FB", n_hidden=6, recipe="fast", blstm_nodes="total", epochs=2,
+              patience=3, min_delta=0.01, batch_size=3, aam=demo_dir / "run" / "aam.npz", progress=False)
+
+
+def test_run_json_of_earlier_versions_still_resumes(demo_dir, tmp_path):
+    s = QUICK
+    run = tmp_path / "run"
+    shutil.copytree(demo_dir / "run", run)
+    info = json.loads((run / "run.json").read_text())
+    for key in ("recipe", "normalise_inputs", "normalise_targets", "init_std", "min_delta", "blstm_nodes"):
+        del info["settings"][key]                     # as run.json was written before these existed
+    (run / "run.json").write_text(json.dumps(info))
+    res = train(demo_dir / "corpus", run, progress=False, **s.train_kwargs())
+    assert res.n_epochs == 2 and res.recipe["name"] == "fast"
+
+
+def test_shape_weight_reaches_the_aam_and_a_mismatch_is_refused(demo_dir, tmp_path):
+    s = QUICK
+    res = train(demo_dir / "corpus", tmp_path / "sw", topology="F", n_hidden=4, epochs=1,
+                aam_params=s.aam_params, aam_sample=s.aam_sample, shape_weight="none", progress=False)
+    _, aam = load_run(res.out_dir)
+    assert aam.shape_weight == "none" and aam.shape_weight_ == 1.0
+    assert json.loads((res.out_dir / "aam.json").read_text())["params"]["shape_weight"] == "none"
+    with pytest.raises(AAMError, match="shape_weight='cootes'"):
+        train(demo_dir / "corpus", tmp_path / "sw2", topology="F", n_hidden=4, epochs=1,
+              aam=demo_dir / "run" / "aam.npz", shape_weight=2.0, progress=False)
+
+
+def test_paper_recipe_report_example_scores_best_and_last_weights(demo_dir, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "paper_recipe_report.py"
+    spec = importlib.util.spec_from_file_location("paper_recipe_report", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    # the spread is 0 for a constant and 1 for the truth itself
+    V = [np.arange(12.0).reshape(6, 2)]
+    assert mod.prediction_spread([np.ones((6, 2))], V) == 0.0 and mod.prediction_spread(V, V) == 1.0
+    capsys.readouterr()
+    assert mod.main([str(demo_dir / "corpus"), str(demo_dir / "run")]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["recipe"] == "fast" and r["epochs"] == 2 and r["last"]["epoch"] == 2
+    assert r["global_mean"]["spread"] == 0.0
+    # the best weights are what model.npz holds: its metrics are evaluate()'s
+    rows = evaluate(*load_run(demo_dir / "run"), demo_dir / "corpus", "test", baselines=False)
+    assert r["best"]["appearance_rmse"] == pytest.approx(rows["FBB-8"]["appearance_rmse"], abs=1e-3)
+
+
+def test_cli_demo_passes_the_recipe_options_to_demo_settings(monkeypatch, tmp_path):
+    import talkinghead.pipeline as pipeline
+
+    class Captured(Exception):
+        pass
+
+    def fake_demo(out_dir, settings, progress=True):
+        raise Captured(settings)
+
+    monkeypatch.setattr(pipeline, "demo", fake_demo)
+    with pytest.raises(Captured) as got:
+        main(["demo", "-o", str(tmp_path), "--quick", "--recipe", "paper", "--min-delta", "0.02",
+              "--blstm-nodes", "total", "--shape-weight", "none"])
+    s = got.value.args[0]
+    assert (s.recipe, s.min_delta, s.blstm_nodes, s.shape_weight, s.patience) == ("paper", 0.02, "total", "none", 3)
+    kw = s.train_kwargs()
+    assert kw["recipe"] == "paper" and kw["lr"] is None and kw["optimizer"] is None  # the recipe's own SGD, 1e-6
+    with pytest.raises(Captured) as got:
+        main(["demo", "-o", str(tmp_path), "--patience", "5"])
+    s = got.value.args[0]
+    assert s.patience == 5 and s.recipe == "fast" and s.train_kwargs()["lr"] == 2e-3

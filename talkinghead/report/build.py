@@ -34,7 +34,7 @@ __all__ = ["DEFAULT_VIDEOS", "load_systems", "make_page", "pick_utterance", "rea
 
 #: Videos linked when they lie beside the report (``talkinghead demo`` writes them), with captions.
 DEFAULT_VIDEOS = {
-    "demo.mp4": "a held-out utterance side by side: recorded | AAM resynthesis | network | baseline, with its audio",
+    "demo.mp4": "a held-out utterance side by side: recorded | AAM resynthesis | each system | baseline, with its audio",
     "tts.mp4": "text through Festival TTS, the network and the renderer, with the TTS audio",
 }
 BASELINE = "phone-state mean"

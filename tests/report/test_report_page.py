@@ -96,7 +96,7 @@ def test_page_has_every_section_the_paper_rows_and_images_that_decode():
 
 def test_every_string_from_data_is_escaped():
     page = _page(title=EVIL, facts=[(EVIL, EVIL)], notes=[EVIL],
-                 metrics={EVIL: {"shape_rmse": 1.0, EVIL: EVIL, "correlation_per_dim": [0.5, 0.25]}},
+                 metrics={EVIL: {"shape_rmse": 1.0, EVIL: EVIL, "values_per_dim": [0.5, 0.25]}},
                  curves=[Figure(np.zeros((4, 4, 3), np.uint8), EVIL)], trajectory_note=EVIL,
                  videos=[Video("odd <name> \"x\" & y#z?.mp4", EVIL)], footer=EVIL)
     text = render_page(page)
