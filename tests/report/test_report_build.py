@@ -46,6 +46,10 @@ def test_demo_writes_a_report_with_every_section(demo_dir):
     # the video beside the page is linked and has a poster still
     assert p.attrs("video", "src") == ["demo.mp4"] and "demo.mp4" in p.attrs("a", "href")
     assert summary["demo_video"]["utterance"] in body
+    if summary.get("hmm"):                                          # the demo's HMM baseline is one more system
+        hmm = summary["hmm"]["name"]
+        assert f"<td>{hmm}</td>" in text and f"system {hmm}" in body
+        assert text.index(f"<td>{summary['training']['name']}</td>") < text.index(f"<td>{hmm}</td>")
 
 
 def test_lip_opening_of_the_aam_follows_the_landmarks(demo_dir):
