@@ -49,7 +49,8 @@ def test_demo_writes_a_report_with_every_section(demo_dir):
     if summary.get("hmm"):                                          # the demo's HMM baseline is one more system
         hmm = summary["hmm"]["name"]
         assert f"<td>{hmm}</td>" in text and f"system {hmm}" in body
-        assert text.index(f"<td>{summary['training']['name']}</td>") < text.index(f"<td>{hmm}</td>")
+        table = text[text.index('<table class="metrics">'):]
+        assert table.index(f"<td>{summary['training']['name']}</td>") < table.index(f"<td>{hmm}</td>")
 
 
 def test_lip_opening_of_the_aam_follows_the_landmarks(demo_dir):
