@@ -6,10 +6,10 @@ sets ``func`` (a callable taking the parsed ``args`` and returning an exit code)
 Benchmarks are subcommands of ``talkinghead bench``: each module in
 :data:`BENCHMARKS` defines ``add_arguments(parser)`` and ``run(args) -> int``.
 
-Errors of the library (:class:`talkinghead.errors.TalkingHeadError`) and of the
+Errors of the library (:class:`talkinghead.errors.TalkingHeadError`), of the
 file system (:class:`OSError`: a directory where a file was expected, no permission,
-disk full) are printed as one readable line and exit with status 2; ``--debug``
-shows the traceback.
+disk full) and of memory (:class:`MemoryError`: sizes too large for this machine) are
+printed as one readable line and exit with status 2; ``--debug`` shows the traceback.
 """
 
 from __future__ import annotations
@@ -17,9 +17,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 
 from talkinghead import __version__
+from talkinghead._cliutil import apply_formatter, examples
 from talkinghead.errors import TalkingHeadError
 
 #: Modules that define ``register(subparsers)`` for one top-level subcommand each.
@@ -29,6 +31,7 @@ COMMANDS: list[str] = [
     "talkinghead.render.cli",
     "talkinghead.corpus.cli",
     "talkinghead.pipeline_cli",
+    "talkinghead.experiments.sweep",
     "talkinghead.hmm.cli",
     "talkinghead.experiments.compare",
     "talkinghead.experiments.abtest",
@@ -46,14 +49,17 @@ BENCHMARKS: dict[str, str] = {
 def _add_bench(subparsers) -> None:
     p = subparsers.add_parser(
         "bench",
-        help="run a benchmark (timings are printed as ratios against a peer run in the same process)",
+        help=f"run a benchmark ({', '.join(BENCHMARKS)}; timings are printed as ratios against a peer run in "
+        "the same process)",
+        epilog=examples("talkinghead bench nn --hidden 128", "talkinghead bench render --frames 300"),
         description="Benchmarks: each prints its timings and the ratio against a peer implementation "
         "(torch, menpo, scikit-image) measured in the same process when that peer is installed.",
     )
     sub = p.add_subparsers(dest="bench", metavar="NAME", required=True)
     for name, modname in BENCHMARKS.items():
         mod = importlib.import_module(modname)
-        bp = sub.add_parser(name, help=(mod.__doc__ or "").strip().splitlines()[0] if mod.__doc__ else None)
+        bp = sub.add_parser(name, help=(mod.__doc__ or "").strip().splitlines()[0] if mod.__doc__ else None,
+                            epilog=getattr(mod, "EXAMPLES", None) or examples(f"talkinghead bench {name}"))
         mod.add_arguments(bp)
         bp.set_defaults(func=mod.run)
 
@@ -63,6 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="talkinghead",
         description="Photo-real talking heads with deep bidirectional LSTMs (Fan et al., ICASSP 2015).",
+        epilog=examples("talkinghead demo -o demo/", 'talkinghead synthesize demo/run --text "Hello there." -o hi.mp4'),
     )
     parser.add_argument("--version", action="version", version=f"talkinghead {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
@@ -72,6 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
         importlib.import_module(modname).register(subparsers)
     if BENCHMARKS:
         _add_bench(subparsers)
+    apply_formatter(parser)
     return parser
 
 
@@ -80,6 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    if args.verbose < 2:  # libav's own lines ("moov atom not found") would print before our one-line error
+        os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # AV_LOG_QUIET, read when a capture opens
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
@@ -95,6 +105,13 @@ def main(argv: list[str] | None = None) -> int:
             raise
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"talkinghead: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except MemoryError as exc:  # e.g. --hidden 100000: a (4H, H) weight matrix of 300 GB
+        if args.debug:
+            raise
+        detail = f" ({exc})" if str(exc) else ""
+        print(f"talkinghead: error: out of memory{detail}; use smaller sizes (--hidden, --batch-size, "
+              "--sample, --frames ...)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("talkinghead: interrupted", file=sys.stderr)

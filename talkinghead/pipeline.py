@@ -2,18 +2,19 @@
 
 Each step is one function built on the public APIs of the other areas:
 
-=================  ===========================================================================
-:func:`features`   L ``(T, 3K+3)`` and V ``(T, n_a)`` per utterance of a corpus split (Section 3),
-                   through :class:`talkinghead.corpus.features.FeatureExtractor` and its cache
-:func:`train`      build (or reuse) the lower-face AAM on the training split, extract L/V, train
-                   a network (default FBB-128, recipe ``fast`` or ``paper``) with early stopping
-                   on the validation split (Section 4); writes ``aam.npz``, ``model.npz``, ``train/history.json``
-:func:`synthesize` text -> Festival TTS -> alignment -> L -> V̂ -> rendered video with the TTS
-                   audio (Section 2); or an alignment (natural speech) with its own audio
-:func:`evaluate`   the metrics of Table 3 (Eqs. 16–19, :mod:`talkinghead.evaluate`) on a split,
-                   for the network and for frame-wise baselines
-:func:`demo`       all of it on the built-in synthetic speaker (``talkinghead demo``)
-=================  ===========================================================================
+==================  ===========================================================================
+:func:`features`    L ``(T, 3K+3)`` and V ``(T, n_a)`` per utterance of a corpus split (Section 3),
+                    through :class:`talkinghead.corpus.features.FeatureExtractor` and its cache
+:func:`train`       build (or reuse) the lower-face AAM on the training split, extract L/V, train
+                    a network (default FBB-128, recipe ``fast`` or ``paper``) with early stopping
+                    on the validation split (Section 4); writes ``aam.npz``, ``model.npz``,
+                    ``train/history.json``
+:func:`synthesize`  text -> Festival TTS -> alignment -> L -> V̂ -> rendered video with the TTS
+                    audio (Section 2); or an alignment (natural speech) with its own audio
+:func:`evaluate`    the metrics of Table 3 (Eqs. 16–19, :mod:`talkinghead.evaluate`) on a split,
+                    for the network and for frame-wise baselines
+:func:`demo`        all of it on the built-in synthetic speaker (``talkinghead demo``)
+==================  ===========================================================================
 
 A training run directory (``out_dir`` of :func:`train`) holds::
 
@@ -36,6 +37,7 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import os
 import shutil
 import time
 import warnings
@@ -190,9 +192,30 @@ def features(corpus, aam, split: str | None = "train", labels=None, progress: bo
 # ----------------------------------------------------------------------------- AAM
 
 def _aam_spec(corpus, sample, params: Mapping, seed: int) -> dict:
-    return {"corpus": str(Path(corpus.root).resolve()), "corpus_frames": corpus.n_frames,
-            "train_ids": list(corpus.manifest["split"]["train"]), "sample": sample,
+    """The inputs that decide the AAM of :func:`build_or_load_aam`, and nothing else: the corpus,
+    its training utterances with their frame counts, the sample size, the component settings and
+    the seed.  A training utterance counts by its frame count and the size and mtime of its video
+    and landmark files (:func:`talkinghead.corpus.features.utterance_stamp`; its alignment does
+    not shape the AAM).  What a build records beside them — its time, the resulting component
+    counts — is not compared."""
+    from talkinghead.corpus.features import utterance_stamp
+
+    def stamp(u):
+        full = utterance_stamp(u)
+        return {k: full[k] for k in ("video", "landmarks", "n_frames")}
+
+    return {"corpus": str(Path(corpus.root).resolve()),
+            "train": {u.id: stamp(u) for u in corpus.split("train")}, "sample": sample,
             "params": {k: params[k] for k in sorted(params)}, "seed": int(seed)}
+
+
+def _same_aam_spec(spec_path: Path, spec: dict) -> bool:
+    """Whether ``spec_path`` (an ``aam.json``) records the same deciding inputs as ``spec``."""
+    try:
+        old = json.loads(spec_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    return isinstance(old, dict) and {k: old.get(k) for k in spec} == json.loads(json.dumps(spec))
 
 
 def build_or_load_aam(corpus, path, sample: int | None = 20000, params: Mapping | None = None, seed: int = 0,
@@ -209,12 +232,9 @@ def build_or_load_aam(corpus, path, sample: int | None = 20000, params: Mapping 
     spec = _aam_spec(c, sample, params, seed)
     spec_path = path.with_suffix(".json")
     if path.exists() and spec_path.exists():
-        try:
-            if json.loads(spec_path.read_text(encoding="utf-8")) == json.loads(json.dumps(spec)):
-                log.info("reusing the AAM in %s", path)
-                return AAM.load(path)
-        except json.JSONDecodeError:
-            pass
+        if _same_aam_spec(spec_path, spec):
+            log.info("reusing the AAM in %s", path)
+            return AAM.load(path)
         log.info("%s was built with other settings: rebuilding", path)
     t0 = time.perf_counter()
     aam = build_aam(c, "train", sample=sample, seed=seed, progress=progress, **params)
@@ -321,6 +341,7 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, 
     c = open_corpus(corpus)
     rec = resolve_recipe(recipe, None if isinstance(optimizer, Optimizer) else optimizer, lr, momentum)
     sizes = hidden_sizes(topology, n_hidden, blstm_nodes)
+    _check_network_fits(topology, sizes)
     Network.from_topology(topology, 1, sizes, 1)  # a bad topology / size fails now, not after the features
     if not (float(min_delta) >= 0):
         raise TrainingError(f"min_delta is a relative change and must be >= 0, got {min_delta!r}")
@@ -351,7 +372,7 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, 
             if not overwrite:
                 raise TrainingError(
                     f"{out} holds a run trained with other settings ({_diff(old, settings)}); "
-                    "use another output directory or overwrite=True (--overwrite)")
+                    "use another output directory or --overwrite (overwrite=True in Python)")
             log.info("overwriting the run in %s", out)
             shutil.rmtree(ckpt_dir, ignore_errors=True)
             (out / "model.npz").unlink(missing_ok=True)
@@ -408,6 +429,37 @@ def _recipe_record(rec: Mapping, opt, batch_size: int, patience: int, min_delta:
                                "watches": "validation error ½‖v̂ − v‖² per frame, in the units trained on"}}
 
 
+def _lstm_params(topology: str, n_hidden, n_in: int = 1, n_out: int = 1) -> int:
+    """Parameters of a topology (Section 4: F = dense ``H (D + 1)``, B = two LSTM directions of
+    ``4H (D + H + 1)`` each, then the linear output layer), counted without building it."""
+    sizes = [int(n_hidden)] * len(topology) if isinstance(n_hidden, (int, np.integer)) else [int(h) for h in n_hidden]
+    total, d = 0, n_in
+    for letter, h in zip(topology.upper(), sizes):
+        if letter == "B":
+            total, d = total + 2 * 4 * h * (d + h + 1), 2 * h
+        else:
+            total, d = total + h * (d + 1), h
+    return total + n_out * (d + 1)
+
+
+def _check_network_fits(topology: str, n_hidden) -> None:
+    """Refuse, before any allocation, a network whose weights, gradients and optimiser state
+    (five float32 copies) exceed the memory available (Linux ``MemAvailable``; elsewhere unchecked)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            avail = next(int(ln.split()[1]) * 1024 for ln in fh if ln.startswith("MemAvailable:"))
+    except (OSError, StopIteration, ValueError, IndexError):
+        return
+    try:
+        need = 5 * 4 * _lstm_params(topology, n_hidden)
+    except (TypeError, ValueError):
+        return  # a malformed topology / size: Network.from_topology names the problem
+    if need > avail:
+        raise TrainingError(f"a {topology}-{n_hidden} network needs about {need / 2**30:.1f} GiB (weights, gradients "
+                            f"and optimiser state) but {avail / 2**30:.1f} GiB of memory is available: use a smaller "
+                            "--hidden")
+
+
 def _diff(old, new) -> str:
     if not isinstance(old, dict):
         return "unreadable run.json"
@@ -446,9 +498,11 @@ def text_to_alignment(text: str, tts: str = "auto"):
     ``tts`` is ``"festival"``, or ``"auto"`` and Festival is installed; otherwise mean phone
     durations (:func:`talkinghead.labels.durations.text_alignment`, no audio, ARCTIC words only)."""
     from talkinghead.labels import durations, festival, festival_available
+    from talkinghead.labels.tts import speakable_text
 
     if tts not in ("auto", "festival", "durations"):
         raise ValueError(f"tts must be 'auto', 'festival' or 'durations', got {tts!r}")
+    text = speakable_text(text)  # typographic punctuation -> ASCII; other letters transliterated, with a warning
     if tts == "festival" or (tts == "auto" and festival_available()):
         wave, sr, alignment = festival(text)
         return alignment, (wave, sr)
@@ -491,14 +545,20 @@ class SynthesisResult:
 
 def synthesize(model, aam, source, background, out, audio=None, fps: float | None = None, labels=None,
                tts: str = "auto", truth=None, captions: Sequence[str] | None = None, blend: str = "feather",
-               crf: int = 18, preset: str | None = None, progress: bool = False) -> SynthesisResult:
+               crf: int = 18, preset: str | None = None, progress: bool = False, time_scale: float = 1.0,
+               word_alignments: bool = False) -> SynthesisResult:
     """Photo-real synthesis (Section 2): ``source`` -> alignment -> L -> V̂ -> frames -> ``out``.
 
-    ``source`` is text (spoken by Festival, whose audio is muxed in; see :func:`text_to_alignment`),
-    an :class:`~talkinghead.labels.Alignment`, or a path to an alignment file (natural speech:
-    give its recording as ``audio``).  ``background`` is a :class:`~talkinghead.render.Background`,
-    a corpus :class:`~talkinghead.corpus.format.Utterance`, or a video/image path with landmarks
-    beside it.  ``truth`` (frames or a video path) adds a left panel for side-by-side viewing.
+    ``source`` is text (a ``str``, always spoken, never taken for a file name: Festival, whose
+    audio is muxed in; see :func:`text_to_alignment`), an :class:`~talkinghead.labels.Alignment`,
+    or a :class:`~pathlib.Path` of an alignment file (natural speech: give its recording as
+    ``audio``; ``time_scale`` converts the file's time unit to 100 ns, ``word_alignments``
+    spreads a word-level file's phones over its words, :func:`talkinghead.labels.words.spread_words`).
+    An alignment too fast to be speech, or much shorter or longer than ``audio``, is an
+    :class:`~talkinghead.errors.AlignmentError` (never a video of a frame or two).
+    ``background`` is a :class:`~talkinghead.render.Background`, a corpus
+    :class:`~talkinghead.corpus.format.Utterance`, or a video/image path with landmarks beside
+    it (one outside the model's training corpus is logged as a warning: another speaker?).  ``truth`` (frames or a video path) adds a left panel for side-by-side viewing.
     ``model`` / ``aam``: objects or files; the AAM must be the model's own.  ``out`` is a
     ``.mp4`` / ``.mkv`` / ``.mov`` (audio muxed), a ``.gif`` or a directory of PNG frames
     (:func:`talkinghead.video.output_kind`); ``crf`` / ``preset`` (None: the default
@@ -506,7 +566,10 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
     """
     from talkinghead.corpus.features import LabelSettings
     from talkinghead.labels import Alignment, encode, frame_count, read_alignment
+    from talkinghead.labels.alignment import scale_alignment
+    from talkinghead.labels.words import spread_words
     from talkinghead.render import Compositor, Renderer, side_by_side
+    from talkinghead.render.background import warn_if_other_speaker
     from talkinghead.video import iter_frames, output_kind, write_output
 
     output_kind(out)  # a bad output name fails before any work
@@ -519,22 +582,48 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
         raise TypeError("labels must be a talkinghead.corpus.features.LabelSettings")
     if isinstance(source, Alignment):
         alignment = source
-    elif isinstance(source, Path) or (isinstance(source, str) and Path(source).is_file()):
+    elif isinstance(source, os.PathLike):
         alignment = read_alignment(source)
+        if time_scale != 1:
+            alignment = scale_alignment(alignment, time_scale)
+        if word_alignments:
+            alignment = spread_words(alignment, labels.phone_set)
     else:
         alignment, tts_audio = text_to_alignment(str(source), tts)
         audio = audio if audio is not None else tts_audio
+    _check_alignment_length(alignment, audio)
     n = frame_count(alignment, fps)
     with _labels_to_log():
         L = encode(alignment, n, fps, **labels.encode_kwargs())
     V = predict(model, [L])[0]
     bg = _background(background, aam, fps)
+    warn_if_other_speaker(bg, pipe.get("corpus"), f"the model {pipe.get('name') or 'network'}")
     frames = Renderer(aam, bg, Compositor(blend)).render(V, progress=progress)
     if truth is not None:
         tstream = iter_frames(truth) if isinstance(truth, (str, Path)) else truth
         frames = side_by_side([tstream, frames], list(captions or ("recorded", "synthesised")))
     written = write_output(out, frames, fps=fps, audio=audio, crf=crf, **_preset_kw(preset))
     return SynthesisResult(Path(out), written, V, alignment, audio is not None)
+
+
+def _check_alignment_length(alignment, audio) -> None:
+    """An alignment must time speech (:func:`talkinghead.labels.alignment.check_time_unit`) and,
+    with ``audio`` (a path or ``(wave, sr)``), last as long as it to within 0.5 s or 10 %."""
+    from talkinghead.errors import AlignmentError
+    from talkinghead.labels.alignment import check_time_unit
+
+    check_time_unit(alignment)
+    if audio is None:
+        return
+    if isinstance(audio, (str, os.PathLike)):
+        from talkinghead.video import read_audio
+
+        audio = read_audio(audio)
+    seconds = len(audio[0]) / float(audio[1])
+    if abs(alignment.duration_seconds - seconds) > max(0.5, 0.1 * seconds):
+        raise AlignmentError(f"the alignment lasts {alignment.duration_seconds:.2f} s but the audio "
+                             f"{seconds:.2f} s: wrong time unit (--time-scale) or not this recording's alignment",
+                             alignment.path)
 
 
 def render_comparison(aam, utterance, systems: Mapping[str, np.ndarray], out, fps: float = 25.0,
@@ -670,6 +759,11 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
     out = _output_dir(out_dir)
     timings: dict[str, float] = {}
     use_festival = festival_available() if s.festival == "auto" else bool(s.festival)
+    spoken = None
+    if s.text and use_festival:  # the text of tts.mp4 fails now, not after all the training
+        spoken = text_to_alignment(s.text, "festival")
+    elif s.text and settings is not None and s.text != DEMO_TEXT:
+        log.warning("no tts.mp4 without Festival: the text is not used")
 
     t = time.perf_counter()
     corpus_dir = out / "corpus"
@@ -716,10 +810,10 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
     timings["render_demo"] = time.perf_counter() - t
 
     tts_info = None
-    if s.text and use_festival:
+    if spoken is not None:
         t = time.perf_counter()
         bg_utt = max(c.split("train"), key=lambda x: x.n_frames)
-        r = synthesize(model, aam, s.text, bg_utt, out / "tts.mp4", tts="festival", progress=progress)
+        r = synthesize(model, aam, spoken[0], bg_utt, out / "tts.mp4", audio=spoken[1], progress=progress)
         tts_info = {"path": "tts.mp4", "text": s.text, "n_frames": r.n_frames, "background": bg_utt.id}
         timings["render_tts"] = time.perf_counter() - t
     t = time.perf_counter()

@@ -109,6 +109,8 @@ class AAM:
         or a positive number.  Stored in the model file; files written before this choice
         existed load as ``"cootes"``, which is what they were built with.
 
+    Notes
+    -----
     Learned attributes: ``scheme_``, ``model_indices_``, ``pose_indices_``,
     ``reference_pose_points_ (n_pose, 2)``, ``mean_shape_ (N, 2)``,
     ``shape_components_ (2N, n_s)``, ``shape_variances_``, ``triangles_ (M, 3)``,

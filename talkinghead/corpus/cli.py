@@ -6,20 +6,25 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import int_range, positive_float
+from talkinghead._cliutil import examples, frame_rate, int_range, positive_float
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("corpus", help="make (synth), import (ingest) and inspect (info) A/V corpora",
+    p = subparsers.add_parser("corpus", help="synth, ingest, resplit, info, tracker-noise: make, import, "
+                              "re-split and inspect A/V corpora; fit the tracker-noise model",
                               description="Audio/visual corpora: the built-in synthetic speaker, ingestion of "
-                              "real recordings, and a summary / validation of a corpus directory.")
+                              "real recordings, a new split, and a summary / validation of a corpus directory.",
+                              epilog=examples("talkinghead corpus synth -o corpus/ --utterances 60",
+                                              "talkinghead corpus info corpus/"))
     sub = p.add_subparsers(dest="corpus_command", metavar="ACTION", required=True)
 
-    s = sub.add_parser("synth", help="generate the built-in synthetic speaker's corpus (ARCTIC part A)")
+    s = sub.add_parser("synth", help="generate the built-in synthetic speaker's corpus (ARCTIC part A)",
+                       epilog=examples("talkinghead corpus synth -o corpus/ --utterances 60 --jobs 2"))
     s.add_argument("-o", "--output", required=True, type=Path, help="corpus directory to create")
-    s.add_argument("--utterances", type=int_range(1), default=None, help="first N of the 593 prompts (default: all)")
+    s.add_argument("--utterances", type=int_range(1, 593), default=None, help="first N of the 593 prompts (default: all)")
     s.add_argument("--seed", type=int_range(0), default=0, help="seed of every utterance and of the split (default 0)")
-    s.add_argument("--jobs", type=int_range(1), default=None, help="worker processes (default: number of CPUs)")
+    s.add_argument("--jobs", type=int_range(1), default=None,
+                   help="worker processes (default and at most: the CPUs, and the utterances)")
     fest = s.add_mutually_exclusive_group()
     fest.add_argument("--festival", dest="festival", action="store_const", const=True, default="auto",
                       help="require Festival (audio + timings); default: use it when installed")
@@ -32,6 +37,7 @@ def register(subparsers) -> None:
     s.add_argument("--overwrite", action="store_true",
                    help="replace a corpus, finished or not, in the directory (default: resume an unfinished "
                    "build with the same settings, skipping the utterances it finished)")
+    s.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
     _add_speech_options(s)
     s.set_defaults(func=_synth)
 
@@ -39,13 +45,18 @@ def register(subparsers) -> None:
                        description="Fit the per-group AR(1) model of a face tracker's landmark error "
                        "(talkinghead.corpus.tracker_noise) from tracked landmark sequences: .npz files of "
                        "(T, 68, 2) arrays, .npy files or directories of per-frame .pts. The shipped model "
-                       "is: talkinghead corpus tracker-noise tests/data/faces/grid_landmarks.npz -o "
-                       "talkinghead/data/speaker/tracker_noise.json")
+                       "is made by the example below.",
+                       epilog=examples("talkinghead corpus tracker-noise tests/data/faces/grid_landmarks.npz -o "
+                                       "talkinghead/data/speaker/tracker_noise.json"))
     n.add_argument("clips", nargs="+", type=Path, help="tracked landmark sequences (.npz, .npy or .pts directory)")
     n.add_argument("-o", "--output", type=Path, default=None, help="write the model JSON here (default: print it)")
     n.set_defaults(func=_tracker_noise)
 
-    i = sub.add_parser("ingest", help="build a corpus from recordings + alignments + landmarks")
+    i = sub.add_parser("ingest", help="build a corpus from recordings + alignments + landmarks",
+                       epilog=examples("talkinghead corpus ingest clips/*.mp4 -o corpus/ --alignments labs/ "
+                                       "--landmarks lm/",
+                                       "talkinghead corpus ingest grid/*.mpg -o grid/ --alignments align/ --landmarks "
+                                       "grid/ --time-scale 400 --word-alignments"))
     i.add_argument("videos", nargs="+", type=Path, help="video files; the file stem is the utterance id")
     i.add_argument("-o", "--output", required=True, type=Path, help="corpus directory to create")
     i.add_argument("--alignments", required=True, type=Path,
@@ -55,18 +66,32 @@ def register(subparsers) -> None:
     src.add_argument("--tracker", choices=["mediapipe"], help="compute landmarks (optional extra)")
     i.add_argument("--time-scale", type=positive_float, default=1.0,
                    help="multiply alignment times by this to get 100 ns units (GRID .align: 400)")
+    i.add_argument("--word-alignments", action="store_true",
+                   help="the alignments time words, not phones (GRID .align): spread each word's phones over "
+                   "its interval by the phone duration model (lexicon, Festival when installed)")
     i.add_argument("--cut", action="store_true",
                    help="one long video: cut it into one utterance per alignment file (absolute times)")
-    i.add_argument("--fps", type=positive_float, default=None, help="override the video frame rate")
+    i.add_argument("--fps", type=frame_rate, default=None, help="override the video frame rate")
     i.add_argument("--name", default="recording", help="corpus name in the manifest")
     i.add_argument("--seed", type=int_range(0), default=0, help="seed of the stored train/valid/test split")
     i.add_argument("--overwrite", action="store_true",
                    help="replace a corpus, finished or not, in the directory (default: resume an unfinished "
                    "ingest of the same videos, skipping those it finished)")
+    i.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
     i.set_defaults(func=_ingest)
 
-    f = sub.add_parser("info", help="summarise and validate a corpus")
-    f.add_argument("corpus", type=Path)
+    r = sub.add_parser("resplit", help="draw a new train/valid/test split and store it in the manifest",
+                       description="Draw a new random 80/10/10 split of the corpus's utterances from --seed "
+                       "(talkinghead.corpus.format.make_split) and store it in corpus.json: needed after "
+                       "utterances were added to or removed from the manifest by hand.",
+                       epilog=examples("talkinghead corpus resplit corpus/ --seed 1"))
+    r.add_argument("corpus", type=Path, help="corpus directory")
+    r.add_argument("--seed", type=int_range(0), required=True, help="seed of the new split")
+    r.set_defaults(func=_resplit)
+
+    f = sub.add_parser("info", help="summarise and validate a corpus",
+                       epilog=examples("talkinghead corpus info corpus/ --check full"))
+    f.add_argument("corpus", type=Path, help="corpus directory")
     f.add_argument("--check", choices=["none", "fast", "full"], default="fast",
                    help="validation level (full decodes every video)")
     f.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -147,7 +172,8 @@ def _synth(args) -> int:
     m = synthesize_corpus(args.output, n_utterances=args.utterances, seed=args.seed, use_festival=args.festival,
                           jobs=args.jobs, video_format="frames" if args.frames else "mp4", crf=args.crf,
                           head_motion=not args.no_head_motion, blinks=not args.no_blinks,
-                          overwrite=args.overwrite, resume=not args.overwrite, speech=speech)
+                          overwrite=args.overwrite, resume=not args.overwrite, speech=speech,
+                          progress=not args.no_progress)
     n = sum(u["n_frames"] for u in m["utterances"])
     dt = time.perf_counter() - t0
     print(f"wrote {len(m['utterances'])} utterances, {n} frames ({n / m['fps']:.1f} s) to {args.output} "
@@ -167,7 +193,7 @@ def _ingest(args) -> int:
 
         video = args.videos[0]
         files = sorted(p for p in args.alignments.iterdir() if p.suffix in ALIGNMENT_SUFFIXES)
-        sentences = [(p.stem, read_alignment_file(p, args.time_scale)) for p in files]
+        sentences = [(p.stem, read_alignment_file(p, args.time_scale, args.word_alignments)) for p in files]
         if args.landmarks is None:
             from talkinghead.corpus.trackers import get_tracker
             from talkinghead.video import iter_frames
@@ -181,10 +207,22 @@ def _ingest(args) -> int:
         return 0
     rep = ingest(args.videos, args.output, args.alignments, landmarks_dir=args.landmarks, tracker=args.tracker,
                  time_scale=args.time_scale, fps=args.fps, name=args.name, seed=args.seed,
-                 overwrite=args.overwrite, resume=not args.overwrite, progress=True)
+                 overwrite=args.overwrite, resume=not args.overwrite, progress=not args.no_progress,
+                 word_alignments=args.word_alignments)
     for line in rep.notes:
         print(line)
     print(f"wrote {len(rep.manifest['utterances'])} utterances to {args.output}")
+    return 0
+
+
+def _resplit(args) -> int:
+    from talkinghead.corpus.format import Corpus, read_manifest
+
+    c = Corpus(args.corpus, read_manifest(args.corpus))
+    c.resplit(args.seed)
+    sizes = {k: len(c.manifest["split"][k]) for k in ("train", "valid", "test")}
+    print(f"new split (seed {args.seed}) of {len(c)} utterances: train {sizes['train']}, valid {sizes['valid']}, "
+          f"test {sizes['test']}")
     return 0
 
 

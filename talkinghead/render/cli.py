@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from talkinghead._cliutil import int_range, positive_float
+from talkinghead._cliutil import examples, float_range, frame_rate, int_range
 from talkinghead.errors import FileFormatError, RenderError
 from talkinghead.video import DEFAULT_PRESET, X264_PRESETS, output_kind, write_output  # noqa: F401  (output_kind: public here too)
 
@@ -62,6 +62,9 @@ def register(subparsers) -> None:
         description="Reconstruct each frame's lower face from AAM appearance parameters (Eqs. 7-8), "
         "warp it onto the background frame's head pose and stitch it in; write mp4 (+ audio), GIF or PNG frames. "
         "Optionally put ground truth and other systems side by side.",
+        epilog=examples("talkinghead render --aam run/aam.npz --params V.npy --background bg.mp4 --audio a.wav -o out.mp4",
+                        "talkinghead render --aam run/aam.npz --params V.npy --background corpus/ --utterance "
+                        "arctic_a0001 -o out.gif"),
     )
     p.add_argument("--aam", required=True, help="AAM model file (.npz written by talkinghead)")
     p.add_argument("--params", required=True, help="appearance parameters V, (T, n_a) .npy or .npz")
@@ -74,17 +77,17 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", required=True, help="output .mp4/.mkv/.mov, .gif, or a directory for PNG frames")
     p.add_argument("--blend", default="feather", choices=("feather", "colour", "poisson", "paste"),
                    help="how to stitch the face in (default: feather)")
-    p.add_argument("--erode", type=float, default=2.0, help="mask erosion in reference pixels (default 2)")
-    p.add_argument("--feather", type=float, default=6.0, help="feather half-width in reference pixels (default 6)")
+    p.add_argument("--erode", type=float_range(0, 1000, low_inclusive=True), default=2.0, help="mask erosion in reference pixels (default 2)")
+    p.add_argument("--feather", type=float_range(0, 1000, low_inclusive=True), default=6.0, help="feather half-width in reference pixels (default 6)")
     p.add_argument("--selection", default="auto", choices=("auto", "segment", "pingpong", "loop"),
                    help="which background frames to use (default auto: stillest segment, else ping-pong)")
-    p.add_argument("--fps", type=positive_float, default=25.0,
+    p.add_argument("--fps", type=frame_rate, default=25.0,
                    help="frame rate of the parameters = of the output (default 25, the label frame rate)")
     p.add_argument("--crf", type=int_range(0, 51), default=18,
                    help="x264 constant rate factor, 0 (lossless) .. 51 (default 18, visually lossless)")
     p.add_argument("--preset", default=DEFAULT_PRESET, choices=X264_PRESETS, metavar="PRESET",
                    help=f"x264 preset: encoding speed against file size at the same quality (default {DEFAULT_PRESET})")
-    p.add_argument("--max-background-frames", type=int, help="read at most this many background frames")
+    p.add_argument("--max-background-frames", type=int_range(1), help="read at most this many background frames")
     p.add_argument("--truth", help="ground-truth video shown as the first panel of a side-by-side output")
     p.add_argument("--compare", action="append", default=[], metavar="PARAMS",
                    help="another system's appearance parameters, rendered as an extra panel (repeatable)")
@@ -96,9 +99,20 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def _aam_corpus(aam_path):
+    """The training corpus recorded beside an AAM by ``talkinghead train`` (``aam.json``), or None."""
+    import json
+
+    spec = Path(aam_path).with_suffix(".json")
+    try:
+        return json.loads(spec.read_text(encoding="utf-8")).get("corpus")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
 def run(args) -> int:
     from talkinghead.aam.model import AAM
-    from talkinghead.render.background import Background
+    from talkinghead.render.background import Background, warn_if_other_speaker
     from talkinghead.render.composite import Compositor
     from talkinghead.render.renderer import Renderer
     from talkinghead.render.sidebyside import side_by_side
@@ -125,6 +139,7 @@ def run(args) -> int:
     if bg.n_frames > 1 and abs(bg.fps - fps) > 1e-3:
         logger.warning("background %s runs at %g fps, the parameters at %g fps: its head motion will play %s",
                        args.background, bg.fps, fps, "slower" if bg.fps > fps else "faster")
+    warn_if_other_speaker(bg, _aam_corpus(args.aam), f"the AAM {args.aam}")
     renderer = Renderer(aam, bg, Compositor(args.blend, args.erode, args.feather), selection=args.selection)
     streams = [renderer.render(V, progress=args.progress)]
     names = ["prediction"]
