@@ -9,8 +9,7 @@ from talkinghead._cliutil import int_range
 
 EXAMPLES = """examples:
   talkinghead report run/ --corpus corpus/ -o report.html
-  talkinghead report demo/run --metrics demo/metrics.json -o demo/report.html --backend opencv
-  talkinghead report run/ other_run/ --corpus corpus/ -o both.html
+  talkinghead report demo/run demo/hmm --metrics demo/metrics.json -o demo/report.html --backend opencv
 """
 
 
