@@ -35,6 +35,7 @@ COMMANDS: list[str] = [
     "talkinghead.hmm.cli",
     "talkinghead.experiments.compare",
     "talkinghead.experiments.abtest",
+    "talkinghead.report.cli",
 ]
 
 #: ``talkinghead bench NAME`` -> module defining ``add_arguments(parser)`` and ``run(args)``.
