@@ -118,7 +118,9 @@ def state_durations(n_frames: int, mean: np.ndarray, var: np.ndarray) -> np.ndar
 class PhoneHMMs:
     """A set of five-state left-to-right phone HMMs: the baseline system (Section 5.3).
 
-    Parameters (scikit-learn style; :meth:`fit` is :func:`talkinghead.hmm.train.fit_hmms`)
+    Scikit-learn style; :meth:`fit` is :func:`talkinghead.hmm.train.fit_hmms`.
+
+    Parameters
     ----------
     context : {"mono", "tri"}
         Monophones (default) or triphones backing off to the monophone below ``min_count``.
@@ -133,8 +135,11 @@ class PhoneHMMs:
     max_iter, tol : int, float
         Viterbi re-estimation stops after ``max_iter`` passes or when the log-likelihood per
         frame rises by less than ``tol``.
-    windows : None or sequence of windows (:data:`~talkinghead.hmm.features.DEFAULT_WINDOWS`).
+    windows : None or sequence of windows
+        Default :data:`~talkinghead.hmm.features.DEFAULT_WINDOWS`.
 
+    Notes
+    -----
     Learned attributes: ``names_`` (M,), ``index_`` {name: row}, ``phones_`` (K phone names),
     ``means_`` / ``variances_`` ``(M, S, 3D)``, ``stay_`` ``(M, S)``, ``dur_mean_`` / ``dur_var_``
     ``(M, S)``, ``counts_`` ``(M,)``, ``history_`` (log-likelihood per iteration), ``meta`` (free
