@@ -335,7 +335,6 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, 
     from talkinghead.nn import Network
     from talkinghead.nn.optim import Optimizer
     from talkinghead.nn.recipe import hidden_sizes, resolve_recipe
-    from talkinghead.nn.train import Trainer
 
     t0 = time.perf_counter()
     c = open_corpus(corpus)
@@ -358,8 +357,7 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, 
         if not aam_path.exists() or aam_fingerprint(_load_aam(aam_path)) != aam_fingerprint(aam_obj):
             aam_obj.save(aam_path)
     labels = labels or LabelSettings(phone_set=c.phone_set)
-    opt = make_optimizer(optimizer if isinstance(optimizer, Optimizer) else rec["optimizer"], rec["lr"],
-                         rec["momentum"] if rec["momentum"] is not None else momentum)
+    opt = recipe_optimizer(rec, momentum, optimizer if isinstance(optimizer, Optimizer) else None)
     settings = _run_settings(topology, n_hidden, opt, batch_size, patience, seed, labels.key(c.fps),
                              aam_fingerprint(aam_obj), rec, min_delta, blstm_nodes)
     run_path = out / "run.json"
@@ -386,11 +384,8 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, 
     if not vaL:
         log.warning("the validation split is empty: early stopping watches the training loss")
         vaL = vaV = None
-    net = Network.from_topology(topology, n_in=trL[0].shape[1], n_hidden=sizes, n_out=trV[0].shape[1],
-                                seed=seed, init_std=rec["init_std"])
-    trainer = Trainer(opt, batch_size=batch_size, max_epochs=epochs, patience=patience, seed=seed,
-                      normalise_inputs=rec["normalise_inputs"], normalise_targets=rec["normalise_targets"],
-                      min_delta=min_delta, relative_delta=True, checkpoint_dir=ckpt_dir, progress=progress)
+    net, trainer = recipe_network_and_trainer(rec, opt, topology, sizes, trL[0].shape[1], trV[0].shape[1], seed,
+                                              batch_size, epochs, patience, min_delta, ckpt_dir, progress)
     name = f"{topology}-{n_hidden}"
     recipe_record = _recipe_record(rec, opt, batch_size, patience, min_delta, epochs)
     network_record = {"name": name, "topology": topology, "nodes": n_hidden, "blstm_nodes": blstm_nodes,
@@ -415,6 +410,30 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, 
                       recipe=recipe_record)
     log.info("trained %s: best epoch %d of %d in %.1f s", name, res.best_epoch, res.n_epochs, res.seconds)
     return res
+
+
+def recipe_optimizer(rec: Mapping, momentum: float = 0.9, optimizer=None):
+    """The optimiser of a resolved recipe (:func:`talkinghead.nn.recipe.resolve_recipe`): its
+    optimiser name and lr, its momentum or else ``momentum``; an ``optimizer`` instance wins."""
+    return make_optimizer(optimizer if optimizer is not None else rec["optimizer"], rec["lr"],
+                          rec["momentum"] if rec["momentum"] is not None else momentum)
+
+
+def recipe_network_and_trainer(rec: Mapping, opt, topology: str, sizes, n_in: int, n_out: int, seed: int,
+                               batch_size: int, epochs: int, patience: int, min_delta: float,
+                               checkpoint_dir=None, progress: bool = False):
+    """``(Network, Trainer)`` of Section 4 as a resolved recipe sets them up: initial weights
+    (``init_std``), z-scoring of inputs / targets, early stopping after ``patience`` epochs
+    without a relative improvement above ``min_delta``.  Shared by :func:`train` and the sweep."""
+    from talkinghead.nn import Network
+    from talkinghead.nn.train import Trainer
+
+    net = Network.from_topology(topology, n_in=n_in, n_hidden=sizes, n_out=n_out, seed=seed,
+                                init_std=rec["init_std"])
+    trainer = Trainer(opt, batch_size=batch_size, max_epochs=epochs, patience=patience, seed=seed,
+                      normalise_inputs=rec["normalise_inputs"], normalise_targets=rec["normalise_targets"],
+                      min_delta=min_delta, relative_delta=True, checkpoint_dir=checkpoint_dir, progress=progress)
+    return net, trainer
 
 
 def _recipe_record(rec: Mapping, opt, batch_size: int, patience: int, min_delta: float, epochs: int) -> dict:

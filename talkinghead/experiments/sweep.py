@@ -215,21 +215,15 @@ def _fit(data: SweepData, job: Job, options: Mapping):
     cells per layer from ``nodes`` read as ``blstm_nodes``
     (:func:`talkinghead.nn.recipe.hidden_sizes`), and early stopping after ``patience`` epochs
     without a relative improvement above ``min_delta``."""
-    from talkinghead.nn import Network
     from talkinghead.nn.recipe import hidden_sizes, resolve_recipe
-    from talkinghead.nn.train import Trainer
-    from talkinghead.pipeline import make_optimizer
+    from talkinghead.pipeline import recipe_network_and_trainer, recipe_optimizer
 
     rec = resolve_recipe(options["recipe"], options["optimizer"], options["lr"], options["momentum"])
     sizes = hidden_sizes(job.topology, job.nodes, options["blstm_nodes"])
-    net = Network.from_topology(job.topology, n_in=data.n_in, n_hidden=sizes, n_out=data.n_out, seed=job.seed,
-                                init_std=rec["init_std"])
-    opt = make_optimizer(rec["optimizer"], rec["lr"], rec["momentum"] if rec["momentum"] is not None
-                         else options["momentum"])
-    trainer = Trainer(opt, batch_size=options["batch_size"], max_epochs=options["epochs"],
-                      patience=options["patience"], normalise_inputs=rec["normalise_inputs"],
-                      normalise_targets=rec["normalise_targets"], min_delta=options["min_delta"],
-                      relative_delta=True, seed=job.seed, progress=False)
+    opt = recipe_optimizer(rec, options["momentum"])
+    net, trainer = recipe_network_and_trainer(rec, opt, job.topology, sizes, data.n_in, data.n_out, job.seed,
+                                              options["batch_size"], options["epochs"], options["patience"],
+                                              options["min_delta"])
     valid = (data.valid_L, data.valid_V) if data.valid_L else (None, None)
     trainer.fit(net, data.train_L, data.train_V, *valid)
     return net, trainer
