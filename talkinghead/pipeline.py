@@ -448,29 +448,18 @@ def _recipe_record(rec: Mapping, opt, batch_size: int, patience: int, min_delta:
                                "watches": "validation error ½‖v̂ − v‖² per frame, in the units trained on"}}
 
 
-def _lstm_params(topology: str, n_hidden, n_in: int = 1, n_out: int = 1) -> int:
-    """Parameters of a topology (Section 4: F = dense ``H (D + 1)``, B = two LSTM directions of
-    ``4H (D + H + 1)`` each, then the linear output layer), counted without building it."""
-    sizes = [int(n_hidden)] * len(topology) if isinstance(n_hidden, (int, np.integer)) else [int(h) for h in n_hidden]
-    total, d = 0, n_in
-    for letter, h in zip(topology.upper(), sizes):
-        if letter == "B":
-            total, d = total + 2 * 4 * h * (d + h + 1), 2 * h
-        else:
-            total, d = total + h * (d + 1), h
-    return total + n_out * (d + 1)
-
-
 def _check_network_fits(topology: str, n_hidden) -> None:
     """Refuse, before any allocation, a network whose weights, gradients and optimiser state
     (five float32 copies) exceed the memory available (Linux ``MemAvailable``; elsewhere unchecked)."""
+    from talkinghead.nn.recipe import count_params
+
     try:
         with open("/proc/meminfo", encoding="ascii") as fh:
             avail = next(int(ln.split()[1]) * 1024 for ln in fh if ln.startswith("MemAvailable:"))
     except (OSError, StopIteration, ValueError, IndexError):
         return
     try:
-        need = 5 * 4 * _lstm_params(topology, n_hidden)
+        need = 5 * 4 * count_params(topology, n_hidden)
     except (TypeError, ValueError):
         return  # a malformed topology / size: Network.from_topology names the problem
     if need > avail:

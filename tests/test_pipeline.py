@@ -431,11 +431,3 @@ def test_train_with_a_network_too_large_for_memory_is_one_line(demo_dir, tmp_pat
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "GiB of memory is available" in err and "--hidden" in err
     assert not (tmp_path / "big").exists()
-
-
-def test_parameter_count_without_building_matches_the_network():
-    from talkinghead.nn import Network
-    from talkinghead.pipeline import _lstm_params
-
-    for topo, h in (("FBB", 8), ("BF", 5), ("F", 3), ("BBB", 4)):
-        assert _lstm_params(topo, h, 7, 4) == Network.from_topology(topo, 7, h, 4).n_params, topo

@@ -99,3 +99,19 @@ def hidden_sizes(topology: str, n_hidden, blstm_nodes: str = "per-direction") ->
             h //= 2
         out.append(h)
     return out
+
+
+def count_params(topology: str, n_hidden, n_in: int = 1, n_out: int = 1) -> int:
+    """Parameters of a network, counted without building it (Section 4): an F layer of ``H`` cells
+    on ``D`` inputs has ``H (D + 1)``, a B layer two LSTM directions of ``4H (D + H + 1)`` each
+    (PyTorch's ``weight_ih`` / ``weight_hh`` / one bias per gate) and outputs ``2H``, and the linear
+    output layer ``n_out (D + 1)``.  ``n_hidden`` is cells per layer (per direction for B layers),
+    an int or one per layer; equals :attr:`talkinghead.nn.Network.n_params` of the same network."""
+    sizes = [int(n_hidden)] * len(topology) if not hasattr(n_hidden, "__len__") else [int(h) for h in n_hidden]
+    total, d = 0, n_in
+    for letter, h in zip(topology.upper(), sizes):
+        if letter == "B":
+            total, d = total + 2 * 4 * h * (d + h + 1), 2 * h
+        else:
+            total, d = total + h * (d + 1), h
+    return total + n_out * (d + 1)

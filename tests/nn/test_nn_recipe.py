@@ -112,3 +112,11 @@ def test_checkpoints_written_before_relative_delta_still_resume(tmp_path):
     with pytest.raises(ModelFileError, match="settings"):
         Trainer(MomentumSGD(1e-3, 0.9), batch_size=3, max_epochs=3, patience=5, seed=0, checkpoint_dir=tmp_path,
                 progress=False, relative_delta=True).fit(_net(), xs, ys, resume=True)
+
+
+def test_count_params_without_building_matches_the_network():
+    from talkinghead.nn import Network
+    from talkinghead.nn.recipe import count_params
+
+    for topo, h in (("FBB", 8), ("BF", 5), ("F", 3), ("BBB", 4), ("FB", [6, 3])):
+        assert count_params(topo, h, 7, 4) == Network.from_topology(topo, 7, h, 4).n_params, topo
