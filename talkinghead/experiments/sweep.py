@@ -541,8 +541,9 @@ def _run(todo, data, options, executor, out, digest, progress) -> list:
         _write_job(out, result, digest)
         write_outputs(out, collect(out, digest), figure=False)   # the figure once, at the end
         m = result["metrics"]
+        corr = "n/a" if m["correlation"] is None else f"{m['correlation']:.4g}"
         log.info("%s: shape %.4g, texture %.4g, appearance %.4g, corr %s; %d epochs, %.0f s", job.name,
-                 m["shape_rmse"], m["texture_rmse"], m["appearance_rmse"], m["correlation"], result["epochs"],
+                 m["shape_rmse"], m["texture_rmse"], m["appearance_rmse"], corr, result["epochs"],
                  result["seconds"])
         bar.update(1)
 
