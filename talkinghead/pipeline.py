@@ -478,8 +478,11 @@ def _diff(old, new) -> str:
 def load_run(run_dir):
     """``(model, aam)`` of a run directory: a network run written by :func:`train`
     (``model.npz``) or an HMM baseline run written by ``talkinghead baseline train``
-    (``hmm.npz``, :func:`talkinghead.hmm.run.train_baseline`).  Either model works with
-    :func:`predict`, :func:`evaluate` and :func:`synthesize`."""
+    (``hmm.npz``, :func:`talkinghead.hmm.run.train_baseline`), or one job of a sweep
+    (``DIR/jobs/<TOPOLOGY>-<NODES>-s<SEED>/``).  The AAM is the run's ``aam.npz``, or where there
+    is none the file the model's metadata names (``meta["pipeline"]["aam_file"]``, relative to
+    the run: a sweep's jobs share ``../../aam.npz``).  Either model works with :func:`predict`,
+    :func:`evaluate` and :func:`synthesize`."""
     run_dir = Path(run_dir)
     files = [run_dir / name for name in ("model.npz", "hmm.npz") if (run_dir / name).exists()]
     if not files:
@@ -487,7 +490,11 @@ def load_run(run_dir):
     if len(files) > 1:
         raise ModelFileError("holds both model.npz and hmm.npz: a run directory holds one system", run_dir)
     model = _load_model(files[0])
-    aam = _load_aam(run_dir / "aam.npz")
+    aam_path = run_dir / "aam.npz"
+    named = ((model.meta or {}).get("pipeline") or {}).get("aam_file")
+    if not aam_path.exists() and isinstance(named, str) and named and not Path(named).is_absolute():
+        aam_path = run_dir / named
+    aam = _load_aam(aam_path)
     _check_model_aam(model, aam)
     return model, aam
 

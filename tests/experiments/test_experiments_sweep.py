@@ -316,3 +316,24 @@ def test_figure_without_matplotlib_is_drawn_with_opencv(tmp_path, monkeypatch):
     assert img.shape == (680, 1080, 3)
     colours = {tuple(int(c) for c in px) for px in img.reshape(-1, 3)[::7]}
     assert (180, 119, 31) in colours and (14, 127, 255) in colours          # one line per node count
+
+
+def test_a_job_directory_is_a_run_that_evaluate_and_compare_take(local_run, tiny_corpus, tmp_path, capsys):
+    """A sweep cell is usable as it stands: ``load_run`` finds the sweep's shared AAM from the
+    model's ``aam_file``, ``evaluate`` reproduces the metrics the job recorded, and ``compare``
+    takes two cells (issue 10: a cell of Table 1 goes on to Table 3 without copying files)."""
+    from talkinghead.pipeline import evaluate, load_run
+
+    out, rows = local_run
+    job = out / "jobs" / "FBB-4-s0"
+    assert not (job / "aam.npz").exists()
+    model, aam = load_run(job)
+    got = evaluate(model, aam, tiny_corpus, "test", baselines=False, name="x")["x"]
+    want = json.loads((job / "metrics.json").read_text())["metrics"]
+    for key in ("shape_rmse", "texture_rmse", "appearance_rmse", "correlation"):
+        assert got[key] == pytest.approx(want[key], rel=1e-9), key
+    assert main(["compare", str(out / "jobs" / "F-4-s0"), str(job), "--corpus", str(tiny_corpus), "--no-paper",
+                 "-o", str(tmp_path / "t3.json")]) == 0
+    table = json.loads((tmp_path / "t3.json").read_text())
+    assert list(table)[:2] == ["F-4", "FBB-4"]
+    assert table["FBB-4"]["appearance_rmse"] == pytest.approx(want["appearance_rmse"], rel=1e-9)
