@@ -46,6 +46,11 @@ log = logging.getLogger(__name__)
 __all__ = ["MGE", "generation_error", "total_generation_error"]
 
 
+def _fmt(value) -> str:
+    """A validation figure for the log: 6 significant digits, or "n/a" without a validation split."""
+    return "n/a" if value is None else f"{value:.6g}"
+
+
 @dataclass
 class _Utterance:
     """One utterance's generation: the state per HMM frame ``(r·T,)``, the MLPG solve (with its
@@ -143,7 +148,7 @@ class MGE:
         best, best_err, bad = hmms.means_.copy(), self._rmse(hmms, *watch), 0
         self.history_ = [{"epoch": 0, "rho": 0.0, "step": 0.0, "train_rmse": tr0, "valid_rmse": va0}]
         self.best_epoch_ = 0
-        log.info("MGE before: train RMSE %.6g, validation RMSE %s", tr0, va0)
+        log.info("MGE before: train RMSE %.6g, validation RMSE %s", tr0, _fmt(va0))
         for k in range(1, self.epochs + 1):
             rho = self.lr / (1.0 + (k - 1) / self.decay)
             M, S, _ = hmms.means_.shape
@@ -164,7 +169,8 @@ class MGE:
             tr = math.sqrt(max(aa - 2 * eta * ab + eta * eta * bb, 0.0) / sum(V.size for V in Vs))
             va = self._rmse(hmms, val_Ls, val_Vs)
             self.history_.append({"epoch": k, "rho": rho, "step": eta, "train_rmse": tr, "valid_rmse": va})
-            log.info("MGE epoch %d (factor %.3g, step %.3g): train RMSE %.6g, validation RMSE %s", k, rho, eta, tr, va)
+            log.info("MGE epoch %d (factor %.3g, step %.3g): train RMSE %.6g, validation RMSE %s", k, rho, eta, tr,
+                     _fmt(va))
             err = va if val_Ls else tr
             if err < best_err:
                 best, best_err, bad, self.best_epoch_ = hmms.means_.copy(), err, 0, k
