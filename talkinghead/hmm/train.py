@@ -42,6 +42,10 @@ __all__ = ["TrainingSet", "fit_hmms", "gaussian_loglik", "prepare", "uniform_pat
 
 _STAY_CLIP = 1e-3
 _CHUNK_FRAMES = 200_000
+#: Rows of ``O`` gathered at a time by the M and E steps.  Every segment also trains the global
+#: model (and a triphone its monophone), so the instance frames are 2–3× the frames of ``O``:
+#: gathering them at once copied ``O`` two or three times over (5 GB at the paper's scale).
+_GATHER_ROWS = 65_536
 
 
 @dataclass
@@ -179,18 +183,23 @@ def _m_step(est: PhoneHMMs, data: TrainingSet, inst: _Instances, state: np.ndarr
     S = est.n_states
     frame_model = np.repeat(inst.model, np.diff(inst.offsets))
     key = frame_model * S + state
-    A = sp.csr_matrix((np.ones(len(key)), (key, np.arange(len(key)))), shape=(M * S, len(key)))
-    O = data.O[inst.frames]
-    n = np.asarray(A.sum(axis=1)).ravel()
+    n = np.bincount(key, minlength=M * S).astype(np.float64)
     if np.any(n == 0):
         raise NetworkError("a state got no frames (segments shorter than the number of states?)")
-    mean = (A @ O) / n[:, None]
-    var = (A @ (O * O)) / n[:, None] - mean * mean
+    E = data.O.shape[1]
+    s1, s2 = np.zeros((M * S, E)), np.zeros((M * S, E))   # Σ o and Σ o² per state
+    for a in range(0, len(key), _GATHER_ROWS):
+        k = key[a:a + _GATHER_ROWS]
+        O = data.O[inst.frames[a:a + _GATHER_ROWS]]
+        A = sp.csr_matrix((np.ones(len(k)), (k, np.arange(len(k)))), shape=(M * S, len(k)))
+        s1 += A @ O
+        s2 += A @ (O * O)
+    mean = s1 / n[:, None]
+    var = s2 / n[:, None] - mean * mean
     var = np.maximum(var, floor)
     segs_per_model = np.bincount(inst.model, minlength=M).astype(np.float64)
     stay = 1.0 - np.repeat(segs_per_model, S) / n
     stay = np.clip(stay, _STAY_CLIP, 1 - _STAY_CLIP)
-    E = O.shape[1]
     est.means_ = mean.reshape(M, S, E)
     est.variances_ = var.reshape(M, S, E)
     est.stay_ = stay.reshape(M, S)
@@ -204,7 +213,9 @@ def _e_step(est: PhoneHMMs, data: TrainingSet, inst: _Instances) -> tuple[np.nda
     frame_model = np.repeat(inst.model, lens)
     for m in np.unique(inst.model):
         rows = np.flatnonzero(frame_model == m)
-        logb[rows] = gaussian_loglik(data.O[inst.frames[rows]], est.means_[m], est.variances_[m])
+        for a in range(0, len(rows), _GATHER_ROWS):
+            r = rows[a:a + _GATHER_ROWS]
+            logb[r] = gaussian_loglik(data.O[inst.frames[r]], est.means_[m], est.variances_[m])
     state = np.empty(len(inst.frames), np.int64)
     total = 0.0
     order = np.argsort(lens, kind="stable")

@@ -90,3 +90,19 @@ def test_triphones_back_off_to_monophones_below_the_count(tiny_data):
 def test_bad_context_is_refused(tiny_data):
     with pytest.raises(ValueError, match="mono"):
         PhoneHMMs(context="quin").fit(*tiny_data, PHONES)
+
+
+@pytest.mark.parametrize("context", ["mono", "tri"])
+def test_gathering_o_in_chunks_gives_the_same_models(tiny_data, context, monkeypatch):
+    """The M and E steps gather the rows of O a chunk at a time (memory O(chunk), not 2–3 copies
+    of O): chunks of 7 rows give the models of one chunk, to rounding."""
+    import talkinghead.hmm.train as T
+
+    Ls, Vs = tiny_data
+    whole = PhoneHMMs(context=context, min_count=2).fit(Ls, Vs, PHONES)
+    monkeypatch.setattr(T, "_GATHER_ROWS", 7)
+    chunked = PhoneHMMs(context=context, min_count=2).fit(Ls, Vs, PHONES)
+    assert chunked.names_ == whole.names_
+    assert len(chunked.history_) == len(whole.history_)
+    for a in ("means_", "variances_", "stay_", "dur_mean_", "dur_var_"):
+        np.testing.assert_allclose(getattr(chunked, a), getattr(whole, a), rtol=1e-10, atol=1e-12, err_msg=a)
