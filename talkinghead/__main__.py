@@ -1,6 +1,4 @@
-import sys
-
-from talkinghead.cli import main
+from talkinghead.cli import run
 
 if __name__ == "__main__":   # importing the module (Sphinx autosummary does) must not run the CLI
-    sys.exit(main())
+    run()

@@ -10,11 +10,16 @@ Errors of the library (:class:`talkinghead.errors.TalkingHeadError`), of the
 file system (:class:`OSError`: a directory where a file was expected, no permission,
 disk full) and of memory (:class:`MemoryError`: sizes too large for this machine) are
 printed as one readable line and exit with status 2; ``--debug`` shows the traceback.
+Ctrl-C prints ``talkinghead: interrupted`` and exits with status 130.
+
+:func:`main` returns the status (for tests and for callers that embed the CLI);
+:func:`run` is the console entry point, which exits with it.
 """
 
 from __future__ import annotations
 
 import argparse
+import atexit
 import importlib
 import logging
 import os
@@ -118,5 +123,31 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def run() -> None:
+    """The ``talkinghead`` executable: :func:`main`, then exit with its status.
+
+    After Ctrl-C (status 130) the process leaves as soon as its exit handlers have run
+    (:func:`atexit._run_exitfuncs`, which also ends what :mod:`multiprocessing` started),
+    without the interpreter's finalisation.  By then the unwinding of the interrupted
+    command has removed its temporary files and killed its workers
+    (:mod:`talkinghead.workers`); what finalisation would still do is free memory and
+    unload modules, which takes 0.1 s on a quiet machine and 1-4 s on a loaded one, longer
+    than the 2 s a user waits for Ctrl-C to take effect.
+    """
+    status = main()
+    if status == 130:
+        logging.shutdown()
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):  # a closed pipe: nothing more can be said
+                pass
+        run_exitfuncs = getattr(atexit, "_run_exitfuncs", None)  # CPython's; absent elsewhere
+        if run_exitfuncs is not None:
+            run_exitfuncs()
+            os._exit(status)
+    sys.exit(status)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()

@@ -13,7 +13,8 @@ workers
   parent's job to stop the build.
 
 Leaving the ``with`` block through an exception (``KeyboardInterrupt`` included)
-kills every worker with SIGKILL before the exception goes on, so nothing they
+kills every worker with SIGKILL before the exception goes on, and the processes the
+workers started (ffmpeg, Festival) with them (:func:`kill_workers`), so nothing they
 would still write gets written, and the parent returns in well under a second
 instead of waiting for the running tasks.
 """
@@ -69,28 +70,66 @@ def _init(parent_pid: int, initializer: Callable | None, initargs: tuple) -> Non
         initializer(*initargs)
 
 
+def child_pids(pid: int) -> list[int]:
+    """The process ids of every descendant of process ``pid`` (Linux ``/proc``; ``[]`` elsewhere).
+
+    Read from ``/proc/<pid>/task/<tid>/children`` (``man 5 proc``), depth first.
+    """
+    out: list[int] = []
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return out
+    for tid in tids:
+        try:
+            with open(f"/proc/{pid}/task/{tid}/children") as f:
+                kids = [int(c) for c in f.read().split()]
+        except (OSError, ValueError):
+            continue
+        for c in kids:
+            out += [c, *child_pids(c)]
+    return out
+
+
 def kill_workers(pool: ProcessPoolExecutor) -> None:
-    """SIGKILL the worker processes of ``pool``.
+    """SIGKILL the worker processes of ``pool``, and the processes they started.
+
+    The workers' own children (the ffmpeg that encodes a video, Festival) run in process
+    groups of their own, so Ctrl-C does not reach them, and a killed worker would leave
+    them to finish on their own: write the rest of a file and print libav's complaints
+    about a cut-off frame after ``talkinghead: interrupted``.  So each worker is first
+    stopped (SIGSTOP: it can start nothing more), then its descendants are killed, then
+    the worker itself.
 
     The executor has no public way to kill its workers before Python 3.14
     (``ProcessPoolExecutor.kill_workers``), so this reads its process table; the
     processes are :class:`multiprocessing.Process` objects, whose ``kill`` is public.
     """
-    procs = getattr(pool, "_processes", None) or {}
-    for p in list(procs.values()):
+    procs = [p for p in list((getattr(pool, "_processes", None) or {}).values()) if p.pid is not None]
+    sigstop = getattr(signal, "SIGSTOP", None)  # POSIX; Windows has no process stopping
+    for p in procs:
+        if sigstop is not None:
+            with contextlib.suppress(OSError):
+                os.kill(p.pid, sigstop)
+    for p in procs:
+        for c in child_pids(p.pid):
+            with contextlib.suppress(OSError):
+                os.kill(c, signal.SIGKILL)
+    for p in procs:
         with contextlib.suppress(OSError, AttributeError):
             p.kill()
 
 
 @contextlib.contextmanager
-def process_pool(jobs: int, initializer: Callable | None = None, initargs: tuple = ()
-                 ) -> Iterator[ProcessPoolExecutor]:
+def process_pool(jobs: int, initializer: Callable | None = None, initargs: tuple = (),
+                 mp_context=None) -> Iterator[ProcessPoolExecutor]:
     """A process pool of ``jobs`` workers that die with this process (see the module text).
 
     On a normal exit the pool shuts down as usual (waiting for its tasks); on an
-    exception or ``KeyboardInterrupt`` its workers are killed first.
+    exception or ``KeyboardInterrupt`` its workers are killed first.  ``mp_context`` is a
+    :mod:`multiprocessing` context (default: the platform's; the sweep passes ``spawn``).
     """
-    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_init,
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp_context, initializer=_init,
                                initargs=(os.getpid(), initializer, tuple(initargs)))
     try:
         yield pool

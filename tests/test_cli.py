@@ -30,6 +30,61 @@ def test_console_entry_point_runs():
     assert out.stdout.startswith("talkinghead ")
 
 
+def test_console_script_is_run():
+    """The installed ``talkinghead`` executable is :func:`talkinghead.cli.run`, as is ``python -m``."""
+    import configparser
+    from pathlib import Path
+
+    cfg = configparser.ConfigParser()
+    cfg.read(Path(__file__).resolve().parents[1] / "setup.cfg")
+    assert cfg["options.entry_points"]["console_scripts"].strip() == "talkinghead = talkinghead.cli:run"
+
+
+_RUN_SCRIPT = """
+import atexit, sys
+import talkinghead.cli as cli
+
+class Finalised:                       # the interpreter's finalisation calls this
+    def __del__(self):
+        sys.stderr.write("finalised\\n")
+
+def main(argv=None):                   # a command that printed, then met Ctrl-C (cli.main's ending)
+    print("partial line, not yet flushed", end="")    # block-buffered: stdout is a pipe
+    if sys.argv[1] == "interrupt":
+        print("talkinghead: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+atexit.register(lambda: sys.stderr.write("exit handler ran\\n"))
+keep = Finalised()
+cli.main = main
+cli.run()
+"""
+
+
+@pytest.mark.parametrize("how, status, stderr", [
+    ("interrupt", 130, ["talkinghead: interrupted", "exit handler ran"]),
+    ("finish", 0, ["exit handler ran", "finalised"]),   # the control: a normal exit finalises
+])
+def test_run_after_ctrl_c_exits_130_at_once_with_output_flushed_and_exit_handlers_run(how, status, stderr):
+    """After Ctrl-C, :func:`run` flushes what was printed, runs the exit handlers (which end
+    what multiprocessing started) and leaves without the interpreter's finalisation, which
+    took 1-4 s on a loaded machine (issue 13.2: Ctrl-C stops within 2 s)."""
+    out = subprocess.run([sys.executable, "-c", _RUN_SCRIPT, how], capture_output=True, text=True, timeout=60)
+    assert out.returncode == status
+    assert out.stdout == "partial line, not yet flushed"
+    assert out.stderr.splitlines() == stderr
+
+
+def test_run_exits_with_mains_status(monkeypatch):
+    import talkinghead.cli as cli
+
+    monkeypatch.setattr(cli, "main", lambda: 2)
+    with pytest.raises(SystemExit) as exc:
+        cli.run()
+    assert exc.value.code == 2
+
+
 def test_count_or_fraction_argument_type(capsys):
     from talkinghead._cliutil import count_or_fraction
 

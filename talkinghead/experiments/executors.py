@@ -24,10 +24,11 @@ from __future__ import annotations
 import contextlib
 import logging
 import multiprocessing
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor
 from typing import Iterator
 
 from talkinghead.errors import MissingDependencyError
+from talkinghead.workers import process_pool
 
 log = logging.getLogger(__name__)
 
@@ -53,15 +54,14 @@ def local_executor(workers: int = 1) -> Iterator[Executor]:
     """A process pool of ``workers`` processes pinned to one BLAS thread each.
 
     ``spawn`` (not ``fork``) starts the workers, so no thread or lock of the calling process
-    (tqdm's monitor, an OpenBLAS pool) is copied into them half-held."""
+    (tqdm's monitor, an OpenBLAS pool) is copied into them half-held.  The workers are those
+    of :func:`talkinghead.workers.process_pool`: they die with the sweep (a SIGKILLed sweep
+    leaves no job training on), and Ctrl-C kills them at once instead of waiting for the
+    running jobs, whose results the client has not written and a rerun redoes."""
     if int(workers) < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
-    pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=multiprocessing.get_context("spawn"),
-                               initializer=one_blas_thread)
-    try:
+    with process_pool(int(workers), one_blas_thread, mp_context=multiprocessing.get_context("spawn")) as pool:
         yield pool
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _distributed():

@@ -272,6 +272,49 @@ def test_local_workers_use_one_blas_thread():
         assert set(ex.map(_blas_threads, range(4))) <= {1, None}
 
 
+_CLIENT = """
+import os, sys, time
+from talkinghead.experiments.executors import local_executor
+with local_executor(1) as ex:
+    print(ex.submit(os.getpid).result(), flush=True)   # the worker's pid
+    fut = ex.submit(time.sleep, 120)                  # a job that runs long
+    time.sleep(0.5)
+    if sys.argv[1] == "interrupt":
+        raise KeyboardInterrupt
+    time.sleep(120)
+"""
+
+
+def _gone(pid, timeout):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                if f.read().rsplit(")", 1)[1].split()[0] == "Z":
+                    return True
+        except OSError:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs /proc (Linux)")
+@pytest.mark.parametrize("how", ["sigkill", "interrupt"])
+def test_local_workers_die_with_a_killed_or_interrupted_sweep(how):
+    """A SIGKILLed sweep leaves no job training on (parent-death signal), and Ctrl-C does not
+    wait for the running job (the workers are killed; the rerun redoes the job)."""
+    proc = subprocess.Popen([sys.executable, "-c", _CLIENT, how], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    worker = int(proc.stdout.readline())
+    if how == "sigkill":
+        time.sleep(1.0)
+        proc.kill()
+    proc.wait(timeout=60)
+    assert _gone(worker, 5.0), f"the sweep's worker outlived its {how}ed client"
+    if how == "interrupt":
+        assert "KeyboardInterrupt" in proc.stderr.read()  # and proc.wait did not time out
+
+
 def test_dask_missing_is_a_clear_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)
     with pytest.raises(MissingDependencyError, match=r"talkinghead\[distributed\]"):
