@@ -271,7 +271,8 @@ def test_every_option_and_argument_has_help_text(parser):
 
 
 LONG_COMMANDS = [("corpus", "synth"), ("corpus", "ingest"), ("train",), ("evaluate",), ("synthesize",), ("render",),
-                 ("demo",), ("aam", "build"), ("abtest", "make"), ("sweep",), ("experiments", "sweep")]
+                 ("demo",), ("aam", "build"), ("abtest", "make"), ("sweep",), ("experiments", "sweep"),
+                 ("compare",), ("report",), ("baseline", "train")]
 
 
 def test_every_long_command_has_no_progress(parser):

@@ -92,6 +92,7 @@ def register(subparsers) -> None:
     p.add_argument("--no-baselines", action="store_true", help="leave out the frame-wise baselines")
     p.add_argument("--no-paper", action="store_true", help="leave out the paper's rows")
     p.add_argument("-o", "--output", type=Path, help="write the JSON here (and the Markdown beside it, .md)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
     p.set_defaults(func=_run)
 
 
@@ -99,7 +100,7 @@ def _run(args) -> int:
     from talkinghead.fileio import atomic_write, write_json
 
     table = compare_runs(args.runs, args.corpus, args.split, baselines=not args.no_baselines,
-                         paper=not args.no_paper, progress=True)
+                         paper=not args.no_paper, progress=not args.no_progress)
     md = markdown_table(table)
     n = next(iter(table.values())).get("n_frames")
     print(f"{args.split} split of {args.corpus}: {n} frames (paper rows: the paper's own data)\n")
