@@ -45,8 +45,8 @@ def test_child_pids_lists_the_whole_tree():
                               "import subprocess, sys; subprocess.run([sys.executable, '-c', "
                               "'import time; time.sleep(30)'])"])
     try:
-        t0 = time.monotonic()
-        while len(child_pids(os.getpid())) < 2 and time.monotonic() - t0 < 10:
+        t0 = time.monotonic()  # wait for the inner process (this process may have other children too)
+        while not child_pids(outer.pid) and time.monotonic() - t0 < 10:
             time.sleep(0.02)
         tree = child_pids(os.getpid())
         assert outer.pid in tree
