@@ -22,6 +22,7 @@ from talkinghead.corpus.format import Corpus
 from talkinghead.corpus.ingest import ingest
 from talkinghead.corpus.staging import BUILD_DIR, commit_utterance, done_entries, open_build, stage_dir
 from talkinghead.errors import CorpusError
+from talkinghead.workers import child_pids
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -30,18 +31,6 @@ def _start(args, cwd):
     env = dict(os.environ, PYTHONPATH=str(REPO), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     return subprocess.Popen([sys.executable, "-m", "talkinghead", *args], cwd=cwd, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-
-
-def _descendants(pid):
-    out = []
-    try:
-        for t in os.listdir(f"/proc/{pid}/task"):
-            with open(f"/proc/{pid}/task/{t}/children") as f:
-                for c in f.read().split():
-                    out += [int(c)] + _descendants(int(c))
-    except OSError:
-        pass
-    return out
 
 
 def _alive(pid):
@@ -79,7 +68,7 @@ def test_sigkill_leaves_no_orphans_and_the_rerun_finishes(tmp_path):
     out = tmp_path / "c"
     proc = _start(["corpus", "synth", "-o", str(out), "--utterances", "3", "--no-festival", "--jobs", "2"], tmp_path)
     _wait_for_done(proc, out)
-    workers = _descendants(proc.pid)
+    workers = child_pids(proc.pid)
     assert workers, "the build runs in worker processes"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
@@ -130,7 +119,7 @@ def _interrupt_demo(tmp_path):
     proc = _start(["demo", "-o", str(out), "--quick", "--utterances", "4", "--no-festival", "--jobs", "2",
                    "--no-progress"], tmp_path)
     _wait_for_done(proc, out / "corpus")
-    workers = _descendants(proc.pid)
+    workers = child_pids(proc.pid)
     t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
     proc.wait(timeout=10)
