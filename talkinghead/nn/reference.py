@@ -21,7 +21,7 @@ direction's tensors end in ``_reverse``.  A dense layer has ``weight (H, D)`` an
 import numpy as np
 
 __all__ = ["sigmoid", "ACTIVATIONS", "lstm_step_forward", "lstm_step_backward", "lstm_forward",
-           "lstm_backward", "blstm_forward", "blstm_backward", "dense_forward", "dense_backward",
+           "lstm_final_state", "lstm_backward", "blstm_forward", "blstm_backward", "dense_forward", "dense_backward",
            "sse", "sse_grad", "momentum_sgd_step"]
 
 
@@ -115,14 +115,17 @@ def _mask(mask, T, B):
     return np.ones((T, B)) if mask is None else np.asarray(mask, dtype=np.float64)
 
 
-def lstm_forward(X, mask, params, reverse=False):
+def lstm_forward(X, mask, params, reverse=False, h0=None, c0=None):
     """One LSTM direction over a padded batch: the step of (L1)-(L7) in a loop over time.
 
     ``X (T, B, D)``, ``mask (T, B)`` (None: no padding), ``params`` with the layer's names
     (``weight_ih_l0`` ..., ending in ``_reverse`` when ``reverse``; peepholes used when present).
-    ``reverse=True`` runs t = T-1 ... 0 over the padded array: a short sequence's zero initial
-    state stays frozen (L7) through its padding, so its recursion starts at its own last frame.
-    Returns ``Y (T, B, H)`` (zero on padding) and the cache for :func:`lstm_backward`.
+    ``reverse=True`` runs t = T-1 ... 0 over the padded array: a short sequence's initial state
+    stays frozen (L7) through its padding, so its recursion starts at its own last frame.
+    ``h0, c0 (B, H)``: the initial state (h_0, c_0), zeros when None; truncated BPTT passes the
+    previous chunk's :func:`lstm_final_state` here, and :func:`lstm_backward` then returns
+    ∂E/∂h_0, ∂E/∂c_0.  Returns ``Y (T, B, H)`` (zero on padding) and the cache for
+    :func:`lstm_backward`.
     """
     X = np.asarray(X, dtype=np.float64)
     T, B, _ = X.shape
@@ -131,27 +134,41 @@ def lstm_forward(X, mask, params, reverse=False):
     peep = tuple(np.asarray(params[n], dtype=np.float64) for n in n_peep) if n_peep[0] in params else None
     mask = _mask(mask, T, B)
     H = W_hh.shape[1]
-    h, c = np.zeros((B, H)), np.zeros((B, H))            # h_0 = c_0 = 0
+    given = h0 is not None or c0 is not None
+    h = np.zeros((B, H)) if h0 is None else np.array(h0, dtype=np.float64).reshape(B, H)   # h_0
+    c = np.zeros((B, H)) if c0 is None else np.array(c0, dtype=np.float64).reshape(B, H)   # c_0
     Y = np.zeros((T, B, H))
     steps = []
     for t in (range(T - 1, -1, -1) if reverse else range(T)):
         Y[t], h, c, cache = lstm_step_forward(X[t], h, c, mask[t], W_ih, W_hh, b, peep)
         steps.append((t, cache))
-    return Y, (steps, X.shape, reverse)
+    return Y, (steps, X.shape, reverse, given, (h, c))
 
 
-def lstm_backward(dY, cache):
+def lstm_final_state(cache):
+    """The state ``(h, c)``, each ``(B, H)``, after the last step of :func:`lstm_forward` (t = T-1,
+    or t = 0 for the reverse direction; a padded sequence's state is its last real frame's, frozen
+    by L7): what the next chunk of a truncated-BPTT run takes as ``h0, c0``."""
+    return cache[4]
+
+
+def lstm_backward(dY, cache, dh_last=None, dc_last=None):
     """BPTT through :func:`lstm_forward`: the steps visited backwards, carrying δh and δc.
 
     ``dY (T, B, H)`` -> ``dX (T, B, D)`` and the gradients, under the names of the parameters
-    (weight gradients summed over steps and sequences).
+    (weight gradients summed over steps and sequences).  ``dh_last, dc_last (B, H)``: ∂E/∂h, ∂E/∂c
+    of the final state (:func:`lstm_final_state`) from what comes after this chunk, zeros when
+    None ("nothing flows back from after the end": truncated BPTT).  When the forward pass was
+    given ``h0`` or ``c0``, the gradients also hold ``h0_l0`` and ``c0_l0`` (``..._reverse``):
+    ∂E/∂h_0 and ∂E/∂c_0, the δh and δc that (B8), (B9) carry out of the first step.
     """
-    steps, (T, B, D), reverse = cache
+    steps, (T, B, D), reverse, given, _ = cache
     dY = np.asarray(dY, dtype=np.float64)
     (n_ih, n_hh, n_b), n_peep = _names(reverse)
     dX = np.zeros((T, B, D))
     H = dY.shape[2]
-    dh, dc = np.zeros((B, H)), np.zeros((B, H))          # nothing flows back from after the end
+    dh = np.zeros((B, H)) if dh_last is None else np.array(dh_last, dtype=np.float64).reshape(B, H)
+    dc = np.zeros((B, H)) if dc_last is None else np.array(dc_last, dtype=np.float64).reshape(B, H)
     grads = {n_ih: 0.0, n_hh: 0.0, n_b: 0.0}
     for t, step in reversed(steps):
         dX[t], dh, dc, dW_ih, dW_hh, db, dpeep = lstm_step_backward(dY[t], dh, dc, step)
@@ -161,21 +178,28 @@ def lstm_backward(dY, cache):
         if dpeep is not None:
             for n, d in zip(n_peep, dpeep):
                 grads[n] = grads.get(n, 0.0) + d
+    if given:
+        s = "_l0_reverse" if reverse else "_l0"
+        grads["h0" + s], grads["c0" + s] = dh, dc        # ∂E/∂h_0, ∂E/∂c_0
     return dX, grads
 
 
-def blstm_forward(X, mask, params):
+def blstm_forward(X, mask, params, h0=None, c0=None):
     """Bidirectional LSTM (Section 2 of the paper): two independent directions over the same
     input, ``Y (T, B, 2H) = concat(y_fwd, y_bwd)``.  ``params``: the BLSTM layer's tensors
-    (``weight_ih_l0`` ... and ``weight_ih_l0_reverse`` ...).  Returns Y and the cache."""
-    Y_fwd, cache_fwd = lstm_forward(X, mask, params, reverse=False)
-    Y_bwd, cache_bwd = lstm_forward(X, mask, params, reverse=True)
+    (``weight_ih_l0`` ... and ``weight_ih_l0_reverse`` ...).  ``h0, c0 (2, B, H)`` (torch's
+    layout: forward, then reverse direction), zeros when None.  Returns Y and the cache."""
+    h0 = (None, None) if h0 is None else h0
+    c0 = (None, None) if c0 is None else c0
+    Y_fwd, cache_fwd = lstm_forward(X, mask, params, reverse=False, h0=h0[0], c0=c0[0])
+    Y_bwd, cache_bwd = lstm_forward(X, mask, params, reverse=True, h0=h0[1], c0=c0[1])
     return np.concatenate([Y_fwd, Y_bwd], axis=2), (cache_fwd, cache_bwd)
 
 
 def blstm_backward(dY, cache):
     """BPTT through :func:`blstm_forward`: ``dY (T, B, 2H)`` -> ``dX (T, B, D)`` (the sum of both
-    directions' input errors) and the gradients of both directions' tensors."""
+    directions' input errors) and the gradients of both directions' tensors (with ``h0_l0`` ...
+    ``c0_l0_reverse`` when the forward pass was given an initial state)."""
     cache_fwd, cache_bwd = cache
     H = dY.shape[2] // 2
     dX_fwd, grads = lstm_backward(dY[:, :, :H], cache_fwd)

@@ -112,6 +112,90 @@ def test_reference_step_is_one_column_of_the_loop():
         _close(y, R.lstm_forward(X, None, p)[0][t])
 
 
+@pytest.mark.parametrize("kind", ["L", "Lr", "B"])
+@pytest.mark.parametrize("peep", [False, True])
+def test_reference_initial_state_gradients_are_central_differences(kind, peep):
+    """h0, c0 as inputs: ∂E/∂h_0, ∂E/∂c_0 (and every other gradient) against central
+    differences on a masked batch; a padded sequence's reverse state waits at its own end."""
+    rng = np.random.default_rng(11)
+    layer = _layer(kind, 3, 2, peep, rng)
+    X, m = _batch(rng, [4, 1, 3], 3, masked=True)
+    shape = (2, 3, 2) if kind == "B" else (3, 2)
+    h0, c0 = rng.standard_normal(shape), rng.standard_normal(shape)
+
+    def run():
+        if kind == "B":
+            return R.blstm_forward(X, m, layer.params, h0=h0, c0=c0)
+        return R.lstm_forward(X, m, layer.params, reverse=kind == "Lr", h0=h0, c0=c0)
+
+    Y, cache = run()
+    Rw = rng.standard_normal(Y.shape)
+    dX, grads = _ref_backward(layer, Rw, cache)
+    names = ["_l0", "_l0_reverse"] if kind == "B" else ["_l0_reverse" if kind == "Lr" else "_l0"]
+    assert sorted(grads) == sorted(list(layer.params) + [p + s for s in names for p in ("h0", "c0")])
+
+    def loss():
+        return float(np.sum(run()[0] * Rw))
+
+    worst = 0.0
+    for name, arr, a in [("h0", h0, None), ("c0", c0, None), ("X", X, dX)] + [
+            (n, p, grads[n]) for n, p in layer.params.items()]:
+        if a is None:
+            a = np.stack([grads[name + s] for s in names]).reshape(arr.shape)
+        n = numeric_gradient(loss, arr, range(arr.size)).reshape(arr.shape)
+        worst = max(worst, float(relative_error(a, n).max()))
+    assert worst < 1e-7
+    for s in names:                                         # real gradients, not zeros
+        assert np.abs(grads["h0" + s]).max() > 1e-3 and np.abs(grads["c0" + s]).max() > 1e-3
+
+
+def test_reference_zero_initial_state_is_the_default():
+    rng = np.random.default_rng(12)
+    layer = _layer("B", 3, 2, True, rng)
+    X, m = _batch(rng, [4, 2], 3, masked=True)
+    Y, cache = R.blstm_forward(X, m, layer.params)
+    Y0, cache0 = R.blstm_forward(X, m, layer.params, h0=np.zeros((2, 2, 2)), c0=np.zeros((2, 2, 2)))
+    assert np.array_equal(Y, Y0)
+    dY = rng.standard_normal(Y.shape)
+    g, g0 = R.blstm_backward(dY, cache)[1], R.blstm_backward(dY, cache0)[1]
+    assert sorted(g) == sorted(layer.params)                # no new keys unless a state was given
+    assert all(np.array_equal(g[n], g0[n]) for n in g)
+
+
+def test_reference_chunks_carrying_state_and_error_are_the_whole_sequence():
+    """Forward chunk by chunk with h0, c0 = the previous chunk's final state, and backward
+    chunk by chunk (last first) with dh_last, dc_last = the next chunk's ∂E/∂h_0, ∂E/∂c_0: the
+    outputs and gradients of the whole sequence; with dh_last = dc_last = 0 (truncated BPTT)
+    the weight gradient differs."""
+    rng = np.random.default_rng(13)
+    layer = _layer("L", 3, 4, True, rng)
+    X, m = _batch(rng, [9, 6], 3, masked=True)
+    Y, cache = R.lstm_forward(X, m, layer.params)
+    dY = rng.standard_normal(Y.shape)
+    dX, g = R.lstm_backward(dY, cache)
+    bounds = [(0, 4), (4, 7), (7, 9)]
+    h = c = np.zeros((2, 4))
+    caches = []
+    for a, b in bounds:
+        Yk, ck = R.lstm_forward(X[a:b], m[a:b], layer.params, h0=h, c0=c)
+        _close(Yk, Y[a:b])
+        h, c = R.lstm_final_state(ck)
+        caches.append(ck)
+    for exact in (True, False):
+        dh = dc = None
+        total = 0.0
+        for (a, b), ck in zip(reversed(bounds), reversed(caches)):
+            dXk, gk = R.lstm_backward(dY[a:b], ck, dh_last=dh, dc_last=dc)
+            if exact:
+                _close(dXk, dX[a:b])
+                dh, dc = gk["h0_l0"], gk["c0_l0"]
+            total = total + gk["weight_hh_l0"]
+        if exact:
+            _close(total, g["weight_hh_l0"])
+        else:
+            assert np.abs(total - g["weight_hh_l0"]).max() > 1e-3
+
+
 # --------------------------------------------------------------------------- 2. fast paths vs reference
 
 CASES = [  # (lengths, masked): padded batches, unpadded ones, T = 1, B = 1
