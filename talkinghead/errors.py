@@ -16,8 +16,10 @@ about a file say which file (and line, where there is one)::
     ├── PhoneSetError            unknown phone symbol or bad phone-set file
     ├── AAMError                 appearance-model build / projection problems
     ├── TTSError                 text-to-speech front end failed
-    └── RenderError              rendering or video/audio output failed
-        └── VideoError           video could not be read or written
+    ├── RenderError              rendering or video/audio output failed
+    │   └── VideoError           video could not be read or written
+    ├── OutputError              an output would destroy an input, or has the wrong suffix
+    └── DirectoryInUseError      another process holds the lock of an output directory
 """
 
 from __future__ import annotations
@@ -99,3 +101,17 @@ class RenderError(TalkingHeadError, RuntimeError):
 
 class VideoError(RenderError):
     """A video could not be read or written."""
+
+
+class OutputError(TalkingHeadError, ValueError):
+    """An output path would overwrite, delete or write inside an input, or has a suffix its kind
+    of file does not take (:func:`talkinghead.outputs.check_output`)."""
+
+
+class DirectoryInUseError(TalkingHeadError, RuntimeError):
+    """Another process holds the lock of an output directory (:func:`talkinghead.outputs.directory_lock`):
+    ``DIR: in use by PID N since T``."""
+
+    def __init__(self, message: str, path=None):
+        self.path = None if path is None else str(path)
+        super().__init__((f"{self.path}: " if self.path else "") + message)

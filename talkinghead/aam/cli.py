@@ -19,6 +19,7 @@ import numpy as np
 from talkinghead._cliutil import count_or_fraction, examples, float_range, int_range, shape_weight
 from talkinghead.errors import AAMError
 from talkinghead.fileio import save_npy
+from talkinghead.outputs import check_output
 
 log = logging.getLogger(__name__)
 
@@ -80,6 +81,8 @@ def _build(args) -> int:
 
     if len(args.frames) != len(args.landmarks):
         raise AAMError(f"give one --landmarks per --frames (got {len(args.frames)} and {len(args.landmarks)})")
+    check_output(args.output, {"--frames": args.frames, "--landmarks": args.landmarks},
+                 suffixes=(".npz",), kind="model file")
     lms = [read_landmark_sequence(p) for p in args.landmarks]
     # each clip's frame count must match its landmarks: check per clip while streaming
     frames = itertools.chain.from_iterable(_checked(iter_frames(f), len(lm), f) for f, lm in zip(args.frames, lms))
@@ -110,6 +113,9 @@ def _show(args) -> int:
     from talkinghead.aam.viz import modes_grid
     from talkinghead.video import write_image
 
+    from talkinghead.video import IMAGE_SUFFIXES
+
+    check_output(args.output, {"MODEL": args.model}, suffixes=IMAGE_SUFFIXES, kind="image")
     aam = AAM.load(args.model)
     grid = modes_grid(aam, n_modes=args.modes, sd=args.sd)
     write_image(args.output, grid)
@@ -123,6 +129,8 @@ def _project(args) -> int:
     from talkinghead.aam.model import AAM
     from talkinghead.video import iter_frames
 
+    check_output(args.output, {"MODEL": args.model, "--frames": args.frames, "--landmarks": args.landmarks},
+                 suffixes=(".npy",), kind="parameter file")
     aam = AAM.load(args.model)
     lm = read_landmark_sequence(args.landmarks)
     v = aam.project_sequence(iter_frames(args.frames), lm)

@@ -30,6 +30,7 @@ import numpy as np
 from talkinghead.corpus.format import write_manifest
 from talkinghead.errors import CorpusError
 from talkinghead.fileio import save_npz
+from talkinghead.outputs import locks_directory
 
 log = logging.getLogger(__name__)
 
@@ -299,6 +300,7 @@ def _select_prompts(n_utterances, ids) -> list[tuple[int, tuple[str, str]]]:
     return list(enumerate(prompts[:n]))
 
 
+@locks_directory("root", "corpus")
 def synthesize_corpus(root, n_utterances: int | None = None, seed: int = 0, use_festival="auto",
                       jobs: int | None = None, fps: float = 25.0, video_format: str = "mp4", crf: int = 18,
                       head_motion: bool = True, blinks: bool = True, overwrite: bool = False,

@@ -139,8 +139,12 @@ class FeatureExtractor:
         return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
 
     def directory(self, corpus: Corpus) -> Path:
-        base = Path(self.cache_dir) if self.cache_dir is not None else corpus.root / "cache" / "features"
-        return base / self.key(corpus)
+        if self.cache_dir is not None:
+            return Path(self.cache_dir) / self.key(corpus)
+        from talkinghead.outputs import refuse_path_leaving
+
+        # inside the corpus: never through a link leaving it (docs/formats.md, "Symlinks")
+        return refuse_path_leaving(corpus.root, corpus.root / "cache" / "features" / self.key(corpus), "corpus")
 
     def _compute(self, corpus: Corpus, u: Utterance) -> tuple[np.ndarray, np.ndarray | None]:
         L = encode_labels(u, corpus.fps, self.labels)

@@ -41,6 +41,7 @@ from talkinghead.corpus.format import (
 )
 from talkinghead.errors import CorpusError, TalkingHeadError, VideoError
 from talkinghead.labels.alignment import scale_alignment
+from talkinghead.outputs import check_output, locks_directory
 
 log = logging.getLogger(__name__)
 
@@ -126,6 +127,7 @@ class IngestReport:
     notes: list
 
 
+@locks_directory("out", "corpus")
 def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=None, time_scale: float = 1.0,
            fps: float | None = None, name: str = "recording", seed: int = 0,
            tolerance_frames: int = DEFAULT_TOLERANCE_FRAMES, overwrite: bool = False,
@@ -159,6 +161,8 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
     for v in videos:  # before the output directory is made
         if not v.is_file():
             raise CorpusError("no such video file", v)
+    check_output(out, {"VIDEO": videos, "--alignments": alignments_dir, "--landmarks": landmarks_dir},
+                 replaces=True)
     options = {"kind": "ingest", "videos": [str(v.resolve()) for v in videos],
                "alignments": str(Path(alignments_dir).resolve()),
                "landmarks": str(Path(landmarks_dir).resolve()) if landmarks_dir is not None else None,
@@ -269,6 +273,7 @@ def _transcript(alignment) -> str:
     return ""
 
 
+@locks_directory("out", "corpus")
 def cut_recording(video, sentences: Sequence[tuple[str, object]], out, landmarks: np.ndarray,
                   fps: float | None = None, name: str = "recording", seed: int = 0,
                   tolerance_frames: int = DEFAULT_TOLERANCE_FRAMES, overwrite: bool = False) -> dict:
@@ -300,6 +305,7 @@ def cut_recording(video, sentences: Sequence[tuple[str, object]], out, landmarks
             raise CorpusError(f"sentence {uid}: frames {f0}..{f1} fall outside the {info.n_frames}-frame video",
                               al.path or video)
         spans.append((uid, al, f0, min(f1, info.n_frames)))
+    check_output(out, {"VIDEO": video}, replaces=True)
     audio = _extract_audio(video)
     root = prepare_output_dir(out, overwrite)
     # stream the video once, handing each sentence its frames (sentences must not overlap)

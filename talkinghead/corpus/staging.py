@@ -35,6 +35,7 @@ from typing import Mapping
 from talkinghead.corpus.format import MANIFEST_NAME, read_manifest
 from talkinghead.errors import CorpusError
 from talkinghead.fileio import write_json
+from talkinghead.outputs import LOCK_NAME, refuse_symlinks_leaving
 
 log = logging.getLogger(__name__)
 
@@ -58,7 +59,9 @@ def open_build(root, options: Mapping, overwrite: bool = False) -> tuple[Path, s
     stay) or ``"complete"`` (a finished corpus built with the same options).
 
     ``overwrite`` removes a corpus, finished or not, and starts afresh.  Refused
-    with :class:`CorpusError`: a path that is not a directory; a non-empty
+    with :class:`~talkinghead.errors.OutputError`: a corpus entry (``video/``, ``cache/`` ...) that
+    is or holds a symlink leaving ``root`` (writing or deleting through it would touch files the
+    corpus does not own).  Refused with :class:`CorpusError`: a path that is not a directory; a non-empty
     directory holding anything a corpus does not consist of; without
     ``overwrite``, a corpus or unfinished build made with other options.
     """
@@ -66,7 +69,8 @@ def open_build(root, options: Mapping, overwrite: bool = False) -> tuple[Path, s
     options = _json_normal(dict(options))
     if root.exists() and not root.is_dir():
         raise CorpusError("output path exists and is not a directory", root)
-    present = sorted(p.name for p in root.iterdir()) if root.exists() else []
+    present = sorted(p.name for p in root.iterdir() if p.name != LOCK_NAME) if root.exists() else []
+    refuse_symlinks_leaving(root, [n for n in CORPUS_ENTRIES if n in present], "corpus")
     if present and not overwrite:
         if (root / MANIFEST_NAME).exists():
             try:

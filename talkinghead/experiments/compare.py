@@ -98,7 +98,13 @@ def register(subparsers) -> None:
 
 def _run(args) -> int:
     from talkinghead.fileio import atomic_write, write_json
+    from talkinghead.outputs import check_output
 
+    if args.output:
+        inputs = {"RUN": [Path(r) for r in args.runs] + [Path(r) / "model.npz" for r in args.runs],
+                  "--corpus": args.corpus}
+        check_output(args.output, inputs, suffixes=(".json",), kind="comparison table")
+        check_output(Path(args.output).with_suffix(".md"), inputs, kind="comparison table")
     table = compare_runs(args.runs, args.corpus, args.split, baselines=not args.no_baselines,
                          paper=not args.no_paper, progress=not args.no_progress)
     md = markdown_table(table)

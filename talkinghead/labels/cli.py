@@ -12,6 +12,7 @@ import warnings
 
 from talkinghead._cliutil import examples, float_range, frame_rate, int_range, positive_float
 from talkinghead.fileio import save_npy
+from talkinghead.outputs import check_output
 from talkinghead.labels.alignment import check_time_unit, scale_alignment
 from talkinghead.labels.encode import LabelWarning, encode_frame_labels, frame_count, frame_labels
 from talkinghead.labels.phoneset import ALPHABETS, get_phone_set
@@ -62,6 +63,8 @@ def _map_item(text: str) -> tuple[str, str]:
 
 
 def run(args) -> int:
+    if args.npy:
+        check_output(args.npy, {"FILE": args.file}, suffixes=(".npy",), kind="label matrix", option="--npy")
     al = read_alignment(args.file, format=args.format, tier=args.tier, utterance=args.utterance,
                         encoding=args.encoding)
     ps = get_phone_set(args.phone_set)

@@ -112,6 +112,7 @@ def _aam_corpus(aam_path):
 
 def run(args) -> int:
     from talkinghead.aam.model import AAM
+    from talkinghead.outputs import check_output
     from talkinghead.render.background import Background, warn_if_other_speaker
     from talkinghead.render.composite import Compositor
     from talkinghead.render.renderer import Renderer
@@ -119,6 +120,9 @@ def run(args) -> int:
     from talkinghead.video import iter_frames
 
     output_kind(args.output)  # fail on a bad output name before any work
+    check_output(args.output, {"--aam": args.aam, "--params": args.params, "--background": args.background,
+                               "--landmarks": args.landmarks, "--audio": args.audio, "--truth": args.truth,
+                               "--compare": args.compare})
     aam = AAM.load(args.aam)
     V = load_params(args.params)
     if args.utterance:
