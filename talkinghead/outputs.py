@@ -170,8 +170,12 @@ def _holder(path: Path) -> str:
 
 
 @contextlib.contextmanager
-def directory_lock(directory, what: str = "directory") -> Iterator[Path]:
+def directory_lock(directory, what: str = "directory", beside: bool = False) -> Iterator[Path]:
     """Hold the lock of output ``directory`` (made if absent) for the ``with`` block.
+
+    ``beside``: the lock file is ``.<name>.talkinghead.lock`` in the parent directory instead (for
+    an output built elsewhere and renamed into place whole, like an A/B kit; ``directory`` is then
+    not made).
 
     A second holder, in this process or another, gets :class:`DirectoryInUseError`:
     ``DIR: in use by PID N since T (another talkinghead writes there)``.  Re-entrant within
@@ -184,9 +188,13 @@ def directory_lock(directory, what: str = "directory") -> Iterator[Path]:
     d = Path(directory)
     if d.exists() and not d.is_dir():
         raise OutputError(f"{d}: exists and is not a directory (expected the {what} directory)")
-    created = not d.exists()
-    d.mkdir(parents=True, exist_ok=True)
-    path = d / LOCK_NAME
+    created = not d.exists() and not beside
+    if beside:
+        d.parent.mkdir(parents=True, exist_ok=True)
+        path = d.parent / f".{d.name}{LOCK_NAME}"
+    else:
+        d.mkdir(parents=True, exist_ok=True)
+        path = d / LOCK_NAME
     while True:
         fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
         try:

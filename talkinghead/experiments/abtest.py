@@ -14,9 +14,16 @@ utterance's own recording with its original audio (no caption: the videos are bl
                        time, both videos must have played to their end before an answer (left /
                        neutral / right); the answers are saved as a CSV ``listener,trial,choice``
     DIR/videos/        trial-01-left.mp4, trial-01-right.mp4, ... (H.264 + AAC)
-    DIR/key.json       {"systems": {"A": name, "B": name},
+    DIR/key.json       {"systems": {"A": name, "B": name}, "kit": id,
                         "trials": [{"trial": 1, "utterance": id, "left": "A" | "B"}, ...]}
     DIR/kit.json       how the kit was made: runs, corpus, split, seed
+
+Each kit has a random id (``key["kit"]``); the page writes it in a fourth column ``kit`` of every
+answer, and scoring refuses a sheet of another kit.  Sheets are read as a spreadsheet may save
+them: UTF-8 with or without a byte-order mark, UTF-16 (LE/BE, with a BOM or detected from its
+zero bytes), else Windows-1252 / Latin-1 (:func:`decode_sheet`).  ``make --overwrite`` deletes
+only what a kit consists of; an earlier kit holding anything else (response sheets, ``score.json``,
+a user's notes) is moved aside whole to ``DIR.replaced-<kit id or time>/`` and the command says so.
 
 The page never reads ``key.json``: it knows only which video goes on which side.  Which system
 is on the left is drawn at random and balanced across trials (:func:`balanced_sides`).
@@ -36,6 +43,8 @@ import logging
 import os
 import shutil
 import tempfile
+import time
+import uuid
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -46,6 +55,7 @@ import numpy as np
 from talkinghead._cliutil import examples, int_range
 from talkinghead.errors import CorpusError, FileFormatError
 from talkinghead.fileio import atomic_write, public_mode, write_json
+from talkinghead.outputs import check_output, directory_lock
 
 log = logging.getLogger(__name__)
 
@@ -53,6 +63,7 @@ __all__ = [
     "CHOICES",
     "Response",
     "balanced_sides",
+    "decode_sheet",
     "make_key",
     "make_kit",
     "preference_test",
@@ -64,12 +75,16 @@ __all__ = [
 ]
 
 KEY_FILE = "key.json"
-KIT_FILE = "kit.json"
 PAGE_FILE = "index.html"
+KIT_FILE = "kit.json"
 SCORE_FILE = "score.json"
 VIDEO_DIR = "videos"
-#: The header of a response sheet and the answers a listener can give.
+#: The header of a response sheet and the answers a listener can give (the page adds a column
+#: ``kit``, the kit's id; sheets without it are scored with a warning).
 CSV_HEADER = ("listener", "trial", "choice")
+KIT_COLUMN = "kit"
+#: What a kit directory consists of (all that ``make --overwrite`` deletes).
+KIT_ENTRIES = (PAGE_FILE, VIDEO_DIR, KEY_FILE, KIT_FILE)
 CHOICES = ("left", "neutral", "right")
 SYSTEMS = ("A", "B")
 #: Fig. 4 of the paper: BLSTM against HMM, percent of the answers.
@@ -123,6 +138,8 @@ def read_key(kit_dir) -> dict:
     if not isinstance(systems, dict) or sorted(systems) != list(SYSTEMS) or \
             not all(isinstance(v, str) for v in systems.values()):
         raise FileFormatError('expected "systems": {"A": name, "B": name}', path)
+    if "kit" in key and not (isinstance(key["kit"], str) and key["kit"]):
+        raise FileFormatError(f'expected "kit": the kit id (a string), got {key["kit"]!r}', path)
     trials = key.get("trials")
     if not isinstance(trials, list) or not trials:
         raise FileFormatError('expected a non-empty list "trials"', path)
@@ -156,7 +173,8 @@ def _system_names(run_dirs: Sequence[Path], models) -> list[str]:
 
 
 def _prepare_output(out_dir: Path, overwrite: bool) -> None:
-    """Refuse an existing non-empty ``out_dir``, unless ``overwrite`` and it is an earlier kit."""
+    """Refuse an existing non-empty ``out_dir``, unless ``overwrite`` and it is an earlier kit
+    (what it holds beyond :data:`KIT_ENTRIES` is kept: :func:`_replace_kit`)."""
     if out_dir.exists() and not out_dir.is_dir():
         raise FileFormatError("exists and is not a directory (expected the kit's output directory)", out_dir)
     if out_dir.is_dir() and any(out_dir.iterdir()):
@@ -181,6 +199,7 @@ def write_page(path, key: dict) -> None:
     template = resources.files("talkinghead").joinpath("data/abtest/page.html").read_text(encoding="utf-8")
     # JSON inside <script>: "</" would end the element, so it is escaped (the JSON stays the same)
     page = template.replace("__TRIALS_JSON__", json.dumps(trials).replace("</", "<\\/"))
+    page = page.replace("__KIT_JSON__", json.dumps(str(key.get("kit", ""))).replace("</", "<\\/"))
     with atomic_write(path, "w") as fh:
         fh.write(page)
 
@@ -196,14 +215,49 @@ def make_kit(run_a, run_b, corpus, out_dir, n: int = 10, seed: int = 0, split: s
     caption).  The kit is built in a temporary directory beside ``out_dir`` and renamed into place
     when complete, so an interruption leaves no half kit.
     """
+    out_dir = Path(out_dir)
+    runs = [Path(run_a), Path(run_b)]
+    check_output(out_dir, {"RUN_A": runs[0], "RUN_B": runs[1], "--corpus": corpus}, replaces=True)
+    with directory_lock(out_dir, "A/B kit", beside=True):
+        _prepare_output(out_dir, overwrite)
+        return _make_kit(runs, corpus, out_dir, n, seed, split, blend, crf, progress)
+
+
+def _replace_kit(out_dir: Path) -> None:
+    """Make room for the new kit at ``out_dir``: an empty directory is removed, an earlier kit
+    holding only :data:`KIT_ENTRIES` deleted, and an earlier kit holding anything else (response
+    sheets, ``score.json``, notes) moved aside whole to ``DIR.replaced-<kit id>`` (its answers
+    belong with its key), with a warning naming the place."""
+    if not out_dir.exists():
+        return
+    present = sorted(p.name for p in out_dir.iterdir())
+    if not present:
+        out_dir.rmdir()
+        return
+    foreign = [n for n in present if n not in KIT_ENTRIES]
+    if not foreign:
+        shutil.rmtree(out_dir)
+        return
+    try:
+        old_id = read_key(out_dir).get("kit") or time.strftime("%Y%m%d-%H%M%S")
+    except FileFormatError:
+        old_id = time.strftime("%Y%m%d-%H%M%S")
+    aside = out_dir.with_name(f"{out_dir.name}.replaced-{old_id}")
+    k = 1
+    while aside.exists():
+        k += 1
+        aside = out_dir.with_name(f"{out_dir.name}.replaced-{old_id}-{k}")
+    os.replace(out_dir, aside)
+    log.warning("%s held files no kit writes (%s): the earlier kit with them was moved to %s", out_dir,
+                ", ".join(foreign[:5]) + (" ..." if len(foreign) > 5 else ""), aside)
+
+
+def _make_kit(runs, corpus, out_dir: Path, n, seed, split, blend, crf, progress) -> dict:
     from tqdm import tqdm
 
     from talkinghead.corpus.features import encode_labels
     from talkinghead.pipeline import label_settings_from_meta, load_run, open_corpus, predict, render_comparison
 
-    out_dir = Path(out_dir)
-    _prepare_output(out_dir, overwrite)
-    runs = [Path(run_a), Path(run_b)]
     loaded = [load_run(r) for r in runs]
     names = _system_names(runs, [m for m, _ in loaded])
     c = open_corpus(corpus)
@@ -212,6 +266,7 @@ def make_kit(run_a, run_b, corpus, out_dir, n: int = 10, seed: int = 0, split: s
         raise CorpusError(f"the {split} split has {len(pool)} utterance(s), fewer than the {n} trials asked for "
                           f"(--n)", c.root)
     key = make_key(names, pool, n, seed)
+    key["kit"] = uuid.uuid4().hex[:12]  # ties the response sheets to this kit (not to its seed: two kits differ)
 
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix="." + out_dir.name + ".", suffix=".tmp", dir=out_dir.parent))
@@ -236,8 +291,7 @@ def make_kit(run_a, run_b, corpus, out_dir, n: int = 10, seed: int = 0, split: s
                                     "audio": all(c[t["utterance"]].audio is not None for t in key["trials"])})
         write_page(tmp / PAGE_FILE, key)
         public_mode(tmp)
-        if out_dir.exists():
-            shutil.rmtree(out_dir) if any(out_dir.iterdir()) else out_dir.rmdir()
+        _replace_kit(out_dir)
         os.replace(tmp, out_dir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -259,32 +313,77 @@ class Response:
     line: int
 
 
-def read_responses(path, trials) -> list[Response]:
-    """The answers of one response sheet (CSV with the header ``listener,trial,choice``; choice
-    ``left`` / ``right`` / ``neutral``).  ``trials``: the trial numbers of the key.  A wrong header,
-    an unknown trial, a bad choice or an empty listener is a :class:`FileFormatError` naming the
-    file and line."""
+def decode_sheet(data: bytes) -> tuple[str, str]:
+    """The text of a response sheet as a spreadsheet may have saved it, and the encoding used:
+    a byte-order mark decides (UTF-8, UTF-16 LE/BE); without one, zero bytes at every other
+    position mean UTF-16 (LE when the zeros are the odd bytes); then strict UTF-8; else
+    Windows-1252 (Excel's "CSV" on Western Windows), and Latin-1 for the five bytes cp1252 leaves
+    undefined.  Never fails: Latin-1 decodes every byte string."""
+    import codecs
+
+    if data.startswith(codecs.BOM_UTF8):
+        return data[len(codecs.BOM_UTF8):].decode("utf-8", errors="replace"), "utf-8-sig"
+    for bom, enc in ((codecs.BOM_UTF16_LE, "utf-16-le"), (codecs.BOM_UTF16_BE, "utf-16-be")):
+        if data.startswith(bom):
+            return data[len(bom):].decode(enc, errors="replace"), "utf-16"
+    head = data[:200]
+    if len(head) >= 4 and head.count(0) >= len(head) // 3:
+        enc = "utf-16-le" if head[1::2].count(0) > head[0::2].count(0) else "utf-16-be"
+        return data.decode(enc, errors="replace"), enc
+    try:
+        return data.decode("utf-8"), "utf-8"
+    except UnicodeDecodeError:
+        pass
+    try:
+        return data.decode("cp1252"), "cp1252"
+    except UnicodeDecodeError:
+        return data.decode("latin-1"), "latin-1"
+
+
+def read_responses(path, trials, kit: str | None = None) -> list[Response]:
+    """The answers of one response sheet (CSV with the header ``listener,trial,choice`` and, from
+    the page, a fourth column ``kit``; choice ``left`` / ``right`` / ``neutral``).  ``trials``: the
+    trial numbers of the key; ``kit``: the kit's id (``key["kit"]``), which every row's ``kit``
+    must equal.  The encoding is detected (:func:`decode_sheet`).  A wrong header, an unknown
+    trial, a bad choice, an empty listener or another kit's id is a :class:`FileFormatError`
+    naming the file and line."""
+    import io
+
     path = Path(path)
     trials = set(trials)
-    with open(path, newline="", encoding="utf-8-sig") as fh:   # -sig: a spreadsheet's byte-order mark
-        rows = csv.reader(fh)
-        try:
-            header = next(rows, None)
-        except csv.Error as exc:
-            raise FileFormatError(f"not a readable CSV ({exc})", path, 1) from exc
-        if header is None:
-            raise FileFormatError(f"empty file: expected the header {','.join(CSV_HEADER)}", path, 1)
-        if tuple(h.strip().lower() for h in header) != CSV_HEADER:
-            raise FileFormatError(f"expected the header {','.join(CSV_HEADER)}, got {','.join(header)!r}", path, 1)
-        out = []
-        try:
-            for row in rows:
-                line = rows.line_num
-                if not any(cell.strip() for cell in row):
-                    continue
-                out.append(_response(row, trials, path, line))
-        except csv.Error as exc:
-            raise FileFormatError(f"not a readable CSV ({exc})", path, rows.line_num) from exc
+    text, _encoding = decode_sheet(path.read_bytes())
+    rows = csv.reader(io.StringIO(text, newline=""))
+    try:
+        header = next(rows, None)
+    except csv.Error as exc:
+        raise FileFormatError(f"not a readable CSV ({exc})", path, 1) from exc
+    if header is None:
+        raise FileFormatError(f"empty file: expected the header {','.join(CSV_HEADER)}", path, 1)
+    names = tuple(h.strip().lower() for h in header)
+    if names not in (CSV_HEADER, CSV_HEADER + (KIT_COLUMN,)):
+        raise FileFormatError(f"expected the header {','.join(CSV_HEADER)}[,{KIT_COLUMN}], got {','.join(header)!r}",
+                              path, 1)
+    has_kit = len(names) == len(CSV_HEADER) + 1
+    if kit and not has_kit:
+        log.warning("%s: the sheet has no kit column, so nothing shows it answers this kit (%s)", path, kit)
+    out = []
+    try:
+        for row in rows:
+            line = rows.line_num
+            if not any(cell.strip() for cell in row):
+                continue
+            if has_kit:
+                if len(row) != len(names):
+                    raise FileFormatError(f"expected {len(names)} fields ({','.join(names)}), got {len(row)}",
+                                          path, line)
+                sheet_kit = row[-1].strip()
+                if kit and sheet_kit != kit:
+                    raise FileFormatError(f"this answer belongs to kit {sheet_kit!r}, not to this kit {kit!r}: a "
+                                          "sheet of another test", path, line)
+                row = row[:-1]
+            out.append(_response(row, trials, path, line))
+    except csv.Error as exc:
+        raise FileFormatError(f"not a readable CSV ({exc})", path, rows.line_num) from exc
     return out
 
 
@@ -372,7 +471,7 @@ def score_kit(kit_dir, response_files: Sequence) -> dict:
     kit_dir = Path(kit_dir)
     key = read_key(kit_dir)
     numbers = [t["trial"] for t in key["trials"]]
-    responses = [r for f in response_files for r in read_responses(f, numbers)]
+    responses = [r for f in response_files for r in read_responses(f, numbers, key.get("kit"))]
     if not responses:
         raise FileFormatError("the response sheets hold no answers", ", ".join(str(f) for f in response_files))
     result = tally(key, responses)

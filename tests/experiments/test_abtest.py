@@ -160,6 +160,73 @@ def test_empty_sheets_and_bad_keys(tmp_path):
         read_key(kit)
 
 
+def _kit_with_id(tmp_path, kit_id="k1"):
+    kit = _write_kit(tmp_path)
+    key = json.loads((kit / "key.json").read_text())
+    (kit / "key.json").write_text(json.dumps(dict(key, kit=kit_id)))
+    return kit
+
+
+def test_a_sheet_of_another_kit_is_refused_naming_both_ids(tmp_path, capsys):
+    kit = _kit_with_id(tmp_path, "k1")
+    other = _sheet(tmp_path / "o.csv", [("ann", 1, "left", "k2")], "listener,trial,choice,kit")
+    assert main(["abtest", "score", str(kit), str(other)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [err] and f"{other}:2: " in err and "'k2', not to this kit 'k1'" in err
+    assert not (kit / "score.json").exists()
+    mine = _sheet(tmp_path / "m.csv", [("ann", 1, "left", "k1"), ("ann", 2, "left", "k1")], "listener,trial,choice,kit")
+    assert score_kit(kit, [mine])["counts"] == {"A": 1, "neutral": 0, "B": 1}
+
+
+def test_an_old_sheet_without_the_kit_column_is_scored_with_a_warning(tmp_path, caplog):
+    kit = _kit_with_id(tmp_path, "k1")
+    with caplog.at_level("WARNING"):
+        r = score_kit(kit, [_sheet(tmp_path / "a.csv", [("ann", 1, "left")])])
+    assert r["counts"]["A"] == 1 and "no kit column" in caplog.text
+
+
+@pytest.mark.parametrize("encoding, bom", [("utf-8", b""), ("utf-8", b"\xef\xbb\xbf"), ("utf-16", b""),
+                                           ("utf-16-le", b""), ("utf-16-be", b""), ("cp1252", b""),
+                                           ("latin-1", b"")])
+def test_sheets_in_spreadsheet_encodings_are_read(tmp_path, encoding, bom):
+    kit = _kit_with_id(tmp_path, "k1")
+    text = "listener,trial,choice,kit\r\nJosé Müller – “J”,1,left,k1\r\nJosé Müller – “J”,2,neutral,k1\r\n"
+    if encoding == "latin-1":
+        text = text.replace("–", "-").replace("“", '"').replace("”", '"').replace('"J"', "J")
+    sheet = tmp_path / "r.csv"
+    sheet.write_bytes(bom + text.encode(encoding))
+    r = score_kit(kit, [sheet])
+    name = next(iter(r["listeners"]))
+    assert name.startswith("José Müller") and r["counts"] == {"A": 1, "neutral": 1, "B": 0}
+
+
+def test_make_overwrite_keeps_response_sheets_and_score_by_moving_the_old_kit_aside(tmp_path, caplog):
+    kit = _kit_with_id(tmp_path, "old1")
+    (kit / "videos").mkdir()
+    (kit / "index.html").write_text("page")
+    (kit / "responses-ann.csv").write_text("listener,trial,choice\nann,1,left\n")
+    (kit / "score.json").write_text("{}")
+    with caplog.at_level("WARNING"):
+        abtest._replace_kit(kit)
+    aside = tmp_path / "kit.replaced-old1"
+    assert not kit.exists() and (aside / "responses-ann.csv").exists() and (aside / "score.json").exists()
+    assert "responses-ann.csv, score.json" in caplog.text and str(aside) in caplog.text
+    # a kit of nothing but its own files is simply replaced
+    (tmp_path / "x").mkdir()
+    kit2 = _kit_with_id(tmp_path / "x", "k2")
+    (kit2 / "videos").mkdir()
+    abtest._replace_kit(kit2)
+    assert not kit2.exists() and not list((tmp_path / "x").glob("*.replaced-*"))
+
+
+def test_the_page_writes_the_kit_id_into_every_answer(tmp_path):
+    key = dict(make_key(["A1", "B1"], ["u1", "u2"], 2, seed=0), kit="abc123")
+    write_page(tmp_path / "index.html", key)
+    page = (tmp_path / "index.html").read_text()
+    assert '<script id="kit" type="application/json">"abc123"</script>' in page
+    assert '"listener,trial,choice,kit"' in page
+
+
 def test_page_holds_the_videos_but_not_the_key(tmp_path):
     key = make_key(["FBB-128", "HMM-secret"], ["u1", "u2", "u3"], 3, seed=0)
     write_page(tmp_path / "index.html", key)
@@ -365,8 +432,9 @@ def test_browser_plays_answers_saves_and_scores(runs, kit, tmp_path, chromium):
         d.quit()
     assert sheet.exists(), f"no download in {downloads}: {list(downloads.iterdir())}"
     with open(sheet, newline="") as fh:
-        assert list(csv.reader(fh)) == [["listener", "trial", "choice"], ["listener 1", "1", answers[1]],
-                                        ["listener 1", "2", "neutral"]]
+        assert list(csv.reader(fh)) == [["listener", "trial", "choice", "kit"],
+                                        ["listener 1", "1", answers[1], key["kit"]],
+                                        ["listener 1", "2", "neutral", key["kit"]]]
     # offline: the page asked for nothing but itself and its videos
     assert [requested[i] for i in blocked_ids] == ["http://127.0.0.1:9/x.png"]
     loaded = {u for i, u in requested.items() if i not in blocked_ids}
