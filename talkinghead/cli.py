@@ -41,6 +41,7 @@ COMMANDS: list[str] = [
     "talkinghead.experiments.compare",
     "talkinghead.experiments.abtest",
     "talkinghead.report.cli",
+    "talkinghead.learn.cli",
 ]
 
 #: ``talkinghead bench NAME`` -> module defining ``add_arguments(parser)`` and ``run(args)``.

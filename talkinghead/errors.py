@@ -13,6 +13,7 @@ about a file say which file (and line, where there is one)::
     │   └── CorpusError          corpus directory or manifest is inconsistent
     ├── NetworkError             bad topology, shapes or parameters in talkinghead.nn
     ├── TrainingError            training cannot go on (e.g. NaN/Inf loss)
+    ├── ExerciseError            an exercise file or bug-hunt directory of talkinghead.learn is unusable
     ├── PhoneSetError            unknown phone symbol or bad phone-set file
     ├── AAMError                 appearance-model build / projection problems
     ├── TTSError                 text-to-speech front end failed
@@ -81,6 +82,11 @@ class NetworkError(TalkingHeadError, ValueError):
 
 class TrainingError(TalkingHeadError, RuntimeError):
     """Training cannot continue (for example the loss became NaN or Inf)."""
+
+
+class ExerciseError(TalkingHeadError, ValueError):
+    """A student's exercise file cannot be loaded, or a bug-hunt directory is missing or damaged
+    (:mod:`talkinghead.learn`); the message names the file."""
 
 
 class PhoneSetError(TalkingHeadError, ValueError):
