@@ -41,7 +41,7 @@ def gate_constants(H: int, dtype, lead: tuple = ()) -> tuple[np.ndarray, np.ndar
     return s.reshape(flat), c.reshape(flat), q.reshape(flat)
 
 
-def scan_forward(A, M, W_hh, peep, reverse, ws=None, Hs=None):
+def scan_forward(A, M, W_hh, peep, reverse, ws=None, Hs=None, h0=None, c0=None):
     """Run the LSTM recursion (L1)-(L6) for K directions stacked, with the masking rule (L7).
 
     ``A (K, T, B, 4H)``: on entry s ⊙ (W_ih x + b) in **step** order, pre-scaled by the gate
@@ -53,7 +53,8 @@ def scan_forward(A, M, W_hh, peep, reverse, ws=None, Hs=None):
     states (step 0 is the zero initial state), ``TC (K, T, B, H)`` tanh of the candidate cell,
     ``Ct`` the candidate cell (with peepholes or padding only), ``Y (K, T, B, H)`` outputs (zero
     on padding).  ``ws``: optional :class:`~talkinghead.nn._workspace.Workspace` for all of these arrays.  ``Hs``: optional
-    ``(K, T+1, B, H)`` array (any row stride) the states h are written into.
+    ``(K, T+1, B, H)`` array (any row stride) the states h are written into.  ``h0, c0
+    (K, B, H)``: the initial state (zeros when None; the carried state of a chunked layer).
 
     The recurrent product s ⊙ W_hh h_{t-1} is two batched matmuls per step, one per column half
     [i f | g o] (why: OpenBLAS's small-matrix kernel is faster on the halves than on the whole).
@@ -71,8 +72,8 @@ def scan_forward(A, M, W_hh, peep, reverse, ws=None, Hs=None):
     if Hs is None:
         Hs = scratch(ws, "Hs", (K, T + 1, B, H), dt)
     Cs = scratch(ws, "Cs", (K, T + 1, B, H), dt)
-    Hs[:, 0] = 0.0                                      # zero initial state h_0 = c_0 = 0
-    Cs[:, 0] = 0.0
+    Hs[:, 0] = 0.0 if h0 is None else h0                # initial state h_0, c_0 (zeros by default)
+    Cs[:, 0] = 0.0 if c0 is None else c0
     TC = scratch(ws, "TC", (K, T, B, H), dt)
     Y = scratch(ws, "Ys", (K, T, B, H), dt) if M is not None else None
     Ct = scratch(ws, "Ct", (K, T, B, H), dt) if (peep is not None or M is not None) else None
@@ -154,7 +155,7 @@ def _forward_steps(A, Hs, Cs, TC, Ct, Y, M, full, Wr, rec, tmp, S, C, peep):
             c += tmp                                    # c_t = m c̃_t + (1 - m) c_{t-1}
 
 
-def scan_backward(dYs, sc, ws=None, overwrite=False):
+def scan_backward(dYs, sc, ws=None, overwrite=False, inject=None, state_out=None):
     """Back-propagation through time for :func:`scan_forward`, equations (B1)-(B9).
 
     ``dYs (K, T, B, H)`` errors arriving at the outputs, in step order.  Returns
@@ -165,6 +166,10 @@ def scan_backward(dYs, sc, ws=None, overwrite=False):
     ``overwrite=True`` writes dZ over the cached gates ``A`` (the cache is then used up; why: the
     step's block is written where it was just read, not into a second array fetched from memory).
     The recurrent product (B9) is split in two halves of the 4H gate rows, as in the forward.
+    ``inject``: optional dict step s -> ``(dh, dc)``, each ``(K, B, H)``: errors arriving from
+    outside at the state (h, c) after step s (a chunked layer's carried state feeds its lookahead
+    and the next chunk); they are added to δh, δc before step s.  ``state_out``: optional dict
+    that receives ``"h0"``, ``"c0"`` (K, B, H): ∂E/∂h_0 and ∂E/∂c_0, the δh, δc left after step 0.
     """
     A, Cs, TC, Ct, M, full = sc["A"], sc["Cs"], sc["TC"], sc["Ct"], sc["M"], sc["full"]
     W_hh, peep = sc["W_hh"], sc["peep"]
@@ -188,7 +193,9 @@ def scan_backward(dYs, sc, ws=None, overwrite=False):
         w_ci, w_cf, w_co = (np.broadcast_to(peep[:, j, None, :], (K, B, H)).copy() for j in range(3))
     with blas_threads(1):                   # as in scan_forward
         _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact, dq, tmp,
-                        None if peep is None else (w_ci, w_cf, w_co))
+                        None if peep is None else (w_ci, w_cf, w_co), inject)
+    if state_out is not None:
+        state_out["h0"], state_out["c0"] = dh.copy(), dc.copy()     # ∂E/∂h_0, ∂E/∂c_0
     dpeep = None
     if peep is not None:
         dpeep = np.empty((K, 3, H), dtype=dt)
@@ -198,7 +205,7 @@ def scan_backward(dYs, sc, ws=None, overwrite=False):
     return dZ, dpeep
 
 
-def _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact, dq, tmp, peep):
+def _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact, dq, tmp, peep, inject=None):
     """The time loop of :func:`scan_backward` (arguments: its arrays; ``peep`` is None or the
     tuple ``(w_ci, w_cf, w_co)`` broadcast to (K, B, H)).  ``dZ`` may be ``A`` itself: every gate
     value of step s is read before δz of step s is written over it."""
@@ -211,6 +218,9 @@ def _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact
     one = A.dtype.type(1)          # a numpy scalar: a Python 1 costs a conversion per call
     matmul, mul, add, sub = np.matmul, np.multiply, np.add, np.subtract
     for s in range(T - 1, -1, -1):
+        if inject and s in inject:                      # errors from outside at (h_t, c_t)
+            add(dh, inject[s][0], dh)
+            add(dc, inject[s][1], dc)
         a = A[:, s]
         i, f, g, o = a[..., :H], a[..., H:H2], a[..., H2:3 * H], a[..., 3 * H:]
         tc = TC[:, s]
@@ -270,13 +280,15 @@ def _backward_steps(dYs, A, Cs, TC, M, full, W_hh, Q, dZ, dh, dc, dht, dct, dact
         add(dh, tmp, dh)
 
 
-def forward(X, m, W_ih, W_hh, bias, peep, reverse, ws=None):
+def forward(X, m, W_ih, W_hh, bias, peep, reverse, ws=None, h0=None, c0=None):
     """Forward pass of K = len(reverse) directions, keeping the cache for :func:`backward`.
 
     ``X (T, B, D)``, ``m (T, B)`` 0/1 mask of X's dtype or None (nothing padded),
     ``W_ih (K*4H, D)``, ``W_hh (K, 4H, H)``, ``bias (K*4H,)``, ``peep (K, 3, H)`` or None
     -> ``Y (T, B, K*H)`` (directions concatenated) and the cache.  With a :class:`~talkinghead.nn._workspace.Workspace`
     ``ws``, Y and the cache live in it (valid until the next call with the same ``ws``).
+    ``h0, c0 (K, B, H)``: the initial state of each direction in step order (zeros when None).
+    The state after every step is in the cache: ``cache["scan"]["Hs"]``, ``["Cs"]`` (K, T+1, B, H).
     """
     T, B, D = X.shape
     K = len(reverse)
@@ -305,7 +317,7 @@ def forward(X, m, W_ih, W_hh, bias, peep, reverse, ws=None):
         M = scratch(ws, "M", (K, T, B, H), X.dtype)
         for k, rev in enumerate(reverse):
             M[k] = (m[::-1] if rev else m)[:, :, None]
-    sc = scan_forward(A, M, W_hh, peep, reverse, ws, Hs=XH[..., D + 1:])
+    sc = scan_forward(A, M, W_hh, peep, reverse, ws, Hs=XH[..., D + 1:], h0=h0, c0=c0)
     Y = scratch(ws, "Y", (T, B, K, H), X.dtype)
     for k, rev in enumerate(reverse):
         np.copyto(Y[:, :, k], sc["Y"][k, ::-1] if rev else sc["Y"][k])
@@ -313,14 +325,17 @@ def forward(X, m, W_ih, W_hh, bias, peep, reverse, ws=None):
     return Y.reshape(T, B, K * H), cache
 
 
-def backward(dY, cache, need_dX: bool = True, ws=None, out=None, overwrite: bool = False):
+def backward(dY, cache, need_dX: bool = True, ws=None, out=None, overwrite: bool = False, inject=None,
+             state_out=None):
     """BPTT through :func:`forward`, ``dY (T, B, K*H)``: returns ``dX (T, B, D)`` (None
     if not ``need_dX``), ``dW_ih (K*4H, D)``, ``dW_hh (K, 4H, H)``, ``dbias (K*4H,)``, ``dpeep``.
 
     ``ws``: optional :class:`~talkinghead.nn._workspace.Workspace` for the temporaries and dX.  ``out``: optional dict with
     arrays ``weight_ih (K*4H, D)``, ``weight_hh (K, 4H, H)``, ``bias (K*4H,)`` the weight gradients
     are written into (the layer's gradient views: no copy).  ``overwrite=True`` lets the
-    backward pass write over the cache (see :func:`scan_backward`): it cannot be used again."""
+    backward pass write over the cache (see :func:`scan_backward`): it cannot be used again.
+    ``inject``, ``state_out``: errors at intermediate states and ∂E/∂(h_0, c_0), as in
+    :func:`scan_backward`."""
     X, XH, sc, W_ih = cache["X"], cache["XH"], cache["scan"], cache["W_ih"]
     reverse = sc["reverse"]
     T, B, D = X.shape
@@ -331,7 +346,7 @@ def backward(dY, cache, need_dX: bool = True, ws=None, out=None, overwrite: bool
     dYs = scratch(ws, "dYs", (K, T, B, H), dt)                     # to step order
     for k, rev in enumerate(reverse):
         np.copyto(dYs[k], dY4[::-1, :, k] if rev else dY4[:, :, k])
-    dZ, dpeep = scan_backward(dYs, sc, ws, overwrite)
+    dZ, dpeep = scan_backward(dYs, sc, ws, overwrite, inject, state_out)
     # weight gradients as ONE GEMM per direction after the loop, in step order (a sum over steps
     # is a sum over times): Σ_t δz_t [x_t | 1 | h_{t-1}]ᵀ = [dW_ih | db | dW_hh] (4H, D+1+H), with
     # the operands side by side in XH (see forward)

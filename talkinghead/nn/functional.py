@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from talkinghead.errors import NetworkError
-from talkinghead.nn import _lstm_infer, _lstm_train
+from talkinghead.nn import _lstm_chunked, _lstm_infer, _lstm_train
 from talkinghead.nn._workspace import Workspace, scratch
 from talkinghead.nn.reference import sigmoid
 
@@ -60,6 +60,15 @@ __all__ = [
     "stacked_lstm_forward",
     "stacked_lstm_backward",
     "stacked_lstm_infer",
+    "check_chunking",
+    "chunk_segments",
+    "chunk_segments_adjoint",
+    "unchunk",
+    "unchunk_adjoint",
+    "lc_lstm_forward",
+    "lc_lstm_backward",
+    "lc_blstm_forward",
+    "lc_blstm_backward",
 ]
 
 
@@ -367,3 +376,120 @@ def blstm_backward(dY: np.ndarray, cache: dict) -> tuple[np.ndarray, dict]:
     of both directions' tensors, under their names."""
     dX, dW_ih, dW_hh, db, dpeep = stacked_lstm_backward(dY, cache)
     return dX, _named_grads(dW_ih, dW_hh, db, dpeep, (False, True))
+
+
+# ---------------------------------------------------------------------------------------------
+# The latency-controlled (chunked) BLSTM, Zhang et al. (2016): segments and the layer
+# (reference: talkinghead.nn.reference.chunk_segments ... lc_blstm_backward)
+# ---------------------------------------------------------------------------------------------
+
+
+def check_chunking(chunk, lookahead) -> tuple[int | None, int]:
+    """Validated ``(chunk, lookahead)``: chunk None (the whole utterance, lookahead must be 0) or
+    an int >= 1 frames, lookahead an int >= 0 frames; anything else is a NetworkError."""
+    if chunk is None:
+        if lookahead not in (None, 0):
+            raise NetworkError(f"lookahead={lookahead!r} needs a chunk size (chunk=None reads the whole utterance)")
+        return None, 0
+    if isinstance(chunk, bool) or not float(chunk).is_integer() or int(chunk) < 1:
+        raise NetworkError(f"chunk must be a positive number of frames or None, got {chunk!r}")
+    lookahead = 0 if lookahead is None else lookahead
+    if isinstance(lookahead, bool) or not float(lookahead).is_integer() or int(lookahead) < 0:
+        raise NetworkError(f"lookahead must be a number of frames >= 0, got {lookahead!r}")
+    return int(chunk), int(lookahead)
+
+
+def _segment_rows(T: int, N: int, L: int):
+    """For each segment row j: (the time indices c*N + j that exist, their chunk indices c)."""
+    C = -(-T // N)
+    for j in range(N + L):
+        t = np.arange(C) * N + j
+        keep = t < T
+        yield j, t[keep], np.flatnonzero(keep)
+
+
+def chunk_segments(X: np.ndarray, mask, chunk: int, lookahead: int) -> tuple[np.ndarray, np.ndarray]:
+    """``X (T, B, D)``, ``mask (T, B)`` or None -> ``S (N+L, C*B, D)``, ``smask (N+L, C*B)`` with
+    C = ceil(T / N): segment c of sequence b (column c*B + b) holds frames cN ... cN+N+L-1,
+    zero and masked where a frame does not exist or is padding (:func:`reference.chunk_segments`)."""
+    T, B, D = X.shape
+    N, L = check_chunking(chunk, lookahead)
+    m = check_mask(mask, T, B, X.dtype)
+    C = -(-T // N)
+    S = np.zeros((N + L, C, B, D), dtype=X.dtype)
+    sm = np.zeros((N + L, C, B), dtype=X.dtype)
+    for j, t, c in _segment_rows(T, N, L):
+        sm[j, c] = m[t]
+        S[j, c] = X[t] * m[t][..., None]
+    return S.reshape(N + L, C * B, D), sm.reshape(N + L, C * B)
+
+
+def chunk_segments_adjoint(dS: np.ndarray, smask: np.ndarray, chunk: int, T: int, B: int) -> np.ndarray:
+    """The transpose of :func:`chunk_segments` (back-propagation to the input):
+    ``dS (N+L, C*B, D)`` -> ``dX (T, B, D)``, each frame's errors summed over the segments it is in
+    (padding gets none)."""
+    N, D = int(chunk), dS.shape[2]
+    C = dS.shape[1] // B
+    dS4 = (dS * smask[..., None]).reshape(dS.shape[0], C, B, D)
+    dX = np.zeros((T, B, D), dtype=dS.dtype)
+    for j, t, c in _segment_rows(T, N, dS.shape[0] - N):
+        dX[t] += dS4[j, c]
+    return dX
+
+
+def unchunk(S: np.ndarray, chunk: int, T: int, B: int) -> np.ndarray:
+    """The network's outputs from a segmented array, the first N frames of every segment in time
+    order: ``S (N+L, C*B, D)`` -> ``(T, B, D)`` (:func:`reference.unchunk`)."""
+    return _lstm_chunked.main_frames(S, int(chunk), B)[:T].copy()
+
+
+def unchunk_adjoint(dY: np.ndarray, chunk: int, lookahead: int) -> np.ndarray:
+    """The transpose of :func:`unchunk`: ``dY (T, B, D)`` -> ``dS (N+L, C*B, D)``, zero on the
+    lookahead rows (an output there is not the network's output)."""
+    T, B, D = dY.shape
+    N, L = int(chunk), int(lookahead)
+    C = -(-T // N)
+    full = np.zeros((C * N, B, D), dtype=dY.dtype)
+    full[:T] = dY
+    dS = np.zeros((N + L, C * B, D), dtype=dY.dtype)
+    dS[:N] = _lstm_chunked.from_main_frames(full, N, B)
+    return dS
+
+
+def lc_lstm_forward(S, smask, W_ih, W_hh, bias, peep=None, reverse=(False,), chunk: int = 1, n_seq: int = 1,
+                    state: dict | None = None, ws: dict | None = None) -> tuple[np.ndarray, dict]:
+    """K = len(reverse) latency-controlled LSTM directions over a segmented batch ``S (N+L, C*B, D)``
+    (``smask (N+L, C*B)``, ``chunk`` N, ``n_seq`` B): forward directions carry their state from
+    chunk to chunk, reverse directions start fresh at each segment's end (Zhang et al. 2016).
+    Stacked weights as in :func:`stacked_lstm_forward`.  ``state``: optional dict direction ->
+    ``(h, c)`` each ``(B, H)``, the state entering chunk 0 (streaming).  Returns
+    ``Y (N+L, C*B, K*H)`` and the cache; ``cache["state"]`` holds each forward direction's state
+    after the last chunk."""
+    _check_lstm_input(S, W_ih, len(reverse), W_hh.shape[1])
+    N = int(chunk)
+    if S.shape[0] < N or S.shape[1] % int(n_seq):
+        raise NetworkError(f"segmented input of shape {S.shape} does not fit chunk={N}, n_seq={n_seq}")
+    return _lstm_chunked.forward(S, _kernel_mask(smask, S), W_ih, W_hh, bias, peep, tuple(reverse), N,
+                                 int(n_seq), state, ws)
+
+
+def lc_lstm_backward(dY, cache: dict, out: dict | None = None, need_dX: bool = True):
+    """BPTT through :func:`lc_lstm_forward`: ``dY (N+L, C*B, K*H)`` -> ``(dS or None, dW_ih, dW_hh,
+    dbias, dpeep)`` as :func:`stacked_lstm_backward`; ``out`` as there."""
+    T1, CB, _ = cache["shape"]
+    if dY.shape != (T1, CB, cache["K"] * cache["H"]):
+        raise NetworkError(f"LSTM output gradient has shape {dY.shape}; expected {(T1, CB, cache['K'] * cache['H'])}")
+    return _lstm_chunked.backward(dY, cache, need_dX, out)
+
+
+def lc_blstm_forward(S, smask, params: dict, chunk: int, n_seq: int) -> tuple[np.ndarray, dict]:
+    """Latency-controlled BLSTM over a segmented batch with named parameters
+    (:func:`reference.lc_blstm_forward`): ``Y (N+L, C*B, 2H)`` and the cache."""
+    rev = (False, True)
+    return lc_lstm_forward(S, smask, *_stack(params, rev), reverse=rev, chunk=chunk, n_seq=n_seq)
+
+
+def lc_blstm_backward(dY, cache: dict) -> tuple[np.ndarray, dict]:
+    """BPTT through :func:`lc_blstm_forward`: ``dS (N+L, C*B, D)`` and the named gradients."""
+    dS, dW_ih, dW_hh, db, dpeep = lc_lstm_backward(dY, cache)
+    return dS, _named_grads(dW_ih, dW_hh, db, dpeep, (False, True))

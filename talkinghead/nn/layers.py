@@ -183,20 +183,46 @@ class _LSTMBase(Layer):
 
         self._p, self._g = stacked(self.flat), stacked(self.grad)
 
-    def forward(self, X, mask=None):
-        """``X (T, B, D)``, ``mask (T, B)`` -> ``(T, B, K·H)`` (zero on padded frames)."""
+    def forward(self, X, mask=None, segments=None):
+        """``X (T, B, D)``, ``mask (T, B)`` -> ``(T, B, K·H)`` (zero on padded frames).
+
+        ``segments=(N, B)``: X is a segmented batch ``(N+L, C*B, D)`` of chunk N and B sequences
+        (:func:`functional.chunk_segments`) and the layer runs latency-controlled
+        (:func:`functional.lc_lstm_forward`, Zhang et al. 2016)."""
         p = self._p
+        if segments is not None:
+            if self._ws is not None and getattr(self, "_lc_ws", None) is None:
+                self._lc_ws = {}
+            Y, cache = Fn.lc_lstm_forward(X, mask, p["weight_ih"], p["weight_hh"], p["bias"], p.get("peephole"),
+                                          self._reverse, chunk=segments[0], n_seq=segments[1],
+                                          ws=getattr(self, "_lc_ws", None) if self._ws is not None else None)
+            self._cache = ("lc", cache)
+            return Y
         Y, self._cache = Fn.stacked_lstm_forward(X, mask, p["weight_ih"], p["weight_hh"], p["bias"],
                                                  p.get("peephole"), self._reverse, ws=self._ws)
         return Y
 
-    def infer(self, X, mask=None):
-        """Synthesis pass: :func:`functional.stacked_lstm_infer` (no cache, fewest numpy calls per step).
+    def infer_segment(self, S, n_frames: int, state=None):
+        """One segment of a stream (the latency-controlled layer with B = 1 and one chunk):
+        ``S (n+L', 1, D)``, its first ``n_frames`` the chunk, the rest lookahead; ``state``: what
+        the previous call returned (None: the start of the utterance).  Returns ``Y (n+L', 1, K·H)``
+        and the state after the chunk's frames."""
+        p = self._p
+        Y, cache = Fn.lc_lstm_forward(S, None, p["weight_ih"], p["weight_hh"], p["bias"], p.get("peephole"),
+                                      self._reverse, chunk=n_frames, n_seq=1, state=state)
+        return Y, cache["state"]
+
+    def infer(self, X, mask=None, segments=None):
+        """Synthesis pass: :func:`functional.stacked_lstm_infer` (no cache, fewest numpy calls per step);
+        with ``segments`` the latency-controlled pass of :meth:`forward` (its cache dropped).
 
         The kernel's reordered, pre-scaled weights are kept between calls together with a copy of
         the parameters they were made from, and rebuilt when the parameters differ (an exact
         comparison, ~10x cheaper than the rebuild), so training in between is safe."""
         p = self._p
+        if segments is not None:
+            return Fn.lc_lstm_forward(X, mask, p["weight_ih"], p["weight_hh"], p["bias"], p.get("peephole"),
+                                      self._reverse, chunk=segments[0], n_seq=segments[1])[0]
         kept = getattr(self, "_infer_kept", None)
         if kept is None or not np.array_equal(kept[0], self.flat):
             kept = (self.flat.copy(), {})
@@ -211,6 +237,11 @@ class _LSTMBase(Layer):
         cache = self._need_cache()
         if consume:
             self._cache = None
+        if isinstance(cache, tuple) and cache[0] == "lc":
+            dX, _, _, _, dpeep = Fn.lc_lstm_backward(dY, cache[1], out=g, need_dX=need_dX)
+            if self.peepholes:
+                np.copyto(g["peephole"], dpeep)
+            return dX
         dX, dW_ih, dW_hh, db, dpeep = Fn.stacked_lstm_backward(dY, cache, out=g, need_dX=need_dX, ws=self._ws,
                                                                consume=consume)
         if self.peepholes:

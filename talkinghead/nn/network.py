@@ -55,10 +55,16 @@ class Network:
     peepholes : diagonal peephole weights in every LSTM (Graves 2012); zero at initialisation.
     activation : of the F layers: tanh (default), sigmoid, relu or identity.
     init_std : None for σ = 1/sqrt(fan_in) per weight matrix, or one σ for all weights.
+    chunk, lookahead : None (default) reads the whole utterance; an int N runs every recurrent
+        layer latency-controlled (Zhang et al. 2016): chunks of N frames, the forward direction
+        carrying its state across chunks, the reverse direction starting fresh at the end of each
+        chunk plus ``lookahead`` L frames; the whole stack then sees at most L future frames.
+        Training and synthesis both run this way (:func:`functional.chunk_segments`).
     """
 
     def __init__(self, topology: str, n_in: int, n_hidden, n_out: int, *, seed: int = 0, dtype=np.float32,
-                 peepholes: bool = False, activation: str = "tanh", init_std: float | None = None):
+                 peepholes: bool = False, activation: str = "tanh", init_std: float | None = None,
+                 chunk: int | None = None, lookahead: int = 0):
         if not isinstance(topology, str) or not topology:
             raise NetworkError(f"topology must be a non-empty string over {sorted(TOPOLOGY_LETTERS)}, "
                                f"got {topology!r}")
@@ -84,6 +90,7 @@ class Network:
         self.dtype = _parse_dtype(dtype)
         self.peepholes, self.activation = bool(peepholes), activation
         self.init_std = None if init_std is None else float(init_std)
+        self.chunk, self.lookahead = Fn.check_chunking(chunk, lookahead)
 
         self.layers = []
         d = self.n_in
@@ -122,17 +129,23 @@ class Network:
     # ----------------------------------------------------------------------------- construction
     @classmethod
     def from_topology(cls, topology: str, n_in: int, n_hidden, n_out: int, seed: int = 0, dtype=np.float32,
-                      peepholes: bool = False, activation: str = "tanh", init_std: float | None = None) -> "Network":
+                      peepholes: bool = False, activation: str = "tanh", init_std: float | None = None,
+                      chunk: int | None = None, lookahead: int = 0) -> "Network":
         """Build a network from a topology string such as ``"FBB"`` (see the class docstring)."""
         return cls(topology, n_in, n_hidden, n_out, seed=seed, dtype=dtype, peepholes=peepholes,
-                   activation=activation, init_std=init_std)
+                   activation=activation, init_std=init_std, chunk=chunk, lookahead=lookahead)
 
     @property
     def config(self) -> dict:
-        """JSON-serialisable architecture: enough for :meth:`from_config` to rebuild it."""
-        return {"topology": self.topology, "n_in": self.n_in, "n_hidden": list(self.n_hidden),
-                "n_out": self.n_out, "activation": self.activation, "peepholes": self.peepholes,
-                "dtype": self.dtype.name, "init_std": self.init_std}
+        """JSON-serialisable architecture: enough for :meth:`from_config` to rebuild it (``chunk``
+        and ``lookahead`` appear only for a latency-controlled network, so the configs of
+        whole-utterance networks are as they always were)."""
+        cfg = {"topology": self.topology, "n_in": self.n_in, "n_hidden": list(self.n_hidden),
+               "n_out": self.n_out, "activation": self.activation, "peepholes": self.peepholes,
+               "dtype": self.dtype.name, "init_std": self.init_std}
+        if self.chunk is not None:
+            cfg.update(chunk=self.chunk, lookahead=self.lookahead)
+        return cfg
 
     @classmethod
     def from_config(cls, cfg: dict, seed: int = 0) -> "Network":
@@ -142,17 +155,26 @@ class Network:
         missing = [k for k in ("topology", "n_in", "n_hidden", "n_out") if k not in cfg]
         if missing:
             raise NetworkError(f"network config lacks {missing}")
-        known = {"topology", "n_in", "n_hidden", "n_out", "activation", "peepholes", "dtype", "init_std"}
+        known = {"topology", "n_in", "n_hidden", "n_out", "activation", "peepholes", "dtype", "init_std",
+                 "chunk", "lookahead"}
         unknown = sorted(set(cfg) - known)
         if unknown:
             raise NetworkError(f"network config has unknown keys {unknown}")
         return cls(cfg["topology"], cfg["n_in"], cfg["n_hidden"], cfg["n_out"], seed=seed,
                    dtype=cfg.get("dtype", "float32"), peepholes=cfg.get("peepholes", False),
-                   activation=cfg.get("activation", "tanh"), init_std=cfg.get("init_std"))
+                   activation=cfg.get("activation", "tanh"), init_std=cfg.get("init_std"),
+                   chunk=cfg.get("chunk"), lookahead=cfg.get("lookahead", 0))
 
     @property
     def n_params(self) -> int:
         return int(self.flat.size)
+
+    def with_chunking(self, chunk: int | None, lookahead: int = 0) -> "Network":
+        """A copy with the same weights that runs with another chunk / lookahead (e.g. a network
+        trained on whole utterances, run latency-controlled)."""
+        net = type(self).from_config(dict(self.config, chunk=chunk, lookahead=lookahead), seed=0)
+        net.flat[...] = self.flat
+        return net
 
     def astype(self, dtype) -> "Network":
         """A copy of this network (same weights, cast) in ``dtype``."""
@@ -167,8 +189,9 @@ class Network:
 
     def __repr__(self) -> str:
         sizes = ",".join(str(h) for h in self.n_hidden)
+        lc = "" if self.chunk is None else f", chunk={self.chunk}, lookahead={self.lookahead}"
         return (f"Network({self.topology!r}, n_in={self.n_in}, n_hidden=[{sizes}], n_out={self.n_out}, "
-                f"dtype={self.dtype.name}, peepholes={self.peepholes}, n_params={self.n_params})")
+                f"dtype={self.dtype.name}, peepholes={self.peepholes}{lc}, n_params={self.n_params})")
 
     # ----------------------------------------------------------------------------- time-major core
     def forward(self, X: np.ndarray, mask=None) -> np.ndarray:
@@ -191,6 +214,8 @@ class Network:
         """:meth:`forward` returning the output layer's work-space array itself (no copy): valid
         until the next forward; for :meth:`loss_and_grad`."""
         H, m, full = self._checked_input(X, mask)
+        if self.chunk is not None:
+            return self._forward_chunked(H, m, full, infer=False)
         for layer in self.layers:
             H = layer.forward(H, None if full else m)
         if not full:
@@ -198,10 +223,30 @@ class Network:
         self._mask = (m, full)
         return H
 
+    def _forward_chunked(self, X, m, full, infer: bool) -> np.ndarray:
+        """The latency-controlled pass: ``X (T, B, n_in)`` cut into segments (chunk + lookahead,
+        :func:`functional.chunk_segments`), every layer run on them (the recurrent ones
+        latency-controlled), the first N frames of each segment put back in time order."""
+        T, B = X.shape[:2]
+        S, sm = Fn.chunk_segments(X, m, self.chunk, self.lookahead)
+        smask = None if sm.all() else sm
+        for layer in self.layers:
+            seg = {"segments": (self.chunk, B)} if isinstance(layer, (BLSTM, LSTM)) else {}
+            S = layer.infer(S, smask, **seg) if infer else layer.forward(S, smask, **seg)
+        Y = Fn.unchunk(S, self.chunk, T, B)
+        if not full:
+            Y *= m[..., None]
+        if not infer:
+            self._mask = (m, full)
+            self._segments = (sm, T, B)
+        return Y
+
     def infer(self, X: np.ndarray, mask=None) -> np.ndarray:
         """The output of :meth:`forward` (same shapes and masking) computed by the layers'
         cache-free synthesis kernels (:meth:`Layer.infer`); nothing is kept for :meth:`backward`."""
         H, m, full = self._checked_input(X, mask)
+        if self.chunk is not None:
+            return self._forward_chunked(H, m, full, infer=True)
         for layer in self.layers:
             H = layer.infer(H, None if full else m)
         if not full:
@@ -225,11 +270,39 @@ class Network:
             raise NetworkError(f"output gradient must have shape {m.shape + (self.n_out,)}; got {dY.shape}")
         if not full:
             dY = dY * m[..., None]
+        if self.chunk is not None:          # back through unchunk: no error on lookahead rows
+            dY = Fn.unchunk_adjoint(dY, self.chunk, self.lookahead)
         for k in range(len(self.layers) - 1, -1, -1):
             dY = self.layers[k].backward(dY, need_dX=(k > 0 or need_input_grad), consume=consume)
+        if dY is not None and self.chunk is not None:
+            sm, T, B = self._segments       # back through chunk_segments: a sum over segments
+            return Fn.chunk_segments_adjoint(dY, sm, self.chunk, T, B)
         if dY is not None and len(self.layers) > 1:
             dY = dY.copy()                  # the first layer's dX lives in its work space
         return dY
+
+    # ----------------------------------------------------------------------------- streaming
+    def stream_segment(self, X: np.ndarray, n_frames: int, state=None):
+        """One step of streaming synthesis with a latency-controlled network (B = 1).
+
+        ``X (n + L', n_in)``: ``n_frames`` new chunk frames followed by the L' <= L lookahead frames
+        that have arrived (fewer only at the end of the input); ``state``: what the previous call
+        returned (None at the start).  Returns ``(Y (n_frames, n_out), state)``: exactly the rows
+        the whole-utterance pass (:meth:`infer`) gives those frames."""
+        if self.chunk is None:
+            raise NetworkError("stream_segment needs a latency-controlled network (chunk is None)")
+        X = np.asarray(X, dtype=self.dtype)
+        if X.ndim != 2 or X.shape[1] != self.n_in or not 1 <= n_frames <= X.shape[0]:
+            raise NetworkError(f"stream segment must be (n + L', {self.n_in}) with n >= 1; got {X.shape}, n={n_frames}")
+        H = X[:, None, :]
+        new_state = []
+        for k, layer in enumerate(self.layers):
+            if isinstance(layer, (BLSTM, LSTM)):
+                H, st = layer.infer_segment(H, n_frames, None if state is None else state[k])
+            else:
+                H, st = layer.infer(H, None), None
+            new_state.append(st)
+        return H[:n_frames, 0].copy(), new_state
 
     # ----------------------------------------------------------------------------- list API
     def predict(self, X, batch_size: int = 16):
