@@ -16,6 +16,7 @@ import errno
 import io
 import json
 import os
+import re
 import tempfile
 import zipfile
 from pathlib import Path
@@ -26,6 +27,17 @@ import numpy as np
 from talkinghead.errors import ModelFileError
 
 META_KEY = "__meta__"
+
+
+def frame_order(paths) -> list[Path]:
+    """Per-frame files in frame order: by the numbers in their names, read as numbers ("natural"
+    order), so ``frame_2.pts`` comes before ``frame_10.pts`` whether or not the names are
+    zero-padded; ties (``frame_1`` / ``frame_01``) by the name itself."""
+    def key(p: Path):
+        parts = re.split(r"(\d+)", Path(p).name)
+        return [(0, int(t), "") if t.isdigit() else (1, 0, t) for t in parts if t], Path(p).name
+
+    return sorted((Path(p) for p in paths), key=key)
 
 
 def public_mode(path) -> None:

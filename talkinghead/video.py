@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 
 from talkinghead.errors import VideoError
-from talkinghead.fileio import atomic_path, public_mode
+from talkinghead.fileio import atomic_path, frame_order, public_mode
 
 logger = logging.getLogger(__name__)
 
@@ -50,7 +50,7 @@ def _existing(path, what: str = "file") -> Path:
 
 
 def _image_files(directory: Path) -> list[Path]:
-    files = sorted(p for p in directory.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    files = frame_order(p for p in directory.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)  # frame_2 < frame_10
     if not files:
         raise VideoError(f"{directory}: directory holds no image files ({', '.join(IMAGE_SUFFIXES)})")
     return files

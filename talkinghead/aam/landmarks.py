@@ -27,7 +27,7 @@ from typing import Mapping
 import numpy as np
 
 from talkinghead.errors import LandmarkError
-from talkinghead.fileio import atomic_write, save_npy
+from talkinghead.fileio import atomic_write, frame_order, save_npy
 
 __all__ = [
     "LandmarkScheme",
@@ -288,12 +288,13 @@ def read_landmark_sequence(path, n_points: int | None = None) -> np.ndarray:
     """Read an utterance's landmarks -> float64 ``(T, N, 2)``.
 
     ``path`` is a ``.npy`` file holding ``(T, N, 2)`` or a directory of per-frame
-    ``.pts`` / ``.ljson`` files (sorted by name = frame order).  Every frame is
+    ``.pts`` / ``.ljson`` files in frame order: by the number in their names, so ``frame_2.pts``
+    comes before ``frame_10.pts`` with or without zero padding (:func:`talkinghead.fileio.frame_order`).  Every frame is
     validated (finite, same count, not degenerate); errors name the file.
     """
     path = Path(path)
     if path.is_dir():
-        files = sorted(p for p in path.iterdir() if p.suffix.lower() in (".pts", ".ljson"))
+        files = frame_order(p for p in path.iterdir() if p.suffix.lower() in (".pts", ".ljson"))  # 2 before 10
         if not files:
             raise LandmarkError("directory holds no .pts or .ljson files", path)
         shapes = [read_landmarks(f) for f in files]

@@ -60,7 +60,8 @@ def register(subparsers) -> None:
     i.add_argument("videos", nargs="+", type=Path, help="video files; the file stem is the utterance id")
     i.add_argument("-o", "--output", required=True, type=Path, help="corpus directory to create")
     i.add_argument("--alignments", required=True, type=Path,
-                   help="directory of <id>.lab / .TextGrid / .align ... (any format the label reader knows)")
+                   help="directory of <id>.lab / .TextGrid / .align ... (any format the label reader knows), "
+                   "or one HTK master label file (.mlf) holding every utterance")
     src = i.add_mutually_exclusive_group(required=True)
     src.add_argument("--landmarks", type=Path, help="directory of <id>.npy (T, 68, 2) or <id>/ of per-frame .pts")
     src.add_argument("--tracker", choices=["mediapipe"], help="compute landmarks (optional extra)")

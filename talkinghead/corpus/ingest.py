@@ -68,6 +68,40 @@ def find_landmarks(directory, utt_id: str) -> Path:
     raise CorpusError(f"no landmarks for utterance {utt_id!r} (looked for {utt_id}.npy and {utt_id}/)", d)
 
 
+class AlignmentSource:
+    """Where ``ingest`` finds each utterance's alignment: a directory of ``<id>.<suffix>`` files
+    (:func:`find_alignment`), or one HTK master label file (``.mlf``, ``#!MLF!#``) holding every
+    utterance (its entries matched by pattern or file stem, as :func:`talkinghead.labels.read_alignment`
+    does with ``utterance=``).  ``get(uid)`` -> ``(path for messages, Alignment)`` before scaling."""
+
+    def __init__(self, alignments):
+        from talkinghead.labels.readers import read_mlf
+
+        self.path = Path(alignments)
+        self.mlf = None
+        if self.path.is_file():
+            if self.path.suffix.lower() != ".mlf" and not self.path.read_bytes()[:16].lstrip(b"\xef\xbb\xbf").startswith(b"#!MLF!#"):
+                raise CorpusError("--alignments is a file but not an HTK master label file (.mlf); give the "
+                                  "directory of <id>.lab / .TextGrid ... files or one .mlf", self.path)
+            self.mlf = read_mlf(self.path)
+        elif not self.path.is_dir():
+            raise CorpusError("no such alignment directory or .mlf file (--alignments)", self.path)
+
+    def get(self, uid: str):
+        from talkinghead.errors import AlignmentError
+        from talkinghead.labels.readers import _pick_mlf, read_alignment
+
+        if self.mlf is None:
+            p = find_alignment(self.path, uid)
+            return p, read_alignment(p)
+        try:
+            return self.path, _pick_mlf(self.mlf, uid, self.path)
+        except AlignmentError:
+            raise CorpusError(f"no alignment for utterance {uid!r} in the MLF file (its entries: "
+                              f"{', '.join(list(self.mlf)[:4])}{' ...' if len(self.mlf) > 4 else ''})",
+                              self.path) from None
+
+
 def read_alignment_file(path, time_scale: float = 1.0, word_alignments: bool = False):
     """Read an alignment (any format the labels reader knows), times scaled by ``time_scale``.
 
@@ -76,9 +110,16 @@ def read_alignment_file(path, time_scale: float = 1.0, word_alignments: bool = F
     ``word_alignments``: then each word's phones are spread over its interval by the phone
     duration model (:func:`talkinghead.labels.words.spread_words`)."""
     from talkinghead.labels import read_alignment
+
+    return checked_alignment(read_alignment(path), path, time_scale, word_alignments)
+
+
+def checked_alignment(al, path, time_scale: float = 1.0, word_alignments: bool = False):
+    """``al`` (read from ``path``) with times scaled by ``time_scale``, its words spread into phones
+    when ``word_alignments``, else its symbols checked against the corpus phone set
+    (see :func:`read_alignment_file`)."""
     from talkinghead.labels.words import spread_words, unknown_symbols
 
-    al = read_alignment(path)
     al = al if time_scale == 1 else scale_alignment(al, time_scale)
     if word_alignments:
         return spread_words(al, PHONE_SET)
@@ -169,6 +210,7 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
                "tracker": tracker if isinstance(tracker, str) or tracker is None else type(tracker).__name__,
                "time_scale": float(time_scale), "fps": fps, "name": name, "seed": int(seed),
                "tolerance_frames": int(tolerance_frames)}  # not word_alignments: a refused word-level run resumes
+    source = AlignmentSource(alignments_dir)  # a missing directory or a bad .mlf: before the corpus is made
     root, state = start_build(out, options, resume=resume, overwrite=overwrite)
     if state == "complete":
         m = read_manifest(root)
@@ -195,8 +237,8 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
             entries.append(done[uid])
             notes.append(f"{uid}: ingested by an earlier run")
             continue
-        al_path = find_alignment(alignments_dir, uid)
-        alignment = read_alignment_file(al_path, time_scale, word_alignments)
+        al_path, alignment = source.get(uid)
+        alignment = checked_alignment(alignment, al_path, time_scale, word_alignments)
         lm = _landmarks_for(video, uid, landmarks_dir, tracker)
         if lm.shape[0] != info.n_frames:
             raise CorpusError(f"utterance {uid}: the video has {info.n_frames} frames but the landmarks have "

@@ -12,6 +12,12 @@ format name    files
 ``xlabel``     Festival / ESPS xlabel ``.lab`` and Festival ``.segs``: a
                header up to a ``#`` line, then ``end_time colour label``
                with end times in seconds (aliases ``festival``, ``segs``).
+``seconds``    ``start end label`` with times in seconds: wavesurfer ``.lab``,
+               Audacity label tracks (tab-separated), ``0.1 0.5 sil``
+               (aliases ``wavesurfer``, ``audacity``).  Told apart from
+               header-less xlabel (``end colour label``) by its second
+               column: an end time after the start, each start at or after
+               the previous end (:func:`looks_like_seconds`).
 ``textgrid``   Praat TextGrid, long ("text") and short formats, UTF-8 or
                UTF-16 (with or without BOM); tier chosen by name.
 ``pho``        MBROLA ``.pho``: ``phone duration_ms [pitch pairs]``, SAMPA.
@@ -39,9 +45,9 @@ from talkinghead.labels.alignment import Alignment, Segment, seconds_to_units
 
 log = logging.getLogger(__name__)
 
-FORMATS = ("htk", "mlf", "xlabel", "textgrid", "pho")
+FORMATS = ("htk", "mlf", "xlabel", "seconds", "textgrid", "pho")
 _ALIASES = {"lab": "htk", "hts": "htk", "festival": "xlabel", "segs": "xlabel", "esps": "xlabel",
-            "praat": "textgrid", "mbrola": "pho"}
+            "praat": "textgrid", "mbrola": "pho", "wavesurfer": "seconds", "audacity": "seconds"}
 
 #: Tier names (lower case) taken as the phone tier when ``tier`` is not given, in order of preference.
 PHONE_TIER_NAMES = ("phones", "phone", "phonemes", "phoneme", "segments", "segment", "phon", "ph")
@@ -110,6 +116,8 @@ def detect_format(text: str, path=None) -> str:
     sample = [(i, ln) for i, ln in body if not ln.startswith(";")][:5]
     if not sample:
         raise AlignmentError("only comment lines", path)
+    if looks_like_seconds([ln.split() for i, ln in body if not ln.startswith(";")][:200]):
+        return "seconds"
     first_fit = None
     for fmt, fits in _LINE_TESTS:
         bad = next(((i, ln) for i, ln in sample if not fits(ln.split())), None)
@@ -125,6 +133,25 @@ def detect_format(text: str, path=None) -> str:
         path,
         body[0][0],
     )
+
+
+def looks_like_seconds(rows) -> bool:
+    """True when token rows read as ``start end label`` in seconds: every row has two numbers
+    and a label, each row a decimal point in one of its times (HTK's 100 ns units are integers), each end is
+    after its start and each start at or after the previous end.  Header-less xlabel
+    (``end colour label``) fails the last test as soon as it has two lines: its second column
+    is a colour code (e.g. 125), not an end time."""
+    if not rows or not all(len(t) >= 3 and _NUM_RE.match(t[0]) and _NUM_RE.match(t[1]) for t in rows):
+        return False
+    if not all("." in t[0] or "." in t[1] for t in rows):
+        return False
+    try:
+        times = [(Decimal(t[0]), Decimal(t[1])) for t in rows]
+    except InvalidOperation:
+        return False
+    if any(not (e > s >= 0) for s, e in times):
+        return False
+    return all(s1 >= e0 for (_, e0), (s1, _) in zip(times, times[1:]))
 
 
 def _fits_htk(t) -> bool:
@@ -151,9 +178,9 @@ def read_alignment(path, format: str | None = None, tier: str | None = None, utt
     Parameters
     ----------
     path : str or Path
-    format : {"htk", "mlf", "xlabel", "textgrid", "pho"} or None
+    format : {"htk", "mlf", "xlabel", "seconds", "textgrid", "pho"} or None
         Explicit override of the detection (aliases: lab, hts, festival,
-        segs, esps, praat, mbrola).
+        segs, esps, praat, mbrola, wavesurfer, audacity).
     tier : str, optional
         TextGrid tier name (default: the first of :data:`PHONE_TIER_NAMES`).
     utterance : str, optional
@@ -183,6 +210,8 @@ def read_alignment(path, format: str | None = None, tier: str | None = None, utt
         return _pick_mlf(entries, utterance, path)
     if fmt == "xlabel":
         return parse_xlabel(text, path)
+    if fmt == "seconds":
+        return parse_seconds(text, path)
     if fmt == "textgrid":
         return parse_textgrid(text, path, tier=tier)
     return parse_pho(text, path)
@@ -367,6 +396,36 @@ def parse_xlabel(text: str, path=None) -> Alignment:
         prev_end, prev_end_str = end, toks[0]
     if not segs:
         raise AlignmentError("no segments after the header (truncated file?)", path)
+    return Alignment(tuple(segs), path=path)
+
+
+# ---------------------------------------------------------------- seconds (wavesurfer, Audacity)
+def parse_seconds(text: str, path=None) -> Alignment:
+    """Parse ``start end label`` lines with times in seconds (wavesurfer ``.lab``, Audacity label
+    tracks; whitespace or tab separated; ``;`` or ``#`` comment lines skipped).  The label may
+    be an HTS context label (its current phone is taken); gaps between segments are kept."""
+    segs = []
+    for no, raw in enumerate(text.splitlines(), 1):
+        s = raw.strip()
+        if not s or s.startswith((";", "#")):
+            continue
+        toks = s.split(None, 2)
+        if len(toks) < 3:
+            raise AlignmentError("expected 'start end label' (times in seconds)", path, no)
+        for tok, what in ((toks[0], "start"), (toks[1], "end")):
+            if not _NUM_RE.match(tok):
+                raise AlignmentError(f"{what} time {tok!r} is not a number of seconds", path, no)
+        start, end = seconds_to_units(toks[0], path, no), seconds_to_units(toks[1], path, no)
+        label = toks[2].split()[0]
+        if end == start:
+            log.warning("%s:%d: zero-length segment %r dropped", path, no, label)
+            continue
+        if end < start:
+            raise AlignmentError(f"end {toks[1]} s is before the start {toks[0]} s", path, no)
+        name, state = _split_state(label, path, no)
+        segs.append(Segment(start, end, current_phone(name), state, no))
+    if not segs:
+        raise AlignmentError("no labels in file", path)
     return Alignment(tuple(segs), path=path)
 
 

@@ -120,3 +120,21 @@ def test_ibug68_scheme_groups():
         IBUG68.indices("ears")
     with pytest.raises(LandmarkError, match="outside"):
         LandmarkScheme("bad", 5, {"x": (0, 7)})
+
+
+def test_pts_files_without_zero_padding_are_read_in_frame_number_order(tmp_path):
+    from talkinghead.aam.landmarks import read_landmark_sequence, write_pts
+
+    base = np.stack([np.linspace(10, 200, 68), np.linspace(20, 220, 68) ** 1.01], axis=1)
+    for k in (1, 2, 10, 11, 3):
+        write_pts(tmp_path / f"frame_{k}.pts", base + k)
+    seq = read_landmark_sequence(tmp_path)
+    assert [int(round(f[0, 0] - base[0, 0])) for f in seq] == [1, 2, 3, 10, 11]
+
+
+def test_image_directories_are_read_in_frame_number_order(tmp_path):
+    from talkinghead.video import read_frames, write_image
+
+    for k in (9, 10, 100, 2):
+        write_image(tmp_path / f"img{k}.png", np.full((8, 8, 3), k, np.uint8))
+    assert [int(f[0, 0, 0]) for f in read_frames(tmp_path)] == [2, 9, 10, 100]

@@ -173,3 +173,22 @@ def test_a_video_whose_stem_is_not_a_safe_id_is_refused_before_any_work(grid_dir
         ingest([video], tmp_path / "c", align_dir, landmarks_dir=grid_dir, time_scale=GRID_TIME_SCALE,
                word_alignments=True)
     assert repr(stem) in str(e.value) and not (tmp_path / "c").exists()
+
+
+def test_ingest_takes_one_htk_master_label_file_for_all_utterances(grid_dir, tmp_path):
+    lines = (grid_dir / f"{CLIP}.align").read_text().split("\n")
+    mlf = tmp_path / "all.mlf"
+    mlf.write_text('#!MLF!#\n"*/other.lab"\n0 100 sil\n.\n' + f'"*/{CLIP}.lab"\n' +
+                   "\n".join(ln for ln in lines if ln.strip()) + "\n.\n")
+    rep = ingest([grid_dir / f"{CLIP}.mpg"], tmp_path / "c", mlf, landmarks_dir=grid_dir,
+                 time_scale=GRID_TIME_SCALE, word_alignments=True)
+    from_dir = read_alignment_file(grid_dir / f"{CLIP}.align", GRID_TIME_SCALE, True)
+    got = Corpus.open(tmp_path / "c")[CLIP].load_alignment()
+    assert len(rep.manifest["utterances"]) == 1
+    assert [(s.start, s.end, s.phone) for s in got.segments] == [(s.start, s.end, s.phone) for s in from_dir.segments]
+    with pytest.raises(CorpusError, match=r"no alignment for utterance 'bbaf2n' in the MLF file"):
+        ingest([grid_dir / "bbaf2n.mpg"], tmp_path / "d", mlf, landmarks_dir=grid_dir)
+    (tmp_path / "notmlf.txt").write_text("hello")
+    with pytest.raises(CorpusError, match="not an HTK master label file"):
+        ingest([grid_dir / "bbaf2n.mpg"], tmp_path / "e", tmp_path / "notmlf.txt", landmarks_dir=grid_dir)
+    assert not (tmp_path / "e").exists()  # refused before the corpus directory is made

@@ -343,3 +343,37 @@ def test_textgrid_span_is_the_tier_and_its_empty_edges_are_silence(tmp_path):
                    tmp_path / "lead.TextGrid")
     lead = read_alignment(tmp_path / "lead.TextGrid")
     assert lead.phones == ["sil", "aa", "b"] and lead.start == 0
+
+
+# ----------------------------------------------------------------------------- times in seconds
+
+def test_a_lab_in_seconds_is_read_as_start_end_label_not_as_headerless_xlabel(tmp_path):
+    p = tmp_path / "ws.lab"   # wavesurfer / Audacity: start end label, seconds
+    p.write_text("0.1 0.5 sil\n0.5 0.75 hh\n0.75 1.2 ax\n")
+    assert detect_format(p.read_text()) == "seconds"
+    al = read_alignment(p)
+    assert [(s.start, s.end, s.phone) for s in al.segments] == [
+        (1000000, 5000000, "sil"), (5000000, 7500000, "hh"), (7500000, 12000000, "ax")]
+
+
+def test_audacity_labels_tab_separated_with_gaps_and_an_integer_start(tmp_path):
+    p = tmp_path / "aud.txt"
+    p.write_text("0\t0.250000\tsil\n0.300000\t0.512345\tk\n0.512345\t0.700000\tae\n")
+    al = read_alignment(p)
+    assert [(s.start, s.end, s.phone) for s in al.segments] == [
+        (0, 2500000, "sil"), (3000000, 5123450, "k"), (5123450, 7000000, "ae")]
+
+
+def test_headerless_xlabel_stays_xlabel_and_format_seconds_can_be_forced(tmp_path):
+    x = tmp_path / "x.lab"
+    x.write_text("0.25 125 sil\n0.5 125 hh\n0.9 125 ax\n")   # end colour label
+    assert detect_format(x.read_text()) == "xlabel"
+    assert [s.phone for s in read_alignment(x).segments] == ["sil", "hh", "ax"]
+    one = tmp_path / "one.lab"
+    one.write_text("0.0 0.5 sil\n")
+    assert read_alignment(one, format="audacity").segments[0].end == 5000000
+    bad = tmp_path / "bad.lab"
+    bad.write_text("0.0 0.5 sil\n0.5 x hh\n")
+    with pytest.raises(AlignmentError, match="end time 'x' is not a number of seconds") as info:
+        read_alignment(bad, format="seconds")
+    assert info.value.line == 2
