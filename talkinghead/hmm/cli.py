@@ -30,8 +30,19 @@ def register(subparsers) -> None:
     t.add_argument("corpus", type=Path, help="corpus directory")
     t.add_argument("-o", "--output", required=True, type=Path, help="run directory")
     t.add_argument("--like", type=Path, help="a network run whose AAM and label settings to reuse (same V)")
-    t.add_argument("--context", choices=("mono", "tri"), default="mono",
-                   help="monophones (default) or triphones backing off to monophones below --min-count")
+    t.add_argument("--context", choices=("mono", "tri", "tree"), default="mono",
+                   help="monophones (default), triphones backing off to monophones below --min-count, or "
+                   "triphone states clustered by decision trees (MDL; the HTS system of the paper's reference)")
+    t.add_argument("--training", choices=("baum-welch", "viterbi"), default="baum-welch",
+                   help="baum-welch (default: Viterbi initialisation, then Baum-Welch within the segments "
+                   "(HRest) and over whole utterances with free phone boundaries (HERest), as the reference's "
+                   "ML training) or viterbi (segmental k-means within the label boundaries only; faster)")
+    t.add_argument("--bw-iter", type=int_range(0), default=5, help="HRest passes (default 5)")
+    t.add_argument("--embedded-iter", type=int_range(0), default=5, help="HERest passes (default 5)")
+    t.add_argument("--mdl-factor", type=float_range(0), default=1.0,
+                   help="scale of the MDL penalty of the trees (default 1.0; larger: fewer leaves)")
+    t.add_argument("--min-occupancy", type=float_range(0), default=10.0,
+                   help="least occupancy of a tree leaf, HMM frames (default 10)")
     t.add_argument("--min-count", type=int_range(1), default=10, help="segments a triphone needs (default 10)")
     t.add_argument("--mge-epochs", type=int_range(0), default=10, help="MGE epochs (default 10; 0: ML only)")
     t.add_argument("--mge-lr", type=float_range(0), default=1.0, help="MGE first step, as a fraction of the exact line-search step (default 1.0; "
@@ -49,6 +60,37 @@ def register(subparsers) -> None:
     t.add_argument("--overwrite", action="store_true", help="replace a run with other settings in the directory")
     t.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
     t.set_defaults(func=_train)
+    i = sub.add_parser("info", help="what a baseline run holds: models or tied states, tree leaves and questions",
+                       description="Context, training, the number of models (or tied states) and, for tree "
+                       "clustering, the leaves of each state position's tree and of the duration tree with "
+                       "their first questions.",
+                       epilog=examples("talkinghead baseline info hmm/"))
+    i.add_argument("run", type=Path, help="a baseline run directory (or its hmm.npz)")
+    i.add_argument("--json", action="store_true", help="print JSON")
+    i.set_defaults(func=_info)
+
+
+def _info(args) -> int:
+    import json
+
+    from talkinghead.hmm.model import load_hmms
+
+    path = args.run / "hmm.npz" if args.run.is_dir() else args.run
+    if not path.exists():
+        from talkinghead.errors import ModelFileError
+
+        raise ModelFileError("no hmm.npz here: not a baseline run", args.run)
+    h = load_hmms(path)
+    d = h.describe()
+    d["name"] = ((h.meta or {}).get("pipeline") or {}).get("name")
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return 0
+    print(f"{d['name'] or path}: context {d['context']}, training {d['training']}, {d['n_models']} "
+          f"{'tied states' if d['context'] == 'tree' else 'models'} of {d['states_per_phone']} states")
+    for t in d.get("trees", []):
+        print(f"  {t['tree']:<9} {t['leaves']:>5} leaves; first questions: {', '.join(t['first_questions']) or '-'}")
+    return 0
 
 
 def _train(args) -> int:
@@ -59,7 +101,9 @@ def _train(args) -> int:
                        aam_params={"n_shape": args.n_shape, "n_texture": args.n_texture,
                                    "n_appearance": args.n_appearance},
                        min_count=args.min_count, max_iter=args.max_iter, mge_lr=args.mge_lr, seed=args.seed,
-                       overwrite=args.overwrite, progress=not args.no_progress)
+                       overwrite=args.overwrite, progress=not args.no_progress, training=args.training,
+                       bw_iter=args.bw_iter, embedded_iter=args.embedded_iter, mdl_factor=args.mdl_factor,
+                       min_occupancy=args.min_occupancy)
     s = r.seconds
     print(f"trained {r.name}: {r.n_models} models on {r.n_train} utterances ({r.n_valid} validation), "
           f"{r.ml_iterations} ML passes; {s['ml']:.1f} s ML + {s['mge']:.1f} s MGE ({s['total']:.1f} s in all)")

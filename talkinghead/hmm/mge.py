@@ -73,12 +73,13 @@ def _generate(hmms, L: np.ndarray, V: np.ndarray) -> _Utterance:
 def _gradient(hmms, u: _Utterance) -> np.ndarray:
     """``∂D/∂μ`` ``(M, S, 3D)``: solve ``P g = Rᵀ (v − R c̄)`` with the MLPG factor, then
     ``−2 U⁻¹ W g`` per row of ``W c``, summed over the frames of each state."""
-    M, S, E = hmms.means_.shape
+    E = hmms.means_.shape[-1]
+    P = hmms.means_.size // E
     g = u.gen.solve(np.asarray(u.R.T @ (-u.resid)))
     G_rows = -2.0 * u.gen.precision_rows * np.asarray(u.gen.W @ g)  # (n_win·rT, D)
     G = np.concatenate(np.split(G_rows, G_rows.shape[0] // len(g), axis=0), axis=1)  # (rT, 3D) blocks
-    A = sp.csr_matrix((np.ones(len(u.states)), (u.states, np.arange(len(u.states)))), shape=(M * S, len(u.states)))
-    return np.asarray(A @ G).reshape(M, S, E)
+    A = sp.csr_matrix((np.ones(len(u.states)), (u.states, np.arange(len(u.states)))), shape=(P, len(u.states)))
+    return np.asarray(A @ G).reshape(hmms.means_.shape)
 
 
 def generation_error(hmms, L: np.ndarray, V: np.ndarray, gradient: bool = True
@@ -87,8 +88,8 @@ def generation_error(hmms, L: np.ndarray, V: np.ndarray, gradient: bool = True
     mean ``(M, S, 3D)`` (None unless ``gradient``), and the frames per state ``(M, S)``.
     ``L`` ``(T, 3K+3)``, ``V`` ``(T, D)``."""
     u = _generate(hmms, L, V)
-    M, S, _ = hmms.means_.shape
-    counts = np.bincount(u.states, minlength=M * S).reshape(M, S).astype(np.float64)
+    counts = np.bincount(u.states, minlength=hmms.means_.size // hmms.means_.shape[-1])
+    counts = counts.reshape(hmms.means_.shape[:-1]).astype(np.float64)
     err = float(np.einsum("ij,ij->", u.resid, u.resid))
     return err, (_gradient(hmms, u) if gradient else None), counts
 
@@ -97,8 +98,8 @@ def _line_search_terms(hmms, u: _Utterance, p: np.ndarray) -> tuple[float, float
     """``(a·b, b·b)`` of one utterance for the exact step along direction ``p`` ``(M, S, 3D)``:
     ``a = R c̄ − v``, ``b = R P⁻¹ Wᵀ U⁻¹ p_frames`` (the change of the read-out per unit step,
     solved with the utterance's MLPG factor)."""
-    n_win = hmms.means_.shape[2] // u.resid.shape[1]
-    p_rows = split_blocks(p.reshape(-1, p.shape[2])[u.states], n_win)
+    n_win = hmms.means_.shape[-1] // u.resid.shape[1]
+    p_rows = split_blocks(p.reshape(-1, p.shape[-1])[u.states], n_win)
     b = np.asarray(u.R @ u.gen.solve(np.asarray(u.gen.W.T @ (u.gen.precision_rows * p_rows))))
     return float(np.einsum("ij,ij->", u.resid, b)), float(np.einsum("ij,ij->", b, b))
 
@@ -151,14 +152,14 @@ class MGE:
         log.info("MGE before: train RMSE %.6g, validation RMSE %s", tr0, _fmt(va0))
         for k in range(1, self.epochs + 1):
             rho = self.lr / (1.0 + (k - 1) / self.decay)
-            M, S, _ = hmms.means_.shape
-            grad, counts, aa = np.zeros_like(hmms.means_), np.zeros(M * S), 0.0
+            P = hmms.means_.size // hmms.means_.shape[-1]
+            grad, counts, aa = np.zeros_like(hmms.means_), np.zeros(P), 0.0
             for L, V in zip(Ls, Vs):  # pass 1: the gradient (utterances are not kept: memory O(one))
                 u = _generate(hmms, L, V)
                 grad += _gradient(hmms, u)
-                counts += np.bincount(u.states, minlength=M * S)
+                counts += np.bincount(u.states, minlength=P)
                 aa += float(np.einsum("ij,ij->", u.resid, u.resid))
-            p = hmms.variances_ * grad / np.maximum(counts.reshape(M, S), 1.0)[..., None]
+            p = hmms.variances_ * grad / np.maximum(counts.reshape(hmms.means_.shape[:-1]), 1.0)[..., None]
             # pass 2: the exact step along p (one more MLPG per utterance)
             ab, bb = map(sum, zip(*(_line_search_terms(hmms, _generate(hmms, L, V), p) for L, V in zip(Ls, Vs))))
             if bb <= 0:

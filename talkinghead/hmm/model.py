@@ -17,20 +17,33 @@ matrix L ``(T, 3K+3)`` (the timings of the alignment, as for the network); each 
 state means and variances go through MLPG (:mod:`talkinghead.hmm.mlpg`) and the trajectory is
 read at the video-frame centres.
 
-File format ``talkinghead.hmm`` version 1 (``.npz`` read with ``allow_pickle=False``):
+**Tree-clustered states** (``context="tree"``, :mod:`talkinghead.hmm.tree_train`): the state
+parameters are a pool of tied states; state position ``j`` of a context ``(l, c, r)`` takes the
+leaf its tree gives (one tree per state position), and the state durations the leaf of a separate
+duration tree.  Every context reaches a leaf: there is no back-off.
+
+File format ``talkinghead.hmm`` version 2 (``.npz`` read with ``allow_pickle=False``; version 1
+files, which have no trees and no ``training`` setting, still load):
 
 ==================  =================================================================
 array key           content
 ==================  =================================================================
 ``means``           ``(M, S, 3D)`` float64 state means, column blocks [static | Δ | ΔΔ]
-``variances``       ``(M, S, 3D)`` float64 state variances (floored)
-``stay``            ``(M, S)`` self-loop probabilities ``a_jj``
-``dur_mean``        ``(M, S)`` mean state durations, HMM frames
-``dur_var``         ``(M, S)`` their variances (floored)
-``counts``          ``(M,)`` training segments per model
-``__meta__``        JSON: ``format``, ``version``, ``names`` (M model names), ``phones``
-                    (the K phones of L, in order), ``context``, ``n_states``, ``upsample``,
-                    ``windows``, ``min_count``, ``var_floor``, ``n_out`` (D), ``meta`` (free)
+                    (tree: ``(P, 3D)``, one row per tied state)
+``variances``       the same shape, state variances (floored)
+``stay``            ``(M, S)`` self-loop probabilities ``a_jj`` (tree: ``(P,)``)
+``dur_mean``        ``(M, S)`` mean state durations, HMM frames (tree: ``(P_dur, S)``)
+``dur_var``         their variances (floored), the same shape
+``counts``          ``(M,)`` training segments per model (tree: ``(P,)`` contexts per tied state)
+``tree_question``,  tree only: the S state trees and the duration tree, node arrays
+``tree_yes``,       concatenated (:class:`talkinghead.hmm.tree.Tree`), tree ``k`` at nodes
+``tree_no``,        ``tree_offsets[k] : tree_offsets[k + 1]``
+``tree_leaf``,
+``tree_offsets``
+``__meta__``        JSON: ``format``, ``version``, ``names`` (M model or P tied-state names),
+                    ``phones`` (the K phones of L, in order), ``params`` (the constructor's),
+                    ``n_out`` (D), ``history``, ``meta`` (free), and for trees ``questions``
+                    (``[name, position, [phone indices]]`` in the order the trees use)
 ==================  =================================================================
 """
 
@@ -47,11 +60,17 @@ from talkinghead.errors import ModelFileError, NetworkError
 from talkinghead.fileio import META_KEY, load_npz, save_npz
 from talkinghead.hmm.features import DEFAULT_WINDOWS, readout_matrix
 
-__all__ = ["GLOBAL", "HMM_FORMAT", "HMM_VERSION", "HMMWarning", "PhoneHMMs", "PhoneSegment", "is_hmm_file", "load_hmms",
+__all__ = ["CONTEXTS", "GLOBAL", "HMM_FORMAT", "TRAINING", "HMM_VERSION", "HMMWarning", "PhoneHMMs", "PhoneSegment", "is_hmm_file", "load_hmms",
            "phone_segments", "state_durations"]
 
 HMM_FORMAT = "talkinghead.hmm"
-HMM_VERSION = 1
+HMM_VERSION = 2
+#: Versions the reader accepts (1: before trees and Baum–Welch).
+HMM_READ_VERSIONS = (1, 2)
+#: ``context``: monophones, triphones backing off below ``min_count``, tree-clustered triphone states.
+CONTEXTS = ("mono", "tri", "tree")
+#: ``training``: segmental k-means only (HInit), or that followed by Baum–Welch (HRest, then HERest).
+TRAINING = ("viterbi", "baum-welch")
 #: Name of the global model every unseen phone backs off to.
 GLOBAL = "*"
 _N_LABEL_STATES = 3
@@ -122,8 +141,20 @@ class PhoneHMMs:
 
     Parameters
     ----------
-    context : {"mono", "tri"}
-        Monophones (default) or triphones backing off to the monophone below ``min_count``.
+    context : {"mono", "tri", "tree"}
+        Monophones (default), triphones backing off to the monophone below ``min_count``, or
+        triphone states clustered by decision trees (MDL).
+    training : {"baum-welch", "viterbi"}
+        ``"viterbi"``: uniform segmentation then Viterbi re-estimation within the phone
+        boundaries (HInit).  ``"baum-welch"`` (default): that, then ``bw_iter`` Baum–Welch passes
+        within the segments (HRest) and ``embedded_iter`` over whole utterances with the phone
+        boundaries free (HERest).
+    bw_iter, embedded_iter : int
+        HRest and HERest passes (5 and 5).
+    mdl_factor : float
+        Scale α of the MDL penalty of the trees (1.0: Shinoda & Watanabe's criterion).
+    min_occupancy : float
+        Least occupancy (HMM frames; for the duration tree, phone instances) of a tree leaf (10).
     n_states : int
         States per phone (5).
     upsample : int
@@ -147,8 +178,15 @@ class PhoneHMMs:
     """
 
     def __init__(self, context: str = "mono", n_states: int = 5, upsample: int = 5, var_floor: float = 0.01,
-                 min_count: int = 10, max_iter: int = 20, tol: float = 1e-4, windows=None):
+                 min_count: int = 10, max_iter: int = 20, tol: float = 1e-4, windows=None,
+                 training: str = "baum-welch", bw_iter: int = 5, embedded_iter: int = 5, mdl_factor: float = 1.0,
+                 min_occupancy: float = 10.0):
         self.context = context
+        self.training = training
+        self.bw_iter = bw_iter
+        self.embedded_iter = embedded_iter
+        self.mdl_factor = mdl_factor
+        self.min_occupancy = min_occupancy
         self.n_states = n_states
         self.upsample = upsample
         self.var_floor = var_floor
@@ -174,11 +212,12 @@ class PhoneHMMs:
     def n_out(self) -> int:
         """D, the size of the static vector (the AAM's n_appearance)."""
         self._check_fitted()
-        return self.means_.shape[2] // len(self.windows or DEFAULT_WINDOWS)
+        return self.means_.shape[-1] // len(self.windows or DEFAULT_WINDOWS)
 
     def get_params(self) -> dict:
         return {k: getattr(self, k) for k in ("context", "n_states", "upsample", "var_floor", "min_count",
-                                              "max_iter", "tol", "windows")}
+                                              "max_iter", "tol", "windows", "training", "bw_iter",
+                                              "embedded_iter", "mdl_factor", "min_occupancy")}
 
     # ------------------------------------------------------------------ synthesis
     def model_name(self, left: int, current: int, right: int) -> str:
@@ -200,22 +239,49 @@ class PhoneHMMs:
             unseen.add(mono)
         return self.index_[GLOBAL]
 
+    def segment_states(self, segs, unseen: set | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """For phone segments ``segs`` (n) the flat state indices ``(n, S)`` (rows of
+        ``means_.reshape(-1, 3D)``) and the duration-model rows ``(n,)``: the trees' leaves
+        (``context="tree"``), else the :meth:`lookup` model ``m`` with states ``m·S + j``."""
+        self._check_fitted()
+        S = self.n_states
+        if self.context == "tree":
+            ctx = np.array([(s.left, s.current, s.right) for s in segs], np.int64).reshape(-1, 3)
+            states = np.stack([self.trees_[j].leaves(ctx, self.questions_) for j in range(S)], axis=1)
+            return states, self.trees_[S].leaves(ctx, self.questions_)
+        m = np.array([self.lookup(s, unseen) for s in segs], np.int64)
+        return m[:, None] * S + np.arange(S), m
+
     def state_sequence(self, L: np.ndarray, unseen: set | None = None) -> np.ndarray:
-        """Per HMM frame ``(r·T,)`` the flat state index ``m·S + j`` (model row m, state j):
+        """Per HMM frame ``(r·T,)`` the flat state index (a row of ``means_.reshape(-1, 3D)``):
         phone segments from L, each phone's frames split by :func:`state_durations`."""
         self._check_fitted()
-        r, S = self.upsample, self.n_states
+        r = self.upsample
+        segs = phone_segments(L, len(self.phones_))
+        states, dur = self.segment_states(segs, unseen)
         out = []
-        for seg in phone_segments(L, len(self.phones_)):
-            m = self.lookup(seg, unseen)
-            d = state_durations(r * (seg.end - seg.start), self.dur_mean_[m], self.dur_var_[m])
-            out.append(np.repeat(m * S + np.arange(S), d))
+        for seg, st, k in zip(segs, states, dur):
+            d = state_durations(r * (seg.end - seg.start), self.dur_mean_[k], self.dur_var_[k])
+            out.append(np.repeat(st, d))
         return np.concatenate(out)
 
     def frame_statistics(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Means and variances ``(r·T, 3D)`` of a state sequence ``(r·T,)``."""
-        return self.means_.reshape(-1, self.means_.shape[2])[states], \
-            self.variances_.reshape(-1, self.means_.shape[2])[states]
+        E = self.means_.shape[-1]
+        return self.means_.reshape(-1, E)[states], self.variances_.reshape(-1, E)[states]
+
+    def describe(self, n_questions: int = 3) -> dict:
+        """A summary for ``baseline info``: context, training, models or tied states, and for
+        trees the leaves per state position and of the duration tree with their first questions."""
+        self._check_fitted()
+        out = {"context": self.context, "training": getattr(self, "training", "viterbi"),
+               "states_per_phone": self.n_states, "n_models": len(self.names_)}
+        if self.context == "tree":
+            S = self.n_states
+            out["trees"] = [{"tree": f"state {j + 1}" if j < S else "duration", "leaves": t.n_leaves,
+                             "first_questions": t.first_questions(self.questions_)[:n_questions]}
+                            for j, t in enumerate(self.trees_)]
+        return out
 
     def predict(self, Ls) -> list[np.ndarray]:
         """V̂ for label matrices ``[(T_k, 3K+3)]`` -> ``[(T_k, D)]`` float64: states by duration
@@ -247,7 +313,44 @@ class PhoneHMMs:
         meta = {"format": HMM_FORMAT, "version": HMM_VERSION, "names": list(self.names_),
                 "phones": list(self.phones_), "n_out": self.n_out, "params": params,
                 "history": list(getattr(self, "history_", [])), "meta": self.meta}
+        if self.context == "tree":
+            arrays.update(_pack_trees(self.trees_))
+            meta["questions"] = [[q.name, q.position, sorted(int(i) for i in q.phones)] for q in self.questions_]
         save_npz(path, arrays, meta)
+
+
+_TREE_KEYS = ("question", "yes", "no", "leaf")
+
+
+def _pack_trees(trees) -> dict:
+    """The node arrays of several trees concatenated, with ``tree_offsets`` ``(n_trees + 1,)``."""
+    out = {f"tree_{k}": np.concatenate([getattr(t, k) for t in trees]) for k in _TREE_KEYS}
+    out["tree_offsets"] = np.concatenate([[0], np.cumsum([len(t.question) for t in trees])]).astype(np.int64)
+    return out
+
+
+def _unpack_trees(arrays: dict, n_trees: int, n_questions: int, n_leaves: list, path) -> list:
+    from talkinghead.hmm.tree import Tree
+
+    missing = [k for k in (*(f"tree_{k}" for k in _TREE_KEYS), "tree_offsets") if k not in arrays]
+    if missing:
+        raise ModelFileError(f"corrupt {HMM_FORMAT} file: a tree model without {missing}", path)
+    off = arrays["tree_offsets"]
+    if len(off) != n_trees + 1 or off[0] != 0 or np.any(np.diff(off) < 1) or off[-1] != len(arrays["tree_question"]):
+        raise ModelFileError(f"corrupt {HMM_FORMAT} file: tree_offsets {off.tolist()[:8]} do not fit "
+                             f"{n_trees} trees", path)
+    trees = []
+    for k in range(n_trees):
+        t = Tree(*(arrays[f"tree_{key}"][off[k]:off[k + 1]].astype(np.int64) for key in _TREE_KEYS))
+        n = len(t.question)
+        inner = t.question >= 0
+        ok = (np.all(t.question < n_questions) and np.all((t.yes[inner] > 0) & (t.yes[inner] < n))
+              and np.all((t.no[inner] > 0) & (t.no[inner] < n))
+              and np.all((t.leaf[~inner] >= 0) & (t.leaf[~inner] < n_leaves[k])))
+        if not ok:
+            raise ModelFileError(f"corrupt {HMM_FORMAT} file: tree {k} has a node pointing outside it", path)
+        trees.append(t)
+    return trees
 
 
 def _check_file(arrays: dict, meta: dict, path) -> None:
@@ -261,13 +364,18 @@ def _check_file(arrays: dict, meta: dict, path) -> None:
     M = len(meta["names"])
     S = int(meta["params"].get("n_states", 0))
     n_win = len(meta["params"].get("windows") or DEFAULT_WINDOWS)
-    want = {"means": (M, S, n_win * meta["n_out"]), "variances": (M, S, n_win * meta["n_out"]),
-            "stay": (M, S), "dur_mean": (M, S), "dur_var": (M, S), "counts": (M,)}
+    tree = meta["params"].get("context") == "tree"
+    if tree:
+        want = {"means": (M, n_win * meta["n_out"]), "variances": (M, n_win * meta["n_out"]), "stay": (M,),
+                "dur_mean": (len(arrays["dur_mean"]), S), "dur_var": (len(arrays["dur_mean"]), S), "counts": (M,)}
+    else:
+        want = {"means": (M, S, n_win * meta["n_out"]), "variances": (M, S, n_win * meta["n_out"]),
+                "stay": (M, S), "dur_mean": (M, S), "dur_var": (M, S), "counts": (M,)}
     for k, shape in want.items():
         if arrays[k].shape != shape:
             raise ModelFileError(f"corrupt {HMM_FORMAT} file: {k!r} has shape {arrays[k].shape}, "
                                  f"expected {shape} for {M} models of {S} states", path)
-    if GLOBAL not in meta["names"]:
+    if not tree and GLOBAL not in meta["names"]:
         raise ModelFileError(f"corrupt {HMM_FORMAT} file: no global model {GLOBAL!r}", path)
     if not (np.all(np.isfinite(arrays["means"])) and np.all(arrays["variances"] > 0)):
         raise ModelFileError(f"corrupt {HMM_FORMAT} file: non-finite means or non-positive variances", path)
@@ -288,9 +396,14 @@ def is_hmm_file(path) -> bool:
 def load_hmms(path) -> PhoneHMMs:
     """Read a ``talkinghead.hmm`` file; a wrong, old or corrupt file is a :class:`ModelFileError`
     naming it."""
-    arrays, meta = load_npz(path, HMM_FORMAT, (HMM_VERSION,))
+    arrays, meta = load_npz(path, HMM_FORMAT, HMM_READ_VERSIONS)
     _check_file(arrays, meta, path)
     p = dict(meta["params"])
+    if meta.get("version") == 1:
+        p.setdefault("training", "viterbi")  # version 1 had segmental k-means only
+    if p.get("context") not in CONTEXTS or p.get("training") not in TRAINING:
+        raise ModelFileError(f"corrupt {HMM_FORMAT} file: context {p.get('context')!r} / training "
+                             f"{p.get('training')!r} unknown", path)
     wins = p.pop("windows")
     h = PhoneHMMs(**p, windows=None if [tuple(w) for w in wins] == [tuple(w) for w in DEFAULT_WINDOWS]
                   else [tuple(w) for w in wins])
@@ -302,4 +415,12 @@ def load_hmms(path) -> PhoneHMMs:
     h.dur_mean_, h.dur_var_ = arrays["dur_mean"], arrays["dur_var"]
     h.history_ = list(meta.get("history", []))
     h.meta = dict(meta.get("meta") or {})
+    if h.context == "tree":
+        from talkinghead.hmm.tree import Question
+
+        if "questions" not in meta:
+            raise ModelFileError(f"corrupt {HMM_FORMAT} file: a tree model without its questions", path)
+        h.questions_ = [Question(str(n), int(pos), frozenset(int(i) for i in ph)) for n, pos, ph in meta["questions"]]
+        S = h.n_states
+        h.trees_ = _unpack_trees(arrays, S + 1, len(h.questions_), [len(h.means_)] * S + [len(h.dur_mean_)], path)
     return h

@@ -25,7 +25,7 @@ from talkinghead.fileio import write_json
 
 log = logging.getLogger(__name__)
 
-__all__ = ["BaselineResult", "train_baseline"]
+__all__ = ["BaselineResult", "baseline_name", "train_baseline"]
 
 
 @dataclass
@@ -46,6 +46,13 @@ class BaselineResult:
     seconds: dict = field(default_factory=dict)
 
 
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process so far, MB (``resource.getrusage``; Linux reports kB)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def _like_run(like):
     """The AAM and label settings of a network run (``like``)."""
     from talkinghead.pipeline import label_settings_from_meta, load_run
@@ -54,18 +61,25 @@ def _like_run(like):
     return aam, label_settings_from_meta(model.meta), model.meta
 
 
+def baseline_name(context: str, training: str, mge_epochs: int) -> str:
+    """The system's name in tables: ``HMM-<context>``, ``-Viterbi`` for Viterbi-only training (the
+    default, Baum–Welch, has no suffix), ``+MGE`` when MGE ran: ``HMM-mono-Viterbi``, ``HMM-tree+MGE``."""
+    return f"HMM-{context}" + ("-Viterbi" if training == "viterbi" else "") + ("+MGE" if mge_epochs > 0 else "")
+
+
 def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs: int = 10, aam=None,
                    aam_params=None, aam_sample: int | None = 20000, n_states: int = 5, upsample: int = 5,
                    var_floor: float = 0.01, min_count: int = 10, max_iter: int = 20, mge_lr: float = 1.0,
-                   seed: int = 0, overwrite: bool = False, progress: bool = True) -> BaselineResult:
+                   seed: int = 0, overwrite: bool = False, progress: bool = True, training: str = "baum-welch",
+                   bw_iter: int = 5, embedded_iter: int = 5, mdl_factor: float = 1.0, min_occupancy: float = 10.0) -> BaselineResult:
     """Train the HMM baseline (Section 5.3) on a corpus; write the run to ``out_dir``.
 
     ``like``: a network run directory whose AAM and label settings are reused, so both systems
     predict the same V (``aam``, if also given, must be that AAM).  Otherwise the AAM is ``aam``
     or built on the training split as :func:`talkinghead.pipeline.train` would.  ML training
-    (:class:`talkinghead.hmm.PhoneHMMs`, ``context`` mono / tri) on the training split, then
-    ``mge_epochs`` epochs of MGE (:class:`talkinghead.hmm.MGE`, 0 for none) stopping on the
-    validation split.
+    (:class:`talkinghead.hmm.PhoneHMMs`, ``context`` mono / tri / tree, ``training`` viterbi /
+    baum-welch) on the training split, then ``mge_epochs`` epochs of MGE
+    (:class:`talkinghead.hmm.MGE`, 0 for none) stopping on the validation split.
     """
     from talkinghead.corpus.features import LabelSettings, aam_fingerprint
     from talkinghead.hmm.mge import MGE
@@ -93,7 +107,8 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
         aam_obj = build_or_load_aam(c, aam_path, aam_sample, aam_params, seed, progress)
     fp = aam_fingerprint(aam_obj)
     est = PhoneHMMs(context=context, n_states=n_states, upsample=upsample, var_floor=var_floor,
-                    min_count=min_count, max_iter=max_iter)
+                    min_count=min_count, max_iter=max_iter, training=training, bw_iter=bw_iter,
+                    embedded_iter=embedded_iter, mdl_factor=mdl_factor, min_occupancy=min_occupancy)
     mge = MGE(epochs=mge_epochs, lr=mge_lr)
     settings = {"system": "hmm", "hmm": est.get_params(), "mge": mge.get_params(), "labels": labels.key(c.fps),
                 "aam_fingerprint": fp, "like": str(Path(like).resolve()) if like is not None else None}
@@ -124,6 +139,7 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
     t = time.perf_counter()
     est.fit(trL, trV, phones)
     seconds["ml"] = time.perf_counter() - t
+    seconds["peak_rss_mb"] = peak_rss_mb()
     t = time.perf_counter()
     mge_info = {}
     if mge_epochs > 0:
@@ -131,7 +147,8 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
         mge_info = {"history": mge.history_, "before": mge.before_, "after": mge.after_,
                     "best_epoch": mge.best_epoch_}
     seconds["mge"] = time.perf_counter() - t
-    name = f"HMM-{context}" + ("+MGE" if mge_epochs > 0 else "")
+    seconds["peak_rss_mb"] = peak_rss_mb()
+    name = baseline_name(context, training, mge_epochs)
     est.meta = {"pipeline": {"name": name, "corpus": str(Path(c.root).resolve()), "aam_file": "aam.npz",
                              "aam_fingerprint": fp, "labels": labels.key(c.fps), "fps": c.fps,
                              "settings": settings, "train_ids": list(c.manifest["split"]["train"])}}

@@ -1,4 +1,5 @@
-"""Maximum-likelihood training of the phone HMMs within given phone boundaries (HInit-style).
+"""Maximum-likelihood training of the phone HMMs: HInit, then HRest and HERest (the HTK Book,
+Sects. 8.2, 8.4, 8.5).
 
 The phone boundaries come from the alignments (through the label matrix L, as the network sees
 them), so each training *segment* — the ``r·n`` HMM frames of one phone — is known to start in
@@ -17,11 +18,23 @@ state 0 and end in state S−1 of its model.  For each model (``"*"``, every mon
 Each step maximises the same total best-path log-likelihood (over the parameters, then over the
 paths), so it never falls (``history_`` records it; a test checks it).  Every model is trained
 on its own segments — a monophone on all its phone's segments, so it is ready for triphones that
-back off to it — and the objective is the sum over models.  Baum–Welch (HRest) re-estimation
-is not implemented.
+back off to it — and the objective is the sum over models.
 
-State durations (``dur_mean_``, ``dur_var_``) are the statistics of the frames per state in the
-final paths: the training occupancies of the Viterbi alignment.
+With ``training="baum-welch"`` (the default) two Baum–Welch stages follow
+(:mod:`talkinghead.hmm.baum_welch`, forward–backward in log space):
+
+5. **HRest**: ``bw_iter`` passes within the segments, over the same (segment, model) instances;
+6. **HERest**: ``embedded_iter`` passes over whole utterances, each phone through its own model
+   (:meth:`~talkinghead.hmm.model.PhoneHMMs.lookup`), the phone models concatenated and the
+   boundaries inside the utterance free.  Models no phone looks up (the global model, and with
+   triphones the monophones of covered contexts) keep their HRest estimates.
+
+Each stage maximises its own likelihood, which never falls from pass to pass (``history_``
+records every pass with its ``stage``; a test checks it).
+
+State durations (``dur_mean_``, ``dur_var_``) are the statistics over the segments of the frames
+per state in the last pass: the Viterbi paths, or the expected occupancies of the last
+Baum–Welch pass (for HERest, with the boundaries it found).
 """
 
 from __future__ import annotations
@@ -34,7 +47,8 @@ import scipy.sparse as sp
 
 from talkinghead.errors import NetworkError
 from talkinghead.hmm.features import delta_features, upsample
-from talkinghead.hmm.model import GLOBAL, PhoneHMMs, phone_segments
+from talkinghead.hmm.baum_welch import Chains, accumulate, update
+from talkinghead.hmm.model import GLOBAL, TRAINING, PhoneHMMs, PhoneSegment, phone_segments
 
 log = logging.getLogger(__name__)
 
@@ -54,19 +68,24 @@ class TrainingSet:
 
     ``O`` ``(F, 3D)`` every utterance's ``delta_features(upsample(V, r))`` concatenated;
     ``start``, ``length`` ``(N,)`` each phone segment's first row in ``O`` and its frame count;
-    ``context`` ``(N, 3)`` its (left, current, right) phone indices."""
+    ``context`` ``(N, 3)`` its (left, current, right) phone indices; ``utt`` ``(N,)`` its
+    utterance; ``utt_start``, ``utt_length`` ``(U,)`` each utterance's first row and frame count
+    (its segments are consecutive, in order)."""
 
     O: np.ndarray
     start: np.ndarray
     length: np.ndarray
     context: np.ndarray
+    utt: np.ndarray
+    utt_start: np.ndarray
+    utt_length: np.ndarray
 
 
 def prepare(Ls, Vs, n_phones: int, r: int, windows=None) -> TrainingSet:
     """A :class:`TrainingSet` from label matrices ``[(T_k, 3K+3)]`` and targets ``[(T_k, D)]``."""
     if len(Ls) != len(Vs) or not Ls:
         raise NetworkError(f"{len(Ls)} label sequences and {len(Vs)} target sequences")
-    Os, start, length, ctx = [], [], [], []
+    Os, start, length, ctx, utt = [], [], [], [], []
     offset = 0
     for k, (L, V) in enumerate(zip(Ls, Vs)):
         if len(L) != len(V):
@@ -76,10 +95,13 @@ def prepare(Ls, Vs, n_phones: int, r: int, windows=None) -> TrainingSet:
             start.append(offset + r * s.start)
             length.append(r * (s.end - s.start))
             ctx.append((s.left, s.current, s.right))
+            utt.append(k)
         Os.append(O)
         offset += len(O)
+    utt_length = np.array([len(O) for O in Os], np.int64)
     return TrainingSet(np.concatenate(Os), np.asarray(start, np.int64), np.asarray(length, np.int64),
-                       np.asarray(ctx, np.int64).reshape(-1, 3))
+                       np.asarray(ctx, np.int64).reshape(-1, 3), np.asarray(utt, np.int64),
+                       np.concatenate([[0], np.cumsum(utt_length)[:-1]]).astype(np.int64), utt_length)
 
 
 def gaussian_loglik(O: np.ndarray, means: np.ndarray, variances: np.ndarray) -> np.ndarray:
@@ -236,11 +258,121 @@ def _e_step(est: PhoneHMMs, data: TrainingSet, inst: _Instances) -> tuple[np.nda
     return state, total
 
 
+def _pool(est: PhoneHMMs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The model set as a pool of states: ``(means (M·S, E), variances (M·S, E), stay (M·S,))``."""
+    E = est.means_.shape[-1]
+    return est.means_.reshape(-1, E), est.variances_.reshape(-1, E), est.stay_.reshape(-1)
+
+
+def _set_pool(est: PhoneHMMs, means, variances, stay) -> None:
+    est.means_, est.variances_ = means.reshape(est.means_.shape), variances.reshape(est.variances_.shape)
+    est.stay_ = stay.reshape(est.stay_.shape)
+
+
+def _segment_chains(data: TrainingSet, seg: np.ndarray, states: np.ndarray) -> Chains:
+    """HRest chains: segment ``seg[i]`` through the pool states ``states[i]`` ``(I, S)``."""
+    return Chains(data.start[seg], data.length[seg], states, np.full(len(seg), states.shape[1], np.int64))
+
+
+def _utterance_chains(data: TrainingSet, seg_states: np.ndarray) -> tuple[Chains, np.ndarray]:
+    """HERest chains: each utterance through its phones' pool states concatenated (``seg_states``
+    ``(N, S)`` per segment), and the utterances kept (those with at least one frame per state)."""
+    S = seg_states.shape[1]
+    n_seg = np.bincount(data.utt, minlength=len(data.utt_start))
+    keep = np.flatnonzero((n_seg > 0) & (data.utt_length >= n_seg * S))
+    if len(keep) < len(data.utt_start):
+        log.info("%d utterance(s) have fewer HMM frames than states and are left out of embedded re-estimation",
+                 len(data.utt_start) - len(keep))
+    first = np.concatenate([[0], np.cumsum(n_seg)[:-1]])
+    lists = [seg_states[first[u]:first[u] + n_seg[u]].ravel() for u in keep]
+    return Chains.from_lists(data.utt_start[keep], data.utt_length[keep], lists), keep
+
+
+def _segment_positions(data: TrainingSet, keep: np.ndarray, positions: np.ndarray, S: int) -> np.ndarray:
+    """Per segment ``(N, S)`` the occupancy of each of its states from HERest chain positions
+    ``(U_kept, Q)``; segments of utterances left out get NaN."""
+    out = np.full((len(data.utt), S), np.nan)
+    n_seg = np.bincount(data.utt, minlength=len(data.utt_start))
+    first = np.concatenate([[0], np.cumsum(n_seg)[:-1]])
+    for k, u in enumerate(keep):
+        out[first[u]:first[u] + n_seg[u]] = positions[k, :n_seg[u] * S].reshape(-1, S)
+    return out
+
+
+def _em_passes(est, history: list, stage: str, O, chains: Chains, floor, passes: int, method: str,
+               n_frames: int, pool=None, set_pool=None) -> np.ndarray:
+    """``passes`` E + M steps over ``chains`` (Baum–Welch or Viterbi, :mod:`talkinghead.hmm.baum_welch`),
+    stopping when the log-likelihood per frame rises by less than ``est.tol``; the history gets
+    the log-likelihood of each E-step.  Returns the chain-position occupancies of the last E-step."""
+    pool = pool or (lambda: _pool(est))
+    set_pool = set_pool or (lambda *a: _set_pool(est, *a))
+    positions = None
+    for it in range(passes):
+        mu, var, stay = pool()
+        stats = accumulate(O, chains, mu, var, stay, method)
+        set_pool(*update(stats, mu, var, stay, floor))
+        positions = stats.positions
+        history.append({"stage": stage, "iteration": it, "loglik": stats.loglik,
+                        "loglik_per_frame": stats.loglik / n_frames})
+        log.info("HMM %s pass %d: log-likelihood %.6g (%.4f per frame)", stage, it, stats.loglik,
+                 stats.loglik / n_frames)
+        same = [h for h in history if h["stage"] == stage]
+        if len(same) > 1 and same[-1]["loglik_per_frame"] - same[-2]["loglik_per_frame"] < est.tol:
+            break
+    return positions
+
+
+def _durations(est: PhoneHMMs, model: np.ndarray, d: np.ndarray, M: int) -> None:
+    """Per model the mean and variance ``(M, S)`` of its instances' state durations ``d`` ``(I, S)``
+    (``model`` ``(I,)``), variances floored at ``var_floor`` × their global variance (≥ 1e-3)."""
+    S = d.shape[1]
+    counts = np.bincount(model, minlength=M)
+    dur_mean, dur_sq = np.zeros((M, S)), np.zeros((M, S))
+    np.add.at(dur_mean, model, d)
+    np.add.at(dur_sq, model, d * d)
+    dur_mean /= counts[:, None]
+    dur_var = dur_sq / counts[:, None] - dur_mean ** 2
+    global_dur_var = float(d.var()) if d.size > 1 else 1.0
+    est.dur_mean_ = dur_mean
+    est.dur_var_ = np.maximum(dur_var, max(est.var_floor * global_dur_var, 1e-3))
+    est.counts_ = counts.astype(np.int64)
+
+
+def _baum_welch(est: PhoneHMMs, data: TrainingSet, inst: _Instances, names: list, phones, floor, history: list,
+                d: np.ndarray) -> np.ndarray:
+    """HRest passes within the segments (every instance: global, monophone, triphone models), then
+    HERest passes over whole utterances through each phone's own model (:meth:`PhoneHMMs.lookup`).
+    Returns per instance the expected state durations ``(I, S)`` of the last pass (``d``, the
+    Viterbi durations, where no pass ran)."""
+    S = est.n_states
+    states = inst.model[:, None] * S + np.arange(S)
+    pos = _em_passes(est, history, "hrest", data.O, _segment_chains(data, inst.seg, states), floor, est.bw_iter,
+                     "baum-welch", len(inst.frames))
+    d = pos if pos is not None else d
+    if est.embedded_iter > 0:
+        index = {n: i for i, n in enumerate(names)}
+        probe = PhoneHMMs(context=est.context)
+        probe.phones_, probe.index_, probe.means_ = list(phones), index, est.means_
+        rows = np.array([probe.lookup(PhoneSegment(0, 1, *map(int, c))) for c in data.context], np.int64)
+        chains, keep = _utterance_chains(data, rows[:, None] * S + np.arange(S))
+        pos = _em_passes(est, history, "herest", data.O, chains, floor, est.embedded_iter, "baum-welch",
+                         int(chains.length.sum()))
+        seg_d = _segment_positions(data, keep, pos, S)[inst.seg]
+        d = np.where(np.isnan(seg_d), d, seg_d)
+    return d
+
+
 def fit_hmms(est: PhoneHMMs, Ls, Vs, phones) -> PhoneHMMs:
     """Train ``est`` (a :class:`PhoneHMMs`) on ``Ls`` ``[(T_k, 3K+3)]`` / ``Vs`` ``[(T_k, D)]``
     by the procedure in the module text; ``phones``: the K phone names of L.  Returns ``est``."""
+    if est.context == "tree":
+        from talkinghead.hmm.tree_train import fit_tree_hmms
+
+        return fit_tree_hmms(est, Ls, Vs, phones)
     if est.context not in ("mono", "tri"):
-        raise ValueError(f"context must be 'mono' or 'tri', got {est.context!r}")
+        raise ValueError(f"context must be 'mono', 'tri' or 'tree', got {est.context!r}")
+    if est.training not in TRAINING:
+        raise ValueError(f"training must be one of {TRAINING}, got {est.training!r}")
     if est.n_states < 1 or est.upsample < 1:
         raise ValueError("n_states and upsample must be >= 1")
     phones = list(phones)
@@ -256,26 +388,17 @@ def fit_hmms(est: PhoneHMMs, Ls, Vs, phones) -> PhoneHMMs:
     for it in range(est.max_iter + 1):
         _m_step(est, data, inst, state, M, floor)
         state, ll = _e_step(est, data, inst)
-        history.append({"iteration": it, "loglik": ll, "loglik_per_frame": ll / n_frames})
+        history.append({"stage": "viterbi", "iteration": it, "loglik": ll, "loglik_per_frame": ll / n_frames})
         log.info("HMM iteration %d: log-likelihood %.6g (%.4f per frame)", it, ll, ll / n_frames)
         if it and history[-1]["loglik_per_frame"] - history[-2]["loglik_per_frame"] < est.tol:
             break
     _m_step(est, data, inst, state, M, floor)  # parameters of the final paths
     lens = np.diff(inst.offsets)
     d = np.zeros((len(lens), S))
-    inst_of_frame = np.repeat(np.arange(len(lens)), lens)
-    np.add.at(d, (inst_of_frame, state), 1.0)
-    counts = np.bincount(inst.model, minlength=M)
-    dur_mean = np.zeros((M, S))
-    dur_sq = np.zeros((M, S))
-    np.add.at(dur_mean, inst.model, d)
-    np.add.at(dur_sq, inst.model, d * d)
-    dur_mean /= counts[:, None]
-    dur_var = dur_sq / counts[:, None] - dur_mean ** 2
-    global_dur_var = float(d.var()) if d.size > 1 else 1.0
-    est.dur_mean_ = dur_mean
-    est.dur_var_ = np.maximum(dur_var, max(est.var_floor * global_dur_var, 1e-3))
-    est.counts_ = counts.astype(np.int64)
+    np.add.at(d, (np.repeat(np.arange(len(lens)), lens), state), 1.0)
+    if est.training == "baum-welch":
+        d = _baum_welch(est, data, inst, names, phones, floor, history, d)
+    _durations(est, inst.model, d, M)
     est.names_ = names
     est.index_ = {n: i for i, n in enumerate(names)}
     est.phones_ = phones
@@ -284,5 +407,6 @@ def fit_hmms(est: PhoneHMMs, Ls, Vs, phones) -> PhoneHMMs:
     if unseen:
         log.info("%d phone(s) have no training segment and back off to %r: %s", len(unseen), GLOBAL,
                  ", ".join(unseen))
-    log.info("trained %d HMMs (%s) of %d states on %d segments", M, est.context, S, len(data.length))
+    log.info("trained %d HMMs (%s, %s) of %d states on %d segments", M, est.context, est.training, S,
+             len(data.length))
     return est

@@ -96,3 +96,26 @@ def test_a_directory_with_both_models_is_refused(hmm_runs, tmp_path):
     shutil.copy(hmm_runs / "net" / "model.npz", both / "model.npz")
     with pytest.raises(ModelFileError, match="both model.npz and hmm.npz"):
         load_run(both)
+
+
+def test_tree_baseline_trains_from_the_cli_and_info_prints_its_trees(hmm_runs, tmp_path, capsys):
+    out = tmp_path / "tree"
+    assert main(["baseline", "train", str(hmm_runs / "corpus"), "-o", str(out), "--like", str(hmm_runs / "net"),
+                 "--context", "tree", "--training", "baum-welch", "--max-iter", "2", "--bw-iter", "1",
+                 "--embedded-iter", "2", "--mge-epochs", "1", "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["baseline", "info", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("HMM-tree+MGE: context tree, training baum-welch")
+    assert "state 1" in text and "duration" in text and "first questions: " in text
+    assert main(["baseline", "info", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert len(info["trees"]) == 6 and sum(t["leaves"] for t in info["trees"][:5]) == info["n_models"]
+    hist = json.loads((out / "train" / "history.json").read_text())
+    assert {h["stage"] for h in hist["ml"]} == {"mono-viterbi", "mono-hrest", "mono-herest", "tree-baum-welch"}
+    assert hist["seconds"]["peak_rss_mb"] > 0
+    assert main(["evaluate", str(out), "--json"]) == 0
+    assert main(["baseline", "info", str(hmm_runs / "hmm")]) == 0
+    assert "HMM-mono+MGE: context mono, training baum-welch" in capsys.readouterr().out
+    assert main(["baseline", "info", str(tmp_path)]) == 2
+    assert "not a baseline run" in capsys.readouterr().err

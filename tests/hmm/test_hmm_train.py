@@ -40,19 +40,28 @@ def test_uniform_segmentation():
     assert [p.tolist() for p in uniform_paths(np.array([5, 7]), 5)] == [[0, 1, 2, 3, 4], [0, 0, 1, 2, 2, 3, 4]]
 
 
-@pytest.mark.parametrize("context", ["mono", "tri"])
-def test_likelihood_never_falls(tiny_data, context):
+@pytest.mark.parametrize("context", ["mono", "tri", "tree"])
+def test_likelihood_never_falls_within_each_stage(tiny_data, context):
+    """Viterbi (HInit), HRest, HERest and the tied-state passes each maximise their own
+    objective: within a stage the log-likelihood never falls, and it rises."""
     Ls, Vs = tiny_data
-    h = PhoneHMMs(context=context, min_count=3, max_iter=15, tol=0.0).fit(Ls, Vs, PHONES)
-    ll = [x["loglik"] for x in h.history_]
-    assert len(ll) >= 5
-    assert np.all(np.diff(ll) >= -1e-9 * np.abs(ll[1:])), ll
-    assert ll[-1] > ll[0]  # and it does rise
+    h = PhoneHMMs(context=context, training="baum-welch", min_count=3, max_iter=15, tol=0.0,
+                  min_occupancy=5).fit(Ls, Vs, PHONES)
+    stages = {}
+    for x in h.history_:
+        stages.setdefault(x["stage"], []).append(x["loglik"])
+    want = {"mono": {"viterbi", "hrest", "herest"}, "tri": {"viterbi", "hrest", "herest"},
+            "tree": {"mono-viterbi", "mono-hrest", "mono-herest", "tree-baum-welch"}}[context]
+    assert set(stages) == want
+    for stage, ll in stages.items():
+        assert len(ll) >= 5, stage
+        assert np.all(np.diff(ll) >= -1e-9 * np.abs(ll[1:])), (stage, ll)
+        assert ll[-1] > ll[0], stage  # and it does rise
 
 
 def test_models_variance_floor_and_durations(tiny_data):
     Ls, Vs = tiny_data
-    h = PhoneHMMs(var_floor=0.05, max_iter=3).fit(Ls, Vs, PHONES)
+    h = PhoneHMMs(var_floor=0.05, max_iter=3, training="viterbi").fit(Ls, Vs, PHONES)
     assert set(h.names_) == {GLOBAL, *PHONES}
     O = np.concatenate([delta_features(upsample(V, 5)) for V in Vs])
     assert np.all(h.variances_ >= 0.05 * O.var(axis=0) * (1 - 1e-12))
@@ -87,9 +96,11 @@ def test_triphones_back_off_to_monophones_below_the_count(tiny_data):
     assert lo.lookup(PhoneSegment(0, 1, l, c, r)) == lo.index_[missing]
 
 
-def test_bad_context_is_refused(tiny_data):
+def test_bad_context_and_training_are_refused(tiny_data):
     with pytest.raises(ValueError, match="mono"):
         PhoneHMMs(context="quin").fit(*tiny_data, PHONES)
+    with pytest.raises(ValueError, match="baum-welch"):
+        PhoneHMMs(training="em").fit(*tiny_data, PHONES)
 
 
 @pytest.mark.parametrize("context", ["mono", "tri"])
@@ -99,9 +110,9 @@ def test_gathering_o_in_chunks_gives_the_same_models(tiny_data, context, monkeyp
     import talkinghead.hmm.train as T
 
     Ls, Vs = tiny_data
-    whole = PhoneHMMs(context=context, min_count=2).fit(Ls, Vs, PHONES)
+    whole = PhoneHMMs(context=context, min_count=2, training="viterbi").fit(Ls, Vs, PHONES)
     monkeypatch.setattr(T, "_GATHER_ROWS", 7)
-    chunked = PhoneHMMs(context=context, min_count=2).fit(Ls, Vs, PHONES)
+    chunked = PhoneHMMs(context=context, min_count=2, training="viterbi").fit(Ls, Vs, PHONES)
     assert chunked.names_ == whole.names_
     assert len(chunked.history_) == len(whole.history_)
     for a in ("means_", "variances_", "stay_", "dur_mean_", "dur_var_"):
