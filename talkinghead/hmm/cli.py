@@ -15,7 +15,7 @@ from talkinghead._cliutil import count_or_fraction, examples, float_range, int_r
 
 
 def register(subparsers) -> None:
-    b = subparsers.add_parser("baseline", help="train: the HMM baseline of Section 5.3 (ML + MGE, trajectories by MLPG)",
+    b = subparsers.add_parser("baseline", help="train, info: the HMM baseline of Section 5.3 (ML + MGE, trajectories by MLPG)",
                               description="Five-state left-to-right phone HMMs over [V | ΔV | ΔΔV], trained "
                               "within the phone boundaries, refined by minimum generation error; synthesis by "
                               "MLPG. The run directory takes the place of a network run in evaluate, "
