@@ -20,7 +20,8 @@ about a file say which file (and line, where there is one)::
     ├── RenderError              rendering or video/audio output failed
     │   └── VideoError           video could not be read or written
     ├── OutputError              an output would destroy an input, or has the wrong suffix
-    └── DirectoryInUseError      another process holds the lock of an output directory
+    ├── DirectoryInUseError      another process holds the lock of an output directory
+    └── AudioError               audio too short, silent or of a bad shape for acoustic features / sync
 """
 
 from __future__ import annotations
@@ -121,3 +122,8 @@ class DirectoryInUseError(TalkingHeadError, RuntimeError):
     def __init__(self, message: str, path=None):
         self.path = None if path is None else str(path)
         super().__init__((f"{self.path}: " if self.path else "") + message)
+
+
+class AudioError(TalkingHeadError, ValueError):
+    """Audio that acoustic features or the lip-sync measure cannot use (:mod:`talkinghead.audio`):
+    empty, too short for one analysis window, not mono, or not finite."""
