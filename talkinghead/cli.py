@@ -10,7 +10,9 @@ Errors of the library (:class:`talkinghead.errors.TalkingHeadError`), of the
 file system (:class:`OSError`: a directory where a file was expected, no permission,
 disk full) and of memory (:class:`MemoryError`: sizes too large for this machine) are
 printed as one readable line and exit with status 2; ``--debug`` shows the traceback.
-Ctrl-C prints ``talkinghead: interrupted`` and exits with status 130.
+Ctrl-C prints ``talkinghead: interrupted`` and exits with status 130; SIGTERM (``kill``,
+``timeout``) and SIGHUP (a closed terminal) stop a command the same way, with the same clean-up
+(no temporary files left), print ``talkinghead: terminated (SIGTERM)`` and exit with 143 (129).
 
 :func:`main` returns the status (for tests and for callers that embed the CLI);
 :func:`run` is the console entry point, which exits with it.
@@ -20,9 +22,11 @@ from __future__ import annotations
 
 import argparse
 import atexit
+import contextlib
 import importlib
 import logging
 import os
+import signal
 import sys
 
 from talkinghead import __version__
@@ -89,6 +93,48 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised like Ctrl-C's :class:`KeyboardInterrupt` so that the same unwinding
+    (temporary files removed, workers killed: :mod:`talkinghead.fileio`, :mod:`talkinghead.workers`)
+    runs; ``signum`` says which signal.  The exit status is ``128 + signum`` (143, 129), the shell's."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+#: The signals that stop a command as Ctrl-C does (each only when not ignored, e.g. by ``nohup``).
+STOP_SIGNALS = ("SIGTERM", "SIGHUP")
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def _stop_signals_as_interrupts():
+    """While the command runs, SIGTERM and SIGHUP raise :class:`Terminated` in the main thread;
+    the previous handlers come back afterwards (``main`` may run inside another program)."""
+    import threading
+
+    saved = {}
+    if threading.current_thread() is threading.main_thread():
+        for name in STOP_SIGNALS:
+            sig = getattr(signal, name, None)
+            if sig is None:
+                continue
+            old = signal.getsignal(sig)
+            if old is signal.SIG_IGN:
+                continue
+            saved[sig] = old
+            signal.signal(sig, _raise_terminated)
+    try:
+        yield
+    finally:
+        for sig, old in saved.items():
+            signal.signal(sig, old)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -100,7 +146,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        return int(args.func(args) or 0)
+        with _stop_signals_as_interrupts():
+            return int(args.func(args) or 0)
     except TalkingHeadError as exc:
         if args.debug:
             raise
@@ -119,6 +166,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"talkinghead: error: out of memory{detail}; use smaller sizes (--hidden, --batch-size, "
               "--sample, --frames ...)", file=sys.stderr)
         return 2
+    except Terminated as exc:
+        print(f"talkinghead: terminated ({signal.Signals(exc.signum).name})", file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt:
         print("talkinghead: interrupted", file=sys.stderr)
         return 130
@@ -136,7 +186,7 @@ def run() -> None:
     than the 2 s a user waits for Ctrl-C to take effect.
     """
     status = main()
-    if status == 130:
+    if status == 130 or status in (128 + getattr(signal, n, 0) for n in STOP_SIGNALS):
         logging.shutdown()
         for stream in (sys.stdout, sys.stderr):
             try:

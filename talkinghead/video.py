@@ -9,6 +9,7 @@ Writing (mp4 with audio, GIF, PNG frames) lives here too (see ``write_video``).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import shutil
@@ -368,15 +369,44 @@ def _encode_h264(path: Path, frames: Iterable, fps: float, crf: int, preset: str
                 writer.send(None)
             writer.send(_even(f))
             n += 1
-    except BaseException:
+    except BaseException as exc:
         stream.close()
         if writer is not None:
-            writer.close()
+            with contextlib.suppress(OSError):  # ffmpeg is gone: its pipe is broken too
+                writer.close()
+        if isinstance(exc, OSError):
+            raise _disk_full_error(exc, path) from exc
         raise
     if writer is None:
         raise VideoError(f"{path}: no frames to write")
-    writer.close()
+    try:
+        writer.close()
+    except OSError as exc:
+        raise _disk_full_error(exc, path) from exc
     return n
+
+
+#: Free bytes below which a failed write is reported as a full disk.
+DISK_FULL_BYTES = 1 << 20
+
+
+def _disk_full_error(exc: OSError, path: Path) -> OSError:
+    """``exc`` as the user should see it.  ffmpeg dying of a full disk shows in this process only
+    as a broken pipe (``EPIPE`` writing its stdin); so when the file system of ``path`` has less
+    than :data:`DISK_FULL_BYTES` free (measured while the partial file is still there), the
+    error is ``ENOSPC`` "No space left on device" naming ``path`` instead."""
+    import errno
+
+    if exc.errno == errno.ENOSPC:
+        return exc
+    try:
+        free = shutil.disk_usage(path.parent).free
+    except OSError:
+        return exc
+    if free >= DISK_FULL_BYTES:
+        return exc
+    return OSError(errno.ENOSPC, f"No space left on device (the disk filled while encoding; {free} bytes free)",
+                   str(path))
 
 
 def write_video(path, frames: Iterable, fps: float = 25.0, audio=None, crf: int = 18,
@@ -483,6 +513,9 @@ def write_frames_png(directory, frames: Iterable, pattern: str = "frame_{:06d}.p
         n = 0
         for i, f in enumerate(_checked_frames(frames)):
             if not cv2.imwrite(str(tmp / pattern.format(i)), cv2.cvtColor(f, cv2.COLOR_RGB2BGR)):
+                full = _disk_full_error(OSError(None, "cv2 could not write"), tmp)
+                if full.errno is not None:
+                    raise OSError(full.errno, full.strerror, str(directory))
                 raise VideoError(f"{directory}: cv2 could not write frame {i}")
             n += 1
         if n == 0:

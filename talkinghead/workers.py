@@ -65,6 +65,9 @@ def die_with_parent(parent_pid: int, poll_s: float = 0.25) -> None:
 
 def _init(parent_pid: int, initializer: Callable | None, initargs: tuple) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for name in ("SIGTERM", "SIGHUP"):  # a forked worker must not inherit the CLI's stop-as-Ctrl-C handlers
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_DFL)
     die_with_parent(parent_pid)
     if initializer is not None:
         initializer(*initargs)

@@ -305,3 +305,32 @@ def test_every_preset_gives_the_same_frames_within_visually_lossless_error(tmp_p
     assert 10 * np.log10(255.0 ** 2 / mse) > 30.0     # CRF 18 on a sharp synthetic ramp
     # order is kept through the background thread: channel 2 encodes the index
     assert np.all(np.diff(decoded[..., 2].mean(axis=(1, 2))) > 0)
+
+
+def test_a_disk_filling_while_encoding_is_reported_as_disk_full_not_broken_pipe(tmp_path, monkeypatch, capsys):
+    """Simulated: ffmpeg dying of ENOSPC shows here as EPIPE on its stdin, on a file system with
+    0 bytes free (what a 1 MB tmpfs gives; this test fakes both rather than mounting one)."""
+    import errno
+    import shutil as _shutil
+
+    import imageio_ffmpeg
+
+    import talkinghead.video as video
+
+    def dying_writer(*a, **k):
+        yield
+        raise BrokenPipeError(errno.EPIPE, "Broken pipe")
+
+    monkeypatch.setattr(imageio_ffmpeg, "write_frames", dying_writer)
+    monkeypatch.setattr(video.shutil, "disk_usage", lambda p: _shutil._ntuple_diskusage(10 ** 6, 10 ** 6, 0))
+    frames = (np.zeros((16, 16, 3), np.uint8) for _ in range(5))
+    with pytest.raises(OSError) as info:
+        video.write_video(tmp_path / "v.mp4", frames)
+    assert info.value.errno == errno.ENOSPC and info.value.filename == str(tmp_path / "v.mp4")
+    assert "No space left on device" in str(info.value) and "Broken pipe" not in str(info.value)
+    assert list(tmp_path.iterdir()) == []
+    # with room on the disk, a broken pipe stays what it is
+    monkeypatch.setattr(video.shutil, "disk_usage", lambda p: _shutil._ntuple_diskusage(10 ** 12, 0, 10 ** 12))
+    with pytest.raises(OSError) as info:
+        video.write_video(tmp_path / "v.mp4", (np.zeros((16, 16, 3), np.uint8) for _ in range(5)))
+    assert info.value.errno != errno.ENOSPC

@@ -120,3 +120,32 @@ def test_render_with_a_corpus_utterance_as_background(files, tmp_path, capsys):
     assert media_duration(out)[0] == 40  # 40 parameter frames on a 30-frame background: ping-pong
     assert main(_base(files)[:-1] + [str(root), "--utterance", "nope", "-o", str(out)]) == 2
     assert "no utterance 'nope'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP"])
+def test_sigterm_and_sighup_stop_a_render_like_ctrl_c_leaving_no_temporary_files(files, tmp_path, sig):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    V = np.load(files / "V.npy")
+    np.save(tmp_path / "long.npy", np.tile(V, (50, 1)))  # 2000 frames: still rendering when the signal comes
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    cmd = [sys.executable, "-m", "talkinghead", "render", "--aam", str(files / "aam.npz"), "--params",
+           str(tmp_path / "long.npy"), "--background", str(GRID / "bbaf2n.mpg"), "--audio", str(files / "a.wav"),
+           "--no-progress", "-o", str(out_dir / "out.mp4")]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, env=env)
+    deadline = time.monotonic() + 60
+    while not any(p.name.startswith("talkinghead-mux-") for p in out_dir.iterdir()):  # encoding has begun
+        assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read() if proc.poll() else "slow"
+        time.sleep(0.05)
+    time.sleep(0.3)
+    proc.send_signal(getattr(signal, sig))
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 128 + getattr(signal, sig), err
+    assert err.strip().splitlines()[-1] == f"talkinghead: terminated ({sig})", err
+    assert list(out_dir.iterdir()) == []  # neither .out.*.tmp.mp4 nor talkinghead-mux-*/
