@@ -36,6 +36,7 @@ from talkinghead.errors import TalkingHeadError
 #: Modules that define ``register(subparsers)`` for one top-level subcommand each.
 COMMANDS: list[str] = [
     "talkinghead.labels.cli",
+    "talkinghead.align.cli",
     "talkinghead.aam.cli",
     "talkinghead.render.cli",
     "talkinghead.corpus.cli",

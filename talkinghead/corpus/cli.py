@@ -6,7 +6,7 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import examples, frame_rate, int_range, positive_float
+from talkinghead._cliutil import examples, float_range, frame_rate, int_range, positive_float
 
 
 def register(subparsers) -> None:
@@ -52,16 +52,29 @@ def register(subparsers) -> None:
     n.add_argument("-o", "--output", type=Path, default=None, help="write the model JSON here (default: print it)")
     n.set_defaults(func=_tracker_noise)
 
-    i = sub.add_parser("ingest", help="build a corpus from recordings + alignments + landmarks",
-                       epilog=examples("talkinghead corpus ingest clips/*.mp4 -o corpus/ --alignments labs/ "
-                                       "--landmarks lm/",
+    i = sub.add_parser("ingest", help="build a corpus from recordings + transcripts or alignments + landmarks",
+                       epilog=examples("talkinghead corpus ingest clips/*.mp4 -o corpus/ --transcripts txt/ "
+                                       "--tracker mediapipe",
                                        "talkinghead corpus ingest grid/*.mpg -o grid/ --alignments align/ --landmarks "
                                        "grid/ --time-scale 400 --word-alignments"))
     i.add_argument("videos", nargs="+", type=Path, help="video files; the file stem is the utterance id")
     i.add_argument("-o", "--output", required=True, type=Path, help="corpus directory to create")
-    i.add_argument("--alignments", required=True, type=Path,
-                   help="directory of <id>.lab / .TextGrid / .align ... (any format the label reader knows), "
-                   "or one HTK master label file (.mlf) holding every utterance")
+    lab = i.add_mutually_exclusive_group(required=True)
+    lab.add_argument("--alignments", type=Path,
+                     help="directory of <id>.lab / .TextGrid / .align ... (any format the label reader knows), "
+                     "or one HTK master label file (.mlf) holding every utterance")
+    lab.add_argument("--transcript", metavar="TEXT",
+                     help="what the one VIDEO says: force-align it to the clip's audio (--aligner)")
+    lab.add_argument("--transcripts", type=Path, metavar="DIR",
+                     help="directory of <id>.txt transcripts: force-align each to its clip's audio (--aligner)")
+    i.add_argument("--aligner", choices=["pocketsphinx"], default="pocketsphinx",
+                   help="forced aligner for --transcript/--transcripts (default pocketsphinx: the align extra)")
+    i.add_argument("--audio", type=Path, metavar="DIR", default=None,
+                   help="directory of <id>.wav (any audio ffmpeg reads) to align instead of the clips' own audio")
+    i.add_argument("--max-mismatch", type=float_range(0, low_inclusive=True), default=None, metavar="F",
+                   help="refuse a transcript whose mismatch with the audio (score per 10 ms frame, a free phone loop "
+                   "minus the forced alignment) is above F (default: the value calibrated on GRID clips, see "
+                   "docs/real-data.md)")
     src = i.add_mutually_exclusive_group(required=True)
     src.add_argument("--landmarks", type=Path, help="directory of <id>.npy (T, 68, 2) or <id>/ of per-frame .pts")
     src.add_argument("--tracker", choices=["mediapipe"], help="compute landmarks (optional extra)")
@@ -186,6 +199,9 @@ def _ingest(args) -> int:
     from talkinghead.corpus.ingest import cut_recording, ingest, read_alignment_file
 
     if args.cut:
+        if args.alignments is None:
+            print("talkinghead: error: --cut needs --alignments DIR (absolute sentence times)")
+            return 2
         if len(args.videos) != 1:
             print("talkinghead: error: --cut takes exactly one video")
             return 2
@@ -206,10 +222,16 @@ def _ingest(args) -> int:
                           overwrite=args.overwrite)
         print(f"cut {video} into {len(m['utterances'])} utterances in {args.output}")
         return 0
+    if args.transcript is not None and len(args.videos) != 1:
+        print(f"talkinghead: error: --transcript is the text of one video ({len(args.videos)} given): use "
+              "--transcripts DIR of <id>.txt")
+        return 2
+    transcripts = args.transcript if args.transcript is not None else args.transcripts
     rep = ingest(args.videos, args.output, args.alignments, landmarks_dir=args.landmarks, tracker=args.tracker,
                  time_scale=args.time_scale, fps=args.fps, name=args.name, seed=args.seed,
                  overwrite=args.overwrite, resume=not args.overwrite, progress=not args.no_progress,
-                 word_alignments=args.word_alignments)
+                 word_alignments=args.word_alignments, transcripts=transcripts, audio_dir=args.audio,
+                 aligner=args.aligner, max_mismatch="default" if args.max_mismatch is None else args.max_mismatch)
     for line in rep.notes:
         print(line)
     print(f"wrote {len(rep.manifest['utterances'])} utterances to {args.output}")
@@ -232,7 +254,7 @@ def _tracker_noise(args) -> int:
     from talkinghead.fileio import write_json
 
     names, seqs = read_tracked_clips(args.clips)
-    model = TrackerNoiseModel().fit(seqs, source=", ".join(str(c) for c in args.clips))
+    model = TrackerNoiseModel().mismatch(seqs, source=", ".join(str(c) for c in args.clips))
     obj = model.to_json()
     if args.output is None:
         print(json.dumps(obj, indent=2, sort_keys=True))

@@ -3,7 +3,8 @@
 Input per utterance: a video file (its stem is the utterance id), an alignment
 from any forced aligner (HTK ``.lab``, MLF, Festival/ESPS, Praat TextGrid, MBROLA
 ``.pho``: anything :func:`talkinghead.labels.read_alignment` reads; GRID
-``.align`` files use 1/25 ms units: pass ``time_scale=400``), and landmarks
+``.align`` files use 1/25 ms units: pass ``time_scale=400``) or, instead, a transcript that
+:mod:`talkinghead.align` force-aligns to the clip's own audio (pocketsphinx), and landmarks
 either as files (``<id>.npy`` ``(T, 68, 2)`` or a directory ``<id>/`` of per-frame
 ``.pts``) or from a tracker (:mod:`talkinghead.corpus.trackers`).
 
@@ -39,7 +40,7 @@ from talkinghead.corpus.format import (
     check_utterance_id,
     write_manifest,
 )
-from talkinghead.errors import CorpusError, TalkingHeadError, VideoError
+from talkinghead.errors import AlignmentError, CorpusError, TalkingHeadError, VideoError
 from talkinghead.labels.alignment import scale_alignment
 from talkinghead.outputs import check_output, locks_directory
 
@@ -169,14 +170,21 @@ class IngestReport:
 
 
 @locks_directory("out", "corpus")
-def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=None, time_scale: float = 1.0,
+def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, tracker=None, time_scale: float = 1.0,
            fps: float | None = None, name: str = "recording", seed: int = 0,
            tolerance_frames: int = DEFAULT_TOLERANCE_FRAMES, overwrite: bool = False,
-           progress: bool = False, resume: bool = True, word_alignments: bool = False) -> IngestReport:
+           progress: bool = False, resume: bool = True, word_alignments: bool = False,
+           transcripts=None, audio_dir=None, aligner: str = "pocketsphinx",
+           max_mismatch: float | None = "default") -> IngestReport:
     """Build a corpus at ``out`` from ``videos`` (one utterance each) with their alignments and landmarks.
 
     Alignments must be phone-level, unless ``word_alignments`` (GRID ``.align``): see
-    :func:`read_alignment_file`.
+    :func:`read_alignment_file`.  Without ``alignments_dir``, each clip is force-aligned to its
+    transcript (:mod:`talkinghead.align`, ``aligner="pocketsphinx"``): ``transcripts`` is the text of
+    the one clip, a ``{id: text}`` mapping or a directory of ``<id>.txt``; the audio is the clip's
+    own, or ``audio_dir/<id>.*``; ``max_mismatch`` refuses a transcript that does not fit the audio
+    (``"default"``: :data:`talkinghead.align.DEFAULT_MAX_MISMATCH`; ``None`` accepts any).  Every clip is
+    aligned before anything is written, so a bad transcript leaves no output directory.
 
     Returns an :class:`IngestReport`.  Raises :class:`CorpusError` (naming the
     files) when counts disagree or pieces are missing; nothing is left under
@@ -202,15 +210,23 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
     for v in videos:  # before the output directory is made
         if not v.is_file():
             raise CorpusError("no such video file", v)
-    check_output(out, {"VIDEO": videos, "--alignments": alignments_dir, "--landmarks": landmarks_dir},
-                 replaces=True)
+    if (alignments_dir is None) == (transcripts is None):
+        raise CorpusError("give the alignments (--alignments DIR) or the transcripts to align (--transcript TEXT, "
+                          "--transcripts DIR), one of the two")
+    check_output(out, {"VIDEO": videos, "--alignments": alignments_dir, "--landmarks": landmarks_dir,
+                       "--transcripts": transcripts if isinstance(transcripts, Path) else None,
+                       "--audio": audio_dir}, replaces=True)
+    forced = {} if transcripts is None else align_videos(videos, ids, transcripts, audio_dir, aligner, max_mismatch,
+                                                          progress)
     options = {"kind": "ingest", "videos": [str(v.resolve()) for v in videos],
-               "alignments": str(Path(alignments_dir).resolve()),
+               "alignments": str(Path(alignments_dir).resolve()) if alignments_dir is not None else None,
+               "aligner": aligner if transcripts is not None else None,
+               "transcripts": {u: _transcript(f.alignment) for u, f in forced.items()},
                "landmarks": str(Path(landmarks_dir).resolve()) if landmarks_dir is not None else None,
                "tracker": tracker if isinstance(tracker, str) or tracker is None else type(tracker).__name__,
                "time_scale": float(time_scale), "fps": fps, "name": name, "seed": int(seed),
                "tolerance_frames": int(tolerance_frames)}  # not word_alignments: a refused word-level run resumes
-    source = AlignmentSource(alignments_dir)  # a missing directory or a bad .mlf: before the corpus is made
+    source = AlignmentSource(alignments_dir) if alignments_dir is not None else None  # before the corpus is made
     root, state = start_build(out, options, resume=resume, overwrite=overwrite)
     if state == "complete":
         m = read_manifest(root)
@@ -237,8 +253,11 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
             entries.append(done[uid])
             notes.append(f"{uid}: ingested by an earlier run")
             continue
-        al_path, alignment = source.get(uid)
-        alignment = checked_alignment(alignment, al_path, time_scale, word_alignments)
+        if uid in forced:
+            al_path, alignment = video, forced[uid].alignment
+        else:
+            al_path, alignment = source.get(uid)
+            alignment = checked_alignment(alignment, al_path, time_scale, word_alignments)
         lm = _landmarks_for(video, uid, landmarks_dir, tracker)
         if lm.shape[0] != info.n_frames:
             raise CorpusError(f"utterance {uid}: the video has {info.n_frames} frames but the landmarks have "
@@ -249,19 +268,80 @@ def ingest(videos: Sequence, out, alignments_dir, landmarks_dir=None, tracker=No
                               f"{info.n_frames} frames (tolerance {tolerance_frames}; wrong time unit? "
                               f"GRID .align needs --time-scale {GRID_TIME_SCALE})", al_path)
         entry = _copy_utterance(stage_dir(root, uid), uid, video, lm, alignment, info.n_frames)
+        if uid in forced:
+            entry["alignment_mismatch"] = round(forced[uid].mismatch, 3)
         commit_utterance(root, uid, entry)
         entries.append(entry)
+        aligned = f", aligned: {forced[uid].summary()}" if uid in forced else ""
         notes.append(f"{uid}: {info.n_frames} frames, alignment ends at frame {end:.1f}, "
-                     f"audio {'yes' if entries[-1]['audio'] else 'no'}")
+                     f"audio {'yes' if entries[-1]['audio'] else 'no'}{aligned}")
     manifest = write_manifest(root, name, rate, size, PHONE_SET, entries, seed=seed,
                               tolerance_frames=tolerance_frames,
                               source={"kind": "ingested", "videos": [str(v) for v in videos],
-                                      "alignments": str(alignments_dir), "time_scale": time_scale,
+                                      "alignments": str(alignments_dir) if alignments_dir else None,
+                                      "aligner": options["aligner"], "time_scale": time_scale,
                                       "landmarks": str(landmarks_dir) if landmarks_dir else None,
                                       "tracker": tracker if isinstance(tracker, str) else None,
                                       "build_options": options})
     finish_build(root)
     return IngestReport(manifest, notes)
+
+
+def _transcript_of(transcripts, uid: str, video: Path, n_videos: int):
+    """The words of utterance ``uid``: ``transcripts`` is one text (one video), ``{id: text}`` or a
+    directory of ``<id>.txt``."""
+    from talkinghead.align import read_transcript, transcript_words
+
+    if isinstance(transcripts, Path):
+        path = transcripts / f"{uid}.txt"
+        if not path.is_file():
+            raise CorpusError(f"no transcript for utterance {uid!r} (looked for {uid}.txt)", transcripts)
+        return read_transcript(path)
+    if isinstance(transcripts, str):
+        if n_videos != 1:
+            raise CorpusError(f"one transcript text for {n_videos} videos: give --transcripts DIR of <id>.txt")
+        return transcript_words(transcripts, video)
+    if uid not in transcripts:
+        raise CorpusError(f"no transcript for utterance {uid!r}", video)
+    return transcript_words(transcripts[uid], video)
+
+
+def _audio_of(audio_dir, uid: str, video: Path) -> Path:
+    """``audio_dir/<id>.<any suffix>`` (the first in name order), or the clip itself."""
+    if audio_dir is None:
+        return video
+    hits = sorted(p for p in Path(audio_dir).glob(f"{uid}.*") if p.is_file())
+    if not hits:
+        raise CorpusError(f"no audio for utterance {uid!r} (looked for {uid}.*)", audio_dir)
+    return hits[0]
+
+
+def align_videos(videos: Sequence[Path], ids: Sequence[str], transcripts, audio_dir=None,
+                 aligner: str = "pocketsphinx", max_mismatch="default", progress: bool = False) -> dict:
+    """Force-align every clip to its transcript (:mod:`talkinghead.align`): ``{id: ForcedAlignment}``.
+
+    The first clip that cannot be aligned (no audio, empty transcript, words without a
+    pronunciation, a transcript that does not fit) is a :class:`CorpusError` naming it."""
+    from tqdm.auto import tqdm
+
+    from talkinghead.align import ALIGNERS, DEFAULT_MAX_MISMATCH, PocketsphinxAligner, speech_samples
+
+    if aligner not in ALIGNERS:
+        raise CorpusError(f"unknown aligner {aligner!r}; available: {', '.join(ALIGNERS)}")
+    if isinstance(transcripts, (str, Path)) and not isinstance(transcripts, str):
+        transcripts = Path(transcripts)
+    if isinstance(transcripts, Path) and not transcripts.is_dir():
+        raise CorpusError("the transcripts directory does not exist", transcripts)
+    engine = PocketsphinxAligner(max_mismatch=DEFAULT_MAX_MISMATCH if max_mismatch == "default" else max_mismatch)
+    out = {}
+    for video, uid in tqdm(list(zip(videos, ids)), desc="align", unit="utt", disable=not progress, leave=False):
+        try:
+            words = _transcript_of(transcripts, uid, video, len(videos))
+            out[uid] = engine.align(speech_samples(_audio_of(audio_dir, uid, video)), words, source=video)
+        except AlignmentError as exc:
+            raise CorpusError(exc.reason, exc.path) from None
+        log.info("%s: aligned, %s", uid, out[uid].summary())
+    return out
 
 
 def _copy_utterance(root: Path, uid: str, video: Path, lm: np.ndarray, alignment, n_frames: int) -> dict:

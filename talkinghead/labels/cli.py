@@ -18,6 +18,7 @@ from talkinghead.labels.encode import LabelWarning, encode_frame_labels, frame_c
 from talkinghead.labels.phoneset import ALPHABETS, get_phone_set
 from talkinghead.labels.readers import FORMATS, read_alignment
 from talkinghead.labels.words import spread_words
+from talkinghead.labels.writers import write_textgrid
 
 
 def register(subparsers) -> None:
@@ -27,7 +28,7 @@ def register(subparsers) -> None:
         description="Read an alignment (HTK/HTS .lab, Festival/ESPS xlabel or .segs, Praat TextGrid, MBROLA .pho, "
         "MLF), print a summary (phones, frames, warnings) and optionally write the (T, 3K+3) label matrix L.",
         epilog=examples("talkinghead labels arctic_a0001.lab --fps 25 --npy L.npy",
-                        "talkinghead labels swwp2s.align --time-scale 400 --word-alignments"),
+                        "talkinghead labels corpus/alignments/clip.lab --textgrid clip.TextGrid"),
     )
     p.add_argument("file", help="alignment file")
     p.add_argument("--fps", type=frame_rate, default=25.0, help="video frame rate (default 25)")
@@ -40,6 +41,9 @@ def register(subparsers) -> None:
     p.add_argument("--frame-rule", choices=("ceil", "centres"), default="ceil",
                    help="frame count when --frames is not given: ceil(duration*fps) or frame centres inside")
     p.add_argument("--npy", metavar="OUT.npy", default=None, help="write L (float32) to this .npy file")
+    p.add_argument("--textgrid", metavar="OUT.TextGrid", default=None,
+                   help="write the alignment (after --time-scale / --word-alignments) as a Praat TextGrid: a phones "
+                   "tier, and a words tier when the alignment has words")
     p.add_argument("--format", choices=FORMATS, default=None, help="file format (default: detect from content)")
     p.add_argument("--tier", default=None, help="TextGrid tier name (default: phones)")
     p.add_argument("--utterance", default=None, help="MLF entry to read")
@@ -65,6 +69,9 @@ def _map_item(text: str) -> tuple[str, str]:
 def run(args) -> int:
     if args.npy:
         check_output(args.npy, {"FILE": args.file}, suffixes=(".npy",), kind="label matrix", option="--npy")
+    if args.textgrid:
+        check_output(args.textgrid, {"FILE": args.file}, suffixes=(".textgrid",), kind="TextGrid",
+                     option="--textgrid")
     al = read_alignment(args.file, format=args.format, tier=args.tier, utterance=args.utterance,
                         encoding=args.encoding)
     ps = get_phone_set(args.phone_set)
@@ -96,4 +103,7 @@ def run(args) -> int:
     if args.npy:
         save_npy(args.npy, L)
         print(f"wrote:     {args.npy}")
+    if args.textgrid:
+        write_textgrid(al, args.textgrid)
+        print(f"wrote:     {args.textgrid}")
     return 0
