@@ -47,6 +47,7 @@ COMMANDS: list[str] = [
     "talkinghead.experiments.abtest",
     "talkinghead.report.cli",
     "talkinghead.learn.cli",
+    "talkinghead.stream.cli",
 ]
 
 #: ``talkinghead bench NAME`` -> module defining ``add_arguments(parser)`` and ``run(args)``.
@@ -54,6 +55,7 @@ BENCHMARKS: dict[str, str] = {
     "aam": "talkinghead.aam.bench",
     "nn": "talkinghead.nn.bench",
     "render": "talkinghead.render.bench",
+    "stream": "talkinghead.stream.bench",
 }
 
 

@@ -25,10 +25,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from talkinghead.nn import _lstm_train
+from talkinghead.nn import _lstm_infer, _lstm_train
 from talkinghead.nn._workspace import Workspace
 
-__all__ = ["forward", "backward", "main_frames", "from_main_frames"]
+__all__ = ["forward", "backward", "infer_segment", "main_frames", "from_main_frames"]
 
 
 def main_frames(S: np.ndarray, N: int, B: int) -> np.ndarray:
@@ -160,3 +160,24 @@ def backward(dY, cache, need_dX: bool = True, out: dict | None = None):
             if dpl is not None:
                 dpeep[k] += dpl[0]
     return dS, dW_ih, dW_hh, dbias, dpeep
+
+
+def infer_segment(S, W_ih, W_hh, bias, peep, reverse, N: int, state=None, prepared: dict | None = None):
+    """One segment of a stream (C = 1, no padding) for synthesis: the outputs of :func:`forward`
+    in ONE call of the synthesis kernel :func:`talkinghead.nn._lstm_infer.infer` for all K
+    directions (with one segment the forward direction's lookahead simply continues its chunk
+    frames, and only the state after the N chunk frames is kept).
+
+    ``S (N+L, B, D)``; ``state``: dict k -> ``(h, c)`` ``(B, H)`` for the forward directions, or
+    None.  Returns ``Y (N+L, B, K*H)`` and the new state dict."""
+    K, G4 = len(reverse), W_hh.shape[1]
+    H = G4 // 4
+    B = S.shape[1]
+    h0 = np.zeros((K, B, H), dtype=S.dtype)
+    c0 = np.zeros((K, B, H), dtype=S.dtype)
+    for k, (h, c) in (state or {}).items():
+        h0[k], c0[k] = h, c
+    st: dict = {}
+    Y = _lstm_infer.infer(S, None, W_ih, W_hh, bias, peep, reverse, prepared, None, h0, c0, st)
+    new = {k: (st["h"][N, k].copy(), st["c"][N, k].copy()) for k, rev in enumerate(reverse) if not rev}
+    return Y, new

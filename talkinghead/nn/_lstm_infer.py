@@ -48,7 +48,7 @@ def infer_weights(W_ih, W_hh, bias, K: int, H: int) -> dict:
     return {"Wx": Wx.reshape(K * 4 * H, D), "b": b.reshape(K, 4 * H), "Wg": Wg}
 
 
-def scan_infer(G, Wg, M, full, ws=None):
+def scan_infer(G, Wg, M, full, ws=None, h0=None, c0=None):
     """The LSTM recursion (L1)-(L7) for K stacked directions, outputs only (no cache).
 
     ``G (T+1, 5, K, B, H)``: on entry ``G[s, :4]`` = s ⊙ (W_ih x + b) of step s, gates in the
@@ -56,8 +56,10 @@ def scan_infer(G, Wg, M, full, ws=None):
     the c slot, and the last row are work space).  ``Wg (4, K, H, H)``: the recurrent weights
     laid out by :func:`infer_weights`.
     ``M (T, K, B, 1)`` 0/1 mask in step order or None, ``full (T,)`` True where step s is
-    unpadded for all sequences.  Returns ``Ys (T+1, K, B, H)``: ``Ys[0] = 0`` and ``Ys[s+1]`` the
-    state h after step s (frozen on padding, not zeroed), in ``ws`` (a work space) if given.
+    unpadded for all sequences.  Returns ``Ys (T+1, K, B, H)``: ``Ys[0] = h_0`` and ``Ys[s+1]`` the
+    state h after step s (frozen on padding, not zeroed), in ``ws`` (a work space) if given; the
+    cell states stay in ``G[:, 4]`` (``G[s+1, 4]`` after step s).  ``h0, c0 (K, B, H)``: the
+    initial state (zeros when None).
 
     Per unpadded step one batched matmul, one add and seven element-wise calls on contiguous
     blocks (why: at these sizes numpy's per-call overhead, not arithmetic, is the cost).  For
@@ -67,8 +69,8 @@ def scan_infer(G, Wg, M, full, ws=None):
     T = T1 - 1
     dt = G.dtype
     Ys = scratch(ws, "inf_Ys", (T + 1, K, B, H), dt)
-    Ys[0] = 0.0                                        # h_0 = 0
-    G[0, 4] = 0.0                                      # c_0 = 0
+    Ys[0] = 0.0 if h0 is None else h0                  # h_0 (zeros by default)
+    G[0, 4] = 0.0 if c0 is None else c0                # c_0
     rec = np.empty((4, K, B, H), dtype=dt)
     h4 = np.empty((4, K, B, H), dtype=dt) if B > 1 else None
     prod = np.empty((2, K, B, H), dtype=dt)
@@ -103,15 +105,22 @@ def scan_infer(G, Wg, M, full, ws=None):
     return Ys
 
 
-def infer(X, m, W_ih, W_hh, bias, peep, reverse, prepared: dict | None = None, ws=None):
+def infer(X, m, W_ih, W_hh, bias, peep, reverse, prepared: dict | None = None, ws=None, h0=None, c0=None,
+          states: dict | None = None):
     """Forward pass of :func:`talkinghead.nn._lstm_train.forward` for synthesis: same arguments,
     returns only ``Y (T, B, K*H)`` (zero on padded frames, always a fresh array) and keeps no
     cache.  Peephole LSTMs run the training kernel's forward (correct, not tuned).  ``prepared``:
     optional dict holding (or, when empty, receiving) the :func:`infer_weights` result for these
     very weights (the caller keeps it while the weights do not change).  ``ws``: optional
-    :class:`~talkinghead.nn._workspace.Workspace` for the temporaries."""
+    :class:`~talkinghead.nn._workspace.Workspace` for the temporaries.  ``h0, c0 (K, B, H)``: the
+    initial state in step order (zeros when None); ``states``: optional dict that receives
+    ``"h"``, ``"c"`` (T+1, K, B, H), the state after every step (row 0: the initial state)."""
     if peep is not None:
-        return _lstm_train.forward(X, m, W_ih, W_hh, bias, peep, reverse)[0]
+        Y, cache = _lstm_train.forward(X, m, W_ih, W_hh, bias, peep, reverse, h0=h0, c0=c0)
+        if states is not None:
+            states["h"] = cache["scan"]["Hs"].transpose(1, 0, 2, 3).copy()
+            states["c"] = cache["scan"]["Cs"].transpose(1, 0, 2, 3).copy()
+        return Y
     T, B, D = X.shape
     K, G4 = len(reverse), W_hh.shape[1]
     H = G4 // 4
@@ -132,7 +141,9 @@ def infer(X, m, W_ih, W_hh, bias, peep, reverse, prepared: dict | None = None, w
         np.add(Zk, b[k].reshape(4, 1, H), out=G[:T, :4, k])
         if M is not None:
             M[:, k, :, 0] = m[::-1] if rev else m
-    Ys = scan_infer(G, Wg, M, full, ws)
+    Ys = scan_infer(G, Wg, M, full, ws, h0, c0)
+    if states is not None:
+        states["h"], states["c"] = Ys.copy(), G[:, 4].copy()
     Y = np.empty((T, B, K, H), dtype=X.dtype)
     for k, rev in enumerate(reverse):
         np.copyto(Y[:, :, k], Ys[:0:-1, k] if rev else Ys[1:, k])

@@ -69,6 +69,7 @@ __all__ = [
     "lc_lstm_backward",
     "lc_blstm_forward",
     "lc_blstm_backward",
+    "lc_lstm_infer_segment",
 ]
 
 
@@ -493,3 +494,14 @@ def lc_blstm_backward(dY, cache: dict) -> tuple[np.ndarray, dict]:
     """BPTT through :func:`lc_blstm_forward`: ``dS (N+L, C*B, D)`` and the named gradients."""
     dS, dW_ih, dW_hh, db, dpeep = lc_lstm_backward(dY, cache)
     return dS, _named_grads(dW_ih, dW_hh, db, dpeep, (False, True))
+
+
+def lc_lstm_infer_segment(S, W_ih, W_hh, bias, peep=None, reverse=(False,), chunk: int = 1, state=None,
+                          prepared: dict | None = None):
+    """One segment of a stream with the synthesis kernel: the outputs (and the carried state) of
+    :func:`lc_lstm_forward` for one chunk of ``chunk`` frames followed by its lookahead,
+    ``S (N+L', B, D)``, no padding.  Returns ``Y (N+L', B, K*H)`` and the state dict."""
+    _check_lstm_input(S, W_ih, len(reverse), W_hh.shape[1])
+    if not 1 <= int(chunk) <= S.shape[0]:
+        raise NetworkError(f"segment of {S.shape[0]} frames cannot hold a chunk of {chunk}")
+    return _lstm_chunked.infer_segment(S, W_ih, W_hh, bias, peep, tuple(reverse), int(chunk), state, prepared)

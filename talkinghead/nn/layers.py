@@ -208,9 +208,12 @@ class _LSTMBase(Layer):
         the previous call returned (None: the start of the utterance).  Returns ``Y (n+L', 1, K·H)``
         and the state after the chunk's frames."""
         p = self._p
-        Y, cache = Fn.lc_lstm_forward(S, None, p["weight_ih"], p["weight_hh"], p["bias"], p.get("peephole"),
-                                      self._reverse, chunk=n_frames, n_seq=1, state=state)
-        return Y, cache["state"]
+        kept = getattr(self, "_infer_kept", None)
+        if kept is None or not np.array_equal(kept[0], self.flat):
+            kept = (self.flat.copy(), {})
+            self._infer_kept = kept
+        return Fn.lc_lstm_infer_segment(S, p["weight_ih"], p["weight_hh"], p["bias"], p.get("peephole"),
+                                        self._reverse, chunk=n_frames, state=state, prepared=kept[1])
 
     def infer(self, X, mask=None, segments=None):
         """Synthesis pass: :func:`functional.stacked_lstm_infer` (no cache, fewest numpy calls per step);

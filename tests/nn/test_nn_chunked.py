@@ -157,9 +157,10 @@ def test_lookahead_bounds_what_an_output_sees(chunk, lookahead):
         assert np.all(np.abs(y2[sees >= t] - y[sees >= t]).max(axis=1) > 0)
 
 
-def test_streaming_segments_give_the_whole_utterance_outputs():
+@pytest.mark.parametrize("peepholes", [False, True])
+def test_streaming_segments_give_the_whole_utterance_outputs(peepholes):
     rng = np.random.default_rng(6)
-    net = Network.from_topology("FBB", D, H, 2, dtype=np.float64, chunk=2, lookahead=3)
+    net = Network.from_topology("FBB", D, H, 2, dtype=np.float64, chunk=2, lookahead=3, peepholes=peepholes)
     randomize_parameters(net, seed=4)
     x = rng.standard_normal((9, D))
     whole = net.predict(x)
