@@ -96,6 +96,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Options that set a size, named in the out-of-memory advice when the command has them.
+SIZE_OPTIONS = (("--hidden", "hidden"), ("--batch-size", "batch_size"), ("--sample", "sample"),
+                ("--aam-sample", "aam_sample"), ("--max-seconds", "max_seconds"),
+                ("--max-background-frames", "max_background_frames"), ("--utterances", "utterances"))
+
+
 class Terminated(KeyboardInterrupt):
     """SIGTERM or SIGHUP, raised like Ctrl-C's :class:`KeyboardInterrupt` so that the same unwinding
     (temporary files removed, workers killed: :mod:`talkinghead.fileio`, :mod:`talkinghead.workers`)
@@ -166,8 +172,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.debug:
             raise
         detail = f" ({exc})" if str(exc) else ""
-        print(f"talkinghead: error: out of memory{detail}; use smaller sizes (--hidden, --batch-size, "
-              "--sample, --frames ...)", file=sys.stderr)
+        sizes = [opt for opt, dest in SIZE_OPTIONS if hasattr(args, dest)]
+        hint = f"use smaller sizes ({', '.join(sizes)})" if sizes else "the input asks for more than this machine has"
+        print(f"talkinghead: error: out of memory{detail}; {hint}", file=sys.stderr)
         return 2
     except Terminated as exc:
         print(f"talkinghead: terminated ({signal.Signals(exc.signum).name})", file=sys.stderr)

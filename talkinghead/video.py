@@ -26,6 +26,7 @@ import numpy as np
 
 from talkinghead.errors import VideoError
 from talkinghead.fileio import atomic_path, frame_order, public_mode
+from talkinghead.workers import deferred_interrupts
 
 logger = logging.getLogger(__name__)
 
@@ -203,10 +204,19 @@ def _ffmpeg_exe() -> str:
 
 
 def _run_ffmpeg(args: list[str], what: str) -> None:
+    """Run ffmpeg to its end; an interrupt kills it (never while it is being started:
+    :func:`talkinghead.workers.deferred_interrupts`)."""
     cmd = [_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-nostdin", "-y", *args]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    with deferred_interrupts():
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _, err = proc.communicate()
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        raise
     if proc.returncode != 0:
-        raise VideoError(f"{what}: ffmpeg failed ({proc.stderr.strip()[-500:] or 'no message'})")
+        raise VideoError(f"{what}: ffmpeg failed ({err.strip()[-500:] or 'no message'})")
 
 
 def read_audio(path, sr: int | None = None) -> tuple[np.ndarray, int]:
@@ -360,20 +370,25 @@ def _encode_h264(path: Path, frames: Iterable, fps: float, crf: int, preset: str
                 if size[0] % 2 or size[1] % 2:
                     logger.warning("frame size %s is odd: padding by one pixel for yuv420p", size)
                 h, w = _even(f).shape[:2]
-                writer = imageio_ffmpeg.write_frames(
-                    str(path), (w, h), fps=fps, codec="libx264", quality=None, macro_block_size=1,
-                    pix_fmt_out="yuv420p", ffmpeg_log_level="error",
-                    output_params=["-crf", str(int(crf)), "-preset", preset, "-movflags", "+faststart",
-                                   "-an"],
-                )
-                writer.send(None)
+                with deferred_interrupts():  # ffmpeg starts in send(None): never leave it unheld
+                    writer = imageio_ffmpeg.write_frames(
+                        str(path), (w, h), fps=fps, codec="libx264", quality=None, macro_block_size=1,
+                        pix_fmt_out="yuv420p", ffmpeg_log_level="error",
+                        output_params=["-crf", str(int(crf)), "-preset", preset, "-movflags", "+faststart",
+                                       "-an"],
+                    )
+                    writer.send(None)
             writer.send(_even(f))
             n += 1
     except BaseException as exc:
         stream.close()
         if writer is not None:
-            with contextlib.suppress(OSError):  # ffmpeg is gone: its pipe is broken too
-                writer.close()
+            if isinstance(exc, Exception):
+                with contextlib.suppress(OSError):  # ffmpeg is gone: its pipe is broken too
+                    writer.close()
+            else:  # Ctrl-C, SIGTERM: imageio-ffmpeg kills ffmpeg on a KeyboardInterrupt (close would wait)
+                with contextlib.suppress(BaseException):
+                    writer.throw(KeyboardInterrupt)
         if isinstance(exc, OSError):
             raise _disk_full_error(exc, path) from exc
         raise

@@ -141,3 +141,46 @@ def process_pool(jobs: int, initializer: Callable | None = None, initargs: tuple
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
+
+
+#: The signals that stop a command (Ctrl-C; SIGTERM and SIGHUP through :mod:`talkinghead.cli`).
+INTERRUPT_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
+
+
+@contextlib.contextmanager
+def deferred_interrupts() -> Iterator[None]:
+    """Hold back Ctrl-C, SIGTERM and SIGHUP for the ``with`` block, then act on the first one.
+
+    For starting a child process: an interrupt arriving inside :class:`subprocess.Popen` (after
+    the fork, before ``Popen`` returns) leaves the child running with nobody holding it, so an
+    ffmpeg started for an output goes on after ``talkinghead: interrupted`` and prints its own
+    errors about the temporary directory the unwinding removed.  Inside this block the Python
+    handlers only record the signal; on leaving it the previous handler is called with it (so
+    :class:`KeyboardInterrupt` is raised where the caller already holds the process and can kill
+    it).  Only the main thread can change handlers: elsewhere this does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[tuple[int, object]] = []
+    saved = {}
+
+    def record(signum, frame):
+        pending.append((signum, frame))
+
+    for name in INTERRUPT_SIGNALS:
+        sig = getattr(signal, name, None)
+        if sig is None:
+            continue
+        old = signal.getsignal(sig)
+        if callable(old):  # a Python handler (default_int_handler, the CLI's): defer it
+            saved[sig] = old
+            signal.signal(sig, record)
+    try:
+        yield
+    finally:
+        for sig, old in saved.items():
+            signal.signal(sig, old)
+        if pending:
+            signum, frame = pending[0]
+            saved[signum](signum, frame)

@@ -210,7 +210,8 @@ def test_memory_error_is_one_line_exit_2(monkeypatch, capsys):
     monkeypatch.setattr(labels_cli, "run", huge)
     assert main(["labels", "x.lab"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "out of memory" in err and "298. GiB" in err and "--hidden" in err
+    assert err.count("\n") == 1 and "out of memory" in err and "298. GiB" in err
+    assert "--max-seconds" in err and "--hidden" not in err  # only options the command has
 
 
 def test_no_libav_noise_before_our_error(tmp_path):

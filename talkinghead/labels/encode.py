@@ -74,6 +74,23 @@ def _fps_fraction(fps) -> Fraction:
     return f
 
 
+#: The longest utterance (seconds) labels are made for: one hour.  An alignment ending later is
+#: refused before any per-frame array exists (one line ``0 1000000000000000 sil`` would otherwise
+#: ask for 2.5e9 frames, about 24 GB).
+MAX_SECONDS = 3600.0
+
+
+def check_duration(alignment, n_frames: int, fps, max_seconds: float = MAX_SECONDS) -> None:
+    """Refuse ``n_frames`` frames at ``fps`` (or the alignment's end) beyond ``max_seconds``:
+    :class:`AlignmentError` naming the file and the line of the last segment."""
+    secs = max(n_frames / float(_fps_fraction(fps)), alignment.end / UNITS_PER_SECOND)
+    if secs > max_seconds:
+        last = alignment.segments[-1] if alignment.segments else None
+        raise AlignmentError(f"the alignment lasts {secs:.6g} s ({alignment.end} units of 100 ns), longer than the "
+                             f"maximum of {max_seconds:g} s for one utterance (wrong time unit?)",
+                             alignment.path, getattr(last, "line", None))
+
+
 def frame_count(alignment, fps=25, rule: str = "ceil") -> int:
     """Number of video frames for an alignment (or an end time in 100 ns units).
 
@@ -204,6 +221,7 @@ def frame_labels(
     keep_short_phones: bool = False,
     tolerance: float = 0.2,
     warn: bool = True,
+    max_seconds: float = MAX_SECONDS,
 ) -> FrameLabels:
     """Sample an alignment at ``n_frames`` frame centres (rules in the module text).
 
@@ -224,12 +242,16 @@ def frame_labels(
         (cut) than the video.
     warn : bool
         Issue :class:`LabelWarning` for vanished phones.
+    max_seconds : float
+        Refuse an utterance longer than this (default :data:`MAX_SECONDS`, one hour) before
+        allocating anything (:func:`check_duration`).
     """
     if not isinstance(alignment, Alignment):
         raise TypeError(f"expected an Alignment, got {type(alignment).__name__}")
     n_frames = int(n_frames)
     if n_frames <= 0:
         raise AlignmentError(f"the video has {n_frames} frames; need at least one", alignment.path)
+    check_duration(alignment, n_frames, fps, max_seconds)
     if states not in ("auto", "thirds", "hts"):
         raise ValueError(f"states must be 'auto', 'thirds' or 'hts', not {states!r}")
     ps = get_phone_set(phone_set)

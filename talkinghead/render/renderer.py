@@ -66,6 +66,29 @@ def nearest_fill_index(mask: np.ndarray) -> np.ndarray:
     return lut[labels]
 
 
+#: Appearance parameters further than this many standard deviations (of the AAM's appearance
+#: modes, ``sqrt(appearance_variances_)``) from the mean are clipped: no face of the training data
+#: is near, the reconstruction is noise, and huge values (1e12) make the warp and the float-to-uint8
+#: cast slow and noisy.
+MAX_SD = 10.0
+
+
+def clip_to_model_range(V: np.ndarray, aam, max_sd: float = MAX_SD) -> np.ndarray:
+    """``V (T, n_a)`` with every value beyond ``max_sd`` standard deviations of its mode clipped
+    to it, and a warning naming the frames (first five) and the largest deviation."""
+    sd = np.sqrt(np.maximum(np.asarray(aam.appearance_variances_, dtype=np.float64), 1e-300))
+    z = np.abs(V) / sd
+    far = (z > max_sd).any(axis=1)
+    if not far.any():
+        return V
+    frames = np.flatnonzero(far)
+    shown = ", ".join(str(int(f)) for f in frames[:5]) + (" ..." if len(frames) > 5 else "")
+    logger.warning("appearance parameters of %d frame(s) (%s) lie up to %.3g sd from the AAM mean; clipped to "
+                "+/-%g sd (parameters of another model, or of other units?)", len(frames), shown, float(z.max()),
+                max_sd)
+    return np.clip(V, -max_sd * sd, max_sd * sd)
+
+
 class Renderer:
     """Render appearance trajectories into a background recording of the speaker.
 
@@ -226,4 +249,4 @@ class Renderer:
         bad = ~np.isfinite(V).all(axis=1)
         if bad.any():
             raise RenderError(f"appearance parameters of frame {int(np.flatnonzero(bad)[0])} are not finite")
-        return V
+        return clip_to_model_range(V, self.aam)

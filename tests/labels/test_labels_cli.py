@@ -88,3 +88,15 @@ def test_reader_hints_name_cli_options(tmp_path, capsys):
     assert main(["labels", str(tmp_path / "l.lab")]) == 2
     err = capsys.readouterr().err
     assert "--encoding" in err and "pass encoding=" not in err
+
+
+def test_an_alignment_longer_than_an_hour_is_one_line_before_any_allocation(tmp_path, capsys):
+    lab = tmp_path / "huge.lab"
+    lab.write_text("0 1000000000000000 sil\n")   # 1e8 s: 2.5e9 frames, ~24 GB of labels
+    assert main(["labels", str(lab), "--npy", str(tmp_path / "L.npy")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [err] and f"{lab}:1: the alignment lasts 1e+08 s" in err
+    assert "maximum of 3600 s" in err and "--max-seconds allows more" in err and "--hidden" not in err
+    lab.write_text("0 40000000000 sil\n")        # 4000 s: allowed when asked for
+    assert main(["labels", str(lab), "--max-seconds", "5000"]) == 0
+    assert main(["labels", str(lab)]) == 2 and "maximum of 3600 s" in capsys.readouterr().err

@@ -149,3 +149,16 @@ def test_sigterm_and_sighup_stop_a_render_like_ctrl_c_leaving_no_temporary_files
     assert proc.returncode == 128 + getattr(signal, sig), err
     assert err.strip().splitlines()[-1] == f"talkinghead: terminated ({sig})", err
     assert list(out_dir.iterdir()) == []  # neither .out.*.tmp.mp4 nor talkinghead-mux-*/
+
+
+def test_huge_finite_parameters_are_clipped_with_a_warning_naming_the_frames(files, tmp_path, caplog):
+    V = np.load(files / "V.npy")[:6].copy()
+    V[2] = 1e12
+    V[4, 0] = -1e9
+    np.save(tmp_path / "huge.npy", V)
+    with caplog.at_level("WARNING"):
+        assert main(_base(files)[:4] + [str(tmp_path / "huge.npy")] + _base(files)[5:] +
+                    ["--no-progress", "-o", str(tmp_path / "o.mp4")]) == 0
+    assert "2 frame(s) (2, 4)" in caplog.text and "clipped to +/-10 sd" in caplog.text
+    frames = read_frames(tmp_path / "o.mp4")
+    assert len(frames) == 6 and np.isfinite(frames).all()
