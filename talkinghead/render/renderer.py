@@ -75,8 +75,12 @@ MAX_SD = 10.0
 
 def clip_to_model_range(V: np.ndarray, aam, max_sd: float = MAX_SD) -> np.ndarray:
     """``V (T, n_a)`` with every value beyond ``max_sd`` standard deviations of its mode clipped
-    to it, and a warning naming the frames (first five) and the largest deviation."""
-    sd = np.sqrt(np.maximum(np.asarray(aam.appearance_variances_, dtype=np.float64), 1e-300))
+    to it, and a warning naming the frames (first five) and the largest deviation.  The sd of a
+    mode is ``sqrt(appearance_variances_)``, at least 1e-3 of the largest."""
+    sd = np.sqrt(np.maximum(np.asarray(aam.appearance_variances_, dtype=np.float64), 0.0))
+    # modes of (numerically) no variance, kept with n_appearance=None, take a floor of 1e-3 of the
+    # largest sd: their own sd is rounding noise, and a value along them changes the face little
+    sd = np.maximum(sd, 1e-3 * max(float(sd.max(initial=0.0)), 1e-300))
     z = np.abs(V) / sd
     far = (z > max_sd).any(axis=1)
     if not far.any():
