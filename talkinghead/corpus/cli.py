@@ -78,6 +78,11 @@ def register(subparsers) -> None:
     src = i.add_mutually_exclusive_group(required=True)
     src.add_argument("--landmarks", type=Path, help="directory of <id>.npy (T, 68, 2) or <id>/ of per-frame .pts")
     src.add_argument("--tracker", choices=["mediapipe"], help="compute landmarks (optional extra)")
+    i.add_argument("--pose", choices=["3d", "2d"], default="3d",
+                   help="with --tracker: 3d (default) stores each frame's 3D head pose and its frontal shape, which "
+                   "the AAM's shape model then uses; 2d keeps the 2D similarity normalisation of the AAM alone")
+    i.add_argument("--max-angle", type=float_range(0, 90), default=None, metavar="DEG",
+                   help="warn, naming the frames, where the head turns (yaw or pitch) past DEG degrees (default 20)")
     i.add_argument("--time-scale", type=positive_float, default=1.0,
                    help="multiply alignment times by this to get 100 ns units (GRID .align: 400)")
     i.add_argument("--word-alignments", action="store_true",
@@ -231,7 +236,8 @@ def _ingest(args) -> int:
                  time_scale=args.time_scale, fps=args.fps, name=args.name, seed=args.seed,
                  overwrite=args.overwrite, resume=not args.overwrite, progress=not args.no_progress,
                  word_alignments=args.word_alignments, transcripts=transcripts, audio_dir=args.audio,
-                 aligner=args.aligner, max_mismatch="default" if args.max_mismatch is None else args.max_mismatch)
+                 aligner=args.aligner, max_mismatch="default" if args.max_mismatch is None else args.max_mismatch,
+                 pose=args.pose, max_angle=args.max_angle)
     for line in rep.notes:
         print(line)
     print(f"wrote {len(rep.manifest['utterances'])} utterances to {args.output}")

@@ -49,7 +49,7 @@ N_LANDMARKS = 68
 #: with a dot, at most 128 characters (it names files such as ``cache/features/<key>/<id>.npz``).
 UTTERANCE_ID = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,127}")
 #: Manifest entries of an utterance that name a file inside the corpus.
-PATH_KEYS = ("video", "landmarks", "alignment", "audio")
+PATH_KEYS = ("video", "landmarks", "alignment", "audio", "tracking")
 
 
 # ----------------------------------------------------------------------------- split

@@ -40,7 +40,7 @@ from talkinghead.corpus.format import (
     check_utterance_id,
     write_manifest,
 )
-from talkinghead.errors import AlignmentError, CorpusError, TalkingHeadError, VideoError
+from talkinghead.errors import AlignmentError, CorpusError, LandmarkError, TalkingHeadError, VideoError
 from talkinghead.labels.alignment import scale_alignment
 from talkinghead.outputs import check_output, locks_directory
 
@@ -147,18 +147,56 @@ def _extract_audio(video: Path):
     return wave, sr
 
 
-def _landmarks_for(video: Path, utt_id: str, landmarks_dir, tracker) -> np.ndarray:
+TRACKING_FORMAT = "talkinghead-tracking"
+
+
+def _landmarks_for(video: Path, utt_id: str, landmarks_dir, tracker, pose: str = "3d",
+                   max_angle: float | None = None):
+    """``(landmarks (T, 68, 2), tracking arrays or None, notes)``: from files, or from the tracker
+    (:meth:`~talkinghead.corpus.trackers.MediaPipeTracker.track_clip`: lost frames interpolated or
+    refused) with, for ``pose="3d"``, the 3D head pose of every frame (:mod:`talkinghead.aam.pose3d`)."""
     from talkinghead.aam.landmarks import read_landmark_sequence
 
     if landmarks_dir is not None:
-        return read_landmark_sequence(find_landmarks(landmarks_dir, utt_id), n_points=68)
+        return read_landmark_sequence(find_landmarks(landmarks_dir, utt_id), n_points=68), None, []
     if tracker is None:
         raise CorpusError("give landmarks (--landmarks DIR) or a tracker (--tracker NAME)", video)
     from talkinghead.corpus.trackers import get_tracker
     from talkinghead.video import iter_frames
 
     trk = get_tracker(tracker) if isinstance(tracker, str) else tracker
-    return trk.track(iter_frames(video), source=str(video))
+    if not hasattr(trk, "track_clip"):  # a plain tracker object: landmarks only
+        return trk.track(iter_frames(video), source=str(video)), None, []
+    try:
+        track = trk.track_clip(iter_frames(video), source=str(video))
+    except LandmarkError as exc:
+        raise CorpusError(exc.reason, exc.path) from None
+    arrays = {**track.arrays(), "landmarks": track.landmarks}
+    notes = []
+    if track.interpolated:
+        notes.append(f"face lost in {len(track.interpolated)} frames, interpolated: {list(track.interpolated)[:20]}")
+    if pose == "3d":
+        arrays.update(head_poses(track, max_angle, notes))
+    return track.landmarks, arrays, notes
+
+
+def head_poses(track, max_angle: float | None, notes: list) -> dict:
+    """The 3D pose arrays of a :class:`~talkinghead.corpus.trackers.Track`: the utterance's canonical
+    face, per-frame pose and the frontal shapes; a note naming the frames turned past ``max_angle``."""
+    from talkinghead.aam import pose3d
+    from talkinghead.corpus.trackers import MEDIAPIPE_TO_IBUG68
+
+    pts3 = track.mesh[:, list(MEDIAPIPE_TO_IBUG68), :]
+    canon = pose3d.canonical_face(pts3)
+    poses = pose3d.fit_poses(pts3, canon)
+    limit = pose3d.DEFAULT_MAX_ANGLE if max_angle is None else max_angle
+    turned = poses.turned(limit)
+    if len(turned):
+        notes.append(f"head turned past {limit:g} degrees in {len(turned)} frames: {turned[:20].tolist()}"
+                     + (" ..." if len(turned) > 20 else ""))
+        log.warning("head turned past %g degrees in frames %s", limit, turned.tolist())
+    return {**poses.arrays(), "points3d": pts3, "canonical": canon, "frontal": pose3d.frontalize(pts3, poses),
+            "turned": turned.astype(np.int64)}
 
 
 @dataclass
@@ -175,7 +213,7 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
            tolerance_frames: int = DEFAULT_TOLERANCE_FRAMES, overwrite: bool = False,
            progress: bool = False, resume: bool = True, word_alignments: bool = False,
            transcripts=None, audio_dir=None, aligner: str = "pocketsphinx",
-           max_mismatch: float | None = "default") -> IngestReport:
+           max_mismatch: float | None = "default", pose: str = "3d", max_angle: float | None = None) -> IngestReport:
     """Build a corpus at ``out`` from ``videos`` (one utterance each) with their alignments and landmarks.
 
     Alignments must be phone-level, unless ``word_alignments`` (GRID ``.align``): see
@@ -185,6 +223,12 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
     own, or ``audio_dir/<id>.*``; ``max_mismatch`` refuses a transcript that does not fit the audio
     (``"default"``: :data:`talkinghead.align.DEFAULT_MAX_MISMATCH`; ``None`` accepts any).  Every clip is
     aligned before anything is written, so a bad transcript leaves no output directory.
+
+    With a tracker, ``tracking/<id>.npz`` keeps the mesh, the frames found and the detector score of
+    every frame; ``pose="3d"`` adds the 3D head pose (:mod:`talkinghead.aam.pose3d`) and the frontal
+    shapes, and notes the frames turned past ``max_angle`` degrees (default
+    :data:`talkinghead.aam.pose3d.DEFAULT_MAX_ANGLE`); ``pose="2d"`` stores no pose (the AAM then
+    normalises by a 2D similarity, as with landmark files).  A first clip that fails leaves nothing.
 
     Returns an :class:`IngestReport`.  Raises :class:`CorpusError` (naming the
     files) when counts disagree or pieces are missing; nothing is left under
@@ -198,8 +242,7 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
     from tqdm.auto import tqdm
 
     from talkinghead.corpus.format import read_manifest
-    from talkinghead.corpus.staging import commit_utterance, done_entries, finish_build, stage_dir, start_build
-    from talkinghead.video import video_info
+    from talkinghead.corpus.staging import done_entries, finish_build, remove_corpus, start_build
 
     videos = [Path(v) for v in videos]
     if not videos:
@@ -225,7 +268,7 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
                "landmarks": str(Path(landmarks_dir).resolve()) if landmarks_dir is not None else None,
                "tracker": tracker if isinstance(tracker, str) or tracker is None else type(tracker).__name__,
                "time_scale": float(time_scale), "fps": fps, "name": name, "seed": int(seed),
-               "tolerance_frames": int(tolerance_frames)}  # not word_alignments: a refused word-level run resumes
+               "tolerance_frames": int(tolerance_frames), "pose": pose}  # not word_alignments: a refused word-level run resumes
     source = AlignmentSource(alignments_dir) if alignments_dir is not None else None  # before the corpus is made
     root, state = start_build(out, options, resume=resume, overwrite=overwrite)
     if state == "complete":
@@ -233,6 +276,28 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
         return IngestReport(m, [f"{root} already holds this corpus ({len(m['utterances'])} utterances)"])
     done = done_entries(root) if state == "resume" else {}
     entries, notes = [], []
+    committed = [0]
+    try:
+        manifest = _ingest_all(root, videos, ids, done, forced, source, entries, notes, committed, fps,
+                               landmarks_dir, tracker, time_scale, word_alignments, tolerance_frames, pose,
+                               max_angle, name, seed, alignments_dir, options, progress)
+    except BaseException:
+        if state == "new" and committed[0] == 0:
+            remove_corpus(root)  # the first clip failed: leave nothing behind
+        raise
+    finish_build(root)
+    return IngestReport(manifest, notes)
+
+
+def _ingest_all(root, videos, ids, done, forced, source, entries, notes, committed, fps, landmarks_dir, tracker,
+                time_scale, word_alignments, tolerance_frames, pose, max_angle, name, seed, alignments_dir, options,
+                progress) -> dict:
+    """The per-utterance loop of :func:`ingest`; returns the manifest written."""
+    from tqdm.auto import tqdm
+
+    from talkinghead.corpus.staging import commit_utterance, stage_dir
+    from talkinghead.video import video_info
+
     size = None
     rate = fps
     for video, uid in tqdm(list(zip(videos, ids)), desc="ingest", unit="utt", disable=not progress, leave=False):
@@ -258,7 +323,7 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
         else:
             al_path, alignment = source.get(uid)
             alignment = checked_alignment(alignment, al_path, time_scale, word_alignments)
-        lm = _landmarks_for(video, uid, landmarks_dir, tracker)
+        lm, tracking, track_notes = _landmarks_for(video, uid, landmarks_dir, tracker, pose, max_angle)
         if lm.shape[0] != info.n_frames:
             raise CorpusError(f"utterance {uid}: the video has {info.n_frames} frames but the landmarks have "
                               f"{lm.shape[0]}", video)
@@ -267,14 +332,19 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
             raise CorpusError(f"utterance {uid}: the alignment ends at frame {end:.1f} but the video has "
                               f"{info.n_frames} frames (tolerance {tolerance_frames}; wrong time unit? "
                               f"GRID .align needs --time-scale {GRID_TIME_SCALE})", al_path)
-        entry = _copy_utterance(stage_dir(root, uid), uid, video, lm, alignment, info.n_frames)
+        staged = stage_dir(root, uid)
+        entry = _copy_utterance(staged, uid, video, lm, alignment, info.n_frames)
         if uid in forced:
             entry["alignment_mismatch"] = round(forced[uid].mismatch, 3)
+        if tracking is not None:
+            entry.update(_write_tracking(staged, uid, tracking, pose))
         commit_utterance(root, uid, entry)
+        committed[0] += 1
         entries.append(entry)
         aligned = f", aligned: {forced[uid].summary()}" if uid in forced else ""
         notes.append(f"{uid}: {info.n_frames} frames, alignment ends at frame {end:.1f}, "
-                     f"audio {'yes' if entries[-1]['audio'] else 'no'}{aligned}")
+                     f"audio {'yes' if entries[-1]['audio'] else 'no'}{aligned}"
+                     + "".join(f"; {n}" for n in track_notes))
     manifest = write_manifest(root, name, rate, size, PHONE_SET, entries, seed=seed,
                               tolerance_frames=tolerance_frames,
                               source={"kind": "ingested", "videos": [str(v) for v in videos],
@@ -282,9 +352,9 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
                                       "aligner": options["aligner"], "time_scale": time_scale,
                                       "landmarks": str(landmarks_dir) if landmarks_dir else None,
                                       "tracker": tracker if isinstance(tracker, str) else None,
+                                      "pose": pose if tracker is not None else None,
                                       "build_options": options})
-    finish_build(root)
-    return IngestReport(manifest, notes)
+    return manifest
 
 
 def _transcript_of(transcripts, uid: str, video: Path, n_videos: int):
@@ -341,6 +411,20 @@ def align_videos(videos: Sequence[Path], ids: Sequence[str], transcripts, audio_
         except AlignmentError as exc:
             raise CorpusError(exc.reason, exc.path) from None
         log.info("%s: aligned, %s", uid, out[uid].summary())
+    return out
+
+
+def _write_tracking(root: Path, uid: str, arrays: dict, pose: str) -> dict:
+    """Write ``tracking/<id>.npz`` (per-frame tracker output and pose) under the staging ``root``;
+    the manifest entry's fields for it."""
+    from talkinghead.fileio import save_npz
+
+    rel = f"tracking/{uid}.npz"
+    save_npz(root / rel, arrays, {"format": TRACKING_FORMAT, "version": 1, "pose": pose}, compress=True)
+    found = np.asarray(arrays["found"])
+    out = {"tracking": rel, "pose": pose, "interpolated_frames": int((~found).sum())}
+    if "turned" in arrays:
+        out["turned_frames"] = [int(t) for t in arrays["turned"]]
     return out
 
 

@@ -42,8 +42,8 @@ log = logging.getLogger(__name__)
 BUILD_DIR = ".build"
 #: The names a corpus directory consists of (what ``--overwrite`` may remove).
 CORPUS_ENTRIES = (MANIFEST_NAME, BUILD_DIR, "video", "frames", "landmarks", "alignments", "audio", "truth",
-                  "cache")
-_PATH_KEYS = ("video", "landmarks", "alignment", "audio", "truth")
+                  "cache", "tracking")
+_PATH_KEYS = ("video", "landmarks", "alignment", "audio", "truth", "tracking")
 
 
 def _json_normal(obj):

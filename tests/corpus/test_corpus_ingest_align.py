@@ -4,6 +4,7 @@ input: each a one-line error, with nothing written."""
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from talkinghead.corpus.format import Corpus
@@ -76,3 +77,29 @@ def test_unknown_words_without_festival_are_refused_naming_them(grid_dir, tmp_pa
     monkeypatch.setenv("TALKINGHEAD_FESTIVAL", str(tmp_path / "no-festival"))
     _refused(tmp_path, r"words not in the pronunciation dictionary \(CMUdict\): \['quuxly'\]",
              videos=[grid_dir / f"{CLIP}.mpg"], transcripts="set white with p two quuxly", landmarks_dir=grid_dir)
+
+
+def test_a_video_with_no_face_is_refused(grid_dir, tmp_path):
+    pytest.importorskip("mediapipe")
+    from talkinghead.video import read_audio, write_video
+
+    blank = tmp_path / "noface.mp4"
+    frames = [np.full((288, 360, 3), (40, 60, 160), np.uint8)] * 75  # GRID's blue backdrop, nobody in front
+    write_video(blank, frames, fps=25, audio=read_audio(grid_dir / f"{CLIP}.mpg"))
+    _refused(tmp_path, r"^\S*noface\.mp4: no face found in any of the 75 frames", videos=[blank],
+             transcripts="set white with p two soon", tracker="mediapipe")
+
+
+def test_ingest_with_the_tracker_stores_the_pose_and_confidence(grid_dir, tmp_path):
+    pytest.importorskip("mediapipe")
+    from talkinghead.fileio import load_npz
+
+    rep = ingest([grid_dir / f"{CLIP}.mpg"], tmp_path / "c", transcripts="set white with p two soon",
+                 tracker="mediapipe")
+    u = Corpus.open(tmp_path / "c", validate="full")[CLIP]
+    arrays, meta = load_npz(tmp_path / "c" / u.extra["tracking"], "talkinghead-tracking", (1,))
+    assert meta["pose"] == "3d" and arrays["mesh"].shape == (75, 478, 3) and arrays["found"].all()
+    assert u.extra["interpolated_frames"] == 0 and u.extra["turned_frames"] == []
+    angles = np.degrees(np.arcsin(np.clip(-arrays["pose_rotation"][:, 2, 0], -1, 1)))
+    assert np.abs(angles).max() < 20  # a frontal GRID speaker
+    assert "turned" not in rep.notes[0]
