@@ -533,7 +533,10 @@ def background_from_utterance(utterance, fps: float = 25.0, scheme: str = "ibug6
 
     frames = read_frames(utterance.video, max_frames=max_frames)
     lm = utterance.load_landmarks()[: len(frames)]
-    return Background(frames, lm, fps=fps, scheme=scheme, source=str(utterance.video))
+    pose = utterance.load_pose3d()  # the 3D head pose of each frame, when ingested with --pose 3d
+    if pose is not None:
+        pose = {k: np.asarray(v)[: len(frames)] for k, v in pose.items()}
+    return Background(frames, lm, fps=fps, scheme=scheme, source=str(utterance.video), pose3d=pose)
 
 
 def _background(background, aam, fps):

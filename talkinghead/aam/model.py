@@ -155,13 +155,15 @@ class AAM:
     # ------------------------------------------------------------------ building
 
     @classmethod
-    def build(cls, frames: Iterable, landmarks, sample: int | None = None, **params) -> "AAM":
-        """Build a model: ``AAM(**params).fit(frames, landmarks, sample)``.
+    def build(cls, frames: Iterable, landmarks, sample: int | None = None, shape_landmarks=None,
+              **params) -> "AAM":
+        """Build a model: ``AAM(**params).fit(frames, landmarks, sample, shape_landmarks)``.
 
         ``frames``: iterable of RGB uint8 ``(H, W, 3)`` (a video stream is fine — read once);
-        ``landmarks``: ``(T, 68, 2)`` (x, y) frame pixels; ``sample``: use this many random frames.
+        ``landmarks``: ``(T, 68, 2)`` (x, y) frame pixels; ``sample``: use this many random frames;
+        ``shape_landmarks``: see :meth:`fit`.
         """
-        return cls(**params).fit(frames, landmarks, sample=sample)
+        return cls(**params).fit(frames, landmarks, sample=sample, shape_landmarks=shape_landmarks)
 
     def _check_landmarks(self, landmarks) -> np.ndarray:
         lm = np.asarray(landmarks, dtype=np.float64)
@@ -173,13 +175,23 @@ class AAM:
             raise LandmarkError(f"frame {int(np.flatnonzero(bad)[0])}: landmarks contain NaN or Inf")
         return lm
 
-    def fit(self, frames: Iterable, landmarks, sample: int | None = None) -> "AAM":
-        """Fit shape, texture and appearance models (see the module docstring for the steps)."""
+    def fit(self, frames: Iterable, landmarks, sample: int | None = None, shape_landmarks=None) -> "AAM":
+        """Fit shape, texture and appearance models (see the module docstring for the steps).
+
+        ``shape_landmarks (T, 68, 2)``: the same frames' points seen frontally (the 3D head-pose
+        normalisation of :func:`talkinghead.aam.pose3d.frontalize`); the shape model is built from
+        them (step 1's 2D similarity is then near the identity) while the textures are still sampled
+        under the frame's own ``landmarks``.  The model remembers it (``pose_mode_ = "3d"``) and
+        :meth:`project_sequence` then needs them too."""
         t_start = time.perf_counter()
         if self.photometric not in ("none", "channel"):
             raise AAMError(f"photometric must be 'none' or 'channel', got {self.photometric!r}")
         self._check_shape_weight()
         lm = self._check_landmarks(landmarks)
+        slm = lm if shape_landmarks is None else self._check_landmarks(shape_landmarks)
+        if len(slm) != len(lm):
+            raise LandmarkError(f"{len(slm)} frames of shape landmarks for {len(lm)} frames of landmarks")
+        self.pose_mode_ = "2d" if shape_landmarks is None else "3d"
         T = len(lm)
         rng = np.random.default_rng(self.seed)
         if sample is not None and sample < T:
@@ -193,8 +205,8 @@ class AAM:
         self.pose_indices_ = self.scheme.indices(self.pose_group)
         for t in chosen:
             validate_landmarks(lm[t], where=f"frame {t}")
-        self._fit_reference(lm[chosen])
-        shapes = self._aligned_shapes(lm[chosen])                     # (n, N, 2)
+        self._fit_reference(slm[chosen])
+        shapes = self._aligned_shapes(slm[chosen])                    # (n, N, 2)
         self._fit_shape(shapes)
         self.triangles_ = triangulate(self.mean_shape_)
         self.warp_ = PiecewiseAffineWarp(self.mean_shape_, self.triangles_, self.reference_size_)
@@ -449,20 +461,35 @@ class AAM:
             raise AAMError(f"appearance vectors have {self.n_appearance_} entries, got shape {v.shape}")
         return v @ self.Q_s.T / self.shape_weight_, v @ self.Q_t.T
 
-    def project(self, image, landmarks) -> np.ndarray:
-        """The appearance vector ``v (n_a,)`` of one RGB frame with its full landmarks ``(68, 2)``."""
-        return self.appearance_from_params(self.shape_params(landmarks), self.texture_params(image, landmarks))
+    def project(self, image, landmarks, shape_landmarks=None) -> np.ndarray:
+        """The appearance vector ``v (n_a,)`` of one RGB frame with its full landmarks ``(68, 2)``
+        (and, for a ``pose_mode_ == "3d"`` model, its frontal points ``shape_landmarks (68, 2)``)."""
+        shape_lm = self._shape_landmarks(landmarks if shape_landmarks is None else shape_landmarks, shape_landmarks)
+        return self.appearance_from_params(self.shape_params(shape_lm), self.texture_params(image, landmarks))
 
-    def project_sequence(self, frames: Iterable, landmarks, chunk: int | None = None) -> np.ndarray:
+    def _shape_landmarks(self, landmarks, shape_landmarks):
+        """The points the shape is taken from; a 3D-pose model refuses to go without frontal ones."""
+        if getattr(self, "pose_mode_", "2d") == "3d" and shape_landmarks is None:
+            raise AAMError("this AAM's shapes are 3D-pose normalised: give the frames' frontal points "
+                           "(shape_landmarks; a corpus ingested with --tracker mediapipe --pose 3d has them)")
+        return landmarks
+
+    def project_sequence(self, frames: Iterable, landmarks, chunk: int | None = None,
+                         shape_landmarks=None) -> np.ndarray:
         """Appearance vectors ``V (T, n_a)`` of a frame stream and landmarks ``(T, 68, 2)``;
-        textures are projected in chunks of frames (one matrix product per chunk)."""
+        textures are projected in chunks of frames (one matrix product per chunk).
+        ``shape_landmarks (T, 68, 2)``: the frontal points (required by a 3D-pose model, see :meth:`fit`)."""
         self._require_fitted()
         lm = self._check_landmarks(landmarks)
+        slm = self._check_landmarks(self._shape_landmarks(lm, shape_landmarks) if shape_landmarks is None
+                                    else shape_landmarks)
+        if len(slm) != len(lm):
+            raise LandmarkError(f"{len(slm)} frames of shape landmarks for {len(lm)} frames of landmarks")
         chunk = int(chunk or self.chunk)
         T = len(lm)
         out = np.empty((T, self.n_appearance_))
         lower = self.model_indices_
-        shapes = self._aligned_shapes(lm).reshape(T, -1)
+        shapes = self._aligned_shapes(slm).reshape(T, -1)
         bs = (shapes - self._shape_mean_vec()) @ self.shape_components_
         start = 0
         batch: list = []
@@ -577,6 +604,7 @@ class AAM:
             "shape_total_variance": self.shape_total_variance_,
             "texture_total_variance": self.texture_total_variance_,
             "n_frames": self.n_frames_,
+            "pose": getattr(self, "pose_mode_", "2d"),
             "texture_layout": "reference pixels in row-major order of the mask, RGB, pixel-major",
             "shape_layout": "x0, y0, x1, y1, ... of the model points in the normalised frame",
             "texture_info": getattr(self, "texture_info_", {}),
@@ -615,6 +643,7 @@ class AAM:
             self.shape_total_variance_ = float(meta["shape_total_variance"])
             self.texture_total_variance_ = float(meta["texture_total_variance"])
             self.n_frames_ = int(meta["n_frames"])
+            self.pose_mode_ = str(meta.get("pose", "2d"))
             self.texture_info_ = meta.get("texture_info", {})
             if self.photometric != "none":
                 self.photometric_mean_ = arrays["photometric_mean"]

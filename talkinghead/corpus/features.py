@@ -28,7 +28,7 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from talkinghead.corpus.format import Corpus, Utterance
-from talkinghead.errors import ModelFileError
+from talkinghead.errors import CorpusError, ModelFileError
 from talkinghead.fileio import load_npz, save_npz
 
 log = logging.getLogger(__name__)
@@ -104,9 +104,21 @@ def encode_labels(u: Utterance, fps: float, settings: LabelSettings = LabelSetti
     return encode(u.load_alignment(), u.n_frames, fps, **settings.encode_kwargs())
 
 
+def frontal_landmarks(u: Utterance) -> np.ndarray:
+    """The utterance's points seen frontally ``(T, 68, 2)`` (3D head pose from ingest), or a
+    :class:`CorpusError` naming it when it has none."""
+    pose = u.load_pose3d()
+    if pose is None:
+        raise CorpusError(f"utterance {u.id} has no 3D head pose (ingest with --tracker mediapipe --pose 3d), "
+                          "which a 3D-pose AAM needs", u.landmarks)
+    return pose["frontal"]
+
+
 def project_utterance(u: Utterance, aam) -> np.ndarray:
-    """V ``(T, n_a)`` of one utterance: its frames streamed through ``aam.project_sequence``."""
-    return aam.project_sequence(u.iter_frames(), u.load_landmarks())
+    """V ``(T, n_a)`` of one utterance: its frames streamed through ``aam.project_sequence``
+    (with its frontal points when the AAM normalises 3D pose)."""
+    shape_lm = frontal_landmarks(u) if getattr(aam, "pose_mode_", "2d") == "3d" else None
+    return aam.project_sequence(u.iter_frames(), u.load_landmarks(), shape_landmarks=shape_lm)
 
 
 @dataclass
@@ -208,8 +220,13 @@ def corpus_landmarks(utterances: Sequence[Utterance]) -> np.ndarray:
     return np.concatenate([u.load_landmarks() for u in utterances], axis=0)
 
 
-def build_aam(corpus: Corpus, split: str = "train", sample: int | None = 20000, **params):
+def build_aam(corpus: Corpus, split: str = "train", sample: int | None = 20000, pose: str = "auto", **params):
     """Build the lower-face AAM from a corpus split (the paper: 20,000 random training frames).
+
+    ``pose``: ``"3d"`` builds the shape model from the frames' frontal points (the 3D head pose
+    stored at ingest, as the paper normalises pose "to a fully frontal view"); ``"2d"`` from the
+    landmarks, normalised by the AAM's 2D similarity; ``"auto"`` (default): 3d when every utterance
+    of the split has a 3D pose (ingested with ``--tracker mediapipe --pose 3d``).
 
     Streams the split's frames into :meth:`talkinghead.aam.AAM.build`; only the sampled
     frames' textures are kept.  ``params`` go to :class:`~talkinghead.aam.AAM`.
@@ -218,4 +235,7 @@ def build_aam(corpus: Corpus, split: str = "train", sample: int | None = 20000, 
 
     utts = corpus.split(split)
     lm = corpus_landmarks(utts)
-    return AAM.build(iter_corpus_frames(utts), lm, sample=sample, **params)
+    shape_lm = None
+    if pose == "3d" or (pose == "auto" and all(u.extra.get("pose") == "3d" for u in utts)):
+        shape_lm = np.concatenate([frontal_landmarks(u) for u in utts], axis=0)
+    return AAM.build(iter_corpus_frames(utts), lm, sample=sample, shape_landmarks=shape_lm, **params)

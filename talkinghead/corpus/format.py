@@ -105,6 +105,24 @@ class Utterance:
 
         return read_alignment(self.alignment)
 
+    def load_pose3d(self) -> dict | None:
+        """The 3D head pose the tracker gave at ingest (``tracking/<id>.npz``, ``--pose 3d``), or None:
+        ``scale (T,)``, ``rotation (T, 3, 3)``, ``translation (T, 3)`` (``points ≈ s R canonical + t``),
+        ``frontal (T, 68, 2)`` the points seen frontally, ``depth (T, 68)`` their depth in the
+        canonical frame (:mod:`talkinghead.aam.pose3d`)."""
+        from talkinghead.fileio import load_npz
+
+        rel = self.extra.get("tracking")
+        if not rel:
+            return None
+        arrays, meta = load_npz(self.landmarks.parent.parent / rel, "talkinghead-tracking", (1,))
+        if meta.get("pose") != "3d" or "pose_rotation" not in arrays:
+            return None
+        R, t, sc = arrays["pose_rotation"], arrays["pose_translation"], arrays["pose_scale"]
+        local = np.einsum("tji,tnj->tni", R, arrays["points3d"] - t[:, None, :]) / sc[:, None, None]
+        return {"scale": sc, "rotation": R, "translation": t, "frontal": arrays["frontal"],
+                "depth": local[..., 2]}
+
     def iter_frames(self) -> Iterator[np.ndarray]:
         """Stream the video frames, RGB uint8 ``(H, W, 3)`` (one in memory at a time)."""
         from talkinghead.video import iter_frames

@@ -106,6 +106,9 @@ class Background:
     fps: float = 25.0
     scheme: str | None = None
     source: str = field(default="<array>")
+    #: Optional 3D head pose of every frame (``Utterance.load_pose3d()``: scale, rotation,
+    #: translation, frontal, depth); a 3D-pose AAM's shapes are re-inserted with it.
+    pose3d: dict | None = None
 
     def __post_init__(self):
         frames = np.asarray(self.frames)
@@ -127,6 +130,10 @@ class Background:
         if bad.any():
             raise LandmarkError(f"background landmarks of frame {int(np.flatnonzero(bad)[0])} are not finite", self.source)
         self.frames, self.landmarks = frames, lm
+        if self.pose3d is not None:
+            n = {k: len(np.asarray(self.pose3d[k])) for k in ("scale", "rotation", "translation", "frontal", "depth")}
+            if set(n.values()) != {len(frames)}:
+                raise RenderError(f"{self.source}: the 3D pose has {n} frames, the background {len(frames)}")
 
     @property
     def n_frames(self) -> int:

@@ -158,13 +158,34 @@ class Renderer:
         self._alpha_words = np.full(alpha8.shape + (4,), 255, np.uint8)
         self._alpha_words[..., 3] = alpha8
         self._alpha_words = self._alpha_words.reshape(-1, 4).view(np.uint32)[:, 0]
-        self.poses_ = [aam.pose(background.landmarks[b]) for b in range(background.n_frames)]
+        self.pose3d_ = None
+        if getattr(aam, "pose_mode_", "2d") == "3d":
+            if background.pose3d is None:
+                logger.warning("the AAM's shapes are 3D-pose normalised but the background %s has no 3D pose: its "
+                               "frames' 2D similarity places the face (no re-rotation)", background.source)
+            else:
+                self.pose3d_ = background.pose3d
+        if self.pose3d_ is not None:  # the normalised frame <- the background frame's frontal shape
+            self.poses_ = [aam.pose(self.pose3d_["frontal"][b]) for b in range(background.n_frames)]
+        else:
+            self.poses_ = [aam.pose(background.landmarks[b]) for b in range(background.n_frames)]
 
     # ------------------------------------------------------------------ geometry
 
     def target_shape(self, shape: np.ndarray, b: int) -> np.ndarray:
-        """Step 2: a normalised-frame shape ``(N, 2)`` in background frame ``b``'s pixels: ``T_b⁻¹(s)``."""
-        return self.poses_[b].inverse().apply(shape)
+        """Step 2: a normalised-frame shape ``(N, 2)`` in background frame ``b``'s pixels: ``T_b⁻¹(s)``.
+
+        With a 3D-pose AAM and a background that has its 3D pose, ``T_b⁻¹(s)`` is the shape seen
+        frontally; it is put back with the frame's own pose, ``s_b R_b [x, y, z] + t_b``, its depths
+        ``z`` those of the frame's own points (:func:`talkinghead.aam.pose3d.repose`)."""
+        frontal = self.poses_[b].inverse().apply(shape)
+        if self.pose3d_ is None:
+            return frontal
+        from talkinghead.aam.pose3d import repose
+
+        p = self.pose3d_
+        depth = np.asarray(p["depth"][b])[self.aam.model_indices_]
+        return repose(frontal, depth, float(p["scale"][b]), p["rotation"][b], p["translation"][b])
 
     def source_image(self, texture: np.ndarray) -> np.ndarray:
         """Texture ``(P, 3)`` + blend weight as one RGBA uint8 reference image ``(H_ref, W_ref, 4)``
