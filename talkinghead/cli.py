@@ -28,10 +28,12 @@ import logging
 import os
 import signal
 import sys
+from pathlib import Path
 
 from talkinghead import __version__
 from talkinghead._cliutil import apply_formatter, examples
 from talkinghead.errors import TalkingHeadError
+from talkinghead.workers import TRACE_ENV, trace
 
 #: Modules that define ``register(subparsers)`` for one top-level subcommand each.
 COMMANDS: list[str] = [
@@ -144,6 +146,17 @@ def _stop_signals_as_interrupts():
             signal.signal(sig, old)
 
 
+def _trace_exception(exc: BaseException) -> None:
+    """:func:`talkinghead.workers.trace` the exception that ends the command and where it was raised."""
+    if not os.environ.get(TRACE_ENV):
+        return
+    import traceback
+
+    where = " <- ".join(f"{Path(f.filename).name}:{f.lineno} {f.name}"
+                        for f in reversed(traceback.extract_tb(exc.__traceback__)[-4:]))
+    trace(f"main: {type(exc).__name__}: {str(exc)[:200]!r} at {where}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -158,11 +171,13 @@ def main(argv: list[str] | None = None) -> int:
         with _stop_signals_as_interrupts():
             return int(args.func(args) or 0)
     except TalkingHeadError as exc:
+        _trace_exception(exc)
         if args.debug:
             raise
         print(f"talkinghead: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # the file system refused: a directory given as a file, no permission, disk full
+        _trace_exception(exc)
         if args.debug:
             raise
         where = f"{exc.filename}: " if exc.filename else ""
@@ -177,9 +192,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"talkinghead: error: out of memory{detail}; {hint}", file=sys.stderr)
         return 2
     except Terminated as exc:
+        _trace_exception(exc)
         print(f"talkinghead: terminated ({signal.Signals(exc.signum).name})", file=sys.stderr)
         return 128 + exc.signum
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        _trace_exception(exc)
         print("talkinghead: interrupted", file=sys.stderr)
         return 130
 
@@ -197,6 +214,7 @@ def run() -> None:
     """
     status = main()
     if status == 130 or status in (128 + getattr(signal, n, 0) for n in STOP_SIGNALS):
+        trace(f"run: status {status}, flushing")
         logging.shutdown()
         for stream in (sys.stdout, sys.stderr):
             try:
@@ -205,7 +223,9 @@ def run() -> None:
                 pass
         run_exitfuncs = getattr(atexit, "_run_exitfuncs", None)  # CPython's; absent elsewhere
         if run_exitfuncs is not None:
+            trace("run: exit handlers")
             run_exitfuncs()
+            trace("run: exit handlers done, leaving")
             os._exit(status)
     sys.exit(status)
 

@@ -181,6 +181,9 @@ def load_npz(path, format: str, versions) -> tuple[dict[str, np.ndarray], dict]:
         meta = json.loads(arrays.pop(META_KEY).tobytes().decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ModelFileError(f"corrupt metadata ({exc})", path) from exc
+    if not isinstance(meta, dict):
+        raise ModelFileError(f"corrupt metadata: expected a JSON object, found {type(meta).__name__} "
+                             f"{json.dumps(meta)[:60]}", path)
     if meta.get("format") != format:
         raise ModelFileError(f"expected a {format!r} file, found format {meta.get('format')!r}", path)
     versions = tuple(versions) if not isinstance(versions, int) else (versions,)

@@ -37,6 +37,23 @@ log = logging.getLogger(__name__)
 
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
+#: Environment variable naming a file to which :func:`trace` appends the steps of a shutdown.
+TRACE_ENV = "TALKINGHEAD_TRACE"
+
+
+def trace(step: str) -> None:
+    """Append ``<monotonic s> <pid> <step>`` to the file named by ``$TALKINGHEAD_TRACE`` (if set):
+    a diagnostic of how long each step of an interrupted command's shutdown takes (the Ctrl-C
+    test of the demo sets it and prints the file when the exit is slow or its status wrong)."""
+    path = os.environ.get(TRACE_ENV)
+    if not path:
+        return
+    try:
+        with open(path, "a") as fh:
+            fh.write(f"{time.monotonic():.4f} {os.getpid()} {step}\n")
+    except OSError:
+        pass
+
 
 def die_with_parent(parent_pid: int, poll_s: float = 0.25) -> None:
     """Make the calling (worker) process exit when process ``parent_pid`` is gone.
@@ -136,9 +153,12 @@ def process_pool(jobs: int, initializer: Callable | None = None, initargs: tuple
                                initargs=(os.getpid(), initializer, tuple(initargs)))
     try:
         yield pool
-    except BaseException:
+    except BaseException as exc:
+        trace(f"process_pool: {type(exc).__name__}: killing workers")
         kill_workers(pool)
+        trace("process_pool: workers killed")
         pool.shutdown(wait=False, cancel_futures=True)
+        trace("process_pool: shut down")
         raise
     pool.shutdown(wait=True)
 

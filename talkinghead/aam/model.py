@@ -398,6 +398,39 @@ class AAM:
     def _shape_mean_vec(self) -> np.ndarray:
         return self.mean_shape_.reshape(-1)
 
+    def _shape_problem(self) -> str | None:
+        """What is wrong with the shapes of a loaded model's arrays (None when they fit together):
+        ``mean_shape_ (N, 2)``, ``shape_components_ (2N, n_s)``, ``shape_variances_ (n_s,)``,
+        ``texture_components_ (P, n_t)`` with ``texture_mean_ (P,)``, ``texture_variances_ (n_t,)``,
+        ``appearance_components_ (n_s + n_t, n_a)``, ``appearance_variances_ (n_a,)``,
+        ``triangles_ (M, 3)`` indexing the N points."""
+        ms, sc, sv = self.mean_shape_, self.shape_components_, self.shape_variances_
+        tm, tc, tv = self.texture_mean_, self.texture_components_, self.texture_variances_
+        ac, av, tri = self.appearance_components_, self.appearance_variances_, self.triangles_
+        if ms.ndim != 2 or ms.shape[1] != 2:
+            return f"mean_shape has shape {ms.shape}, expected (N, 2)"
+        if sc.ndim != 2 or sc.shape[0] != ms.size:
+            return f"shape_components has shape {sc.shape}, expected ({ms.size}, n_s)"
+        if sv.shape != (sc.shape[1],):
+            return f"shape_variances has shape {sv.shape}, expected ({sc.shape[1]},)"
+        if tm.ndim != 1 or tc.ndim != 2 or tc.shape[0] != tm.size:
+            return f"texture_components {tc.shape} does not match texture_mean {tm.shape}"
+        if tv.shape != (tc.shape[1],):
+            return f"texture_variances has shape {tv.shape}, expected ({tc.shape[1]},)"
+        if ac.ndim != 2 or ac.shape[0] != sc.shape[1] + tc.shape[1]:
+            return f"appearance_components has shape {ac.shape}, expected ({sc.shape[1] + tc.shape[1]}, n_a)"
+        if av.shape != (ac.shape[1],):
+            return f"appearance_variances has shape {av.shape}, expected ({ac.shape[1]},)"
+        if tri.ndim != 2 or tri.shape[1] != 3 or (tri.size and (tri.min() < 0 or tri.max() >= len(ms))):
+            return f"triangles {tri.shape} do not index the {len(ms)} mean-shape points"
+        for name in ("model_indices_", "pose_indices_"):
+            idx = getattr(self, name)
+            if idx.ndim != 1 or (idx.size and (idx.min() < 0 or idx.max() >= self.scheme_.n_points)):
+                return f"{name[:-1]} do not index the {self.scheme_.n_points} landmarks"
+        if len(self.model_indices_) != len(ms):
+            return f"{len(self.model_indices_)} model_indices for {len(ms)} mean-shape points"
+        return None
+
     def _prepare(self) -> None:
         """Cache float32 copies for fast projection: ``t Pt - t̄ Pt``."""
         self._tex_mean32 = self.texture_mean_.astype(np.float32)
@@ -650,7 +683,13 @@ class AAM:
                 self.photometric_std_ = arrays["photometric_std"]
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelFileError(f"incomplete AAM file (missing or bad {exc})", path) from exc
-        self.warp_ = PiecewiseAffineWarp(self.mean_shape_, self.triangles_, self.reference_size_)
+        problem = self._shape_problem()
+        if problem:
+            raise ModelFileError(f"inconsistent AAM file: {problem}", path)
+        try:
+            self.warp_ = PiecewiseAffineWarp(self.mean_shape_, self.triangles_, self.reference_size_)
+        except (ValueError, IndexError, TypeError) as exc:
+            raise ModelFileError(f"inconsistent AAM file: its mesh cannot be built ({exc})", path) from exc
         if 3 * self.warp_.n_pixels != len(self.texture_mean_):
             raise ModelFileError("texture size does not match the stored mesh", path)
         self._prepare()

@@ -361,10 +361,38 @@ def _read_finished(directory: Path, digest: str) -> dict | None:
         if (directory / "metrics.json").exists():
             log.warning("job %s is broken (%s): it will be run again", directory.name, exc)
         return None
+    problem = _record_problem(rec, directory.name)
+    if problem:
+        log.warning("job %s: %s (%s): it will be run again", directory.name, problem, directory / "metrics.json")
+        return None
     if rec.get("settings_digest") != digest:
         log.warning("job %s was made with other settings: it will be run again", directory.name)
         return None
     return rec
+
+
+def _record_problem(rec, name: str) -> str | None:
+    """Why a job's ``metrics.json`` record cannot be trusted for the job directory ``name``
+    (None when it can): not an object; its ``job`` (topology, nodes, seed) or ``name`` is not the
+    directory's (a file copied from another job would be counted under the wrong topology); a
+    result key missing; ``metrics`` not ``{metric: number}`` (:func:`score`)."""
+    if not isinstance(rec, dict):
+        return f"metrics.json holds a {type(rec).__name__}, not a record"
+    job = rec.get("job")
+    try:
+        named = Job(str(job["topology"]), int(job["nodes"]), int(job["seed"])).name
+    except (TypeError, KeyError, ValueError):
+        return f"its 'job' entry {job!r} is not {{topology, nodes, seed}}"
+    if named != name or rec.get("name") != name:
+        return f"metrics.json describes job {rec.get('name')!r} ({named}), not this directory's"
+    missing = [k for k in _RESULT_KEYS if k not in rec]
+    if missing:
+        return f"metrics.json lacks {', '.join(missing)}"
+    metrics = rec["metrics"]
+    if not isinstance(metrics, dict) or not all(
+            v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in metrics.values()):
+        return f"its 'metrics' {str(metrics)[:60]!r} is not {{metric: number}}"
+    return None
 
 
 def _write_job(out_dir: Path, result: dict, digest: str) -> dict:

@@ -266,5 +266,14 @@ def load_model(path) -> Model:
     internally inconsistent file raises :class:`ModelFileError` naming it.
     """
     arrays, meta = load_npz(path, MODEL_FORMAT, (MODEL_VERSION,))
-    net, normaliser = model_from_arrays(arrays, meta, path)
-    return Model(net=net, normaliser=normaliser, meta=dict(meta.get("meta") or {}))
+    extra = meta.get("meta")
+    if extra is not None and not isinstance(extra, dict):
+        raise ModelFileError(f"metadata entry 'meta' is a {type(extra).__name__}, expected an object", path)
+    try:
+        net, normaliser = model_from_arrays(arrays, meta, path)
+    except ModelFileError:
+        raise
+    except (TalkingHeadError, TypeError, ValueError, KeyError, AttributeError, IndexError, OverflowError) as exc:
+        # a hand-edited entry of a type the checks above did not foresee (e.g. config.n_in a list)
+        raise ModelFileError(f"inconsistent metadata ({type(exc).__name__}: {str(exc)[:120]})", path) from exc
+    return Model(net=net, normaliser=normaliser, meta=dict(extra or {}))

@@ -51,7 +51,16 @@ def read_metrics(path) -> dict:
         raise FileFormatError(f"not JSON ({exc.msg})", path, exc.lineno) from None
     if not isinstance(rows, dict) or not all(isinstance(r, dict) for r in rows.values()):
         raise FileFormatError("expected {system: {metric: value}} (talkinghead evaluate -o)", path)
+    for system, row in rows.items():
+        for metric, value in row.items():
+            if not _number_or_none(value):
+                raise FileFormatError(f"system {system!r}: metric {metric!r} is {value!r}, not a number", path)
     return rows
+
+
+def _number_or_none(value) -> bool:
+    """A metric or history value the report can show: a finite or infinite number, a bool, or None."""
+    return value is None or isinstance(value, (int, float))
 
 
 def pick_utterance(corpus, split: str = "test", utterance: str | None = None):
@@ -76,6 +85,11 @@ def _history(run_dir: Path) -> list:
         raise FileFormatError(f"not JSON ({exc.msg})", path, exc.lineno) from None
     if not isinstance(hist, list) or not all(isinstance(h, dict) and "epoch" in h for h in hist):
         raise FileFormatError("expected a list of per-epoch records with an 'epoch' entry", path)
+    for k, rec in enumerate(hist):
+        bad = next(((key, v) for key, v in rec.items() if not _number_or_none(v)), None)
+        if bad is not None:
+            raise FileFormatError(f"record {k} (epoch {rec.get('epoch')!r}): {bad[0]!r} is {bad[1]!r}, not a number",
+                                  path)
     return hist
 
 

@@ -27,8 +27,10 @@ from talkinghead.workers import child_pids
 REPO = Path(__file__).resolve().parents[2]
 
 
-def _start(args, cwd):
+def _start(args, cwd, trace=None):
     env = dict(os.environ, PYTHONPATH=str(REPO), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    if trace is not None:
+        env["TALKINGHEAD_TRACE"] = str(trace)
     return subprocess.Popen([sys.executable, "-m", "talkinghead", *args], cwd=cwd, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
@@ -116,11 +118,14 @@ def test_ctrl_c_stops_within_two_seconds_without_writes_and_demo_resumes(tmp_pat
 def _interrupt_demo(tmp_path):
     tmp_path.mkdir()
     out = tmp_path / "demo"
+    steps = tmp_path / "shutdown-trace.txt"
     proc = _start(["demo", "-o", str(out), "--quick", "--utterances", "4", "--no-festival", "--jobs", "2",
-                   "--no-progress"], tmp_path)
+                   "--no-progress"], tmp_path, trace=steps)
     _wait_for_done(proc, out / "corpus")
     workers = child_pids(proc.pid)
     t0 = time.monotonic()
+    with open(steps, "a") as fh:
+        fh.write(f"{t0:.4f} test SIGINT sent\n")
     proc.send_signal(signal.SIGINT)
     proc.wait(timeout=10)
     stopped = time.monotonic() - t0
@@ -130,8 +135,11 @@ def _interrupt_demo(tmp_path):
     # with the same neighbour), so the bound here is 5 s: it still fails the old pool, which took
     # ~17 s and wrote ~20 more utterances.
     err = proc.stderr.read().decode(errors="replace")
-    assert stopped < 5.0, f"Ctrl-C took {stopped:.1f} s: {err[-800:]}"
-    assert proc.returncode == 130, err[-800:]
+    with open(steps, "a") as fh:
+        fh.write(f"{time.monotonic():.4f} test exit seen, status {proc.returncode}\n")
+    shown = f"{err[-800:]}\nshutdown steps:\n{steps.read_text()}"
+    assert stopped < 5.0, f"Ctrl-C took {stopped:.1f} s: {shown}"
+    assert proc.returncode == 130, shown
     while any(_alive(w) for w in workers) and time.monotonic() - t0 < 2.0:
         time.sleep(0.05)
     assert not any(_alive(w) for w in workers)

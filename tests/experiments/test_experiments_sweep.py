@@ -380,3 +380,25 @@ def test_a_job_directory_is_a_run_that_evaluate_and_compare_take(local_run, tiny
     table = json.loads((tmp_path / "t3.json").read_text())
     assert list(table)[:2] == ["F-4", "FBB-4"]
     assert table["FBB-4"]["appearance_rmse"] == pytest.approx(want["appearance_rmse"], rel=1e-9)
+
+
+@pytest.mark.parametrize("edit, says", [
+    (lambda r: dict(r, metrics="0.5"), "is not {metric: number}"),                    # a string: a traceback before
+    (lambda r: dict(r, metrics={**r["metrics"], "shape_rmse": "low"}), "is not {metric: number}"),
+    (lambda r: dict(r, job={**r["job"], "topology": "BBB"}), "describes job 'F-4-s0' (BBB-4-s0)"),
+    (lambda r: dict(r, name="FBB-4-s0"), "describes job 'FBB-4-s0'"),
+    (lambda r: [r], "holds a list, not a record"),
+    (lambda r: {k: v for k, v in r.items() if k != "epochs"}, "lacks epochs"),
+])
+def test_a_job_record_that_does_not_fit_its_directory_is_redone_not_counted(local_run, tmp_path, caplog, edit, says):
+    import json
+
+    out, rows = local_run
+    job = tmp_path / "F-4-s0"
+    shutil.copytree(out / "jobs" / "F-4-s0", job)
+    rec = json.loads((job / "metrics.json").read_text())
+    assert S._read_finished(job, rec["settings_digest"]) == rec      # as written: trusted
+    (job / "metrics.json").write_text(json.dumps(edit(rec)))
+    with caplog.at_level("WARNING"):
+        assert S._read_finished(job, rec["settings_digest"]) is None
+    assert says in caplog.text and "it will be run again" in caplog.text

@@ -120,6 +120,7 @@ def test_cli_report_default_is_beside_the_run(demo_dir, tmp_path):
     (["-o", "report.txt"], "ending in .html"),
     (["--metrics", "BAD"], "not JSON"),
     (["--metrics", "LIST"], "expected {system"),
+    (["--metrics", "TEXT"], "metric 'shape_rmse' is 'low', not a number"),
     (["--video", "missing.mp4"], "no such video"),
 ])
 def test_cli_report_bad_input_is_one_line_and_leaves_the_old_page(demo_dir, tmp_path, capsys, extra, message,
@@ -127,6 +128,7 @@ def test_cli_report_bad_input_is_one_line_and_leaves_the_old_page(demo_dir, tmp_
     monkeypatch.chdir(tmp_path)
     (tmp_path / "BAD").write_text("{not json")
     (tmp_path / "LIST").write_text("[1, 2]")
+    (tmp_path / "TEXT").write_text('{"BLSTM": {"shape_rmse": "low"}}')
     out = tmp_path / "report.html"
     out.write_text("old page")
     args = ["report", str(demo_dir / "run"), "--corpus", str(demo_dir / "corpus"), "-o", str(out),
@@ -135,7 +137,24 @@ def test_cli_report_bad_input_is_one_line_and_leaves_the_old_page(demo_dir, tmp_
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
     assert out.read_text() == "old page"
-    assert sorted(x.name for x in tmp_path.iterdir()) == ["BAD", "LIST", "report.html"]   # no temporary file left
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["BAD", "LIST", "TEXT", "report.html"]  # no temporary file
+
+
+@pytest.mark.parametrize("history, message", [
+    ([{"epoch": 1, "val_rmse": "n/a"}], "record 0 (epoch 1): 'val_rmse' is 'n/a', not a number"),
+    ([{"epoch": 1, "train_loss": [1, 2]}], "'train_loss' is [1, 2], not a number"),
+    ({"epoch": 1}, "expected a list of per-epoch records"),
+])
+def test_cli_report_with_a_non_numeric_history_is_one_line(demo_dir, tmp_path, capsys, history, message):
+    import json
+
+    run = tmp_path / "run"
+    shutil.copytree(demo_dir / "run", run)
+    (run / "train" / "history.json").write_text(json.dumps(history))
+    assert main(["report", str(run), "--corpus", str(demo_dir / "corpus"), "--metrics",
+                 str(demo_dir / "metrics.json"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [err] and message in err and "history.json" in err
 
 
 def test_cli_report_usage_errors(demo_dir, capsys):
