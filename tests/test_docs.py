@@ -1,6 +1,7 @@
 """The docs stay true to the code: every code excerpt in docs/*.md still appears in its source file
-(line by line, in order), and every equation row of docs/nn.md links to the line of
-talkinghead/nn/reference.py that carries its label."""
+(line by line, in order); every equation of talkinghead/nn/reference.py (the tag on its line) is
+typeset in docs/nn.md with that tag and shown beside it by a ``literalinclude`` of the reference
+whose range (``:start-at:`` ... ``:end-at:``, or ``:pyobject:``) holds the tagged line."""
 
 import re
 from pathlib import Path
@@ -10,8 +11,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = sorted((ROOT / "docs").glob("*.md"))
 EXCERPT = re.compile(r"<!-- excerpt: (\S+) -->\n```python\n(.*?)\n```", re.S)
-ROW = re.compile(r"^\| (\((?:L|B|G)\d\)|Eq\. \d+) \|.*\[reference\.py#L(\d+)\]\(\.\./talkinghead/nn/reference\.py#L(\d+)\) \|$",
-                 re.M)
+INCLUDE = re.compile(r"^```\{literalinclude\} \.\./talkinghead/nn/reference\.py\n((?::\S+:.*\n)*)```", re.M)
+OPTION = re.compile(r"^:(\S+):\s*(.*)$", re.M)
 
 
 def excerpts():
@@ -60,17 +61,45 @@ def test_python_blocks_in_the_optimised_layout_are_all_checked_excerpts():
 def _label_lines():
     labels = {}
     for n, line in enumerate((ROOT / "talkinghead" / "nn" / "reference.py").read_text().splitlines(), 1):
-        m = re.search(r"# (\((?:L|B|G)\d\)|Eq\. \d+)", line)
-        if m:
-            labels.setdefault(m.group(1), n)           # an equation's first line
+        for m in re.finditer(r"\((?:L|B|G)\d\)|Eq\. \d+", line.split("#", 1)[1] if "#" in line else ""):
+            labels.setdefault(m.group(0), set()).add(n)
     return labels
 
 
-def test_every_equation_row_links_to_its_line_of_the_reference():
+def included_lines(doc: str, source: str) -> set[int]:
+    """The 1-based lines of ``source`` that the doc's literalincludes of reference.py show (the
+    first line containing ``:start-at:`` through the first one after it containing ``:end-at:``,
+    or the whole ``:pyobject:`` function), as Sphinx reads those options."""
+    lines = source.splitlines()
+    shown = set()
+    for block in INCLUDE.finditer(doc):
+        opts = {k: v.strip().strip('"') for k, v in OPTION.findall(block.group(1))}
+        assert "lineno-match" in opts, "a literalinclude of the reference without :lineno-match:"
+        if "pyobject" in opts:
+            start = next(i for i, ln in enumerate(lines) if ln.startswith(f"def {opts['pyobject']}("))
+            end = next((i for i in range(start + 1, len(lines)) if lines[i] and not lines[i][0].isspace()), len(lines))
+        else:
+            start = next(i for i, ln in enumerate(lines) if opts["start-at"] in ln)
+            end = next(i for i in range(start, len(lines)) if opts["end-at"] in lines[i]) + 1
+        shown.update(range(start + 1, end + 1))
+    return shown
+
+
+def test_included_lines_follows_the_options():
+    src = "a = 1  # (L1)\nb = 2\nc = 3  # (L2)\n\ndef f(x):\n    return x\n\ny = 4\n"
+    doc = ("```{literalinclude} ../talkinghead/nn/reference.py\n:start-at: \"b = 2\"\n:end-at: c = 3\n:lineno-match:\n```\n"
+           "```{literalinclude} ../talkinghead/nn/reference.py\n:pyobject: f\n:lineno-match:\n```\n")
+    assert included_lines(doc, src) == {2, 3, 5, 6, 7}
+
+
+def test_every_equation_is_typeset_and_shown_with_its_line_of_the_reference():
     labels = _label_lines()
-    rows = {m.group(1): (int(m.group(2)), int(m.group(3))) for m in ROW.finditer((ROOT / "docs" / "nn.md").read_text())}
     expected = ({f"(L{i})" for i in range(1, 8)} | {f"(B{i})" for i in range(1, 10)} | {f"(G{i})" for i in range(1, 6)}
                 | {f"Eq. {i}" for i in range(10, 16)})
-    assert set(rows) == expected == set(labels)
-    for label, (shown, target) in rows.items():
-        assert shown == target == labels[label], f"{label}: docs link line {target}, reference.py has it on {labels[label]}"
+    assert set(labels) == expected
+    doc = (ROOT / "docs" / "nn.md").read_text()
+    shown = included_lines(doc, (ROOT / "talkinghead" / "nn" / "reference.py").read_text())
+    for label, lines in sorted(labels.items()):
+        tag = label.strip("()").replace("Eq. ", "")
+        assert f"\\tag{{{tag}}}" in doc, f"{label} is not typeset in docs/nn.md (no \\tag{{{tag}}})"
+        assert lines & shown, f"{label} (reference.py lines {sorted(lines)}) is in no literalinclude of docs/nn.md"
