@@ -13,6 +13,7 @@ import numpy as np
 from talkinghead.nn import Network, pad_batch
 from talkinghead.nn import functional as Fn
 from talkinghead.nn import reference as R
+from talkinghead.learn.mutations import REFERENCE_MUTATIONS, module_from_source, plant, reference_source
 from talkinghead.nn.gradcheck import check_network, randomize_parameters, relative_error
 
 rng = np.random.default_rng(0)
@@ -127,21 +128,17 @@ show("check_network, FBB, lengths (5, 2, 4): worst relative error", "lib_worst",
 
 # %%
 print(inspect.getsource(R.lstm_step_backward).split('"""')[2])    # BPTT through one step, as written
-BUGS = {"forget": ("(1 - m) * dc + dc_new * f + ", "(1 - m) * dc + "),
-        "swap": ("[dz_i, dz_f, dz_g, dz_o]", "[dz_f, dz_i, dz_g, dz_o]")}
+BUGS = {"forget": "forget_path", "swap": "gate_swap"}     # two of the bug hunt's mutations
 
 
 def planted(bug):
-    """reference.lstm_backward, with one line of reference.lstm_step_backward edited (the bug)."""
+    """reference.lstm_backward, from a copy of reference.py with one line edited (the bug):
+    ``talkinghead.learn.mutations`` holds the edits the bug hunt (``talkinghead learn hunt``) plants."""
     if bug is None:
         return R.lstm_backward
-    good, bad = BUGS[bug]
-    src = inspect.getsource(R.lstm_step_backward)
-    assert good in src, "the reference's line changed: update BUGS"
-    namespace = dict(vars(R))
-    exec(src.replace(good, bad), namespace)                        # the broken step ...
-    exec(inspect.getsource(R.lstm_backward), namespace)             # ... called by the same loop
-    return namespace["lstm_backward"]
+    mutation = next(m for m in REFERENCE_MUTATIONS if m.name == BUGS[bug])
+    print(f"planted ({mutation.label}): {mutation.good.strip()!r} -> {mutation.bad.strip()!r}")
+    return module_from_source(plant(reference_source(), mutation), "planted_reference").lstm_backward
 
 
 def worst_error_against_differences(T, bug=None, eps=1e-5):
