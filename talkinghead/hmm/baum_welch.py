@@ -27,7 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from talkinghead.hmm.forward_backward import forward_backward
 
@@ -44,13 +43,16 @@ class Chains:
     and passes the pool states ``states[n, :n_states[n]]`` in order (``states`` ``(N, Q)`` int,
     padded with 0).  ``targets`` ``(N, Q)`` (optional): where each position's statistics go, if
     not to its own pool state (the per-triphone statistics of tree building, gathered under the
-    monophones)."""
+    monophones).  ``windows`` ``(N, Q, 2)`` (optional): the frames ``[lo, hi)`` of the chain
+    where each position may be occupied (a pruning band around the labelled boundaries; runs of
+    positions with the same window are computed together), outside which ``b = 0``."""
 
     start: np.ndarray
     length: np.ndarray
     states: np.ndarray
     n_states: np.ndarray
     targets: np.ndarray | None = None
+    windows: np.ndarray | None = None
 
     @staticmethod
     def _pad(lists) -> np.ndarray:
@@ -84,16 +86,39 @@ class Statistics:
 
 def chain_loglik_matrix(O: np.ndarray, means: np.ndarray, variances: np.ndarray) -> np.ndarray:
     """Diagonal-Gaussian log densities of a batch: ``O`` ``(n, T, E)``, ``means`` / ``variances``
-    ``(n, Q, E)`` -> ``(n, T, Q)`` (one batched matrix product per term)."""
+    ``(n, Q, E)`` -> ``(n, T, Q)`` (reference form; :func:`accumulate` computes the same by
+    plain matrix products, :func:`_emissions`)."""
     iv = 1.0 / variances
-    quad = (O * O) @ iv.transpose(0, 2, 1) - 2.0 * O @ (means * iv).transpose(0, 2, 1) \
+    quad = np.einsum("nte,nqe->ntq", O * O, iv) - 2.0 * np.einsum("nte,nqe->ntq", O, means * iv) \
         + np.sum(means * means * iv, axis=2)[:, None, :]
     return -0.5 * (quad + np.sum(np.log(2 * np.pi * variances), axis=2)[:, None, :])
 
 
+def _gauss(O: np.ndarray, mu: np.ndarray, var: np.ndarray) -> np.ndarray:
+    """``log N(o_t; μ_k, diag σ²_k)``: ``O`` ``(F, E)``, ``mu`` / ``var`` ``(K, E)`` -> ``(F, K)``,
+    two BLAS products."""
+    iv = 1.0 / var
+    quad = (O * O) @ iv.T - 2.0 * (O @ (mu * iv).T) + np.sum(mu * mu * iv, axis=1)
+    return -0.5 * (quad + np.sum(np.log(2 * np.pi * var), axis=1))
+
+
+def _runs(win: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """``(a, b, lo, hi)``: positions ``a:b`` sharing the window ``[lo, hi)`` (``win`` ``(q, 2)``)."""
+    cut = np.flatnonzero(np.any(win[1:] != win[:-1], axis=1)) + 1
+    edges = np.r_[0, cut, len(win)]
+    return [(int(a), int(b), int(win[a, 0]), int(win[a, 1])) for a, b in zip(edges[:-1], edges[1:])]
+
+
+def _per_chain(n: int, Q: int, n_unique: int) -> bool:
+    """Few long chains (HERest): one product per chain; many short chains over few states
+    (HRest): one product per chunk against the chunk's distinct states."""
+    return n <= 16 or n_unique > 8 * Q
+
+
 def _chunks(chains: Chains, E: int):
-    """Index arrays of chains grouped by length so that one chunk holds about ``CHUNK_CELLS``."""
-    order = np.argsort(chains.length, kind="stable")
+    """Index arrays of chains grouped by first state, then length (so that the many short chains
+    of HRest share a few models per chunk), each chunk about ``CHUNK_CELLS``."""
+    order = np.lexsort((chains.length, chains.states[:, 0]))
     a = 0
     while a < len(order):
         b = a + 1
@@ -139,11 +164,26 @@ def accumulate(O: np.ndarray, chains: Chains, means: np.ndarray, variances: np.n
     log_stay_all, log_next_all = np.log(stay), np.log1p(-stay)
     for idx in _chunks(chains, E):
         lens, ns = chains.length[idx], chains.n_states[idx]
-        T, Q = int(lens.max()), int(ns.max())
+        n, T, Q = len(idx), int(lens.max()), int(ns.max())
         st = chains.states[idx, :Q]                                                    # (n, Q)
         rows = chains.start[idx][:, None] + np.minimum(np.arange(T)[None, :], lens[:, None] - 1)
-        Ob = O[rows]                                                                   # (n, T, E)
-        logb = chain_loglik_matrix(Ob, means[st], variances[st])
+        Ob = O[rows.ravel()]                                                           # (n·T, E)
+        uniq, loc = np.unique(st, return_inverse=True)
+        loc = loc.reshape(n, Q)
+        per_chain = _per_chain(n, Q, len(uniq)) or chains.windows is not None
+        runs = None
+        if chains.windows is not None:  # banded: emissions only inside each run's window
+            runs = [_runs(chains.windows[i, :ns[k]]) for k, i in enumerate(idx)]
+            logb = np.full((n, T, Q), -np.inf)
+            for k in range(n):
+                for a, b, lo, hi in runs[k]:
+                    sk = st[k, a:b]
+                    logb[k, lo:hi, a:b] = _gauss(Ob[k * T + lo:k * T + hi], means[sk], variances[sk])
+        elif per_chain:
+            logb = np.stack([_gauss(Ob[k * T:(k + 1) * T], means[st[k]], variances[st[k]]) for k in range(n)])
+        else:
+            G = _gauss(Ob, means[uniq], variances[uniq]).reshape(n, T, len(uniq))
+            logb = np.take_along_axis(G, np.broadcast_to(loc[:, None, :], (n, T, Q)), axis=2)
         if method == "viterbi":
             gamma, ll = _viterbi_gamma(logb, lens, ns, log_stay_all[st], log_next_all[st])
         else:
@@ -152,13 +192,28 @@ def accumulate(O: np.ndarray, chains: Chains, means: np.ndarray, variances: np.n
         real = np.arange(Q)[None, :] < ns[:, None]
         g = gamma.sum(axis=1)                                                          # (n, Q)
         positions[idx, :Q] = g
-        key = st[real] if chains.targets is None else chains.targets[idx, :Q][real]
-        occ += np.bincount(key, g[real], minlength=P)
-        visits += np.bincount(key, minlength=P)
-        A = sp.csr_matrix((np.ones(key.size), (key, np.arange(key.size))), shape=(P, key.size))
-        gT = gamma.transpose(0, 2, 1)                                                  # (n, Q, T)
-        first += A @ (gT @ Ob)[real]
-        second += A @ (gT @ (Ob * Ob))[real]
+        key = st if chains.targets is None else chains.targets[idx, :Q]
+        occ += np.bincount(key[real], g[real], minlength=P)
+        visits += np.bincount(key[real], minlength=P)
+        O2 = Ob * Ob
+        if runs is not None:
+            for k in range(n):  # per run of positions: (b − a, hi − lo) @ (hi − lo, E)
+                for a, b, lo, hi in runs[k]:
+                    gk = np.ascontiguousarray(gamma[k, lo:hi, a:b].T)
+                    np.add.at(first, key[k, a:b], gk @ Ob[k * T + lo:k * T + hi])
+                    np.add.at(second, key[k, a:b], gk @ O2[k * T + lo:k * T + hi])
+        elif per_chain or chains.targets is not None:
+            for k in range(n):  # (Q, T) @ (T, E) per chain
+                q = ns[k]
+                gk = np.ascontiguousarray(gamma[k, :, :q].T)
+                np.add.at(first, key[k, :q], gk @ Ob[k * T:(k + 1) * T])
+                np.add.at(second, key[k, :q], gk @ O2[k * T:(k + 1) * T])
+        else:  # scatter γ onto the chunk's distinct states, then one (U, n·T) @ (n·T, E) product
+            Wt = np.zeros((n, T, len(uniq)))
+            np.add.at(Wt, (np.arange(n)[:, None, None], np.arange(T)[None, :, None], loc[:, None, :]), gamma)
+            Wt = Wt.reshape(n * T, len(uniq)).T
+            first[uniq] += Wt @ Ob
+            second[uniq] += Wt @ O2
     return Statistics(occ, first, second, visits, total, positions)
 
 

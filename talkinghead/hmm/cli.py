@@ -43,6 +43,9 @@ def register(subparsers) -> None:
                    help="scale of the MDL penalty of the trees (default 1.0; larger: fewer leaves)")
     t.add_argument("--min-occupancy", type=float_range(0), default=10.0,
                    help="least occupancy of a tree leaf, HMM frames (default 10)")
+    t.add_argument("--boundary-slack", type=int_range(0), default=4,
+                   help="HERest pruning band: a phone may move this many video frames past its labelled "
+                   "boundaries (default 4)")
     t.add_argument("--min-count", type=int_range(1), default=10, help="segments a triphone needs (default 10)")
     t.add_argument("--mge-epochs", type=int_range(0), default=10, help="MGE epochs (default 10; 0: ML only)")
     t.add_argument("--mge-lr", type=float_range(0), default=1.0, help="MGE first step, as a fraction of the exact line-search step (default 1.0; "
@@ -103,7 +106,7 @@ def _train(args) -> int:
                        min_count=args.min_count, max_iter=args.max_iter, mge_lr=args.mge_lr, seed=args.seed,
                        overwrite=args.overwrite, progress=not args.no_progress, training=args.training,
                        bw_iter=args.bw_iter, embedded_iter=args.embedded_iter, mdl_factor=args.mdl_factor,
-                       min_occupancy=args.min_occupancy)
+                       min_occupancy=args.min_occupancy, boundary_slack=args.boundary_slack)
     s = r.seconds
     print(f"trained {r.name}: {r.n_models} models on {r.n_train} utterances ({r.n_valid} validation), "
           f"{r.ml_iterations} ML passes; {s['ml']:.1f} s ML + {s['mge']:.1f} s MGE ({s['total']:.1f} s in all)")

@@ -155,6 +155,9 @@ class PhoneHMMs:
         Scale α of the MDL penalty of the trees (1.0: Shinoda & Watanabe's criterion).
     min_occupancy : float
         Least occupancy (HMM frames; for the duration tree, phone instances) of a tree leaf (10).
+    boundary_slack : int or None
+        HERest pruning band: a phone's states may occupy its labelled video frames widened by this
+        many video frames on each side (4, i.e. 160 ms at 25 fps); None: anywhere in the utterance.
     n_states : int
         States per phone (5).
     upsample : int
@@ -180,8 +183,9 @@ class PhoneHMMs:
     def __init__(self, context: str = "mono", n_states: int = 5, upsample: int = 5, var_floor: float = 0.01,
                  min_count: int = 10, max_iter: int = 20, tol: float = 1e-4, windows=None,
                  training: str = "baum-welch", bw_iter: int = 5, embedded_iter: int = 5, mdl_factor: float = 1.0,
-                 min_occupancy: float = 10.0):
+                 min_occupancy: float = 10.0, boundary_slack: int | None = 4):
         self.context = context
+        self.boundary_slack = boundary_slack
         self.training = training
         self.bw_iter = bw_iter
         self.embedded_iter = embedded_iter
@@ -217,7 +221,12 @@ class PhoneHMMs:
     def get_params(self) -> dict:
         return {k: getattr(self, k) for k in ("context", "n_states", "upsample", "var_floor", "min_count",
                                               "max_iter", "tol", "windows", "training", "bw_iter",
-                                              "embedded_iter", "mdl_factor", "min_occupancy")}
+                                              "embedded_iter", "mdl_factor", "min_occupancy", "boundary_slack")}
+
+    @property
+    def slack_frames(self) -> int | None:
+        """The HERest pruning band in HMM frames (``upsample × boundary_slack``; None: no band)."""
+        return None if self.boundary_slack is None else self.upsample * self.boundary_slack
 
     # ------------------------------------------------------------------ synthesis
     def model_name(self, left: int, current: int, right: int) -> str:

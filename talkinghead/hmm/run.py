@@ -71,7 +71,8 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
                    aam_params=None, aam_sample: int | None = 20000, n_states: int = 5, upsample: int = 5,
                    var_floor: float = 0.01, min_count: int = 10, max_iter: int = 20, mge_lr: float = 1.0,
                    seed: int = 0, overwrite: bool = False, progress: bool = True, training: str = "baum-welch",
-                   bw_iter: int = 5, embedded_iter: int = 5, mdl_factor: float = 1.0, min_occupancy: float = 10.0) -> BaselineResult:
+                   bw_iter: int = 5, embedded_iter: int = 5, mdl_factor: float = 1.0, min_occupancy: float = 10.0,
+                   boundary_slack: int | None = 4) -> BaselineResult:
     """Train the HMM baseline (Section 5.3) on a corpus; write the run to ``out_dir``.
 
     ``like``: a network run directory whose AAM and label settings are reused, so both systems
@@ -108,7 +109,8 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
     fp = aam_fingerprint(aam_obj)
     est = PhoneHMMs(context=context, n_states=n_states, upsample=upsample, var_floor=var_floor,
                     min_count=min_count, max_iter=max_iter, training=training, bw_iter=bw_iter,
-                    embedded_iter=embedded_iter, mdl_factor=mdl_factor, min_occupancy=min_occupancy)
+                    embedded_iter=embedded_iter, mdl_factor=mdl_factor, min_occupancy=min_occupancy,
+                    boundary_slack=boundary_slack)
     mge = MGE(epochs=mge_epochs, lr=mge_lr)
     settings = {"system": "hmm", "hmm": est.get_params(), "mge": mge.get_params(), "labels": labels.key(c.fps),
                 "aam_fingerprint": fp, "like": str(Path(like).resolve()) if like is not None else None}

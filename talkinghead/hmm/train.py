@@ -274,9 +274,12 @@ def _segment_chains(data: TrainingSet, seg: np.ndarray, states: np.ndarray) -> C
     return Chains(data.start[seg], data.length[seg], states, np.full(len(seg), states.shape[1], np.int64))
 
 
-def _utterance_chains(data: TrainingSet, seg_states: np.ndarray) -> tuple[Chains, np.ndarray]:
+def _utterance_chains(data: TrainingSet, seg_states: np.ndarray, slack: int | None = None
+                      ) -> tuple[Chains, np.ndarray]:
     """HERest chains: each utterance through its phones' pool states concatenated (``seg_states``
-    ``(N, S)`` per segment), and the utterances kept (those with at least one frame per state)."""
+    ``(N, S)`` per segment), and the utterances kept (those with at least one frame per state).
+    ``slack`` (HMM frames): each phone's states may only occupy its labelled frames widened by
+    ``slack`` on both sides (a pruning band; None: anywhere)."""
     S = seg_states.shape[1]
     n_seg = np.bincount(data.utt, minlength=len(data.utt_start))
     keep = np.flatnonzero((n_seg > 0) & (data.utt_length >= n_seg * S))
@@ -285,7 +288,16 @@ def _utterance_chains(data: TrainingSet, seg_states: np.ndarray) -> tuple[Chains
                  len(data.utt_start) - len(keep))
     first = np.concatenate([[0], np.cumsum(n_seg)[:-1]])
     lists = [seg_states[first[u]:first[u] + n_seg[u]].ravel() for u in keep]
-    return Chains.from_lists(data.utt_start[keep], data.utt_length[keep], lists), keep
+    chains = Chains.from_lists(data.utt_start[keep], data.utt_length[keep], lists)
+    if slack is not None:
+        win = np.zeros(chains.states.shape + (2,), np.int64)
+        for k, u in enumerate(keep):
+            segs = slice(first[u], first[u] + n_seg[u])
+            lo = np.maximum(data.start[segs] - data.utt_start[u] - slack, 0)
+            hi = np.minimum(data.start[segs] + data.length[segs] - data.utt_start[u] + slack, data.utt_length[u])
+            win[k, :n_seg[u] * S] = np.repeat(np.stack([lo, hi], 1), S, axis=0)
+        chains.windows = win
+    return chains, keep
 
 
 def _segment_positions(data: TrainingSet, keep: np.ndarray, positions: np.ndarray, S: int) -> np.ndarray:
@@ -354,7 +366,7 @@ def _baum_welch(est: PhoneHMMs, data: TrainingSet, inst: _Instances, names: list
         probe = PhoneHMMs(context=est.context)
         probe.phones_, probe.index_, probe.means_ = list(phones), index, est.means_
         rows = np.array([probe.lookup(PhoneSegment(0, 1, *map(int, c))) for c in data.context], np.int64)
-        chains, keep = _utterance_chains(data, rows[:, None] * S + np.arange(S))
+        chains, keep = _utterance_chains(data, rows[:, None] * S + np.arange(S), est.slack_frames)
         pos = _em_passes(est, history, "herest", data.O, chains, floor, est.embedded_iter, "baum-welch",
                          int(chains.length.sum()))
         seg_d = _segment_positions(data, keep, pos, S)[inst.seg]

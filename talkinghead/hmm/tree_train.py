@@ -45,12 +45,13 @@ def _pooled(key: np.ndarray, n: int, occ, first, second, visits):
     return A @ occ, A @ first, A @ second, A @ visits
 
 
-def _chains(data, training: str, S: int, seg_states: np.ndarray, targets: np.ndarray | None = None):
+def _chains(data, training: str, S: int, seg_states: np.ndarray, targets: np.ndarray | None = None,
+            slack: int | None = None):
     """The E-step's chains: utterances (Baum–Welch) or the segments of at least S frames (Viterbi).
     Returns ``(chains, method, seg_of_position)`` where the last maps the pass's positions back
     to per-segment durations ``(N, S)``."""
     if training == "baum-welch":
-        chains, keep = _utterance_chains(data, seg_states)
+        chains, keep = _utterance_chains(data, seg_states, slack)
         if targets is not None:
             chains.targets = _utterance_chains(data, targets)[0].states
         return chains, "baum-welch", lambda pos: _segment_positions(data, keep, pos, S)
@@ -75,7 +76,7 @@ def triphone_statistics(mono: PhoneHMMs, data, training: str):
     phones = mono.phones_
     rows = np.array([mono.index_.get(phones[c], mono.index_[GLOBAL]) for c in data.context[:, 1]], np.int64)
     chains, method, _ = _chains(data, training, S, rows[:, None] * S + np.arange(S),
-                                ctx_of_seg[:, None] * S + np.arange(S))
+                                ctx_of_seg[:, None] * S + np.arange(S), mono.slack_frames)
     E = mono.means_.shape[-1]
     stats = accumulate(data.O, chains, mono.means_.reshape(-1, E), mono.variances_.reshape(-1, E),
                        mono.stay_.reshape(-1), method, n_targets=len(contexts) * S)
@@ -123,7 +124,7 @@ def fit_tree_hmms(est: PhoneHMMs, Ls, Vs, phones) -> PhoneHMMs:
 
     # 4. re-estimate the tied states
     seg_states = np.stack([t.leaves(data.context, questions) for t in trees], axis=1)   # (N, S)
-    chains, method, back = _chains(data, est.training, S, seg_states)
+    chains, method, back = _chains(data, est.training, S, seg_states, slack=est.slack_frames)
     history = [dict(h, stage="mono-" + h["stage"]) for h in mono.history_]
     passes = est.embedded_iter if method == "baum-welch" else est.max_iter
     pos = _em_passes(est, history, "tree-" + method, data.O, chains, floor, max(passes, 1), method,

@@ -88,3 +88,26 @@ def test_positions_sum_to_the_frames_and_viterbi_is_an_indicator():
     assert np.all(s.positions == np.round(s.positions))
     with pytest.raises(ValueError, match="method"):
         accumulate(O, chains, *params, method="em")
+
+
+def test_a_band_covering_everything_changes_nothing_and_a_narrow_band_only_lowers_the_likelihood():
+    rng = np.random.default_rng(3)
+    O = rng.normal(size=(40, 2))
+    chains = Chains(np.array([0, 22]), np.array([22, 18]), np.array([[0, 1, 2, 3], [3, 2, 1, 0]]), np.array([4, 4]))
+    params = (rng.normal(size=(4, 2)), np.ones((4, 2)), np.full(4, 0.7))
+    free = accumulate(O, chains, *params)
+    full = np.zeros((2, 4, 2), np.int64)
+    full[:, :, 1] = [[22], [18]]
+    chains.windows = full
+    same = accumulate(O, chains, *params)
+    for a in ("occ", "first", "second", "positions"):
+        np.testing.assert_allclose(getattr(same, a), getattr(free, a), atol=1e-10)
+    assert same.loglik == pytest.approx(free.loglik)
+    band = full.copy()
+    band[0, :2] = [0, 12]  # the first phone (positions 0-1) of chain 0 within frames 0-11
+    band[0, 2:] = [8, 22]
+    chains.windows = band
+    narrow = accumulate(O, chains, *params)
+    assert narrow.loglik < free.loglik
+    assert narrow.positions[0, :2].sum() <= 12 + 1e-9 and narrow.positions[0, 2:].sum() <= 14 + 1e-9
+    np.testing.assert_allclose(narrow.positions.sum(1), [22, 18])

@@ -65,3 +65,26 @@ def test_mge_stops_early_when_validation_stops_improving(system):
     m.fit(h, Ls[:8], Vs[:8], Ls[8:], Vs[8:])
     assert len(m.history_) < 21 and m.best_epoch_ < len(m.history_) - 1
     assert m.after_["valid_rmse"] == pytest.approx(min(x["valid_rmse"] for x in m.history_))
+
+
+def test_mge_refines_tree_tied_states_too(system):
+    """The states of a tree model are rows of a pool ``(P, 3D)``: the same gradient (checked by
+    central differences on a few entries) and the same descent apply."""
+    _, Ls, Vs = system
+    h = PhoneHMMs(context="tree", max_iter=3, upsample=3, bw_iter=1, embedded_iter=1, min_occupancy=3
+                  ).fit(Ls[:8], Vs[:8], PHONES)
+    assert h.means_.ndim == 2
+    rng = np.random.default_rng(1)
+    _, G, counts = generation_error(h, Ls[0], Vs[0])
+    assert G.shape == h.means_.shape and counts.shape == h.means_.shape[:1]
+    eps = 1e-5
+    for p in rng.choice(np.flatnonzero(counts > 0), 4, replace=False):
+        e = int(rng.integers(h.means_.shape[1]))
+        plus, minus = copy.deepcopy(h), copy.deepcopy(h)
+        plus.means_[p, e] += eps
+        minus.means_[p, e] -= eps
+        fd = (generation_error(plus, Ls[0], Vs[0], False)[0] - generation_error(minus, Ls[0], Vs[0], False)[0]) / (2 * eps)
+        assert G[p, e] == pytest.approx(fd, rel=1e-6, abs=1e-8)
+    mge = MGE(epochs=3)
+    mge.fit(h, Ls[:8], Vs[:8], Ls[8:], Vs[8:])
+    assert mge.after_["train_rmse"] < mge.before_["train_rmse"]
