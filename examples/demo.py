@@ -4,16 +4,16 @@
     python examples/demo.py -o demo/            # default sizes: a few minutes on 2 cores
     python examples/demo.py -o demo/ --quick    # smoke-test sizes
 
-Each step is one call of :mod:`talkinghead.pipeline`; read that module (or docs/guide.md) to
-run the steps one by one on your own corpus.
+Each step is one call of :mod:`talkinghead.system` (the demo itself is :mod:`talkinghead.demo`);
+read those modules (or docs/guide.md) to run the steps one by one on your own corpus.
 """
 
 import argparse
 import logging
 import sys
 
+from talkinghead.demo import DemoSettings, demo
 from talkinghead.evaluate import format_table
-from talkinghead.pipeline import DemoSettings, demo
 
 
 def main(argv=None) -> int:

@@ -9,7 +9,7 @@ import argparse
 import cv2
 import numpy as np
 
-from talkinghead.pipeline import features, load_run, open_corpus, predict
+from talkinghead.system import features, load_run, open_corpus, predict
 
 
 def main() -> None:

@@ -24,7 +24,7 @@ from talkinghead.evaluate import METRICS, evaluate_predictions
 from talkinghead.fileio import load_npz
 from talkinghead.nn.modelio import Model, model_from_arrays
 from talkinghead.nn.train import CHECKPOINT_FORMAT, CHECKPOINT_VERSION
-from talkinghead.pipeline import features, load_run, predict
+from talkinghead.system import features, load_run, predict
 
 
 def prediction_spread(V_hat, V) -> float:

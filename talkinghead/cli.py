@@ -42,7 +42,8 @@ COMMANDS: list[str] = [
     "talkinghead.aam.cli",
     "talkinghead.render.cli",
     "talkinghead.corpus.cli",
-    "talkinghead.pipeline_cli",
+    "talkinghead.system.cli",
+    "talkinghead.demo.cli",
     "talkinghead.experiments.sweep",
     "talkinghead.hmm.cli",
     "talkinghead.experiments.compare",
@@ -158,6 +159,8 @@ def _trace_exception(exc: BaseException) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import talkinghead.hmm.model  # noqa: F401  (registers the reader of hmm.npz: evaluate, synthesize take HMM runs)
+
     parser = build_parser()
     args = parser.parse_args(argv)
     level = logging.WARNING - 10 * min(args.verbose, 2)

@@ -13,7 +13,7 @@ def hmm_runs(tmp_path_factory):
     epoch on a small AAM (``net/``) and the HMM baseline trained ``--like`` it (``hmm/``, 3 ML
     passes, 2 MGE epochs).  Used by tests/hmm and tests/experiments."""
     from talkinghead.corpus.build import synthesize_corpus
-    from talkinghead.pipeline import train
+    from talkinghead.system import train
 
     root = tmp_path_factory.mktemp("hmmrun")
     synthesize_corpus(root / "corpus", n_utterances=6, seed=3, use_festival=False, jobs=1, progress=False)
@@ -22,6 +22,19 @@ def hmm_runs(tmp_path_factory):
     assert main(["baseline", "train", str(root / "corpus"), "-o", str(root / "hmm"), "--like", str(root / "net"),
                  "--mge-epochs", "2", "--max-iter", "3"]) == 0
     return root
+
+
+@pytest.fixture(scope="session")
+def demo_dir(tmp_path_factory):
+    """``talkinghead demo --quick`` with 8 utterances, an FBB-8 network and 2 epochs (corpus
+    synthesis with Festival audio when installed, AAM, features, training, the HMM baseline,
+    evaluation, rendering, report): tests/demo checks what it wrote, tests/system reuses its
+    corpus and run directory (:mod:`quick_demo` has its sizes)."""
+    from quick_demo import ARGS
+
+    out = tmp_path_factory.mktemp("demo")
+    assert main(["demo", "-o", str(out), *ARGS]) == 0
+    return out
 
 
 #: Headless Chromium as root, offline: no sandbox, no GPU, none of the browser's own network traffic.

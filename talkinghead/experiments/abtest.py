@@ -208,10 +208,10 @@ def make_kit(run_a, run_b, corpus, out_dir, n: int = 10, seed: int = 0, split: s
              blend: str = "feather", crf: int = 18, overwrite: bool = False, progress: bool = False) -> dict:
     """Make the A/B test kit of Section 5.4 in ``out_dir`` (see the module docstring) and return its key.
 
-    ``run_a`` / ``run_b``: run directories (:func:`talkinghead.pipeline.load_run`); ``corpus``: the
+    ``run_a`` / ``run_b``: run directories (:func:`talkinghead.system.load_run`); ``corpus``: the
     corpus whose ``split`` utterances are drawn (``n`` of them, with ``seed``; :func:`make_key`).
     Each trial's two videos are each system's V̂ ``(T, n_a)`` rendered into the utterance's own
-    recording with its audio (:func:`talkinghead.pipeline.render_comparison`, one panel, no
+    recording with its audio (:func:`talkinghead.system.render_comparison`, one panel, no
     caption).  The kit is built in a temporary directory beside ``out_dir`` and renamed into place
     when complete, so an interruption leaves no half kit.
     """
@@ -255,8 +255,9 @@ def _replace_kit(out_dir: Path) -> None:
 def _make_kit(runs, corpus, out_dir: Path, n, seed, split, blend, crf, progress) -> dict:
     from tqdm import tqdm
 
+    import talkinghead.hmm.model  # noqa: F401  (registers the reader of hmm.npz runs with load_run)
     from talkinghead.corpus.features import encode_labels
-    from talkinghead.pipeline import label_settings_from_meta, load_run, open_corpus, predict, render_comparison
+    from talkinghead.system import label_settings_from_meta, load_run, open_corpus, predict, render_comparison
 
     loaded = [load_run(r) for r in runs]
     names = _system_names(runs, [m for m, _ in loaded])

@@ -1,8 +1,8 @@
 """``talkinghead compare``: the Table 3 analogue of Fan et al. (2015) for any number of runs.
 
-Every run (network or HMM baseline, :func:`talkinghead.pipeline.load_run`) is scored on one split
+Every run (network or HMM baseline, :func:`talkinghead.system.load_run`) is scored on one split
 of one corpus with the four metrics of :mod:`talkinghead.evaluate` (Eqs. 16–19), next to the
-frame-wise baselines (:func:`talkinghead.pipeline.evaluate`) and the paper's own rows
+frame-wise baselines (:func:`talkinghead.system.evaluate`) and the paper's own rows
 (:data:`talkinghead.evaluate.PAPER_TABLE3`).  The runs must share one AAM — otherwise their
 numbers are in different units — and a comparison across AAMs is refused, naming both
 fingerprints.
@@ -32,9 +32,10 @@ def compare_runs(runs: Sequence, corpus, split: str = "test", baselines: bool = 
     """``{system name: {metric: value}}`` for each run directory in ``runs`` (in order), then the
     frame-wise baselines (fitted on the training split with the first run's labels) and the
     paper's rows.  A name used twice gets its run directory appended."""
+    import talkinghead.hmm.model  # noqa: F401  (registers the reader of hmm.npz runs with load_run)
     from talkinghead.corpus.features import aam_fingerprint
     from talkinghead.evaluate import METRICS, PAPER_TABLE3
-    from talkinghead.pipeline import evaluate, load_run, open_corpus
+    from talkinghead.system import evaluate, load_run, open_corpus
 
     if not runs:
         raise ValueError("give at least one run directory")

@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
 from talkinghead.errors import FileFormatError, ModelFileError, NetworkError, TrainingError
+from talkinghead.experiments.table1 import TABLE1_NODES, TABLE2_TOPOLOGIES, topology_rank
 from talkinghead.fileio import atomic_write, write_json
 
 log = logging.getLogger(__name__)
@@ -64,10 +65,6 @@ __all__ = [
     "resolve_train_options",
 ]
 
-#: Table 2 of the paper: the 14 topologies, read from input to output (F feed-forward, B BLSTM).
-TABLE2_TOPOLOGIES = ("F", "B", "BB", "BF", "FB", "FF", "BBB", "BBF", "BFB", "BFF", "FBB", "FBF", "FFB", "FFF")
-#: The node counts per layer of Table 1.
-TABLE1_NODES = (128, 256, 512)
 
 SWEEP_FORMAT = "talkinghead.sweep"
 SWEEP_VERSION = 1
@@ -76,7 +73,7 @@ RESULTS_NAME = "results.json"
 RUNS_NAME = "runs.json"
 JOB_FILES = ("model.npz", "history.json", "metrics.json")
 
-#: Keywords of :func:`talkinghead.pipeline.train` that are not training options of a sweep job:
+#: Keywords of :func:`talkinghead.system.train` that are not training options of a sweep job:
 #: the data, the grid coordinates, the AAM and the run-directory handling are the sweep's own.
 _NOT_TRAIN_OPTIONS = frozenset({"corpus", "out_dir", "topology", "n_hidden", "seed", "aam", "aam_params",
                                 "aam_sample", "labels", "resume", "overwrite", "progress", "shape_weight"})
@@ -100,11 +97,6 @@ class Job:
         return {"topology": self.topology, "nodes": int(self.nodes), "seed": int(self.seed)}
 
 
-def _topology_rank(topology: str) -> tuple:
-    return (TABLE2_TOPOLOGIES.index(topology), "") if topology in TABLE2_TOPOLOGIES else (len(TABLE2_TOPOLOGIES),
-                                                                                          topology)
-
-
 def grid(topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes: Iterable[int] = TABLE1_NODES,
          seeds: Iterable[int] = (0,)) -> list[Job]:
     """The jobs of a grid, each once, in the order they are run: seed, then nodes, then the
@@ -121,22 +113,22 @@ def grid(topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes: Iterable[int] = T
     if ns[0] < 1:
         raise NetworkError(f"node counts must be >= 1, got {ns[0]}")
     ss = sorted({int(s) for s in seeds}) or [0]
-    return [Job(t, n, s) for s in ss for n in ns for t in sorted(tops, key=_topology_rank)]
+    return [Job(t, n, s) for s in ss for n in ns for t in sorted(tops, key=topology_rank)]
 
 
 # ----------------------------------------------------------------------------- options
 
 def _train_defaults() -> dict:
-    """The training keywords of :func:`talkinghead.pipeline.train` and their defaults
+    """The training keywords of :func:`talkinghead.system.train` and their defaults
     (everything but the data, grid and run-directory keywords, see ``_NOT_TRAIN_OPTIONS``)."""
-    from talkinghead.pipeline import train
+    from talkinghead.system import train
 
     return {name: p.default for name, p in inspect.signature(train).parameters.items()
             if name not in _NOT_TRAIN_OPTIONS and p.default is not inspect.Parameter.empty}
 
 
 def resolve_train_options(options: Mapping | None = None) -> dict:
-    """The full training options of a sweep job: :func:`talkinghead.pipeline.train`'s defaults
+    """The full training options of a sweep job: :func:`talkinghead.system.train`'s defaults
     updated with ``options`` (e.g. ``{"epochs": 40, "optimizer": "sgd"}``).  An unknown key is a
     :class:`TypeError` naming it and the known ones."""
     defaults = _train_defaults()
@@ -185,10 +177,10 @@ def _corpus_key(corpus) -> dict:
 def prepare(corpus, out_dir, aam_params: Mapping | None = None, aam_sample: int | None = 20000, aam_seed: int = 0,
             progress: bool = False) -> SweepData:
     """Step 1 of a sweep, on the client: the AAM of the training split (``out_dir/aam.npz``,
-    :func:`talkinghead.pipeline.build_or_load_aam`) and L/V of every split (cached beside the corpus)."""
+    :func:`talkinghead.system.build_or_load_aam`) and L/V of every split (cached beside the corpus)."""
     from talkinghead.corpus.features import LabelSettings, aam_fingerprint
     from talkinghead.errors import CorpusError
-    from talkinghead.pipeline import build_or_load_aam, features, open_corpus
+    from talkinghead.system import build_or_load_aam, features, open_corpus
 
     c = open_corpus(corpus)
     aam = build_or_load_aam(c, Path(out_dir) / "aam.npz", aam_sample, aam_params, aam_seed, progress)
@@ -209,14 +201,14 @@ def prepare(corpus, out_dir, aam_params: Mapping | None = None, aam_sample: int 
 # ----------------------------------------------------------------------------- one job
 
 def _fit(data: SweepData, job: Job, options: Mapping):
-    """Section 4 for one job, built as :func:`talkinghead.pipeline.train` builds it, on arrays
+    """Section 4 for one job, built as :func:`talkinghead.system.train` builds it, on arrays
     instead of a corpus: the recipe (:func:`talkinghead.nn.recipe.resolve_recipe`: optimiser,
     z-scoring, initial weights) with ``optimizer`` / ``lr`` / ``momentum`` overriding it, the
     cells per layer from ``nodes`` read as ``blstm_nodes``
     (:func:`talkinghead.nn.recipe.hidden_sizes`), and early stopping after ``patience`` epochs
     without a relative improvement above ``min_delta``."""
     from talkinghead.nn.recipe import hidden_sizes, resolve_recipe
-    from talkinghead.pipeline import recipe_network_and_trainer, recipe_optimizer
+    from talkinghead.system import recipe_network_and_trainer, recipe_optimizer
 
     rec = resolve_recipe(options["recipe"], options["optimizer"], options["lr"], options["momentum"])
     sizes = hidden_sizes(job.topology, job.nodes, options["blstm_nodes"])
@@ -421,7 +413,7 @@ def collect(out_dir, digest: str) -> list[dict]:
         rec = _read_finished(d, digest) if d.is_dir() else None
         if rec is not None:
             rows.append({**rec["job"], **{k: rec[k] for k in _RESULT_KEYS}})
-    rows.sort(key=lambda r: (_topology_rank(r["topology"]), r["nodes"], r["seed"]))
+    rows.sort(key=lambda r: (topology_rank(r["topology"]), r["nodes"], r["seed"]))
     return rows
 
 
@@ -465,7 +457,7 @@ def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes:
     """Run the grid ``topologies × nodes × seeds`` on ``corpus`` into ``out_dir`` (see the module
     docstring); returns the rows of ``results.json``.
 
-    ``train_options``: keywords of :func:`talkinghead.pipeline.train` for every job (see
+    ``train_options``: keywords of :func:`talkinghead.system.train` for every job (see
     :func:`resolve_train_options`); ``aam_params`` / ``aam_sample`` / ``aam_seed``: the AAM, as for
     ``train``.  ``executor``: any :class:`concurrent.futures.Executor`
     (:func:`.executors.local_executor`, :func:`.executors.dask_executor`, a thread pool...);
@@ -477,12 +469,13 @@ def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes:
     (after a change of :mod:`talkinghead.evaluate`; the models and histories are not touched).
     """
     from talkinghead.corpus.features import aam_fingerprint
-    from talkinghead.pipeline import PAPER_AAM, _output_dir, open_corpus
+    from talkinghead.system.features import PAPER_AAM, open_corpus
+    from talkinghead.system.rundir import output_dir
 
     jobs = grid(topologies, nodes, seeds)
     options = resolve_train_options(train_options)
     c = open_corpus(corpus)
-    out = _output_dir(out_dir)
+    out = output_dir(out_dir)
     settings = {"corpus": _corpus_key(c),
                 "aam": {"params": dict(sorted(dict(PAPER_AAM if aam_params is None else aam_params).items())),
                         "sample": aam_sample, "seed": int(aam_seed)},
@@ -607,7 +600,7 @@ def _run(todo, data, options, executor, out, digest, progress) -> list:
 # ----------------------------------------------------------------------------- command line
 
 #: Options of ``talkinghead train`` that a sweep takes over unchanged, with the keyword of
-#: :func:`talkinghead.pipeline.train` each sets (the rest of ``train``'s options map by name).
+#: :func:`talkinghead.system.train` each sets (the rest of ``train``'s options map by name).
 _AAM_DESTS = {"aam_sample": "aam_sample", "n_shape": "n_shape", "n_texture": "n_texture",
               "n_appearance": "n_appearance", "shape_weight": "shape_weight"}
 
@@ -616,10 +609,10 @@ def _train_actions() -> list:
     """The argparse actions of ``talkinghead train`` that set a training option or the AAM, so
     that ``sweep`` offers every option ``train`` has (``--recipe``, ``--patience``...), with the
     same help and checks, without restating them."""
-    from talkinghead import pipeline_cli
+    from talkinghead.system import cli as system_cli
 
     sub = argparse.ArgumentParser(add_help=False).add_subparsers()
-    pipeline_cli.register(sub)
+    system_cli.register(sub)
     train_parser = sub.choices["train"]
     wanted = set(_train_defaults()) | set(_AAM_DESTS)
     return [a for a in train_parser._actions if a.dest in wanted and a.option_strings]
@@ -677,9 +670,9 @@ def _cli(args) -> int:
 
     defaults = _train_defaults()
     options = {k: getattr(args, k) for k in defaults if hasattr(args, k)}
-    from talkinghead.pipeline import _aam_with_shape_weight
+    from talkinghead.system.features import aam_with_shape_weight
 
-    aam_params = _aam_with_shape_weight({k: getattr(args, k) for k in ("n_shape", "n_texture", "n_appearance")},
+    aam_params = aam_with_shape_weight({k: getattr(args, k) for k in ("n_shape", "n_texture", "n_appearance")},
                                         args.shape_weight)
     if args.scheduler and args.executor != "dask":
         raise TrainingError("--scheduler is an address of a dask cluster: add --executor dask")

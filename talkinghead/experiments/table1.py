@@ -18,7 +18,13 @@ import numpy as np
 
 from talkinghead.evaluate import METRICS
 
-__all__ = ["Summary", "plot", "summarise", "to_csv", "to_markdown"]
+__all__ = ["TABLE1_NODES", "TABLE2_TOPOLOGIES", "Summary", "plot", "summarise", "to_csv", "to_markdown",
+           "topology_rank"]
+
+#: Table 2 of the paper: the 14 topologies, read from input to output (F feed-forward, B BLSTM).
+TABLE2_TOPOLOGIES = ("F", "B", "BB", "BF", "FB", "FF", "BBB", "BBF", "BFB", "BFF", "FBB", "FBF", "FFB", "FFF")
+#: The node counts per layer of Table 1.
+TABLE1_NODES = (128, 256, 512)
 
 #: Column heads of the metrics, as in the paper's tables.
 HEADS = {"shape_rmse": "shape", "texture_rmse": "texture", "appearance_rmse": "appear.", "correlation": "corr."}
@@ -38,12 +44,16 @@ class Summary:
     n_params: dict = field(default_factory=dict)
 
 
+def topology_rank(topology: str) -> tuple:
+    """Sort key of a topology: the order of Table 2, then any other topology by name."""
+    return (TABLE2_TOPOLOGIES.index(topology), "") if topology in TABLE2_TOPOLOGIES else (len(TABLE2_TOPOLOGIES),
+                                                                                          topology)
+
+
 def summarise(rows: Sequence[Mapping], metrics: Sequence[str] = METRICS) -> Summary:
     """Mean and sample standard deviation (``ddof=1``; None for one seed) of each metric over the
     seeds of each (topology, nodes); a metric that is None in a job (undefined) is left out."""
-    from talkinghead.experiments.sweep import _topology_rank
-
-    tops = sorted({r["topology"] for r in rows}, key=_topology_rank)
+    tops = sorted({r["topology"] for r in rows}, key=topology_rank)
     nodes = sorted({int(r["nodes"]) for r in rows})
     s = Summary(tops, nodes)
     for t in tops:

@@ -11,7 +11,7 @@ training has no model of its own and uses its monophone; a phone never seen in t
 ``"*"``, with a :class:`HMMWarning` naming it.  Synthesis never fails on an unseen context.
 
 **Synthesis** (:meth:`PhoneHMMs.predict`, the interface of
-:func:`talkinghead.pipeline.predict`): the phone segments and their contexts come from the label
+:func:`talkinghead.system.predict`): the phone segments and their contexts come from the label
 matrix L ``(T, 3K+3)`` (the timings of the alignment, as for the network); each phone's
 ``r·n`` HMM frames are split over its states by hts_engine's rule (:func:`state_durations`); the
 state means and variances go through MLPG (:mod:`talkinghead.hmm.mlpg`) and the trajectory is
@@ -52,13 +52,14 @@ from __future__ import annotations
 import json
 import warnings
 import zipfile
-from dataclasses import dataclass
 
 import numpy as np
 
 from talkinghead.errors import ModelFileError, NetworkError
 from talkinghead.fileio import META_KEY, load_npz, save_npz
 from talkinghead.hmm.features import DEFAULT_WINDOWS, readout_matrix
+from talkinghead.hmm.segments import CONTEXTS, GLOBAL, TRAINING, PhoneSegment, phone_segments
+from talkinghead.system.rundir import register_model_reader
 
 __all__ = ["CONTEXTS", "GLOBAL", "HMM_FORMAT", "TRAINING", "HMM_VERSION", "HMMWarning", "PhoneHMMs", "PhoneSegment", "is_hmm_file", "load_hmms",
            "phone_segments", "state_durations"]
@@ -67,46 +68,10 @@ HMM_FORMAT = "talkinghead.hmm"
 HMM_VERSION = 2
 #: Versions the reader accepts (1: before trees and Baum–Welch).
 HMM_READ_VERSIONS = (1, 2)
-#: ``context``: monophones, triphones backing off below ``min_count``, tree-clustered triphone states.
-CONTEXTS = ("mono", "tri", "tree")
-#: ``training``: segmental k-means only (HInit), or that followed by Baum–Welch (HRest, then HERest).
-TRAINING = ("viterbi", "baum-welch")
-#: Name of the global model every unseen phone backs off to.
-GLOBAL = "*"
-_N_LABEL_STATES = 3
 
 
 class HMMWarning(UserWarning):
     """A context of the labels has no model and backs off to a broader one."""
-
-
-@dataclass(frozen=True)
-class PhoneSegment:
-    """One phone of an utterance in video frames ``[start, end)``, with its context (phone indices)."""
-
-    start: int
-    end: int
-    left: int
-    current: int
-    right: int
-
-
-def phone_segments(L: np.ndarray, n_phones: int) -> list[PhoneSegment]:
-    """The phone segments of a label matrix L ``(T, 3K+3)`` (layout ``[left K | current K |
-    right K | state 3]``, :func:`talkinghead.labels.encode`): a new phone starts where the
-    (left, current, right) context changes or the 3-way state falls back."""
-    L = np.asarray(L)
-    K = n_phones
-    if L.ndim != 2 or L.shape[1] != 3 * K + _N_LABEL_STATES or len(L) == 0:
-        raise NetworkError(f"labels have shape {L.shape}; the HMM needs the default layout "
-                           f"(T, {3 * K + _N_LABEL_STATES}) = [left | current | right | state] for {K} phones")
-    ctx = np.stack([L[:, :K].argmax(1), L[:, K:2 * K].argmax(1), L[:, 2 * K:3 * K].argmax(1)], axis=1)
-    state = L[:, 3 * K:].argmax(1)
-    new = np.ones(len(L), dtype=bool)
-    new[1:] = np.any(ctx[1:] != ctx[:-1], axis=1) | (state[1:] < state[:-1])
-    starts = np.flatnonzero(new)
-    ends = np.append(starts[1:], len(L))
-    return [PhoneSegment(int(a), int(b), *map(int, ctx[a])) for a, b in zip(starts, ends)]
 
 
 def state_durations(n_frames: int, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
@@ -204,7 +169,7 @@ class PhoneHMMs:
     def fit(self, Ls, Vs, phones) -> "PhoneHMMs":
         """ML training on label matrices ``[(T_k, 3K+3)]`` and targets ``[(T_k, D)]``
         (:func:`talkinghead.hmm.train.fit_hmms`); ``phones``: the K phone names of L."""
-        from talkinghead.hmm.train import fit_hmms
+        from talkinghead.hmm.train import fit_hmms  # the estimator calls its algorithm, never the reverse
 
         return fit_hmms(self, Ls, Vs, phones)
 
@@ -433,3 +398,6 @@ def load_hmms(path) -> PhoneHMMs:
         S = h.n_states
         h.trees_ = _unpack_trees(arrays, S + 1, len(h.questions_), [len(h.means_)] * S + [len(h.dur_mean_)], path)
     return h
+
+
+register_model_reader(HMM_FORMAT, load_hmms, "talkinghead.hmm")  # load_run reads hmm.npz runs

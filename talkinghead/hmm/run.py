@@ -1,4 +1,4 @@
-"""A baseline run directory, the same shape as a network run (:func:`talkinghead.pipeline.train`)::
+"""A baseline run directory, the same shape as a network run (:func:`talkinghead.system.train`)::
 
     aam.npz          the AAM the targets V were computed with (copied from ``like``'s run, given,
                      or built on the training split with the network's defaults)
@@ -8,7 +8,7 @@
     run.json         the settings; a rerun with other settings is refused unless ``overwrite``
     train/history.json   ML log-likelihood per iteration, MGE per epoch, before / after, timings
 
-so :func:`talkinghead.pipeline.load_run`, ``evaluate`` and ``synthesize`` take it like a network run.
+so :func:`talkinghead.system.load_run`, ``evaluate`` and ``synthesize`` take it like a network run.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ def peak_rss_mb() -> float:
 
 def _like_run(like):
     """The AAM and label settings of a network run (``like``)."""
-    from talkinghead.pipeline import label_settings_from_meta, load_run
+    from talkinghead.system import label_settings_from_meta, load_run
 
     model, aam = load_run(like)
     return aam, label_settings_from_meta(model.meta), model.meta
@@ -77,7 +77,7 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
 
     ``like``: a network run directory whose AAM and label settings are reused, so both systems
     predict the same V (``aam``, if also given, must be that AAM).  Otherwise the AAM is ``aam``
-    or built on the training split as :func:`talkinghead.pipeline.train` would.  ML training
+    or built on the training split as :func:`talkinghead.system.train` would.  ML training
     (:class:`talkinghead.hmm.PhoneHMMs`, ``context`` mono / tri / tree, ``training`` viterbi /
     baum-welch) on the training split, then ``mge_epochs`` epochs of MGE
     (:class:`talkinghead.hmm.MGE`, 0 for none) stopping on the validation split.
@@ -86,23 +86,24 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
     from talkinghead.hmm.mge import MGE
     from talkinghead.hmm.model import PhoneHMMs
     from talkinghead.labels.phoneset import get_phone_set
-    from talkinghead.pipeline import (_load_aam, _output_dir, build_or_load_aam, features, open_corpus)
+    from talkinghead.system.features import build_or_load_aam, features, open_corpus
+    from talkinghead.system.rundir import load_aam, output_dir
 
     t0 = time.perf_counter()
     c = open_corpus(corpus)
     like_meta = None
     if like is not None:  # a bad --like fails before the run directory exists
         aam_obj, labels, like_meta = _like_run(like)
-        if aam is not None and aam_fingerprint(_load_aam(aam)) != aam_fingerprint(aam_obj):
-            raise AAMError(f"--aam is AAM {aam_fingerprint(_load_aam(aam))} but the run {like} was trained on "
+        if aam is not None and aam_fingerprint(load_aam(aam)) != aam_fingerprint(aam_obj):
+            raise AAMError(f"--aam is AAM {aam_fingerprint(load_aam(aam))} but the run {like} was trained on "
                            f"AAM {aam_fingerprint(aam_obj)}: give one of them")
         want = (like_meta.get("pipeline") or {}).get("corpus")
         if want and Path(want).resolve() != Path(c.root).resolve():
             log.warning("the network run %s was trained on corpus %s, not %s", like, want, c.root)
     else:
         labels = LabelSettings(phone_set=c.phone_set)
-        aam_obj = _load_aam(aam) if aam is not None else None
-    out = _output_dir(out_dir)
+        aam_obj = load_aam(aam) if aam is not None else None
+    out = output_dir(out_dir)
     aam_path = out / "aam.npz"
     if aam_obj is None:
         aam_obj = build_or_load_aam(c, aam_path, aam_sample, aam_params, seed, progress)
@@ -126,7 +127,7 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
             log.info("overwriting the run in %s", out)
             shutil.rmtree(out / "train", ignore_errors=True)
             (out / "hmm.npz").unlink(missing_ok=True)
-    if not aam_path.exists() or aam_fingerprint(_load_aam(aam_path)) != fp:  # after the check: never
+    if not aam_path.exists() or aam_fingerprint(load_aam(aam_path)) != fp:  # after the check: never
         aam_obj.save(aam_path)                                                  # replace another run's AAM
     write_json(run_path, {"settings": settings, "corpus": str(Path(c.root).resolve())})
 

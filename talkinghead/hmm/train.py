@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
@@ -48,7 +49,10 @@ import scipy.sparse as sp
 from talkinghead.errors import NetworkError
 from talkinghead.hmm.features import delta_features, upsample
 from talkinghead.hmm.baum_welch import Chains, accumulate, update
-from talkinghead.hmm.model import GLOBAL, TRAINING, PhoneHMMs, PhoneSegment, phone_segments
+from talkinghead.hmm.segments import GLOBAL, TRAINING, PhoneSegment, phone_segments
+
+if TYPE_CHECKING:  # annotations only: the estimator imports its trainer, never the reverse
+    from talkinghead.hmm.model import PhoneHMMs
 
 log = logging.getLogger(__name__)
 
@@ -363,7 +367,7 @@ def _baum_welch(est: PhoneHMMs, data: TrainingSet, inst: _Instances, names: list
     d = pos if pos is not None else d
     if est.embedded_iter > 0:
         index = {n: i for i, n in enumerate(names)}
-        probe = PhoneHMMs(context=est.context)
+        probe = type(est)(context=est.context)
         probe.phones_, probe.index_, probe.means_ = list(phones), index, est.means_
         rows = np.array([probe.lookup(PhoneSegment(0, 1, *map(int, c))) for c in data.context], np.int64)
         chains, keep = _utterance_chains(data, rows[:, None] * S + np.arange(S), est.slack_frames)

@@ -1,6 +1,6 @@
 """Training recipes: the named sets of choices that turn a topology into a trained network.
 
-Two recipes, chosen with ``recipe=`` in :func:`talkinghead.pipeline.train` (``--recipe`` on the CLI):
+Two recipes, chosen with ``recipe=`` in :func:`talkinghead.system.train` (``--recipe`` on the CLI):
 
 =========  ==========================================================================================
 ``fast``   the library's default, for the small corpora of the demo: Adam (Kingma & Ba 2015,

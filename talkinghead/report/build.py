@@ -1,6 +1,6 @@
 """Put a run's report together: load the run, compute what the page shows, write ``report.html``.
 
-:func:`make_page` gathers the report of a training run directory (:func:`talkinghead.pipeline.train`)
+:func:`make_page` gathers the report of a training run directory (:func:`talkinghead.system.train`)
 on a corpus into a :class:`~talkinghead.report.page.ReportPage`; :func:`write_report` renders it
 and writes the HTML atomically (:func:`talkinghead.fileio.atomic_write`).
 
@@ -135,11 +135,12 @@ def _poster(path: Path, at: float = 0.3, width: int = 960):
 
 def load_systems(run_dir, others: Sequence = ()) -> tuple[object, dict]:
     """``(aam, {name: model})`` of the run ``run_dir`` and of each run in ``others`` (any run
-    :func:`talkinghead.pipeline.load_run` reads: a network, or an HMM system once that exists),
+    :func:`talkinghead.system.load_run` reads: a network, or an HMM system once that exists),
     all on the same AAM (the first run's; another is an :class:`AAMError`).  Names come from the
     models' metadata (``pipeline.name``), made unique with the run directory's name."""
+    import talkinghead.hmm.model  # noqa: F401  (registers the reader of hmm.npz runs with load_run)
     from talkinghead.corpus.features import aam_fingerprint
-    from talkinghead.pipeline import load_run
+    from talkinghead.system import load_run
 
     model, aam = load_run(run_dir)
     systems = {_system_name(model, run_dir): model}
@@ -159,7 +160,7 @@ def _system_name(model, run_dir) -> str:
 def _metric_rows(metrics, models: dict, aam, corpus, split: str, progress: bool) -> dict:
     """The table's rows: given (``{system: row}`` or a JSON file of them) or evaluated now
     (the first system with the frame-wise baselines, the others alone)."""
-    from talkinghead.pipeline import evaluate
+    from talkinghead.system import evaluate
 
     if isinstance(metrics, (str, Path)):
         return read_metrics(metrics)
@@ -177,7 +178,7 @@ def _predictions(models: dict, aam, corpus, u) -> tuple[np.ndarray, dict]:
     """``(V (T, n_a), {system: V̂ (T, n_a)})`` for utterance ``u``: the true V, each model's
     prediction and the frame-wise baseline fitted on the training split."""
     from talkinghead.evaluate import PhoneMeanBaseline
-    from talkinghead.pipeline import features, label_settings_from_meta, predict
+    from talkinghead.system import features, label_settings_from_meta, predict
 
     first = next(iter(models.values()))
     labels = label_settings_from_meta(first.meta, corpus.phone_set)
@@ -226,14 +227,14 @@ def make_page(run_dir, corpus=None, metrics=None, split: str = "test", utterance
     run's training corpus).
 
     ``metrics``: rows ``{system: {metric: value}}``, a JSON file of them, or None (computed now by
-    :func:`talkinghead.pipeline.evaluate` on ``split``).  ``utterance``: the test utterance shown
+    :func:`talkinghead.system.evaluate` on ``split``).  ``utterance``: the test utterance shown
     (default :func:`pick_utterance`).  ``videos``: paths to link (relative to ``page_dir``), or None
     for the :data:`DEFAULT_VIDEOS` found in ``page_dir``.  ``backend``: ``auto`` / ``matplotlib`` /
     ``opencv`` (:mod:`talkinghead.report.plots`).  ``dims``: appearance dimensions plotted;
     ``n_key_frames``: rows of the key-frame strip.  ``others``: more run directories on the same
     AAM, shown as further systems (:func:`load_systems`).
     """
-    from talkinghead.pipeline import background_from_utterance, open_corpus
+    from talkinghead.system import background_from_utterance, open_corpus
 
     run_dir = Path(run_dir)
     page_dir = Path(page_dir) if page_dir is not None else run_dir

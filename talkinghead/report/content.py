@@ -13,7 +13,7 @@ or an RGB image); none reads or writes files:
   landmarks (no AAM truncation);
 * :func:`key_frame_strip` — a few frames of the utterance, each as a row recorded | AAM
   resynthesis of the true V | network | baseline, rendered into the recording itself as
-  ``demo.mp4`` is (:func:`talkinghead.pipeline.render_comparison`) and cropped to the face.
+  ``demo.mp4`` is (:func:`talkinghead.system.render_comparison`) and cropped to the face.
 """
 
 from __future__ import annotations

@@ -251,7 +251,7 @@ def runs(tmp_path_factory):
     """A five-utterance corpus (2 test utterances) and two 2-epoch runs, FBB-4 and FF-4, on one AAM."""
     from talkinghead.corpus.build import synthesize_corpus
     from talkinghead.labels import festival_available
-    from talkinghead.pipeline import open_corpus, train
+    from talkinghead.system import open_corpus, train
 
     root = tmp_path_factory.mktemp("abtest")
     synthesize_corpus(root / "corpus", n_utterances=5, seed=3, use_festival=festival_available(), jobs=2,
@@ -272,7 +272,7 @@ def kit(runs):
 
 
 def test_make_writes_page_videos_and_balanced_key(runs, kit):
-    from talkinghead.pipeline import open_corpus
+    from talkinghead.system import open_corpus
     from talkinghead.video import media_duration, read_audio
 
     c = open_corpus(runs / "corpus")
@@ -299,10 +299,10 @@ def test_make_writes_page_videos_and_balanced_key(runs, kit):
 def test_each_video_is_the_system_the_key_puts_on_its_side(runs, tmp_path, monkeypatch):
     """With V̂ made distinguishable (A: the mean face, B: +3 sd on the first appearance mode), the
     video on each side must be the rendering of the system the key names."""
-    import talkinghead.pipeline as pipeline
+    import talkinghead.system as system
     from talkinghead.video import read_frames
 
-    model_a, aam = pipeline.load_run(runs / "fbb")
+    model_a, aam = system.load_run(runs / "fbb")
     shift = np.zeros(aam.n_appearance_)
     shift[0] = 3 * math.sqrt(aam.appearance_variances_[0])
 
@@ -310,14 +310,14 @@ def test_each_video_is_the_system_the_key_puts_on_its_side(runs, tmp_path, monke
         is_a = model.meta["pipeline"]["name"] == "FBB-4"
         return [np.zeros((len(L), aam.n_appearance_)) + (0 if is_a else shift) for L in Ls]
 
-    monkeypatch.setattr(pipeline, "predict", fake_predict)
+    monkeypatch.setattr(system, "predict", fake_predict)
     key = abtest.make_kit(runs / "fbb", runs / "ff", runs / "corpus", tmp_path / "kit", n=TRIALS, seed=1)
-    c = pipeline.open_corpus(runs / "corpus")
+    c = system.open_corpus(runs / "corpus")
     for t in key["trials"]:
         u = c[t["utterance"]]
         ref = tmp_path / f"ref{t['trial']}.mp4"
-        pipeline.render_comparison(aam, u, {"A": np.zeros((u.n_frames, aam.n_appearance_))}, ref, fps=c.fps,
-                                   recorded=False, captions=False)
+        system.render_comparison(aam, u, {"A": np.zeros((u.n_frames, aam.n_appearance_))}, ref, fps=c.fps,
+                                 recorded=False, captions=False)
         want = read_frames(ref).astype(float)
         diff = {side: np.abs(read_frames(tmp_path / "kit" / abtest.trial_video(t["trial"], side)) - want).mean()
                 for side in ("left", "right")}
@@ -327,7 +327,7 @@ def test_each_video_is_the_system_the_key_puts_on_its_side(runs, tmp_path, monke
 
 
 def test_make_refuses_bad_requests_and_leaves_nothing_when_interrupted(runs, kit, tmp_path, monkeypatch, capsys):
-    import talkinghead.pipeline as pipeline
+    import talkinghead.system as system
 
     args = ["abtest", "make", str(runs / "fbb"), str(runs / "ff"), "--corpus", str(runs / "corpus")]
     assert main(args + ["--n", "3", "-o", str(tmp_path / "k")]) == 2
@@ -350,8 +350,8 @@ def test_make_refuses_bad_requests_and_leaves_nothing_when_interrupted(runs, kit
             raise KeyboardInterrupt
         return real(*a, **k)
 
-    real = pipeline.render_comparison
-    monkeypatch.setattr(pipeline, "render_comparison", interrupted)
+    real = system.render_comparison
+    monkeypatch.setattr(system, "render_comparison", interrupted)
     with pytest.raises(KeyboardInterrupt):
         abtest.make_kit(runs / "fbb", runs / "ff", runs / "corpus", tmp_path / "half", n=1)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["other"]     # no kit, no temporary directory
@@ -375,7 +375,7 @@ def test_browser_plays_answers_saves_and_scores(runs, kit, tmp_path, chromium):
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import WebDriverWait
 
-    from talkinghead.pipeline import open_corpus
+    from talkinghead.system import open_corpus
 
     downloads = tmp_path / "downloads"
     downloads.mkdir()

@@ -45,7 +45,7 @@ def tiny_corpus(tmp_path_factory):
 @pytest.fixture(scope="session")
 def tiny_aam(tiny_corpus, tmp_path_factory):
     """``aam.npz`` + ``aam.json`` of the tiny corpus as a sweep directory would hold them."""
-    from talkinghead.pipeline import build_or_load_aam
+    from talkinghead.system import build_or_load_aam
 
     d = tmp_path_factory.mktemp("aam")
     build_or_load_aam(tiny_corpus, d / "aam.npz", AAM_SAMPLE, AAM_PARAMS, 0)
@@ -108,7 +108,7 @@ def test_grid_is_table2_order_seed_major_and_checks_topologies():
 
 
 def test_train_options_are_pipeline_train_keywords():
-    from talkinghead.pipeline import train
+    from talkinghead.system import train
 
     opts = S.resolve_train_options({"epochs": 3})
     assert opts["epochs"] == 3 and opts["patience"] == 8 and opts["recipe"] == "fast"
@@ -365,7 +365,7 @@ def test_a_job_directory_is_a_run_that_evaluate_and_compare_take(local_run, tiny
     """A sweep cell is usable as it stands: ``load_run`` finds the sweep's shared AAM from the
     model's ``aam_file``, ``evaluate`` reproduces the metrics the job recorded, and ``compare``
     takes two cells (issue 10: a cell of Table 1 goes on to Table 3 without copying files)."""
-    from talkinghead.pipeline import evaluate, load_run
+    from talkinghead.system import evaluate, load_run
 
     out, rows = local_run
     job = out / "jobs" / "FBB-4-s0"

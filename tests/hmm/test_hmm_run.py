@@ -11,7 +11,7 @@ import pytest
 from talkinghead.cli import main
 from talkinghead.errors import AAMError, ModelFileError, TrainingError
 from talkinghead.hmm import HMMWarning, PhoneHMMs
-from talkinghead.pipeline import evaluate, features, load_run, open_corpus, predict, synthesize, train
+from talkinghead.system import evaluate, features, load_run, open_corpus, predict, synthesize, train
 
 def test_run_directory_has_the_shape_of_a_network_run(hmm_runs):
     d = hmm_runs / "hmm"

@@ -13,7 +13,7 @@ import pytest
 
 from talkinghead.cli import main
 from talkinghead.errors import AAMError, RenderError
-from talkinghead.pipeline import features, label_settings_from_meta, load_run, open_corpus
+from talkinghead.system import features, label_settings_from_meta, load_run, open_corpus
 from talkinghead.report import content, write_report
 from talkinghead.report.build import make_page, pick_utterance
 
@@ -217,7 +217,7 @@ def test_report_in_chromium_loads_only_itself_and_its_video(demo_dir, tmp_path, 
 
 
 def test_further_runs_on_the_same_aam_are_more_systems(demo_dir, tmp_path):
-    from talkinghead.pipeline import train
+    from talkinghead.system import train
 
     other = train(demo_dir / "corpus", tmp_path / "ff", "FF", 4, epochs=1, aam=demo_dir / "run" / "aam.npz",
                   progress=False)

@@ -1,0 +1,218 @@
+"""``talkinghead train | synthesize | evaluate``: the subcommands of :mod:`talkinghead.system`.
+
+Examples::
+
+    talkinghead train corpus/ -o run/ --topology FBB --hidden 128
+    talkinghead evaluate run/ --split test
+    talkinghead synthesize run/ --text "Hello there." -o hello.mp4
+    talkinghead synthesize run/ --alignment a0001.lab --audio a0001.wav --background bg.mp4 -o a0001.mp4
+
+``talkinghead demo`` is :mod:`talkinghead.demo.cli`.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from talkinghead._cliutil import (count_or_fraction, examples, float_range, int_range, non_negative_float,
+                                      positive_float, shape_weight)
+from talkinghead.video import DEFAULT_PRESET, X264_PRESETS
+
+
+def add_recipe_arguments(p, patience_default, patience_help: str | None = None) -> None:
+    """``--recipe``, ``--patience``, ``--min-delta``, ``--blstm-nodes``, ``--shape-weight`` (train, demo)."""
+    p.add_argument("--recipe", choices=("fast", "paper"), default="fast",
+                   help="fast (default): Adam on z-scored inputs and targets; paper: Section 5.1, momentum SGD of "
+                   "Eq. 11 (lr 1e-6, momentum 0.9) on the SSE of the raw appearance vectors, no z-scoring, "
+                   "Gaussian initial weights")
+    p.add_argument("--patience", type=int_range(1), default=patience_default,
+                   help="early stopping: stop after this many epochs (R) without an obvious improvement "
+                   f"(default {patience_help or patience_default})")
+    p.add_argument("--min-delta", type=non_negative_float, default=0.0,
+                   help="relative change of the best validation error that counts as an improvement "
+                   "(0.01 = 1 %%; default 0: any decrease)")
+    p.add_argument("--blstm-nodes", choices=("per-direction", "total"), default="per-direction",
+                   help="read --hidden for a B layer per direction (default) or as both directions together "
+                   "(128 = 64 + 64)")
+    p.add_argument("--shape-weight", type=shape_weight, default="cootes",
+                   help="weight of the shape parameters in the AAM's combined PCA (Eq. 6): cootes (default, "
+                   "sqrt of texture/shape variance), none (Eq. 6 as printed) or a number")
+
+
+def register(subparsers) -> None:
+    t = subparsers.add_parser("train", help="build the AAM, extract L/V and train the network on a corpus",
+                              description="Section 4: AAM on the training split (or --aam), contextual labels L "
+                              "and appearance vectors V (cached), a deep F/B network trained with early stopping on "
+                              "the validation split. Writes aam.npz, model.npz, run.json and train/ (checkpoint, "
+                              "history) into the run directory; an interrupted run resumes.",
+                              epilog=examples("talkinghead train corpus/ -o run/ --topology FBB --hidden 128"))
+    t.add_argument("corpus", type=Path, help="corpus directory (talkinghead corpus synth / ingest)")
+    t.add_argument("-o", "--output", required=True, type=Path, help="run directory")
+    t.add_argument("--topology", default="FBB", help="layers from input to output, F and B (default FBB)")
+    t.add_argument("--hidden", type=int_range(1), default=128, help="nodes per layer (per direction for B unless --blstm-nodes total; default 128)")
+    add_recipe_arguments(t, 8)
+    t.add_argument("--optimizer", choices=("adam", "sgd"), default=None,
+                   help="override the recipe's optimiser: adam or sgd = momentum SGD of Eq. 11")
+    t.add_argument("--lr", type=positive_float, default=None, help="learning rate (default: the recipe's; 1e-3 adam, 1e-6 sgd)")
+    t.add_argument("--momentum", type=float_range(0, 1, low_inclusive=True, high_inclusive=False), default=0.9,
+                   help="momentum for sgd (default 0.9)")
+    t.add_argument("--batch-size", type=int_range(1), default=8,
+                   help="whole utterances per minibatch (default 8; gradients summed over its frames)")
+    t.add_argument("--epochs", type=int_range(1), default=50, help="maximum number of epochs (default 50)")
+    t.add_argument("--seed", type=int_range(0), default=0,
+                   help="seed of the AAM sample, the initial weights and the minibatch order (default 0)")
+    t.add_argument("--aam", type=Path, default=None, help="use this AAM file instead of building one")
+    t.add_argument("--aam-sample", type=int_range(1), default=20000, help="random training frames for the AAM (20000)")
+    t.add_argument("--n-shape", type=count_or_fraction, default=66, help="shape components: count, fraction, all")
+    t.add_argument("--n-texture", type=count_or_fraction, default=100, help="texture components (100)")
+    t.add_argument("--n-appearance", type=count_or_fraction, default=87, help="appearance components (87)")
+    t.add_argument("--overwrite", action="store_true", help="replace a run with other settings in the directory")
+    t.add_argument("--no-resume", action="store_true", help="start afresh even if a checkpoint exists")
+    t.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
+    t.set_defaults(func=_train)
+
+    s = subparsers.add_parser("synthesize",
+                              help="text or an alignment -> talking-head video (with audio)",
+                              description="Section 2: text -> Festival TTS -> alignment -> L -> network -> V -> "
+                              "AAM reconstruction -> warp + stitch into a background video of the speaker.",
+                              epilog=examples('talkinghead synthesize run/ --text "Hello there." -o hello.mp4',
+                                              "talkinghead synthesize run/ --alignment a0001.lab --audio a0001.wav "
+                                              "-o a0001.mp4"))
+    s.add_argument("run", type=Path, help="run directory written by 'talkinghead train' (model.npz + aam.npz) or "
+                   "'talkinghead baseline train' (hmm.npz + aam.npz)")
+    src = s.add_mutually_exclusive_group(required=True)
+    src.add_argument("--text", help="text to speak (Festival; without it mean phone durations and no audio)")
+    src.add_argument("--alignment", type=Path, help="phone alignment file of natural speech (.lab, TextGrid, ...)")
+    s.add_argument("--time-scale", type=positive_float, default=1.0,
+                   help="multiply --alignment times by this to get 100 ns units (GRID .align: 400)")
+    s.add_argument("--word-alignments", action="store_true",
+                   help="--alignment times words (GRID .align): spread each word's phones over its interval")
+    s.add_argument("--audio", type=Path, help="audio to mux (default: the TTS audio for --text)")
+    s.add_argument("--background", type=Path,
+                   help="background video/image with landmarks beside it (default: the longest training "
+                   "utterance of the run's corpus)")
+    s.add_argument("--corpus", type=Path, help="corpus for the background (default: the run's training corpus)")
+    s.add_argument("--utterance", help="corpus utterance id to use as background")
+    s.add_argument("--tts", choices=("auto", "festival", "durations"), default="auto",
+                   help="timings for --text: festival (speech + timings), durations (mean phone durations, no "
+                   "audio) or auto (festival when installed; default)")
+    s.add_argument("--truth", type=Path, help="a video shown as a left panel (side by side)")
+    s.add_argument("--blend", default="feather", choices=("feather", "colour", "poisson", "paste"),
+                   help="how to stitch the face in (default: feather)")
+    s.add_argument("-o", "--output", required=True, type=Path,
+                   help="output .mp4/.mkv/.mov (with audio), .gif, or a directory for PNG frames")
+    s.add_argument("--save-params", type=Path, help="also write the predicted V (T, n_a) as .npy")
+    s.add_argument("--crf", type=int_range(0, 51), default=18, help="x264 quality, 0..51 (default 18, visually lossless)")
+    s.add_argument("--preset", default=DEFAULT_PRESET, choices=X264_PRESETS, metavar="PRESET",
+                   help=f"x264 preset: encoding speed against file size (default {DEFAULT_PRESET})")
+    s.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
+    s.set_defaults(func=_synthesize)
+
+    e = subparsers.add_parser("evaluate", help="Table 3 metrics of a trained run on a corpus split",
+                              description="Shape / texture / appearance RMSE and correlation (Eqs. 16-19 as printed: "
+                              "per-frame roots and per-frame correlations averaged over frames; see docs/guide.md) "
+                              "of the network and of frame-wise baselines, with the pooled readings beside them.",
+                              epilog=examples("talkinghead evaluate run/ --split test",
+                                              "talkinghead evaluate run/ --json -o metrics.json"))
+    e.add_argument("run", type=Path, help="run directory (model.npz or hmm.npz, + aam.npz)")
+    e.add_argument("--corpus", type=Path, help="corpus (default: the run's training corpus)")
+    e.add_argument("--split", choices=("train", "valid", "test"), default="test",
+                   help="the corpus split to measure (default test)")
+    e.add_argument("--no-baselines", action="store_true", help="only the network")
+    e.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    e.add_argument("-o", "--output", type=Path, help="also write the metrics to this JSON file")
+    e.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
+    e.set_defaults(func=_evaluate)
+
+
+#: The other readings of the metrics, printed under the table of Eqs. 16-19 (see talkinghead.evaluate).
+OTHER_READINGS = ("pooled_shape_rmse", "pooled_texture_rmse", "pooled_appearance_rmse", "correlation_per_dim",
+                  "shape_param_rmse", "texture_param_rmse")
+
+
+def print_table(rows) -> None:
+    from talkinghead.evaluate import format_table
+
+    print("Eqs. 16-19 per frame (shape: pixels of the normalised frame; texture: 8-bit units; "
+          "RMSE lower is better, correlation higher):")
+    print(format_table(rows))
+    print("other readings (pooled RMSE, per-dimension correlation, RMSE of the AAM parameters):")
+    print(format_table(rows, OTHER_READINGS))
+
+
+def _train(args) -> int:
+    from talkinghead.system import train
+
+    res = train(args.corpus, args.output, topology=args.topology, n_hidden=args.hidden, optimizer=args.optimizer,
+                lr=args.lr, momentum=args.momentum, batch_size=args.batch_size, epochs=args.epochs,
+                patience=args.patience, seed=args.seed, aam=args.aam, aam_sample=args.aam_sample,
+                aam_params={"n_shape": args.n_shape, "n_texture": args.n_texture,
+                            "n_appearance": args.n_appearance},
+                resume=not args.no_resume, overwrite=args.overwrite, recipe=args.recipe, min_delta=args.min_delta,
+                blstm_nodes=args.blstm_nodes, shape_weight=args.shape_weight, progress=not args.no_progress)
+    best = res.history[res.best_epoch - 1] if res.history and res.best_epoch else {}
+    print(f"trained {res.name} on {res.n_train} utterances ({res.n_valid} validation): best epoch "
+          f"{res.best_epoch} of {res.n_epochs}" + (f", validation RMSE {best['val_rmse']:.4g}"
+                                                   if best.get("val_rmse") is not None else "")
+          + f"; {res.n_params} parameters, recipe {args.recipe}; {res.seconds:.1f} s")
+    print(f"wrote {res.model_path}, {res.aam_path}, {res.history_path}")
+    return 0
+
+
+def _run_corpus(model, given):
+    from talkinghead.errors import CorpusError
+
+    if given is not None:
+        return given
+    path = ((model.meta or {}).get("pipeline") or {}).get("corpus")
+    if not path or not Path(path).exists():
+        raise CorpusError("the run does not name an existing corpus: pass --corpus")
+    return Path(path)
+
+
+def _synthesize(args) -> int:
+    from talkinghead.fileio import save_npy
+    from talkinghead.system import load_run, open_corpus, synthesize
+
+    model, aam = load_run(args.run)
+    if args.background is not None:
+        background = args.background
+    else:
+        c = open_corpus(_run_corpus(model, args.corpus))
+        if args.utterance and args.utterance not in {u.id for u in c}:
+            from talkinghead.errors import CorpusError
+
+            raise CorpusError(f"the corpus has no utterance {args.utterance!r}", c.root)
+        background = c[args.utterance] if args.utterance else max(c.split("train") or list(c),
+                                                                   key=lambda u: u.n_frames)
+    source = args.text if args.text is not None else args.alignment
+    t0 = time.perf_counter()
+    r = synthesize(model, aam, source, background, args.output, audio=args.audio, tts=args.tts, truth=args.truth,
+                   blend=args.blend, crf=args.crf, preset=args.preset, progress=not args.no_progress,
+                   time_scale=args.time_scale, word_alignments=args.word_alignments)
+    if args.save_params:
+        save_npy(args.save_params, r.V)
+    print(f"wrote {r.path}: {r.n_frames} frames ({r.n_frames / 25.0:.2f} s at 25 fps), "
+          f"{'with' if r.audio else 'without'} audio, in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _evaluate(args) -> int:
+    from talkinghead.fileio import write_json
+    from talkinghead.system import evaluate, load_run
+
+    model, aam = load_run(args.run)
+    rows = evaluate(model, aam, _run_corpus(model, args.corpus), args.split, baselines=not args.no_baselines,
+                    progress=not args.no_progress)
+    if args.output:
+        write_json(args.output, rows)
+    if args.json:
+        print(json.dumps(rows, indent=2, sort_keys=True))
+    else:
+        n = next(iter(rows.values()))
+        print(f"{args.split} split: {n['n_utterances']} utterances, {n['n_frames']} frames")
+        print_table(rows)
+    return 0
+

@@ -1,0 +1,253 @@
+"""Training of the system (Section 4): the network of a corpus, written to a run directory.
+
+:func:`train` builds (or reuses) the lower-face AAM on the training split, extracts L/V
+(:mod:`talkinghead.system.features`), trains a network (default FBB-128, recipe ``fast`` or
+``paper``, :mod:`talkinghead.nn.recipe`) with early stopping on the validation split and writes
+the run directory described in :mod:`talkinghead.system.rundir`.  Training resumes from its last
+checkpoint (a finished run is "resumed" in no time).  :func:`recipe_network_and_trainer` is the
+set-up it shares with the sweep (:mod:`talkinghead.experiments.sweep`).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+from talkinghead.errors import AAMError, CorpusError, TrainingError
+from talkinghead.fileio import write_json
+from talkinghead.system.features import aam_with_shape_weight, build_or_load_aam, features, open_corpus
+from talkinghead.system.rundir import load_aam, output_dir
+
+log = logging.getLogger(__name__)
+
+__all__ = ["TrainResult", "make_optimizer", "recipe_network_and_trainer", "recipe_optimizer", "train"]
+
+
+def make_optimizer(optimizer="adam", lr: float | None = None, momentum: float = 0.9, clip_norm=None):
+    """An optimiser from a name: ``"sgd"`` — momentum SGD of Eq. 11 (default ``lr`` 1e-6, the
+    paper's, with gradients summed over frames) — or ``"adam"`` (Kingma & Ba 2015; default
+    ``lr`` 1e-3).  An :class:`~talkinghead.nn.optim.Optimizer` instance is returned as is."""
+    from talkinghead.nn.optim import Adam, MomentumSGD, Optimizer
+
+    if isinstance(optimizer, Optimizer):
+        return optimizer
+    name = str(optimizer).lower()
+    if name in ("sgd", "momentum", "momentum_sgd"):
+        return MomentumSGD(lr=1e-6 if lr is None else lr, momentum=momentum, clip_norm=clip_norm)
+    if name == "adam":
+        return Adam(lr=1e-3 if lr is None else lr, clip_norm=clip_norm)
+    raise ValueError(f"unknown optimizer {optimizer!r} (use 'sgd' or 'adam')")
+
+
+@dataclass
+class TrainResult:
+    """What :func:`train` produced: file paths, the per-epoch history and a few numbers."""
+
+    out_dir: Path
+    model_path: Path
+    aam_path: Path
+    history_path: Path
+    history: list = field(default_factory=list)
+    best_epoch: int = 0
+    n_epochs: int = 0
+    stopped_early: bool = False
+    n_train: int = 0
+    n_valid: int = 0
+    seconds: float = 0.0
+    name: str = ""
+    n_params: int = 0
+    recipe: dict = field(default_factory=dict)
+
+
+def _run_settings(topology, n_hidden, opt, batch_size, patience, seed, labels_key, aam_fp, recipe: Mapping,
+                  min_delta: float, blstm_nodes: str) -> dict:
+    return {"topology": topology, "n_hidden": n_hidden, "optimizer": opt.get_params(), "batch_size": batch_size,
+            "patience": patience, "seed": seed, "labels": labels_key, "aam_fingerprint": aam_fp,
+            "recipe": recipe["recipe"], "normalise_inputs": recipe["normalise_inputs"],
+            "normalise_targets": recipe["normalise_targets"], "init_std": recipe["init_std"],
+            "min_delta": float(min_delta), "blstm_nodes": blstm_nodes}
+
+
+#: Values of the settings added after run.json existed, as runs written before them were trained.
+_LEGACY_SETTINGS = {"recipe": "fast", "normalise_inputs": True, "normalise_targets": True, "init_std": None,
+                    "min_delta": 0.0, "blstm_nodes": "per-direction"}
+
+
+def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, lr: float | None = None,
+          momentum: float = 0.9, batch_size: int = 8, epochs: int = 50, patience: int = 8, seed: int = 0,
+          aam=None, aam_params: Mapping | None = None, aam_sample: int | None = 20000, labels=None,
+          resume: bool = True, overwrite: bool = False, progress: bool = True, recipe: str = "fast",
+          min_delta: float = 0.0, blstm_nodes: str = "per-direction", shape_weight="cootes") -> TrainResult:
+    """Train the talking-head network of Section 4 on a corpus; write the run to ``out_dir``.
+
+    1. the AAM (``aam``: a built AAM or its file; None builds one on the training split with
+       ``aam_params`` — default the paper's 66/100/87 — and ``shape_weight`` (Eq. 6:
+       ``"cootes"``, ``"none"`` or a number, :class:`talkinghead.aam.AAM`) from ``aam_sample``
+       random frames, or reuses ``out_dir/aam.npz`` built with the same settings);
+    2. L and V of the training and validation splits (:func:`features`, cached);
+    3. ``Network.from_topology(topology, 3K+3, sizes, n_a, seed=seed)`` with ``sizes`` from
+       ``n_hidden`` nodes per layer read as ``blstm_nodes`` (``"per-direction"``: a B layer has
+       ``n_hidden`` cells each way; ``"total"``: ``n_hidden // 2`` each way,
+       :func:`talkinghead.nn.recipe.hidden_sizes`), trained by
+       :class:`talkinghead.nn.train.Trainer` (minibatches of ``batch_size`` whole utterances,
+       at most ``epochs`` epochs, early stopping once ``patience`` epochs in a row (the paper's
+       R) have not lowered the best validation error by more than the relative ``min_delta``);
+    4. ``out_dir/model.npz`` with the best weights.
+
+    ``recipe`` (:mod:`talkinghead.nn.recipe`): ``"fast"`` (default: Adam, lr 1e-3, on z-scored
+    inputs and targets; the tiny corpora of the demo need far fewer epochs with it) or
+    ``"paper"`` (Section 5.1: momentum SGD of Eq. 11, lr 1e-6, momentum 0.9, on the SSE of the
+    raw appearance vectors, no z-scoring, Gaussian initial weights).  ``optimizer`` (``"adam"``
+    / ``"sgd"`` or an :class:`~talkinghead.nn.optim.Optimizer`), ``lr`` and ``momentum``
+    override the recipe's.  ``run.json`` records the recipe and every value it implies, the
+    layer sizes and the parameter count.  ``resume`` continues an interrupted run from its
+    checkpoint; a run directory trained with other settings is refused unless ``overwrite``.
+    """
+    from talkinghead.corpus.features import LabelSettings, aam_fingerprint
+    from talkinghead.nn import Network
+    from talkinghead.nn.optim import Optimizer
+    from talkinghead.nn.recipe import hidden_sizes, resolve_recipe
+
+    t0 = time.perf_counter()
+    c = open_corpus(corpus)
+    rec = resolve_recipe(recipe, None if isinstance(optimizer, Optimizer) else optimizer, lr, momentum)
+    sizes = hidden_sizes(topology, n_hidden, blstm_nodes)
+    _check_network_fits(topology, sizes)
+    Network.from_topology(topology, 1, sizes, 1)  # a bad topology / size fails now, not after the features
+    if not (float(min_delta) >= 0):
+        raise TrainingError(f"min_delta is a relative change and must be >= 0, got {min_delta!r}")
+    out = output_dir(out_dir)
+    aam_path = out / "aam.npz"
+    if aam is None:
+        aam_obj = build_or_load_aam(c, aam_path, aam_sample, aam_with_shape_weight(aam_params, shape_weight),
+                                    seed, progress)
+    else:
+        aam_obj = load_aam(aam)
+        if shape_weight != "cootes" and aam_obj.shape_weight != shape_weight:
+            raise AAMError(f"the AAM given was built with shape_weight={aam_obj.shape_weight!r}, not "
+                           f"{shape_weight!r}: build it again or leave shape_weight out")
+        if not aam_path.exists() or aam_fingerprint(load_aam(aam_path)) != aam_fingerprint(aam_obj):
+            aam_obj.save(aam_path)
+    labels = labels or LabelSettings(phone_set=c.phone_set)
+    opt = recipe_optimizer(rec, momentum, optimizer if isinstance(optimizer, Optimizer) else None)
+    settings = _run_settings(topology, n_hidden, opt, batch_size, patience, seed, labels.key(c.fps),
+                             aam_fingerprint(aam_obj), rec, min_delta, blstm_nodes)
+    run_path = out / "run.json"
+    ckpt_dir = out / "train"
+    if run_path.exists():
+        old = json.loads(run_path.read_text(encoding="utf-8")).get("settings")
+        if isinstance(old, dict):
+            old = {**_LEGACY_SETTINGS, **old}
+        if old != json.loads(json.dumps(settings)):
+            if not overwrite:
+                raise TrainingError(
+                    f"{out} holds a run trained with other settings ({_diff(old, settings)}); "
+                    "use another output directory or --overwrite (overwrite=True in Python)")
+            log.info("overwriting the run in %s", out)
+            shutil.rmtree(ckpt_dir, ignore_errors=True)
+            (out / "model.npz").unlink(missing_ok=True)
+    elif overwrite:
+        shutil.rmtree(ckpt_dir, ignore_errors=True)
+
+    _, trL, trV = features(c, aam_obj, "train", labels, progress)
+    _, vaL, vaV = features(c, aam_obj, "valid", labels, progress)
+    if not trL:
+        raise CorpusError("the training split is empty", c.root)
+    if not vaL:
+        log.warning("the validation split is empty: early stopping watches the training loss")
+        vaL = vaV = None
+    net, trainer = recipe_network_and_trainer(rec, opt, topology, sizes, trL[0].shape[1], trV[0].shape[1], seed,
+                                              batch_size, epochs, patience, min_delta, ckpt_dir, progress)
+    name = f"{topology}-{n_hidden}"
+    recipe_record = _recipe_record(rec, opt, batch_size, patience, min_delta, epochs)
+    network_record = {"name": name, "topology": topology, "nodes": n_hidden, "blstm_nodes": blstm_nodes,
+                      "cells_per_direction": sizes, "n_params": net.n_params}
+    log.info("%s (%s nodes, cells per layer %s): %d parameters; recipe %s (%s, lr %g)", name, blstm_nodes,
+             sizes, net.n_params, rec["recipe"], rec["optimizer"], rec["lr"])
+    write_json(run_path, {"settings": settings, "epochs": epochs, "corpus": str(Path(c.root).resolve()),
+                          "recipe": recipe_record, "network": network_record,
+                          "aam": {"shape_weight": aam_obj.shape_weight, "r": aam_obj.shape_weight_,
+                                  "n_shape": aam_obj.n_shape_, "n_texture": aam_obj.n_texture_,
+                                  "n_appearance": aam_obj.n_appearance_}})
+    trainer.fit(net, trL, trV, vaL, vaV, resume=resume)
+    meta = {"pipeline": {"name": name, "corpus": str(Path(c.root).resolve()), "aam_file": "aam.npz",
+                         "aam_fingerprint": aam_fingerprint(aam_obj), "labels": labels.key(c.fps), "fps": c.fps,
+                         "settings": settings, "train_ids": list(c.manifest["split"]["train"])}}
+    model_path = trainer.save_model(out / "model.npz", meta=meta)
+    res = TrainResult(out_dir=out, model_path=Path(model_path), aam_path=aam_path,
+                      history_path=ckpt_dir / "history.json", history=list(trainer.history_),
+                      best_epoch=trainer.best_epoch_, n_epochs=trainer.n_epochs_,
+                      stopped_early=trainer.stopped_early_, n_train=len(trL), n_valid=len(vaL or []),
+                      seconds=time.perf_counter() - t0, name=name, n_params=net.n_params,
+                      recipe=recipe_record)
+    log.info("trained %s: best epoch %d of %d in %.1f s", name, res.best_epoch, res.n_epochs, res.seconds)
+    return res
+
+
+def recipe_optimizer(rec: Mapping, momentum: float = 0.9, optimizer=None):
+    """The optimiser of a resolved recipe (:func:`talkinghead.nn.recipe.resolve_recipe`): its
+    optimiser name and lr, its momentum or else ``momentum``; an ``optimizer`` instance wins."""
+    return make_optimizer(optimizer if optimizer is not None else rec["optimizer"], rec["lr"],
+                          rec["momentum"] if rec["momentum"] is not None else momentum)
+
+
+def recipe_network_and_trainer(rec: Mapping, opt, topology: str, sizes, n_in: int, n_out: int, seed: int,
+                               batch_size: int, epochs: int, patience: int, min_delta: float,
+                               checkpoint_dir=None, progress: bool = False):
+    """``(Network, Trainer)`` of Section 4 as a resolved recipe sets them up: initial weights
+    (``init_std``), z-scoring of inputs / targets, early stopping after ``patience`` epochs
+    without a relative improvement above ``min_delta``.  Shared by :func:`train` and the sweep."""
+    from talkinghead.nn import Network
+    from talkinghead.nn.train import Trainer
+
+    net = Network.from_topology(topology, n_in=n_in, n_hidden=sizes, n_out=n_out, seed=seed,
+                                init_std=rec["init_std"])
+    trainer = Trainer(opt, batch_size=batch_size, max_epochs=epochs, patience=patience, seed=seed,
+                      normalise_inputs=rec["normalise_inputs"], normalise_targets=rec["normalise_targets"],
+                      min_delta=min_delta, relative_delta=True, checkpoint_dir=checkpoint_dir, progress=progress)
+    return net, trainer
+
+
+def _recipe_record(rec: Mapping, opt, batch_size: int, patience: int, min_delta: float, epochs: int) -> dict:
+    """What run.json says about how the network was trained: the recipe and every value it implies."""
+    return {"name": rec["recipe"], "optimizer": opt.get_params(), "normalise_inputs": rec["normalise_inputs"],
+            "normalise_targets": rec["normalise_targets"],
+            "init": {"kind": rec["init"], "std": rec["init_std"] if rec["init_std"] is not None else "1/sqrt(fan_in)",
+                     "biases": 0.0},
+            "loss": rec["loss"], "gradients": rec["gradients"],
+            "batch_size": {"utterances": batch_size}, "max_epochs": epochs,
+            "early_stopping": {"patience": patience, "min_delta": float(min_delta), "min_delta_mode": "relative",
+                               "watches": "validation error ½‖v̂ − v‖² per frame, in the units trained on"}}
+
+
+def _check_network_fits(topology: str, n_hidden) -> None:
+    """Refuse, before any allocation, a network whose weights, gradients and optimiser state
+    (five float32 copies) exceed the memory available (Linux ``MemAvailable``; elsewhere unchecked)."""
+    from talkinghead.nn.recipe import count_params
+
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            avail = next(int(ln.split()[1]) * 1024 for ln in fh if ln.startswith("MemAvailable:"))
+    except (OSError, StopIteration, ValueError, IndexError):
+        return
+    try:
+        need = 5 * 4 * count_params(topology, n_hidden)
+    except (TypeError, ValueError):
+        return  # a malformed topology / size: Network.from_topology names the problem
+    if need > avail:
+        raise TrainingError(f"a {topology}-{n_hidden} network needs about {need / 2**30:.1f} GiB (weights, gradients "
+                            f"and optimiser state) but {avail / 2**30:.1f} GiB of memory is available: use a smaller "
+                            "--hidden")
+
+
+def _diff(old, new) -> str:
+    if not isinstance(old, dict):
+        return "unreadable run.json"
+    keys = sorted(k for k in set(old) | set(new) if old.get(k) != json.loads(json.dumps(new.get(k))))
+    return ", ".join(f"{k}: {old.get(k)!r} -> {new.get(k)!r}" for k in keys[:4])
+

@@ -1,0 +1,44 @@
+"""talkinghead.system.evaluation: ``evaluate`` and ``talkinghead evaluate`` on the quick demo's run."""
+
+import json
+
+import numpy as np
+import pytest
+
+from talkinghead.cli import main
+from talkinghead.errors import ModelFileError
+from talkinghead.system import evaluate, load_run
+
+
+def test_cli_evaluate_json_and_errors(demo_dir, tmp_path, capsys):
+    capsys.readouterr()
+    assert main(["evaluate", str(demo_dir / "run"), "--json", "-o", str(tmp_path / "m.json")]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed == json.loads((tmp_path / "m.json").read_text())
+    assert set(printed) == {"FBB-8", "phone-state mean", "global mean"}
+    # a directory without a model: one readable error line, exit status 2
+    assert main(["evaluate", str(tmp_path)]) == 2
+    assert "no model.npz" in capsys.readouterr().err
+    with pytest.raises(ModelFileError):
+        load_run(tmp_path)
+
+
+def test_paper_recipe_report_example_scores_best_and_last_weights(demo_dir, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "examples" / "paper_recipe_report.py"
+    spec = importlib.util.spec_from_file_location("paper_recipe_report", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    # the spread is 0 for a constant and 1 for the truth itself
+    V = [np.arange(12.0).reshape(6, 2)]
+    assert mod.prediction_spread([np.ones((6, 2))], V) == 0.0 and mod.prediction_spread(V, V) == 1.0
+    capsys.readouterr()
+    assert mod.main([str(demo_dir / "corpus"), str(demo_dir / "run")]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["recipe"] == "fast" and r["epochs"] == 2 and r["last"]["epoch"] == 2
+    assert r["global_mean"]["spread"] == 0.0
+    # the best weights are what model.npz holds: its metrics are evaluate()'s
+    rows = evaluate(*load_run(demo_dir / "run"), demo_dir / "corpus", "test", baselines=False)
+    assert r["best"]["appearance_rmse"] == pytest.approx(rows["FBB-8"]["appearance_rmse"], abs=1e-3)
