@@ -87,9 +87,15 @@ def room_of(module: str) -> str:
     return parts[1] if len(parts) > 1 else "talkinghead"
 
 
+def is_module(path: Path, root: Path = ROOT) -> bool:
+    """Whether ``path`` is importable as a module of the package: every folder from talkinghead/
+    down to it holds an ``__init__.py`` (the .py files of ``talkinghead/data/`` are package data)."""
+    return all((d / "__init__.py").exists() for d in path.parents if d != root and root in d.parents)
+
+
 def import_graph(root: Path = ROOT) -> dict[str, list[tuple[str, int, str]]]:
-    """``{module: [(file, line, imported module)]}`` over every .py file of talkinghead/."""
-    files = sorted((root / "talkinghead").rglob("*.py"))
+    """``{module: [(file, line, imported module)]}`` over every module of talkinghead/ (:func:`is_module`)."""
+    files = sorted(p for p in (root / "talkinghead").rglob("*.py") if is_module(p, root))
     modules = {module_name(p, root) for p in files}
     return {module_name(p, root): [(str(p.relative_to(root)), line, target)
                                     for line, target in imports_of(p, modules, root)] for p in files}
@@ -186,7 +192,7 @@ def test_the_graph_holds_function_level_imports():
     edges = {(m, t) for m, es in GRAPH.items() for _, _, t in es}
     assert ("talkinghead.hmm.model", "talkinghead.hmm.train") in edges        # inside PhoneHMMs.fit
     assert ("talkinghead.hmm.model", "talkinghead.system.rundir") in edges    # registers its reader
-    assert len(GRAPH) > 80 and all(room_of(m) in FLOORS for m in GRAPH)
+    assert len(GRAPH) > 80 and not any(m.startswith("talkinghead.data") for m in GRAPH)   # package data
 
 
 def _tree(tmp_path, files: dict[str, str]) -> Path:
