@@ -207,10 +207,11 @@ def _tree(tmp_path, files: dict[str, str]) -> Path:
     ({"talkinghead/__init__.py": "", "talkinghead/nn/__init__.py": "",
       "talkinghead/nn/x.py": "def f():\n    from talkinghead.system import train\n",
       "talkinghead/system/__init__.py": "def train(): pass\n"},
-     "talkinghead/nn/x.py:2 imports talkinghead.system: nn (floor 3) may not import system (floor 6)"),
+     f"talkinghead/nn/x.py:2 imports talkinghead.system: nn (floor {FLOORS['nn']}) may not import system "
+     f"(floor {FLOORS['system']})"),
     ({"talkinghead/__init__.py": "", "talkinghead/hmm/__init__.py": "", "talkinghead/report/__init__.py": "",
       "talkinghead/experiments/__init__.py": "from ..report import page\n", "talkinghead/report/page.py": ""},
-     "experiments and report share floor 8"),
+     f"experiments and report share floor {FLOORS['report']}"),
     ({"talkinghead/__init__.py": "", "talkinghead/newroom/__init__.py": "import talkinghead.errors\n",
       "talkinghead/errors.py": ""},
      "the room 'newroom' has no floor"),

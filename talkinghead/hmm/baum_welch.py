@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from talkinghead.hmm.forward_backward import forward_backward
+from talkinghead.hmm.forward_backward import forward_backward, viterbi_segments
 
 __all__ = ["Chains", "Statistics", "accumulate", "chain_loglik_matrix", "update"]
 
@@ -134,8 +134,6 @@ def _chunks(chains: Chains, E: int):
 
 def _viterbi_gamma(logb, lengths, n_states, log_stay, log_next):
     """γ as the indicator of each chain's best path (``n_states`` must all be Q)."""
-    from talkinghead.hmm.train import viterbi_segments
-
     N, T, Q = logb.shape
     if np.any(n_states != Q):
         raise ValueError("Viterbi chains must all have the same number of states")

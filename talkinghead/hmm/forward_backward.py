@@ -21,7 +21,8 @@ density,
 (``logaddexp`` of two terms is ``scipy.special.logsumexp`` over a chain's two predecessors.)
 :func:`forward_backward` runs N padded chains at once: every array operation is over ``(N, Q)``,
 the loop is over time only, and each chain's backward pass starts at its own last frame (a padded
-array is never reversed).  Pure NumPy, no I/O.
+array is never reversed).  :func:`viterbi_segments` is the best path through the same chains
+(Rabiner 1989, Sect. III-B, the Viterbi algorithm, Eqs. 32–35).  Pure NumPy, no I/O.
 """
 
 from __future__ import annotations
@@ -97,3 +98,35 @@ def forward_backward(logb: np.ndarray, lengths: np.ndarray, n_states: np.ndarray
             live = (t < lengths)[:, None] & real_state
             gamma[:, t] = np.exp(np.where(live, alpha[:, t] + beta - loglik[:, None], -np.inf))
     return gamma, loglik
+
+
+def viterbi_segments(logb: np.ndarray, lengths: np.ndarray, log_stay: np.ndarray, log_next: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Best state paths of N segments through left-to-right HMMs without skips, each starting in
+    state 0 at its first frame and leaving state S−1 after its last.
+
+    ``logb`` ``(N, T, S)`` emission log-likelihoods (padded beyond each ``lengths[n] ≥ S``),
+    ``log_stay`` / ``log_next`` ``(N, S)`` log ``a_jj`` / log ``(1 − a_jj)``.  Returns
+    ``(paths (N, T) int, scores (N,))``; the score includes the exit of the last state; padded
+    frames of a path are S−1."""
+    N, T, S = logb.shape
+    delta = np.full((N, S), -np.inf)
+    delta[:, 0] = logb[:, 0, 0]
+    back = np.zeros((N, T, S), dtype=bool)  # True: came from state j−1
+    for t in range(1, T):
+        stay = delta + log_stay
+        move = np.full((N, S), -np.inf)
+        move[:, 1:] = delta[:, :-1] + log_next[:, :-1]
+        back[:, t] = move > stay
+        new = np.maximum(stay, move) + logb[:, t]
+        delta = np.where((t < lengths)[:, None], new, delta)
+    scores = delta[:, S - 1] + log_next[:, S - 1]
+    paths = np.full((N, T), S - 1, dtype=np.int64)
+    state = np.full(N, S - 1, dtype=np.int64)
+    rows = np.arange(N)
+    for t in range(T - 1, -1, -1):
+        active = t < lengths
+        paths[active, t] = state[active]
+        if t:
+            state = np.where(active, state - back[rows, t, state], state)
+    return paths, scores

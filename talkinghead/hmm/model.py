@@ -168,8 +168,14 @@ class PhoneHMMs:
     # ------------------------------------------------------------------ training
     def fit(self, Ls, Vs, phones) -> "PhoneHMMs":
         """ML training on label matrices ``[(T_k, 3K+3)]`` and targets ``[(T_k, D)]``
-        (:func:`talkinghead.hmm.train.fit_hmms`); ``phones``: the K phone names of L."""
-        from talkinghead.hmm.train import fit_hmms  # the estimator calls its algorithm, never the reverse
+        (:func:`talkinghead.hmm.train.fit_hmms`; for ``context="tree"``
+        :func:`talkinghead.hmm.tree_train.fit_tree_hmms`); ``phones``: the K phone names of L."""
+        # the estimator calls its trainer, never the reverse (tests/test_layering.py: no circles)
+        if self.context == "tree":
+            from talkinghead.hmm.tree_train import fit_tree_hmms
+
+            return fit_tree_hmms(self, Ls, Vs, phones)
+        from talkinghead.hmm.train import fit_hmms
 
         return fit_hmms(self, Ls, Vs, phones)
 

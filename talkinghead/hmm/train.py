@@ -47,8 +47,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from talkinghead.errors import NetworkError
-from talkinghead.hmm.features import delta_features, upsample
 from talkinghead.hmm.baum_welch import Chains, accumulate, update
+from talkinghead.hmm.features import delta_features, upsample
+from talkinghead.hmm.forward_backward import viterbi_segments  # noqa: F401  (re-exported: part of this module's API)
 from talkinghead.hmm.segments import GLOBAL, TRAINING, PhoneSegment, phone_segments
 
 if TYPE_CHECKING:  # annotations only: the estimator imports its trainer, never the reverse
@@ -114,38 +115,6 @@ def gaussian_loglik(O: np.ndarray, means: np.ndarray, variances: np.ndarray) -> 
     iv = 1.0 / variances
     quad = (O * O) @ iv.T - 2.0 * O @ (means * iv).T + np.sum(means * means * iv, axis=1)
     return -0.5 * (quad + np.sum(np.log(2 * np.pi * variances), axis=1))
-
-
-def viterbi_segments(logb: np.ndarray, lengths: np.ndarray, log_stay: np.ndarray, log_next: np.ndarray
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """Best state paths of N segments through left-to-right HMMs without skips, each starting in
-    state 0 at its first frame and leaving state S−1 after its last.
-
-    ``logb`` ``(N, T, S)`` emission log-likelihoods (padded beyond each ``lengths[n] ≥ S``),
-    ``log_stay`` / ``log_next`` ``(N, S)`` log ``a_jj`` / log ``(1 − a_jj)``.  Returns
-    ``(paths (N, T) int, scores (N,))``; the score includes the exit of the last state; padded
-    frames of a path are S−1."""
-    N, T, S = logb.shape
-    delta = np.full((N, S), -np.inf)
-    delta[:, 0] = logb[:, 0, 0]
-    back = np.zeros((N, T, S), dtype=bool)  # True: came from state j−1
-    for t in range(1, T):
-        stay = delta + log_stay
-        move = np.full((N, S), -np.inf)
-        move[:, 1:] = delta[:, :-1] + log_next[:, :-1]
-        back[:, t] = move > stay
-        new = np.maximum(stay, move) + logb[:, t]
-        delta = np.where((t < lengths)[:, None], new, delta)
-    scores = delta[:, S - 1] + log_next[:, S - 1]
-    paths = np.full((N, T), S - 1, dtype=np.int64)
-    state = np.full(N, S - 1, dtype=np.int64)
-    rows = np.arange(N)
-    for t in range(T - 1, -1, -1):
-        active = t < lengths
-        paths[active, t] = state[active]
-        if t:
-            state = np.where(active, state - back[rows, t, state], state)
-    return paths, scores
 
 
 def uniform_paths(lengths: np.ndarray, S: int) -> list[np.ndarray]:
@@ -382,9 +351,8 @@ def fit_hmms(est: PhoneHMMs, Ls, Vs, phones) -> PhoneHMMs:
     """Train ``est`` (a :class:`PhoneHMMs`) on ``Ls`` ``[(T_k, 3K+3)]`` / ``Vs`` ``[(T_k, D)]``
     by the procedure in the module text; ``phones``: the K phone names of L.  Returns ``est``."""
     if est.context == "tree":
-        from talkinghead.hmm.tree_train import fit_tree_hmms
-
-        return fit_tree_hmms(est, Ls, Vs, phones)
+        raise ValueError("context 'tree' is trained by talkinghead.hmm.tree_train.fit_tree_hmms "
+                         "(PhoneHMMs.fit chooses the trainer)")
     if est.context not in ("mono", "tri"):
         raise ValueError(f"context must be 'mono', 'tri' or 'tree', got {est.context!r}")
     if est.training not in TRAINING:

@@ -23,15 +23,19 @@ baseline's data (Young, Odell & Woodland 1994; Shinoda & Watanabe 2000; the HTK 
 from __future__ import annotations
 
 import logging
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from talkinghead.errors import NetworkError
 from talkinghead.hmm.baum_welch import STAY_CLIP, Chains, accumulate
-from talkinghead.hmm.model import GLOBAL, TRAINING, PhoneHMMs
+from talkinghead.hmm.segments import GLOBAL, TRAINING
 from talkinghead.hmm.questions import questions_for
 from talkinghead.hmm.train import (_em_passes, _segment_positions, _utterance_chains, fit_hmms, prepare)
 from talkinghead.hmm.tree import build_tree
+
+if TYPE_CHECKING:  # annotations only: PhoneHMMs.fit calls this trainer, never the reverse
+    from talkinghead.hmm.model import PhoneHMMs
 
 log = logging.getLogger(__name__)
 
@@ -90,7 +94,7 @@ def fit_tree_hmms(est: PhoneHMMs, Ls, Vs, phones) -> PhoneHMMs:
         raise ValueError(f"training must be one of {TRAINING}, got {est.training!r}")
     phones = list(phones)
     S = est.n_states
-    mono = fit_hmms(PhoneHMMs(**{**est.get_params(), "context": "mono"}), Ls, Vs, phones)
+    mono = fit_hmms(type(est)(**{**est.get_params(), "context": "mono"}), Ls, Vs, phones)
     data = prepare(Ls, Vs, len(phones), est.upsample, est.windows)
     floor = np.maximum(est.var_floor * data.O.var(axis=0), 1e-12)
     contexts, ctx_of_seg, stats = triphone_statistics(mono, data, est.training)

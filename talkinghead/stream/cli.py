@@ -41,19 +41,18 @@ def register(subparsers) -> None:
 
 
 def _stream(args) -> int:
-    from talkinghead.pipeline import load_run, open_corpus
-    from talkinghead.pipeline_cli import _run_corpus
     from talkinghead.stream.run import stream
+    from talkinghead.system import load_run, open_corpus
+    from talkinghead.system.rundir import run_corpus
+    from talkinghead.system.synthesis import as_background
 
     model, aam = load_run(args.run)
     if args.background is not None:
         background = args.background
     else:
-        c = open_corpus(_run_corpus(model, args.corpus))
+        c = open_corpus(run_corpus(model, args.corpus))
         background = max(c.split("train") or list(c), key=lambda u: u.n_frames)
-    from talkinghead.pipeline import _background
-
-    bg = _background(background, aam, 25.0)
+    bg = as_background(background, aam, 25.0)
     lines = None
     if args.labels is not None:
         lines = sys.stdin if args.labels == "-" else open(args.labels, encoding="utf-8")

@@ -53,7 +53,7 @@ def stream(model, aam, background, out, text: str | None = None, lab_lines: Iter
     iterable of HTK label lines read as they arrive (e.g. ``sys.stdin``), with ``audio`` if any.
     ``chunk`` / ``lookahead``: see :class:`StreamingSynthesizer`."""
     from talkinghead.labels import encode, frame_count
-    from talkinghead.pipeline import label_settings_from_meta, text_to_alignment
+    from talkinghead.system import label_settings_from_meta, text_to_alignment
     from talkinghead.video import write_output
 
     labels = labels or label_settings_from_meta(model.meta)

@@ -17,7 +17,8 @@ import time
 from pathlib import Path
 
 from talkinghead._cliutil import (count_or_fraction, examples, float_range, int_range, non_negative_float,
-                                      positive_float, shape_weight)
+                                  positive_float, shape_weight)
+from talkinghead.system.rundir import run_corpus
 from talkinghead.video import DEFAULT_PRESET, X264_PRESETS
 
 
@@ -161,17 +162,6 @@ def _train(args) -> int:
     return 0
 
 
-def _run_corpus(model, given):
-    from talkinghead.errors import CorpusError
-
-    if given is not None:
-        return given
-    path = ((model.meta or {}).get("pipeline") or {}).get("corpus")
-    if not path or not Path(path).exists():
-        raise CorpusError("the run does not name an existing corpus: pass --corpus")
-    return Path(path)
-
-
 def _synthesize(args) -> int:
     from talkinghead.fileio import save_npy
     from talkinghead.system import load_run, open_corpus, synthesize
@@ -180,7 +170,7 @@ def _synthesize(args) -> int:
     if args.background is not None:
         background = args.background
     else:
-        c = open_corpus(_run_corpus(model, args.corpus))
+        c = open_corpus(run_corpus(model, args.corpus))
         if args.utterance and args.utterance not in {u.id for u in c}:
             from talkinghead.errors import CorpusError
 
@@ -204,7 +194,7 @@ def _evaluate(args) -> int:
     from talkinghead.system import evaluate, load_run
 
     model, aam = load_run(args.run)
-    rows = evaluate(model, aam, _run_corpus(model, args.corpus), args.split, baselines=not args.no_baselines,
+    rows = evaluate(model, aam, run_corpus(model, args.corpus), args.split, baselines=not args.no_baselines,
                     progress=not args.no_progress)
     if args.output:
         write_json(args.output, rows)

@@ -32,13 +32,13 @@ import zipfile
 from pathlib import Path
 from typing import Callable, Mapping
 
-from talkinghead.errors import AAMError, FileFormatError, ModelFileError
+from talkinghead.errors import AAMError, CorpusError, FileFormatError, ModelFileError
 from talkinghead.fileio import META_KEY
 
 log = logging.getLogger(__name__)
 
 __all__ = ["check_model_aam", "label_settings_from_meta", "load_aam", "load_model", "load_run", "output_dir",
-           "register_model_reader"]
+           "register_model_reader", "run_corpus"]
 
 #: Model file readers registered by the packages above the system: ``{format name: (reader, package)}``.
 _READERS: dict[str, tuple[Callable, str]] = {}
@@ -117,6 +117,18 @@ def check_model_aam(model, aam) -> None:
     n_out = int(model.n_out if hasattr(model, "n_out") else model.net.config["n_out"])
     if n_out != aam.n_appearance_:
         raise AAMError(f"the model predicts {n_out} appearance parameters but the AAM has {aam.n_appearance_}")
+
+
+def run_corpus(model, given=None) -> Path:
+    """The corpus of a command on a run: ``given`` (``--corpus``), else the training corpus the
+    model's metadata names (``meta["pipeline"]["corpus"]``); a :class:`CorpusError` when that is
+    not an existing directory."""
+    if given is not None:
+        return Path(given)
+    path = ((model.meta or {}).get("pipeline") or {}).get("corpus")
+    if not path or not Path(path).exists():
+        raise CorpusError("the run does not name an existing corpus: pass --corpus")
+    return Path(path)
 
 
 def output_dir(path) -> Path:

@@ -25,8 +25,8 @@ from talkinghead.system.rundir import check_model_aam, label_settings_from_meta,
 
 log = logging.getLogger(__name__)
 
-__all__ = ["SynthesisResult", "background_from_utterance", "predict", "render_comparison", "synthesize",
-           "text_to_alignment"]
+__all__ = ["SynthesisResult", "as_background", "background_from_utterance", "predict", "render_comparison",
+           "synthesize", "text_to_alignment"]
 
 
 def predict(model, Ls) -> list[np.ndarray]:
@@ -67,7 +67,10 @@ def background_from_utterance(utterance, fps: float = 25.0, scheme: str = "ibug6
     return Background(frames, lm, fps=fps, scheme=scheme, source=str(utterance.video), pose3d=pose)
 
 
-def _background(background, aam, fps):
+def as_background(background, aam, fps: float = 25.0):
+    """A :class:`talkinghead.render.Background` as is, from a corpus
+    :class:`~talkinghead.corpus.format.Utterance` (:func:`background_from_utterance`), or loaded
+    from a video / image path with its landmarks beside it, in the AAM's landmark scheme."""
     from talkinghead.corpus.format import Utterance
     from talkinghead.render import Background
 
@@ -142,7 +145,7 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
     with labels_to_log():
         L = encode(alignment, n, fps, **labels.encode_kwargs())
     V = predict(model, [L])[0]
-    bg = _background(background, aam, fps)
+    bg = as_background(background, aam, fps)
     warn_if_other_speaker(bg, pipe.get("corpus"), f"the model {pipe.get('name') or 'network'}")
     frames = Renderer(aam, bg, Compositor(blend)).render(V, progress=progress)
     if truth is not None:
