@@ -29,20 +29,21 @@ def synthesize_from_audio(model, aam, audio, background, out, fps: float | None 
 
     ``model`` must read audio (``train --input audio``); the features are those its metadata
     records.  The frame count is round(duration · fps); the recording is muxed into ``out``.
-    ``background`` as in :func:`talkinghead.pipeline.synthesize`."""
-    from talkinghead.pipeline import _background, _check_model_aam, _load_aam, _load_model, _preset_kw, predict
+    ``background`` as in :func:`talkinghead.system.synthesize`."""
     from talkinghead.render import Compositor, Renderer
+    from talkinghead.system.rundir import check_model_aam, load_aam, load_model
+    from talkinghead.system.synthesis import as_background, predict, preset_kw
     from talkinghead.video import output_kind, read_audio, write_output
 
     output_kind(out)
-    model, aam = _load_model(model), _load_aam(aam)
-    _check_model_aam(model, aam)
+    model, aam = load_model(model), load_aam(aam)
+    check_model_aam(model, aam)
     pipe = (model.meta or {}).get("pipeline") or {}
     fps = float(fps or pipe.get("fps") or 25.0)
     wave, sr = read_audio(audio) if isinstance(audio, (str, os.PathLike)) else audio
     A = recording_features(wave, sr, fps, model.meta)
     V = predict(model, [A])[0]
-    bg = _background(background, aam, fps)
+    bg = as_background(background, aam, fps)
     frames = Renderer(aam, bg, Compositor(blend)).render(V, progress=progress)
-    n = write_output(out, frames, fps=fps, audio=(wave, sr), crf=crf, **_preset_kw(preset))
+    n = write_output(out, frames, fps=fps, audio=(wave, sr), crf=crf, **preset_kw(preset))
     return SpeechSynthesisResult(Path(out), n, V)

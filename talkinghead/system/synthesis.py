@@ -25,8 +25,8 @@ from talkinghead.system.rundir import check_model_aam, label_settings_from_meta,
 
 log = logging.getLogger(__name__)
 
-__all__ = ["SynthesisResult", "as_background", "background_from_utterance", "predict", "render_comparison",
-           "synthesize", "text_to_alignment"]
+__all__ = ["SynthesisResult", "as_background", "background_from_utterance", "predict", "preset_kw",
+           "render_comparison", "synthesize", "text_to_alignment"]
 
 
 def predict(model, Ls) -> list[np.ndarray]:
@@ -151,7 +151,7 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
     if truth is not None:
         tstream = iter_frames(truth) if isinstance(truth, (str, Path)) else truth
         frames = side_by_side([tstream, frames], list(captions or ("recorded", "synthesised")))
-    written = write_output(out, frames, fps=fps, audio=audio, crf=crf, **_preset_kw(preset))
+    written = write_output(out, frames, fps=fps, audio=audio, crf=crf, **preset_kw(preset))
     return SynthesisResult(Path(out), written, V, alignment, audio is not None)
 
 
@@ -197,10 +197,11 @@ def render_comparison(aam, utterance, systems: Mapping[str, np.ndarray], out, fp
     if audio is True:
         audio = utterance.audio if utterance.audio is not None and Path(utterance.audio).exists() else None
     frames = side_by_side(streams, names) if captions else side_by_side(streams, None, bar=0)
-    return write_video(out, frames, fps=fps, audio=audio or None, crf=crf, **_preset_kw(preset))
+    return write_video(out, frames, fps=fps, audio=audio or None, crf=crf, **preset_kw(preset))
 
 
-def _preset_kw(preset: str | None) -> dict:
-    """``{"preset": preset}``, or nothing for None (the writer's own default)."""
+def preset_kw(preset: str | None) -> dict:
+    """The x264 keyword of :func:`talkinghead.video.write_output`: ``{"preset": preset}``, or nothing
+    for None (the writer's own default)."""
     return {} if preset is None else {"preset": preset}
 
