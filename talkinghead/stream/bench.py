@@ -103,8 +103,9 @@ def run(args) -> int:
         print(f"  offline (whole utterance), per frame: network {off_net * 1000:.2f} ms, render {off_ren * 1000:.2f} ms; "
               f"total {offline_ms:.2f} ms = {1000.0 / offline_ms:.0f} fps")
         print(f"  streaming / offline compute per frame: {stream_ms / offline_ms:.2f}x "
-              f"(network {np.mean(t_net) / off_net:.1f}x: {3 * args.chunk + 2 * args.lookahead}-step segments of one "
-              f"utterance instead of one pass)")
+              f"(network {np.mean(t_net) / off_net:.1f}x: both directions over {args.chunk + args.lookahead}-frame "
+              f"segments, {2 * (args.chunk + args.lookahead) / args.chunk:.0f} LSTM steps per frame and layer "
+              "instead of 2, in small calls)")
         p95 = float(np.percentile(per_frame, 95)) * 1000.0
         bound = args.lookahead * 1000.0 / fps + (args.chunk - 1) * 1000.0 / fps + p95
         print(f"  latency bound: wait for the lookahead {args.lookahead * 1000 / fps:.0f} ms"

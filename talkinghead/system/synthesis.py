@@ -4,6 +4,7 @@
 :func:`predict`                 V̂ of label matrices, through a network or an HMM system
 :func:`text_to_alignment`       text -> Festival TTS (speech + phone timings) or mean durations
 :func:`synthesize`              text or an alignment -> L -> V̂ -> rendered video with the audio
+:func:`synthesize_from_audio`   a recording alone -> acoustic features -> V̂ -> video (speech-driven)
 :func:`render_comparison`       several systems' V̂ of one corpus utterance, side by side
 :func:`background_from_utterance`  a render background from a corpus utterance
 ==============================  ==============================================================
@@ -26,7 +27,7 @@ from talkinghead.system.rundir import check_model_aam, label_settings_from_meta,
 log = logging.getLogger(__name__)
 
 __all__ = ["SynthesisResult", "as_background", "background_from_utterance", "predict", "preset_kw",
-           "render_comparison", "synthesize", "text_to_alignment"]
+           "render_comparison", "synthesize", "synthesize_from_audio", "text_to_alignment"]
 
 
 def predict(model, Ls) -> list[np.ndarray]:
@@ -153,6 +154,33 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
         frames = side_by_side([tstream, frames], list(captions or ("recorded", "synthesised")))
     written = write_output(out, frames, fps=fps, audio=audio, crf=crf, **preset_kw(preset))
     return SynthesisResult(Path(out), written, V, alignment, audio is not None)
+
+
+def synthesize_from_audio(model, aam, audio, background, out, fps: float | None = None, blend: str = "feather",
+                          crf: int = 18, preset: str | None = None, progress: bool = False) -> SynthesisResult:
+    """Speech-driven synthesis (Fan et al., MTAP 2016): ``audio`` (a WAV / any file with an audio
+    track, or ``(wave, sr)``) -> acoustic features -> V̂ -> ``out``, with no text and no aligner.
+
+    ``model`` must read audio alone (``train --input audio``); the features are those its
+    metadata records (:func:`talkinghead.audio.inputs.recording_features`).  The frame count is
+    round(duration · fps); the recording is muxed into ``out``.  ``background`` as in
+    :func:`synthesize`.  The result's ``alignment`` is None."""
+    from talkinghead.audio.inputs import recording_features
+    from talkinghead.render import Compositor, Renderer
+    from talkinghead.video import output_kind, read_audio, write_output
+
+    output_kind(out)
+    model, aam = load_model(model), load_aam(aam)
+    check_model_aam(model, aam)
+    pipe = (model.meta or {}).get("pipeline") or {}
+    fps = float(fps or pipe.get("fps") or 25.0)
+    wave, sr = read_audio(audio) if isinstance(audio, (str, os.PathLike)) else audio
+    A = recording_features(wave, sr, fps, model.meta)
+    V = predict(model, [A])[0]
+    bg = as_background(background, aam, fps)
+    frames = Renderer(aam, bg, Compositor(blend)).render(V, progress=progress)
+    n = write_output(out, frames, fps=fps, audio=(wave, sr), crf=crf, **preset_kw(preset))
+    return SynthesisResult(Path(out), n, V, None, True)
 
 
 def _check_alignment_length(alignment, audio) -> None:

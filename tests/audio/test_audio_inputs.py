@@ -1,4 +1,5 @@
-"""talkinghead.speech: network inputs of each kind, and a video from a recording alone."""
+"""talkinghead.audio.inputs: network inputs of each kind, and (talkinghead.system) a video from a
+recording alone."""
 
 import numpy as np
 import pytest
@@ -11,8 +12,9 @@ from talkinghead.labels import festival, label_dim
 from talkinghead.nn import Network
 from talkinghead.nn.modelio import Model
 from talkinghead.render import Background
-from talkinghead.speech import combine, input_meta, input_settings, recording_features, utterance_audio_features
-from talkinghead.speech.synth import synthesize_from_audio
+from talkinghead.audio.inputs import (combine, input_meta, input_settings, recording_features,
+                                      utterance_audio_features)
+from talkinghead.system.synthesis import synthesize_from_audio
 from talkinghead.video import media_duration
 
 

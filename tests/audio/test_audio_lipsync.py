@@ -1,10 +1,10 @@
-"""talkinghead.speech.lipsync: per-utterance offsets and their medians for each system."""
+"""talkinghead.audio.lipsync: per-utterance offsets and their medians for each system."""
 
 from types import SimpleNamespace
 
 import numpy as np
 
-from talkinghead.speech.lipsync import lip_sync_rows
+from talkinghead.audio.lipsync import lip_sync_rows
 from talkinghead.video import write_wav
 
 FPS = 25.0
