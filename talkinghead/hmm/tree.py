@@ -52,7 +52,7 @@ class Question:
 def cluster_loglik(occ: np.ndarray, first: np.ndarray, second: np.ndarray, floor: np.ndarray) -> np.ndarray:
     """``L(A)`` of clusters from pooled statistics: ``occ`` ``(...,)``, ``first`` / ``second``
     ``(..., E)``, ``floor`` ``(E,)`` -> ``(...,)`` (an empty cluster scores 0)."""
-    n = np.maximum(occ, 1e-300)[..., None]
+    n = np.where(occ > 0, occ, 1.0)[..., None]
     mu = first / n
     var = np.maximum(second / n - mu * mu, floor)
     E = first.shape[-1]
