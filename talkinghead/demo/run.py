@@ -48,6 +48,10 @@ class DemoSettings:
     jobs: int | None = None
     preset: str | None = None
     hmm_mge_epochs: int | None = 10  # the HMM baseline (Section 5.3) beside the network; None: no HMM
+    #: The baseline's contexts and ML training: the strongest that keeps the demo within its budget
+    #: (tree-clustered triphone states, Baum–Welch, then MGE; docs/hmm.md gives the costs).
+    hmm_context: str = "tree"
+    hmm_training: str = "baum-welch"
     recipe: str = "fast"
     min_delta: float = 0.0
     blstm_nodes: str = "per-direction"
@@ -125,7 +129,7 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
 
         t = time.perf_counter()
         hres = train_baseline(c, out / "hmm", like=res.out_dir, mge_epochs=s.hmm_mge_epochs, overwrite=True,
-                              progress=progress)
+                              progress=progress, context=s.hmm_context, training=s.hmm_training)
         hmm, _ = load_run(hres.out_dir)
         rows = {res.name: rows.pop(res.name),
                 **evaluate(hmm, aam, c, "test", baselines=False, name=hres.name, progress=progress), **rows}

@@ -47,7 +47,9 @@ class BaselineResult:
 
 
 def peak_rss_mb() -> float:
-    """Peak resident memory of this process so far, MB (``resource.getrusage``; Linux reports kB)."""
+    """Peak resident memory of this process so far, MB (``resource.getrusage``; Linux reports kB):
+    written to ``train/history.json`` with the CPU seconds (``time.process_time``, this process)
+    of the ML and MGE stages, which a loaded machine distorts less than wall time."""
     import resource
 
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
@@ -139,18 +141,18 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
     seconds = {"features": time.perf_counter() - t}
     phones = list(get_phone_set(labels.phone_set).phones)
 
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     est.fit(trL, trV, phones)
     seconds["ml"] = time.perf_counter() - t
-    seconds["peak_rss_mb"] = peak_rss_mb()
-    t = time.perf_counter()
+    cpu_seconds = {"ml": time.process_time() - cpu}
+    t, cpu = time.perf_counter(), time.process_time()
     mge_info = {}
     if mge_epochs > 0:
         mge.fit(est, trL, trV, vaL, vaV)
         mge_info = {"history": mge.history_, "before": mge.before_, "after": mge.after_,
                     "best_epoch": mge.best_epoch_}
     seconds["mge"] = time.perf_counter() - t
-    seconds["peak_rss_mb"] = peak_rss_mb()
+    cpu_seconds["mge"] = time.process_time() - cpu
     name = baseline_name(context, training, mge_epochs)
     est.meta = {"pipeline": {"name": name, "corpus": str(Path(c.root).resolve()), "aam_file": "aam.npz",
                              "aam_fingerprint": fp, "labels": labels.key(c.fps), "fps": c.fps,
@@ -159,8 +161,8 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
     est.save(hmm_path)
     seconds["total"] = time.perf_counter() - t0
     history_path = out / "train" / "history.json"
-    write_json(history_path, {"ml": est.history_, "mge": mge_info, "seconds": seconds,
-                              "n_models": len(est.names_), "models": est.names_})
+    write_json(history_path, {"ml": est.history_, "mge": mge_info, "seconds": seconds, "cpu_seconds": cpu_seconds,
+                              "peak_rss_mb": peak_rss_mb(), "n_models": len(est.names_), "models": est.names_})
     log.info("trained %s (%d models) in %.1f s", name, len(est.names_), seconds["total"])
     return BaselineResult(out, hmm_path, aam_path, history_path, name, len(est.names_), len(trL), len(vaL),
                           len(est.history_), mge_info.get("before", {}), mge_info.get("after", {}), seconds)

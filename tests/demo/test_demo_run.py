@@ -22,8 +22,8 @@ def test_demo_writes_corpus_run_metrics_and_videos(demo_dir, capsys):
     assert [h["epoch"] for h in hist] == [1, 2]
     # metrics: the network and both baselines, finite where defined
     rows = json.loads((demo_dir / "metrics.json").read_text())
-    assert set(rows) == {"FBB-8", "HMM-mono+MGE", "phone-state mean", "global mean"}
-    assert summary["hmm"]["name"] == "HMM-mono+MGE" and (demo_dir / "hmm" / "hmm.npz").exists()
+    assert set(rows) == {"FBB-8", "HMM-tree+MGE", "phone-state mean", "global mean"}
+    assert summary["hmm"]["name"] == "HMM-tree+MGE" and (demo_dir / "hmm" / "hmm.npz").exists()
     for name, r in rows.items():
         for m in ("shape_rmse", "texture_rmse", "appearance_rmse"):
             assert math.isfinite(r[m]) and r[m] > 0, (name, m)
@@ -38,7 +38,7 @@ def test_demo_writes_corpus_run_metrics_and_videos(demo_dir, capsys):
     n, w, h = frames(demo_dir / "demo.mp4")
     assert n == u.n_frames == summary["demo_video"]["n_frames"]
     assert w >= 5 * c.frame_size[0] and h > c.frame_size[1]
-    assert summary["demo_video"]["panels"] == ["recorded", "AAM (true V)", "FBB-8", "HMM-mono+MGE", "phone-state mean"]
+    assert summary["demo_video"]["panels"] == ["recorded", "AAM (true V)", "FBB-8", "HMM-tree+MGE", "phone-state mean"]
     if summary["festival"]:
         wave, sr = read_audio(demo_dir / "demo.mp4")
         assert abs(len(wave) / sr - n / c.fps) < 0.1

@@ -113,7 +113,7 @@ def test_tree_baseline_trains_from_the_cli_and_info_prints_its_trees(hmm_runs, t
     assert len(info["trees"]) == 6 and sum(t["leaves"] for t in info["trees"][:5]) == info["n_models"]
     hist = json.loads((out / "train" / "history.json").read_text())
     assert {h["stage"] for h in hist["ml"]} == {"mono-viterbi", "mono-hrest", "mono-herest", "tree-baum-welch"}
-    assert hist["seconds"]["peak_rss_mb"] > 0
+    assert hist["peak_rss_mb"] > 0 and set(hist["cpu_seconds"]) == {"ml", "mge"}
     assert main(["evaluate", str(out), "--json"]) == 0
     assert main(["baseline", "info", str(hmm_runs / "hmm")]) == 0
     assert "HMM-mono+MGE: context mono, training baum-welch" in capsys.readouterr().out
