@@ -2,6 +2,8 @@
 (one-line edits of the solutions, talkinghead.learn.mutations) fail with the message that names
 what is wrong; the fixed inputs still give the pinned expected values."""
 
+import types
+
 import numpy as np
 import pytest
 
@@ -29,6 +31,25 @@ def test_the_solutions_pass_every_exercise():
         assert "passed" in str(r).splitlines()[-1]
     worst = max(row.error for r in results for row in r.rows if not np.isnan(row.error))
     assert worst <= G.STEP_TOL
+
+
+def test_the_reference_itself_passes_through_the_exercise_signatures():
+    """talkinghead.nn.reference, wrapped to the exercise file's signatures, passes every exercise."""
+    def unpack(names):
+        return lambda out: (out[0], *(out[1][n] for n in names))
+
+    reverse = unpack(["weight_ih_l0_reverse", "weight_hh_l0_reverse", "bias_l0_reverse"])
+    dense = unpack(["weight", "bias"])
+    mod = types.SimpleNamespace(
+        lstm_step_forward=R.lstm_step_forward,
+        lstm_step_backward=lambda dy, dh, dc, cache: R.lstm_step_backward(dy, dh, dc, cache)[:6],
+        lstm_reverse_forward=lambda X, mask, W_ih, W_hh, b: R.lstm_forward(X, mask, G._params(W_ih, W_hh, b, True),
+                                                                            reverse=True),
+        lstm_reverse_backward=lambda dY, cache: reverse(R.lstm_backward(dY, cache)),
+        dense_forward=lambda X, W, b, act: R.dense_forward(X, {"weight": W, "bias": b}, act),
+        dense_backward=lambda dY, cache: dense(R.dense_backward(dY, cache)),
+        sse=R.sse, sse_grad=R.sse_grad, momentum_step=R.momentum_sgd_step)
+    assert all(r.passed for r in G.grade_all(mod))
 
 
 def test_the_stubs_are_not_done_yet():
