@@ -50,6 +50,8 @@ def register(subparsers) -> None:
     t.add_argument("--mge-epochs", type=int_range(0), default=10, help="MGE epochs (default 10; 0: ML only)")
     t.add_argument("--mge-lr", type=float_range(0), default=1.0, help="MGE first step, as a fraction of the exact line-search step (default 1.0; "
                    "it decays over the epochs)")
+    t.add_argument("--mge-variances", action="store_true",
+                   help="MGE refines the state variances too (log-variance steps; default: the means only)")
     t.add_argument("--max-iter", type=int_range(1), default=20, help="Viterbi re-estimation passes (default 20)")
     t.add_argument("--upsample", type=int_range(1), default=5,
                    help="HMM frames per video frame (default 5: every phone spans >= 5 HMM frames)")
@@ -106,7 +108,8 @@ def _train(args) -> int:
                        min_count=args.min_count, max_iter=args.max_iter, mge_lr=args.mge_lr, seed=args.seed,
                        overwrite=args.overwrite, progress=not args.no_progress, training=args.training,
                        bw_iter=args.bw_iter, embedded_iter=args.embedded_iter, mdl_factor=args.mdl_factor,
-                       min_occupancy=args.min_occupancy, boundary_slack=args.boundary_slack)
+                       min_occupancy=args.min_occupancy, boundary_slack=args.boundary_slack,
+                       mge_variances=args.mge_variances)
     s = r.seconds
     print(f"trained {r.name}: {r.n_models} models on {r.n_train} utterances ({r.n_valid} validation), "
           f"{r.ml_iterations} ML passes; {s['ml']:.1f} s ML + {s['mge']:.1f} s MGE ({s['total']:.1f} s in all)")

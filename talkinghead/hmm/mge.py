@@ -25,7 +25,14 @@ along ``p`` is known in closed form, ``η* = Σ a·b / Σ b·b`` with ``a = R c�
 step is ``Σ a·a − 2η Σ a·b + η² Σ b·b`` without another pass; the step taken is that, shrunk by a
 decaying factor ``ρ_k = ρ₀ / (1 + (k − 1)/τ)`` (``lr`` = ρ₀; ρ < 2 never raises the training
 error).  The means of the best validation generation error are kept, and training stops when it
-has not improved for ``patience`` epochs.  Variances are not refined.
+has not improved for ``patience`` epochs.
+
+With ``variances=True`` (the paper's reference trains both) each epoch then takes a step on the
+log variances: ``∂D/∂ log σ²_r = 2 λ_r (W g)_r (μ_r − (W c̄)_r)`` per row of ``W c`` (the
+generated trajectory moves with the precisions through ``P⁻¹ w_r (μ_r − w_rᵀ c̄)``), summed per
+state and divided by its frames, scaled so the largest change is ``var_step`` in log units and
+halved until the training error falls (D is not quadratic in the variances, so this step is
+searched, one MLPG pass per trial).
 """
 
 from __future__ import annotations
@@ -70,28 +77,43 @@ def _generate(hmms, L: np.ndarray, V: np.ndarray) -> _Utterance:
     return _Utterance(states, gen, R, np.asarray(R @ gen.c) - V)
 
 
-def _gradient(hmms, u: _Utterance) -> np.ndarray:
-    """``∂D/∂μ`` ``(M, S, 3D)``: solve ``P g = Rᵀ (v − R c̄)`` with the MLPG factor, then
-    ``−2 U⁻¹ W g`` per row of ``W c``, summed over the frames of each state."""
+def _per_state(hmms, u: _Utterance, rows: np.ndarray) -> np.ndarray:
+    """Per-row values ``(n_win·rT, D)`` (the layout of ``W c``) summed over the frames of each
+    state -> the shape of ``means_``."""
     E = hmms.means_.shape[-1]
     P = hmms.means_.size // E
-    g = u.gen.solve(np.asarray(u.R.T @ (-u.resid)))
-    G_rows = -2.0 * u.gen.precision_rows * np.asarray(u.gen.W @ g)  # (n_win·rT, D)
-    G = np.concatenate(np.split(G_rows, G_rows.shape[0] // len(g), axis=0), axis=1)  # (rT, 3D) blocks
+    G = np.concatenate(np.split(rows, rows.shape[0] // len(u.states), axis=0), axis=1)  # (rT, 3D) blocks
     A = sp.csr_matrix((np.ones(len(u.states)), (u.states, np.arange(len(u.states)))), shape=(P, len(u.states)))
     return np.asarray(A @ G).reshape(hmms.means_.shape)
 
 
-def generation_error(hmms, L: np.ndarray, V: np.ndarray, gradient: bool = True
+def _gradient(hmms, u: _Utterance, variances: bool = False):
+    """``∂D/∂μ`` (the shape of ``means_``): solve ``P g = Rᵀ (v − R c̄)`` with the MLPG factor,
+    then ``−2 U⁻¹ W g`` per row of ``W c``, summed over the frames of each state.  With
+    ``variances`` also ``∂D/∂ log σ²``: since ``∂c̄/∂λ_r = P⁻¹ w_r (μ_r − w_rᵀ c̄)`` for the
+    precision ``λ_r = 1/σ²_r`` of row r, ``∂D/∂ log σ²_r = 2 λ_r (W g)_r (μ_r − (W c̄)_r)``."""
+    g = u.gen.solve(np.asarray(u.R.T @ (-u.resid)))
+    Wg = np.asarray(u.gen.W @ g)                                        # (n_win·rT, D)
+    G_mu = _per_state(hmms, u, -2.0 * u.gen.precision_rows * Wg)
+    if not variances:
+        return G_mu
+    E = hmms.means_.shape[-1]
+    n_win = E // u.resid.shape[1]
+    mu_rows = split_blocks(hmms.means_.reshape(-1, E)[u.states], n_win)
+    G_s = _per_state(hmms, u, 2.0 * u.gen.precision_rows * Wg * (mu_rows - np.asarray(u.gen.W @ u.gen.c)))
+    return G_mu, G_s
+
+
+def generation_error(hmms, L: np.ndarray, V: np.ndarray, gradient: bool = True, variances: bool = False
                      ) -> tuple[float, np.ndarray | None, np.ndarray]:
     """``D = Σ_t ‖(R c̄)_t − v_t‖²`` of one utterance, its gradient with respect to every state
-    mean ``(M, S, 3D)`` (None unless ``gradient``), and the frames per state ``(M, S)``.
-    ``L`` ``(T, 3K+3)``, ``V`` ``(T, D)``."""
+    mean (the shape of ``means_``; None unless ``gradient``; with ``variances`` the pair
+    ``(∂D/∂μ, ∂D/∂ log σ²)``), and the frames per state.  ``L`` ``(T, 3K+3)``, ``V`` ``(T, D)``."""
     u = _generate(hmms, L, V)
     counts = np.bincount(u.states, minlength=hmms.means_.size // hmms.means_.shape[-1])
     counts = counts.reshape(hmms.means_.shape[:-1]).astype(np.float64)
     err = float(np.einsum("ij,ij->", u.resid, u.resid))
-    return err, (_gradient(hmms, u) if gradient else None), counts
+    return err, (_gradient(hmms, u, variances) if gradient else None), counts
 
 
 def _line_search_terms(hmms, u: _Utterance, p: np.ndarray) -> tuple[float, float]:
@@ -122,14 +144,38 @@ class MGE:
     (train and validation generation RMSE), ``best_epoch_``.
     """
 
-    def __init__(self, epochs: int = 10, lr: float = 1.0, decay: float = 5.0, patience: int = 2):
+    def __init__(self, epochs: int = 10, lr: float = 1.0, decay: float = 5.0, patience: int = 2,
+                 variances: bool = False, var_step: float = 0.1):
+        self.variances = variances
+        self.var_step = var_step
         self.epochs = epochs
         self.lr = lr
         self.decay = decay
         self.patience = patience
 
     def get_params(self) -> dict:
-        return {"epochs": self.epochs, "lr": self.lr, "decay": self.decay, "patience": self.patience}
+        return {"epochs": self.epochs, "lr": self.lr, "decay": self.decay, "patience": self.patience,
+                "variances": self.variances, "var_step": self.var_step}
+
+    def _variance_step(self, hmms, Ls, Vs, grad_s, counts, tr: float) -> float:
+        """One descent step on the log variances along ``−∂D/∂ log σ² / n_state``, scaled so
+        that the largest change is ``var_step`` (a factor e^0.1 ≈ 1.1 by default) and halved up
+        to three times until the training error falls below ``tr``; no step if it never does.
+        Returns the training RMSE after it."""
+        p = grad_s / np.maximum(counts.reshape(hmms.means_.shape[:-1]), 1.0)[..., None]
+        top = float(np.abs(p).max())
+        if top == 0:
+            return tr
+        old = hmms.variances_
+        step = self.var_step / top
+        for _ in range(4):
+            hmms.variances_ = old * np.exp(-step * p)
+            new = self._rmse(hmms, Ls, Vs)
+            if new < tr:
+                return new
+            step /= 2
+        hmms.variances_ = old
+        return tr
 
     @staticmethod
     def _rmse(hmms, Ls, Vs) -> float | None:
@@ -146,17 +192,22 @@ class MGE:
         val_Ls, val_Vs = (list(val_Ls or []), list(val_Vs or []))
         watch = (val_Ls, val_Vs) if val_Ls else (Ls, Vs)
         tr0, va0 = self._rmse(hmms, Ls, Vs), self._rmse(hmms, val_Ls, val_Vs)
-        best, best_err, bad = hmms.means_.copy(), self._rmse(hmms, *watch), 0
+        best, best_err, bad = (hmms.means_.copy(), hmms.variances_.copy()), self._rmse(hmms, *watch), 0
         self.history_ = [{"epoch": 0, "rho": 0.0, "step": 0.0, "train_rmse": tr0, "valid_rmse": va0}]
         self.best_epoch_ = 0
         log.info("MGE before: train RMSE %.6g, validation RMSE %s", tr0, _fmt(va0))
         for k in range(1, self.epochs + 1):
             rho = self.lr / (1.0 + (k - 1) / self.decay)
             P = hmms.means_.size // hmms.means_.shape[-1]
-            grad, counts, aa = np.zeros_like(hmms.means_), np.zeros(P), 0.0
+            grad, grad_s, counts, aa = np.zeros_like(hmms.means_), np.zeros_like(hmms.means_), np.zeros(P), 0.0
             for L, V in zip(Ls, Vs):  # pass 1: the gradient (utterances are not kept: memory O(one))
                 u = _generate(hmms, L, V)
-                grad += _gradient(hmms, u)
+                if self.variances:
+                    g_mu, g_s = _gradient(hmms, u, True)
+                    grad += g_mu
+                    grad_s += g_s
+                else:
+                    grad += _gradient(hmms, u)
                 counts += np.bincount(u.states, minlength=P)
                 aa += float(np.einsum("ij,ij->", u.resid, u.resid))
             p = hmms.variances_ * grad / np.maximum(counts.reshape(hmms.means_.shape[:-1]), 1.0)[..., None]
@@ -168,18 +219,20 @@ class MGE:
             hmms.means_ = hmms.means_ - eta * p
             # D is quadratic in the means: the training error after the step, exactly, without a pass
             tr = math.sqrt(max(aa - 2 * eta * ab + eta * eta * bb, 0.0) / sum(V.size for V in Vs))
+            if self.variances:
+                tr = self._variance_step(hmms, Ls, Vs, grad_s, counts, tr)
             va = self._rmse(hmms, val_Ls, val_Vs)
             self.history_.append({"epoch": k, "rho": rho, "step": eta, "train_rmse": tr, "valid_rmse": va})
             log.info("MGE epoch %d (factor %.3g, step %.3g): train RMSE %.6g, validation RMSE %s", k, rho, eta, tr,
                      _fmt(va))
             err = va if val_Ls else tr
             if err < best_err:
-                best, best_err, bad, self.best_epoch_ = hmms.means_.copy(), err, 0, k
+                best, best_err, bad, self.best_epoch_ = (hmms.means_.copy(), hmms.variances_.copy()), err, 0, k
             else:
                 bad += 1
                 if bad >= self.patience:
                     break
-        hmms.means_ = best
+        hmms.means_, hmms.variances_ = best
         self.before_ = {"train_rmse": tr0, "valid_rmse": va0}
         self.after_ = {"train_rmse": self._rmse(hmms, Ls, Vs), "valid_rmse": self._rmse(hmms, val_Ls, val_Vs)}
         return hmms

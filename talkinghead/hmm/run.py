@@ -74,7 +74,7 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
                    var_floor: float = 0.01, min_count: int = 10, max_iter: int = 20, mge_lr: float = 1.0,
                    seed: int = 0, overwrite: bool = False, progress: bool = True, training: str = "baum-welch",
                    bw_iter: int = 5, embedded_iter: int = 5, mdl_factor: float = 1.0, min_occupancy: float = 10.0,
-                   boundary_slack: int | None = 4) -> BaselineResult:
+                   boundary_slack: int | None = 4, mge_variances: bool = False) -> BaselineResult:
     """Train the HMM baseline (Section 5.3) on a corpus; write the run to ``out_dir``.
 
     ``like``: a network run directory whose AAM and label settings are reused, so both systems
@@ -82,7 +82,7 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
     or built on the training split as :func:`talkinghead.system.train` would.  ML training
     (:class:`talkinghead.hmm.PhoneHMMs`, ``context`` mono / tri / tree, ``training`` viterbi /
     baum-welch) on the training split, then ``mge_epochs`` epochs of MGE
-    (:class:`talkinghead.hmm.MGE`, 0 for none) stopping on the validation split.
+    (:class:`talkinghead.hmm.MGE`, 0 for none; ``mge_variances``: the variances too) stopping on the validation split.
     """
     from talkinghead.corpus.features import LabelSettings, aam_fingerprint
     from talkinghead.hmm.mge import MGE
@@ -114,7 +114,7 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
                     min_count=min_count, max_iter=max_iter, training=training, bw_iter=bw_iter,
                     embedded_iter=embedded_iter, mdl_factor=mdl_factor, min_occupancy=min_occupancy,
                     boundary_slack=boundary_slack)
-    mge = MGE(epochs=mge_epochs, lr=mge_lr)
+    mge = MGE(epochs=mge_epochs, lr=mge_lr, variances=mge_variances)
     settings = {"system": "hmm", "hmm": est.get_params(), "mge": mge.get_params(), "labels": labels.key(c.fps),
                 "aam_fingerprint": fp, "like": str(Path(like).resolve()) if like is not None else None}
     if (out / "model.npz").exists():

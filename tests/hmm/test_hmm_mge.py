@@ -88,3 +88,28 @@ def test_mge_refines_tree_tied_states_too(system):
     mge = MGE(epochs=3)
     mge.fit(h, Ls[:8], Vs[:8], Ls[8:], Vs[8:])
     assert mge.after_["train_rmse"] < mge.before_["train_rmse"]
+
+
+def test_log_variance_gradient_matches_central_finite_differences_and_the_step_helps(system):
+    h, Ls, Vs = copy.deepcopy(system[0]), system[1], system[2]
+    rng = np.random.default_rng(2)
+    h.means_ = h.means_ + 0.3 * rng.normal(size=h.means_.shape)
+    h.variances_ = h.variances_ * np.exp(0.3 * rng.normal(size=h.variances_.shape))
+    _, (G_mu, G_s), counts = generation_error(h, Ls[0], Vs[0], variances=True)
+    _, G_only, _ = generation_error(h, Ls[0], Vs[0])
+    np.testing.assert_array_equal(G_mu, G_only)
+    used = np.argwhere(counts > 0)
+    eps = 1e-4  # D is not quadratic in log σ²: O(eps²) truncation; below 1e-5 the solves' rounding shows
+    for m, s in used[rng.permutation(len(used))[:6]]:
+        for e in rng.permutation(h.means_.shape[2])[:3]:  # static, delta and delta-delta variances alike
+            plus, minus = copy.deepcopy(h), copy.deepcopy(h)
+            plus.variances_[m, s, e] *= np.exp(eps)
+            minus.variances_[m, s, e] *= np.exp(-eps)
+            fd = (generation_error(plus, Ls[0], Vs[0], False)[0] - generation_error(minus, Ls[0], Vs[0], False)[0]) / (2 * eps)
+            assert G_s[m, s, e] == pytest.approx(fd, rel=1e-5, abs=1e-7), (m, s, e)
+    means_only, both = copy.deepcopy(system[0]), copy.deepcopy(system[0])
+    a, b = MGE(epochs=4, patience=4), MGE(epochs=4, patience=4, variances=True)
+    a.fit(means_only, Ls[:8], Vs[:8])
+    b.fit(both, Ls[:8], Vs[:8])
+    assert b.after_["train_rmse"] <= a.after_["train_rmse"] + 1e-12
+    assert not np.array_equal(both.variances_, system[0].variances_) and np.all(both.variances_ > 0)
