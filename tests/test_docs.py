@@ -103,3 +103,18 @@ def test_every_equation_is_typeset_and_shown_with_its_line_of_the_reference():
         tag = label.strip("()").replace("Eq. ", "")
         assert f"\\tag{{{tag}}}" in doc, f"{label} is not typeset in docs/nn.md (no \\tag{{{tag}}})"
         assert lines & shown, f"{label} (reference.py lines {sorted(lines)}) is in no literalinclude of docs/nn.md"
+
+
+def test_the_docs_build_stops_clearly_without_mathjax(monkeypatch):
+    """docs/conf.py serves MathJax from the site; with no MathJax 2.7 to copy, setup() stops the
+    build with one message saying how to install it (not a page of raw TeX)."""
+    errors = pytest.importorskip("sphinx.errors")
+    monkeypatch.delenv("TALKINGHEAD_MATHJAX", raising=False)
+    conf = ROOT / "docs" / "conf.py"
+    src = conf.read_text().replace('"/usr/share/javascript/mathjax"', '"/nonexistent/mathjax"')
+    src = src.replace("\n_copy_notebooks()\n", "\n")                 # no side effects on docs/
+    assert "/nonexistent/mathjax" in src
+    namespace = {"__file__": str(conf)}
+    exec(compile(src, str(conf), "exec"), namespace)
+    with pytest.raises(errors.ConfigError, match="apt-get install libjs-mathjax"):
+        namespace["setup"](None)
