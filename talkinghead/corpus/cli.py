@@ -241,6 +241,8 @@ def _ingest(args) -> int:
     for line in rep.notes:
         print(line)
     print(f"wrote {len(rep.manifest['utterances'])} utterances to {args.output}")
+    for line in rep.summary(args.output).lines():
+        print(line)
     return 0
 
 

@@ -206,6 +206,72 @@ class IngestReport:
     manifest: dict
     notes: list
 
+    def summary(self, root) -> "CorpusSummary":
+        """:func:`corpus_summary` of the corpus written at ``root``."""
+        return corpus_summary(root, self.manifest)
+
+
+#: Minutes of speech below which ``corpus ingest`` warns that the data is too little to train on;
+#: from the learning curve of the built-in speaker in docs/real-data.md.
+MIN_SPEECH_MINUTES = 5.0
+
+
+@dataclass
+class CorpusSummary:
+    """How much a corpus holds: ``speech_minutes`` (non-silence phones), ``total_minutes``,
+    ``phones_covered`` / ``phones_missing`` of the phone set, ``interpolated_frames`` (face lost,
+    filled in), ``turned`` (``{id: number of frames turned past the angle}``)."""
+
+    speech_minutes: float
+    total_minutes: float
+    phones_covered: tuple
+    phones_missing: tuple
+    n_phones: int
+    interpolated_frames: int
+    turned: dict
+
+    def lines(self) -> list[str]:
+        """The summary ``corpus ingest`` prints, then its warnings (lines starting ``warning:``)."""
+        out = [f"speech: {self.speech_minutes:.2f} min (of {self.total_minutes:.2f} min of video); phones covered: "
+               f"{len(self.phones_covered)} of {self.n_phones}"
+               + (f" (missing: {' '.join(self.phones_missing)})" if self.phones_missing else ""),
+               f"frames where the face was lost and interpolated: {self.interpolated_frames}; utterances with the "
+               f"head turned past the angle: {len(self.turned)}"
+               + (f" ({', '.join(f'{k}: {v} frames' for k, v in list(self.turned.items())[:5])})" if self.turned else "")]
+        if self.speech_minutes < MIN_SPEECH_MINUTES:
+            out.append(f"warning: {self.speech_minutes:.2f} min of speech is too little to train on: on the built-in "
+                       f"speaker the test error still falls steeply below {MIN_SPEECH_MINUTES:g} min of training "
+                       "speech (docs/real-data.md, learning curve); record more")
+        if self.phones_missing:
+            out.append(f"warning: {len(self.phones_missing)} phones of the phone set never occur; the network "
+                       "cannot learn their mouth shapes (record sentences that contain them, e.g. ARCTIC prompts)")
+        return out
+
+
+def corpus_summary(root, manifest: dict) -> CorpusSummary:
+    """Count speech, phone coverage, interpolated and turned frames over a corpus's utterances."""
+    from talkinghead.labels import UNITS_PER_SECOND, get_phone_set, read_alignment
+
+    ps = get_phone_set(manifest.get("phone_set", PHONE_SET))
+    speech = 0
+    seen = set()
+    for u in manifest["utterances"]:
+        al = read_alignment(Path(root) / u["alignment"])
+        alphabet = al.alphabet or ps.detect_alphabet([s.phone for s in al.segments])
+        for seg in al.segments:
+            phone = ps.lookup(seg.phone, alphabet)
+            if phone is not None and phone != ps.silence:
+                speech += seg.duration
+                seen.add(phone)
+    phones = [p for p in ps.phones if p != ps.silence]
+    frames = sum(u["n_frames"] for u in manifest["utterances"])
+    return CorpusSummary(
+        speech_minutes=speech / UNITS_PER_SECOND / 60, total_minutes=frames / float(manifest["fps"]) / 60,
+        phones_covered=tuple(p for p in phones if p in seen), phones_missing=tuple(p for p in phones if p not in seen),
+        n_phones=len(phones), interpolated_frames=sum(int(u.get("interpolated_frames", 0))
+                                                      for u in manifest["utterances"]),
+        turned={u["id"]: len(u["turned_frames"]) for u in manifest["utterances"] if u.get("turned_frames")})
+
 
 @locks_directory("out", "corpus")
 def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, tracker=None, time_scale: float = 1.0,
