@@ -27,6 +27,10 @@ def test_ingest_from_a_transcript_alone_gives_a_corpus_that_full_validation_acce
              "--landmarks", grid_dir, "--no-progress")
     assert r.returncode == 0, r.stderr + r.stdout
     assert "aligned: 6 words" in r.stdout and "mismatch" in r.stdout
+    # the summary: 1.7 s of speech between the silences; 12 distinct phones (s eh t hh w ay ih th p iy uw n)
+    speech = [ln for ln in r.stdout.splitlines() if ln.startswith("speech: ")]
+    assert speech and speech[0].startswith("speech: 0.03 min (of 0.05 min of video); phones covered: 12 of 39"), speech
+    assert "warning: 0.03 min of speech is too little to train on" in r.stdout
     info = _cli("corpus", "info", out, "--check", "full")
     assert info.returncode == 0 and "validation: full" in info.stdout, info.stderr
     c = Corpus.open(out, validate="full")
