@@ -79,7 +79,7 @@ def rotation_matrix(yaw: float, pitch: float, roll: float) -> np.ndarray:
 
 def euler_angles(R: np.ndarray) -> np.ndarray:
     """(yaw, pitch, roll) in degrees of rotations ``R (..., 3, 3)`` -> ``(..., 3)`` (inverse of
-    :func:`rotation_matrix` for |yaw| < 90)."""
+    :func:`rotation_matrix` while the yaw stays inside ±90°)."""
     R = np.asarray(R, dtype=np.float64)
     yaw = np.arcsin(np.clip(-R[..., 2, 0], -1, 1))
     pitch = np.arctan2(R[..., 2, 1], R[..., 2, 2])
