@@ -7,7 +7,7 @@ Usage::
 
 The corpus's stored validation and test splits stay fixed; the training utterances are taken in a
 seeded random order and the first ones whose speech (non-silence phones, as ``corpus ingest``
-counts it) reaches each number of minutes train one network each (``talkinghead.pipeline.train``,
+counts it) reaches each number of minutes train one network each (``talkinghead.system.train``,
 the fast recipe) on one AAM built from the whole training split.  Prints, per size, the test-split
 metrics of Table 3 (Eqs. 16-19) for the network and for the phone-state-mean lookup fitted on the
 same training utterances.
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from talkinghead import pipeline
+from talkinghead import system
 from talkinghead.corpus.format import Corpus
 from talkinghead.corpus.ingest import corpus_summary
 
@@ -68,9 +68,9 @@ def main(argv=None) -> int:
         sub = Corpus(full.root, manifest)
         minutes = speech_minutes(full.root, full.manifest, ids)
         t0 = time.perf_counter()
-        res = pipeline.train(sub, args.out / f"run_{want}", n_hidden=args.hidden, epochs=args.epochs,
+        res = system.train(sub, args.out / f"run_{want}", n_hidden=args.hidden, epochs=args.epochs,
                              patience=args.patience, seed=args.seed, aam=aam_path, progress=False)
-        metrics = pipeline.evaluate(res.model_path, aam_path, sub, "test")
+        metrics = system.evaluate(res.model_path, aam_path, sub, "test")
         row = {"minutes_speech": round(minutes, 3), "utterances": len(ids), "train_s": round(time.perf_counter() - t0, 1),
                "best_epoch": res.best_epoch, "metrics": metrics}
         rows.append(row)
