@@ -13,11 +13,22 @@ from talkinghead.errors import AAMError, ModelFileError, TrainingError
 from talkinghead.hmm import HMMWarning, PhoneHMMs
 from talkinghead.system import evaluate, features, load_run, open_corpus, predict, synthesize, train
 
+def _assert_never_falls_within_a_stage(history):
+    stages = {}
+    for h in history:
+        stages.setdefault(h["stage"], []).append(h["loglik"])
+    for stage, ll in stages.items():
+        assert np.all(np.diff(ll) >= -1e-9 * np.abs(np.array(ll[1:]))), (stage, ll)
+
+
 def test_run_directory_has_the_shape_of_a_network_run(hmm_runs):
     d = hmm_runs / "hmm"
     assert {p.name for p in d.iterdir()} >= {"aam.npz", "hmm.npz", "run.json", "train"}
     hist = json.loads((d / "train" / "history.json").read_text())
     assert len(hist["ml"]) >= 2 and hist["mge"]["before"]["train_rmse"] >= hist["mge"]["after"]["train_rmse"]
+    # a real run (the built-in speaker's AAM features): Viterbi, HRest and HERest each never fall
+    assert {h["stage"] for h in hist["ml"]} == {"viterbi", "hrest", "herest"}
+    _assert_never_falls_within_a_stage(hist["ml"])
     assert set(hist["seconds"]) >= {"ml", "mge", "total"}
     settings = json.loads((d / "run.json").read_text())["settings"]
     assert settings["system"] == "hmm" and settings["hmm"]["context"] == "mono"
@@ -113,6 +124,7 @@ def test_tree_baseline_trains_from_the_cli_and_info_prints_its_trees(hmm_runs, t
     assert len(info["trees"]) == 6 and sum(t["leaves"] for t in info["trees"][:5]) == info["n_models"]
     hist = json.loads((out / "train" / "history.json").read_text())
     assert {h["stage"] for h in hist["ml"]} == {"mono-viterbi", "mono-hrest", "mono-herest", "tree-baum-welch"}
+    _assert_never_falls_within_a_stage(hist["ml"])
     assert hist["peak_rss_mb"] > 0 and set(hist["cpu_seconds"]) == {"ml", "mge"}
     assert main(["evaluate", str(out), "--json"]) == 0
     assert main(["baseline", "info", str(hmm_runs / "hmm")]) == 0
