@@ -85,6 +85,9 @@ def register(subparsers) -> None:
                    help="warn, naming the frames, where the head turns (yaw or pitch) past DEG degrees (default 20)")
     i.add_argument("--time-scale", type=positive_float, default=1.0,
                    help="multiply alignment times by this to get 100 ns units (GRID .align: 400)")
+    i.add_argument("--tier", default=None, help="TextGrid tier of the phones (default: phones, phone, ... or the "
+                   "only interval tier)")
+    i.add_argument("--encoding", default=None, help="text encoding of the alignments (default: UTF-8 / UTF-16)")
     i.add_argument("--word-alignments", action="store_true",
                    help="the alignments time words, not phones (GRID .align): spread each word's phones over "
                    "its interval by the phone duration model (lexicon, Festival when installed)")
@@ -236,6 +239,7 @@ def _ingest(args) -> int:
                  time_scale=args.time_scale, fps=args.fps, name=args.name, seed=args.seed,
                  overwrite=args.overwrite, resume=not args.overwrite, progress=not args.no_progress,
                  word_alignments=args.word_alignments, transcripts=transcripts, audio_dir=args.audio,
+                 tier=args.tier, encoding=args.encoding,
                  aligner=args.aligner, max_mismatch="default" if args.max_mismatch is None else args.max_mismatch,
                  pose=args.pose, max_angle=args.max_angle)
     for line in rep.notes:

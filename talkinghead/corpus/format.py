@@ -185,6 +185,9 @@ def read_manifest(root) -> dict:
     if not root.is_dir():
         raise CorpusError("not a corpus directory (does not exist or is not a directory)", root)
     if not path.exists():
+        if (root / ".build" / "options.json").exists():  # staging.BUILD_DIR: a build that was stopped
+            raise CorpusError(f"unfinished corpus (no {MANIFEST_NAME} yet): rerun the command that made it to "
+                              "resume", root)
         raise CorpusError(f"no {MANIFEST_NAME} here: not a talkinghead corpus", root)
     try:
         manifest = json.loads(path.read_text(encoding="utf-8"))
@@ -357,7 +360,8 @@ class Corpus:
         path = self.root / MANIFEST_NAME
         split = self.manifest.get("split")
         if not isinstance(split, dict) or any(k not in split for k in SPLITS):
-            raise CorpusError("manifest has no stored split (train/valid/test); rewrite it with write_manifest", path)
+            raise CorpusError("manifest has no stored split (train/valid/test); draw one with 'talkinghead corpus "
+                              f"resplit {self.root} --seed N'", path)
         ids = [u.id for u in self.utterances]
         listed = [i for k in SPLITS for i in split[k]]
         if sorted(listed) != sorted(ids):
@@ -370,7 +374,7 @@ class Corpus:
                 + (f"; unknown ids in split: {extra[:5]}" if extra else "")
                 + ("; an id is in two splits" if dup else "")
                 + " (refusing to re-split silently: draw a new split with 'talkinghead corpus resplit "
-                f"{self.root} --seed N', Corpus.resplit() in Python)",
+                f"{self.root} --seed N')",
                 path,
             )
 

@@ -75,16 +75,17 @@ class AlignmentSource:
     utterance (its entries matched by pattern or file stem, as :func:`talkinghead.labels.read_alignment`
     does with ``utterance=``).  ``get(uid)`` -> ``(path for messages, Alignment)`` before scaling."""
 
-    def __init__(self, alignments):
+    def __init__(self, alignments, tier: str | None = None, encoding: str | None = None):
         from talkinghead.labels.readers import read_mlf
 
         self.path = Path(alignments)
+        self.tier, self.encoding = tier, encoding
         self.mlf = None
         if self.path.is_file():
             if self.path.suffix.lower() != ".mlf" and not self.path.read_bytes()[:16].lstrip(b"\xef\xbb\xbf").startswith(b"#!MLF!#"):
                 raise CorpusError("--alignments is a file but not an HTK master label file (.mlf); give the "
                                   "directory of <id>.lab / .TextGrid ... files or one .mlf", self.path)
-            self.mlf = read_mlf(self.path)
+            self.mlf = read_mlf(self.path, encoding=encoding)
         elif not self.path.is_dir():
             raise CorpusError("no such alignment directory or .mlf file (--alignments)", self.path)
 
@@ -94,7 +95,7 @@ class AlignmentSource:
 
         if self.mlf is None:
             p = find_alignment(self.path, uid)
-            return p, read_alignment(p)
+            return p, read_alignment(p, tier=self.tier, encoding=self.encoding)
         try:
             return self.path, _pick_mlf(self.mlf, uid, self.path)
         except AlignmentError:
@@ -279,7 +280,8 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
            tolerance_frames: int = DEFAULT_TOLERANCE_FRAMES, overwrite: bool = False,
            progress: bool = False, resume: bool = True, word_alignments: bool = False,
            transcripts=None, audio_dir=None, aligner: str = "pocketsphinx",
-           max_mismatch: float | None = "default", pose: str = "3d", max_angle: float | None = None) -> IngestReport:
+           max_mismatch: float | None = "default", pose: str = "3d", max_angle: float | None = None,
+           tier: str | None = None, encoding: str | None = None) -> IngestReport:
     """Build a corpus at ``out`` from ``videos`` (one utterance each) with their alignments and landmarks.
 
     Alignments must be phone-level, unless ``word_alignments`` (GRID ``.align``): see
@@ -295,6 +297,8 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
     shapes, and notes the frames turned past ``max_angle`` degrees (default
     :data:`talkinghead.aam.pose3d.DEFAULT_MAX_ANGLE`); ``pose="2d"`` stores no pose (the AAM then
     normalises by a 2D similarity, as with landmark files).  A first clip that fails leaves nothing.
+    ``tier``: the TextGrid tier of the phones (default: one named phones, phone, ...); ``encoding``:
+    the alignments' text encoding (default: UTF-8 / UTF-16).
 
     Returns an :class:`IngestReport`.  Raises :class:`CorpusError` (naming the
     files) when counts disagree or pieces are missing; nothing is left under
@@ -335,7 +339,12 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
                "tracker": tracker if isinstance(tracker, str) or tracker is None else type(tracker).__name__,
                "time_scale": float(time_scale), "fps": fps, "name": name, "seed": int(seed),
                "tolerance_frames": int(tolerance_frames), "pose": pose}  # not word_alignments: a refused word-level run resumes
-    source = AlignmentSource(alignments_dir) if alignments_dir is not None else None  # before the corpus is made
+    if tier is not None:  # only when given, so that builds made before these options still resume
+        options["tier"] = tier
+    if encoding is not None:
+        options["encoding"] = encoding
+    source = AlignmentSource(alignments_dir, tier, encoding) if alignments_dir is not None else None  # before
+    # the corpus is made
     root, state = start_build(out, options, resume=resume, overwrite=overwrite)
     if state == "complete":
         m = read_manifest(root)

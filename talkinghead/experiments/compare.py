@@ -46,7 +46,8 @@ def compare_runs(runs: Sequence, corpus, split: str = "test", baselines: bool = 
     for d, _, aam in loaded[1:]:
         if aam_fingerprint(aam) != fp0:
             raise AAMError(f"{first_dir} uses AAM {fp0} but {d} uses AAM {aam_fingerprint(aam)}: their appearance "
-                           "vectors are not comparable (train the baseline with --like on the network run)")
+                           "vectors are not comparable (train the baseline on the network run's AAM: 'talkinghead "
+                           "baseline train CORPUS --like NET_RUN')")
     rows: dict[str, dict] = {}
     extra: dict[str, dict] = {}
     for k, (d, model, aam) in enumerate(loaded):

@@ -8,9 +8,10 @@ Example::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import warnings
 
-from talkinghead.errors import AlignmentError
+from talkinghead.errors import AlignmentError, PhoneSetError
 from talkinghead._cliutil import examples, float_range, frame_rate, int_range, positive_float
 from talkinghead.fileio import save_npy
 from talkinghead.outputs import check_output
@@ -70,6 +71,19 @@ def _map_item(text: str) -> tuple[str, str]:
     return k, v
 
 
+@contextlib.contextmanager
+def _phone_hint():
+    """An unknown phone gets the options of this command that map it."""
+    try:
+        yield
+    except PhoneSetError as exc:
+        import re
+
+        m = re.search(r"unknown phone '([^']*)'", str(exc))
+        raise PhoneSetError(f"{exc}; map it with --map '{m[1] if m else 'SYM'}=PHONE' or give a phone set "
+                            "with --phone-set FILE") from None
+
+
 def run(args) -> int:
     if args.npy:
         check_output(args.npy, {"FILE": args.file}, suffixes=(".npy",), kind="label matrix", option="--npy")
@@ -90,7 +104,7 @@ def run(args) -> int:
         check_duration(al, n, args.fps, args.max_seconds)
     except AlignmentError as exc:
         raise AlignmentError(f"{exc.reason}; --max-seconds allows more", exc.path, exc.line) from None
-    with warnings.catch_warnings(record=True) as caught:
+    with warnings.catch_warnings(record=True) as caught, _phone_hint():
         warnings.simplefilter("always", LabelWarning)
         fl = frame_labels(al, n, args.fps, ps, alphabet=args.alphabet, mapping=dict(args.map),
                           states=args.states, keep_short_phones=args.keep_short_phones, tolerance=args.tolerance,

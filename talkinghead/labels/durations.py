@@ -224,7 +224,7 @@ def text_words(text: str, lex: Mapping[str, tuple] | None = None) -> list[tuple[
     if unknown:
         raise TTSError(f"words not in the fallback lexicon (ARCTIC prompts only): {sorted(set(unknown))}; "
                        "for free text install Festival (sudo apt-get install festival festvox-us-slt-hts) and "
-                       "use --tts festival (talkinghead.labels.tts.festival in Python)")
+                       "use --tts festival")
     return out
 
 

@@ -222,8 +222,8 @@ class PhoneSet:
             loc = f" at {where}" if where else ""
             raise PhoneSetError(
                 f"unknown phone {symbol!r}{loc} (phone set {self.name!r}, alphabet {alphabet!r}); "
-                f"map it with --map '{symbol}=PHONE' (mapping= in Python) or give a custom --phone-set file; "
-                "an alignment of words, not phones, needs --word-alignments"
+                "map it to a phone of the set, or give a phone set that has it; an alignment of words, not "
+                "phones, needs --word-alignments"
             )
         return out
 

@@ -83,7 +83,7 @@ def decode_text(data: bytes, path=None, encoding: str | None = None) -> str:
         line = data[: exc.start].count(b"\n") + 1 if "16" not in encoding else None
         raise AlignmentError(
             f"cannot decode as {encoding} (byte {data[exc.start:exc.start + 1]!r} at offset {exc.start}); "
-            "label files must be UTF-8 or UTF-16, or name the encoding with --encoding (encoding= in Python)",
+            "label files must be UTF-8 or UTF-16, or their encoding named (--encoding)",
             path,
             line,
         ) from None
@@ -129,7 +129,7 @@ def detect_format(text: str, path=None) -> str:
         return first_fit
     raise AlignmentError(
         f"cannot tell the alignment format from the first line {first[:60]!r}; "
-        f"pass format= one of {', '.join(FORMATS)}",
+        f"it fits none of the formats {', '.join(FORMATS)}",
         path,
         body[0][0],
     )
@@ -581,7 +581,7 @@ def parse_textgrid(text: str, path=None, tier: str | None = None) -> Alignment:
         if chosen is None:
             raise AlignmentError(
                 f"no phone tier (looked for {', '.join(PHONE_TIER_NAMES[:4])} ...); tiers are {names}; "
-                "choose one with --tier NAME (tier= in Python)",
+                "choose one with --tier NAME",
                 path,
             )
     segs = _tier_segments(chosen, path)

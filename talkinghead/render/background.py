@@ -179,8 +179,8 @@ class Background:
                     break
             else:
                 raise LandmarkError(
-                    "background has no landmarks: pass them explicitly (--landmarks) or put "
-                    f"{media.with_suffix('')}/ (per-frame .pts) or {media.with_suffix('.npy')} beside it", media)
+                    f"background has no landmarks: put {media.with_suffix('')}/ (per-frame .pts) or "
+                    f"{media.with_suffix('.npy')} beside it", media)
         if isinstance(landmarks, (str, Path)):
             lpath = Path(landmarks)
             if lpath.is_file() and lpath.suffix.lower() in (".pts", ".ljson", ".json"):

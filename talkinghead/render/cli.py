@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from talkinghead._cliutil import examples, float_range, frame_rate, int_range
-from talkinghead.errors import FileFormatError, RenderError
+from talkinghead.errors import FileFormatError, LandmarkError, RenderError
 from talkinghead.video import DEFAULT_PRESET, X264_PRESETS, output_kind, write_output  # noqa: F401  (output_kind: public here too)
 
 logger = logging.getLogger(__name__)
@@ -135,8 +135,13 @@ def run(args) -> int:
             raise RenderError(f"{args.background}: the corpus has no utterance {args.utterance!r}") from None
         bg = Background.from_utterance(utt, max_frames=args.max_background_frames, fps=corpus.fps)
     else:
-        bg = Background.load(args.background, args.landmarks, fps=None, scheme=aam.scheme_.name,
-                             max_frames=args.max_background_frames)
+        try:
+            bg = Background.load(args.background, args.landmarks, fps=None, scheme=aam.scheme_.name,
+                                 max_frames=args.max_background_frames)
+        except LandmarkError as exc:
+            if args.landmarks is None and "has no landmarks" in str(exc):
+                raise LandmarkError(f"{exc.reason}, or name them with --landmarks", exc.path) from None
+            raise
     fps = float(args.fps)
     if fps <= 0:
         raise RenderError(f"--fps must be positive, got {fps:g}")

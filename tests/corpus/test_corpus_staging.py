@@ -44,11 +44,13 @@ def _alive(pid):
 
 
 def _wait_for_done(proc, root, timeout=240):
-    """Until the first utterance's landmarks are in place (with staging: committed)."""
+    """Until the first utterance is committed: its ``.build/done/<id>.json`` record written (the
+    commit point, after its files were moved in), or the whole corpus finished.  (Waiting for its
+    landmarks file and 0.1 s more was a race: under load a worker could be killed between moving
+    the files and writing the record, and the interrupted build then had nothing done.)"""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
-        if list((root / "landmarks").glob("*.npy")):
-            time.sleep(0.1)  # (main had no staging: let its worker finish that file)
+        if list((root / BUILD_DIR / "done").glob("*.json")) or (root / "corpus.json").exists():
             return
         if proc.poll() is not None:
             raise AssertionError(f"the command ended early: {proc.stderr.read().decode()[-800:]}")

@@ -65,7 +65,7 @@ def test_unknown_symbol_names_symbol_file_and_line(tmp_path):
     with pytest.raises(PhoneSetError) as exc:
         ARPABET.map_alignment(al)
     msg = str(exc.value)
-    assert "'qq'" in msg and f"{p}:7" in msg and "mapping=" in msg
+    assert "'qq'" in msg and f"{p}:7" in msg and "map it to a phone of the set" in msg and "in Python" not in msg
     # an explicit mapping resolves it
     reference = ARPABET.map_alignment(read_alignment(DATA / "vctk_p225_001_mono.lab")).phones
     assert ARPABET.map_alignment(al, mapping={"qq": "k"}).phones == reference
