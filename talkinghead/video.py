@@ -521,7 +521,8 @@ def write_frames_png(directory, frames: Iterable, pattern: str = "frame_{:06d}.p
     directory = Path(directory)
     if directory.exists() and (not directory.is_dir() or any(directory.iterdir())):
         raise VideoError(f"{directory}: exists and is not an empty directory")
-    _check_writable(directory)
+    if not directory.exists():  # an empty directory is replaced (its parent is checked by mkdtemp)
+        _check_writable(directory)
     directory.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix="." + directory.name + ".", suffix=".tmp", dir=directory.parent))
     try:

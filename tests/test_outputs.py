@@ -241,3 +241,15 @@ def test_feature_cache_through_a_symlink_leaving_the_corpus_is_refused(tmp_path)
     with pytest.raises(OutputError, match="outside the corpus"):
         FeatureExtractor().directory(corpus)
     assert os.listdir(tmp_path / "elsewhere") == []
+
+
+@pytest.mark.parametrize("argv", [["demo", "-o", "{d}", "--quick", "--no-progress"],
+                                  ["sweep", "{corpus}", "-o", "{d}", "--topologies", "F", "--nodes", "4"]])
+def test_a_demo_or_sweep_into_a_directory_in_use_is_one_line(tmp_path, capsys, argv):
+    d = tmp_path / "out"
+    proc = _hold(d)
+    try:
+        _one_line_refusal(capsys, [a.format(d=d, corpus=tmp_path / "c") for a in argv], f"in use by PID {proc.pid}")
+    finally:
+        proc.kill()
+        proc.wait()

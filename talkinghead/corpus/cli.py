@@ -96,6 +96,8 @@ def register(subparsers) -> None:
     i.add_argument("--fps", type=frame_rate, default=None, help="override the video frame rate")
     i.add_argument("--name", default="recording", help="corpus name in the manifest")
     i.add_argument("--seed", type=int_range(0), default=0, help="seed of the stored train/valid/test split")
+    i.add_argument("--fractions", type=_fractions, default=None, metavar="TRAIN,VALID,TEST",
+                   help="split fractions (default 0.8,0.1,0.1, the paper's)")
     i.add_argument("--overwrite", action="store_true",
                    help="replace a corpus, finished or not, in the directory (default: resume an unfinished "
                    "ingest of the same videos, skipping those it finished)")
@@ -109,6 +111,8 @@ def register(subparsers) -> None:
                        epilog=examples("talkinghead corpus resplit corpus/ --seed 1"))
     r.add_argument("corpus", type=Path, help="corpus directory")
     r.add_argument("--seed", type=int_range(0), required=True, help="seed of the new split")
+    r.add_argument("--fractions", type=_fractions, default=None, metavar="TRAIN,VALID,TEST",
+                   help="split fractions (default 0.8,0.1,0.1, the paper's)")
     r.set_defaults(func=_resplit)
 
     f = sub.add_parser("info", help="summarise and validate a corpus",
@@ -244,21 +248,57 @@ def _ingest(args) -> int:
                  pose=args.pose, max_angle=args.max_angle)
     for line in rep.notes:
         print(line)
+    from talkinghead.corpus.format import Corpus, read_manifest
+
+    c = Corpus(args.output, read_manifest(args.output))
+    if args.fractions is not None and tuple(c.manifest["split"].get("fractions") or ()) != args.fractions:
+        c.resplit(args.seed, args.fractions)
+        rep.manifest = c.manifest
     print(f"wrote {len(rep.manifest['utterances'])} utterances to {args.output}")
     for line in rep.summary(args.output).lines():
         print(line)
+    _warn_empty_splits(c)
     return 0
 
 
 def _resplit(args) -> int:
-    from talkinghead.corpus.format import Corpus, read_manifest
+    from talkinghead.corpus.format import DEFAULT_FRACTIONS, Corpus, read_manifest
 
     c = Corpus(args.corpus, read_manifest(args.corpus))
-    c.resplit(args.seed)
+    c.resplit(args.seed, args.fractions or DEFAULT_FRACTIONS)
     sizes = {k: len(c.manifest["split"][k]) for k in ("train", "valid", "test")}
     print(f"new split (seed {args.seed}) of {len(c)} utterances: train {sizes['train']}, valid {sizes['valid']}, "
           f"test {sizes['test']}")
+    _warn_empty_splits(c)
     return 0
+
+
+def _fractions(text: str) -> tuple[float, float, float]:
+    """argparse type of ``--fractions``: ``"0.6,0.2,0.2"`` -> three non-negative numbers summing to 1."""
+    import argparse
+    import math
+
+    try:
+        parts = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected TRAIN,VALID,TEST fractions, got {text!r}") from None
+    if len(parts) != 3 or not all(math.isfinite(p) and p >= 0 for p in parts) or abs(sum(parts) - 1) > 1e-6:
+        raise argparse.ArgumentTypeError(f"expected three fractions >= 0 summing to 1, got {text!r}")
+    return parts
+
+
+def _warn_empty_splits(c) -> None:
+    """A warning line for each empty split: a corpus too small for its fractions has no test
+    (or validation) utterance, and evaluate (or early stopping) would have nothing to use."""
+    import sys
+
+    fr = c.manifest["split"].get("fractions") or [0.8, 0.1, 0.1]
+    for k, use in (("test", "evaluate and compare have nothing to measure"),
+                   ("valid", "early stopping watches the training loss")):
+        if not c.split(k):
+            print(f"warning: the {k} split of {c.root} is empty ({len(c)} utterances, fractions "
+                  f"{'/'.join(f'{f:g}' for f in fr)}): {use}; give more utterances or other --fractions "
+                  f"(corpus resplit {c.root} --seed N --fractions ...)", file=sys.stderr)
 
 
 def _tracker_noise(args) -> int:

@@ -13,6 +13,7 @@ import time
 from dataclasses import dataclass, field
 
 from talkinghead.fileio import write_json
+from talkinghead.outputs import locks_directory
 from talkinghead.system import (evaluate, features, label_settings_from_meta, load_run, open_corpus, predict,
                                 render_comparison, synthesize, text_to_alignment, train)
 from talkinghead.system.rundir import output_dir
@@ -76,6 +77,7 @@ class DemoSettings:
         return cls(**base)
 
 
+@locks_directory("out_dir", "demo")
 def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -> dict:
     """``talkinghead demo``: the paper's system end to end on the built-in synthetic speaker.
 

@@ -49,6 +49,7 @@ from typing import Iterable, Mapping, Sequence
 from talkinghead.errors import FileFormatError, ModelFileError, NetworkError, TrainingError
 from talkinghead.experiments.table1 import TABLE1_NODES, TABLE2_TOPOLOGIES, topology_rank
 from talkinghead.fileio import atomic_write, write_json
+from talkinghead.outputs import locks_directory
 
 log = logging.getLogger(__name__)
 
@@ -450,6 +451,7 @@ def remove_stale_temporaries(out_dir) -> int:
 
 # ----------------------------------------------------------------------------- the sweep
 
+@locks_directory("out_dir", "sweep")
 def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes: Iterable[int] = TABLE1_NODES,
           seeds: Iterable[int] = (0,), train_options: Mapping | None = None, aam_params: Mapping | None = None,
           aam_sample: int | None = 20000, aam_seed: int = 0, executor: Executor | None = None,

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from talkinghead._cliutil import (count_or_fraction, examples, float_range, int_range, non_negative_float,
                                   positive_float, shape_weight)
+from talkinghead.outputs import check_output
 from talkinghead.system.rundir import run_corpus
 from talkinghead.video import DEFAULT_PRESET, X264_PRESETS
 
@@ -122,6 +123,9 @@ def register(subparsers) -> None:
     e.add_argument("--split", choices=("train", "valid", "test"), default="test",
                    help="the corpus split to measure (default test)")
     e.add_argument("--no-baselines", action="store_true", help="only the network")
+    e.add_argument("--split-from-corpus", action="store_true",
+                   help="measure the corpus's split even when it holds utterances the run was trained on "
+                   "(after 'corpus resplit'; a warning says so)")
     e.add_argument("--json", action="store_true", help="print the metrics as JSON")
     e.add_argument("-o", "--output", type=Path, help="also write the metrics to this JSON file")
     e.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
@@ -155,7 +159,8 @@ def _train(args) -> int:
                 blstm_nodes=args.blstm_nodes, shape_weight=args.shape_weight, progress=not args.no_progress)
     best = res.history[res.best_epoch - 1] if res.history and res.best_epoch else {}
     print(f"trained {res.name} on {res.n_train} utterances ({res.n_valid} validation): best epoch "
-          f"{res.best_epoch} of {res.n_epochs}" + (f", validation RMSE {best['val_rmse']:.4g}"
+          f"{res.best_epoch} of {res.n_epochs}" + (f", validation RMSE of V {best['val_rmse']:.4g} (AAM parameter "
+                                                   "units)"
                                                    if best.get("val_rmse") is not None else "")
           + f"; {res.n_params} parameters, recipe {args.recipe}; {res.seconds:.1f} s")
     print(f"wrote {res.model_path}, {res.aam_path}, {res.history_path}")
@@ -166,6 +171,12 @@ def _synthesize(args) -> int:
     from talkinghead.fileio import save_npy
     from talkinghead.system import load_run, open_corpus, synthesize
 
+    run_files = [args.run / n for n in ("model.npz", "hmm.npz", "aam.npz", "aam.json", "run.json")]
+    inputs = {"RUN": run_files, "--background": args.background, "--alignment": args.alignment,
+              "--audio": args.audio, "--truth": args.truth}
+    check_output(args.output, inputs)
+    if args.save_params:
+        check_output(args.save_params, inputs, suffixes=(".npy",), kind="parameter file", option="--save-params")
     model, aam = load_run(args.run)
     if args.background is not None:
         background = args.background
@@ -177,6 +188,7 @@ def _synthesize(args) -> int:
             raise CorpusError(f"the corpus has no utterance {args.utterance!r}", c.root)
         background = c[args.utterance] if args.utterance else max(c.split("train") or list(c),
                                                                    key=lambda u: u.n_frames)
+        check_output(args.output, {"--corpus": c.root})  # not over (or into) the background's corpus
     source = args.text if args.text is not None else args.alignment
     t0 = time.perf_counter()
     r = synthesize(model, aam, source, background, args.output, audio=args.audio, tts=args.tts, truth=args.truth,
@@ -194,8 +206,11 @@ def _evaluate(args) -> int:
     from talkinghead.system import evaluate, load_run
 
     model, aam = load_run(args.run)
+    if args.output:
+        check_output(args.output, {"RUN": [args.run / n for n in ("model.npz", "hmm.npz", "aam.npz", "run.json")],
+                                   "--corpus": args.corpus}, suffixes=(".json",), kind="metrics file")
     rows = evaluate(model, aam, run_corpus(model, args.corpus), args.split, baselines=not args.no_baselines,
-                    progress=not args.no_progress)
+                    progress=not args.no_progress, split_from_corpus=args.split_from_corpus)
     if args.output:
         write_json(args.output, rows)
     if args.json:

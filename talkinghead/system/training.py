@@ -20,6 +20,7 @@ from typing import Mapping
 
 from talkinghead.errors import AAMError, CorpusError, TrainingError
 from talkinghead.fileio import write_json
+from talkinghead.outputs import directory_lock
 from talkinghead.system.features import aam_with_shape_weight, build_or_load_aam, features, open_corpus
 from talkinghead.system.rundir import load_aam, output_dir
 
@@ -115,6 +116,7 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, 
 
     t0 = time.perf_counter()
     c = open_corpus(corpus)
+    _check_trainable(c)
     rec = resolve_recipe(recipe, None if isinstance(optimizer, Optimizer) else optimizer, lr, momentum)
     sizes = hidden_sizes(topology, n_hidden, blstm_nodes)
     _check_network_fits(topology, sizes)
@@ -122,6 +124,30 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, 
     if not (float(min_delta) >= 0):
         raise TrainingError(f"min_delta is a relative change and must be >= 0, got {min_delta!r}")
     out = output_dir(out_dir)
+    with directory_lock(out, "run"):  # one writer per run directory: two trainings would mix their files
+        return _train_locked(c, out, t0, rec, sizes, topology, n_hidden, optimizer, momentum, batch_size, epochs,
+                             patience, seed, aam, aam_params, aam_sample, labels, resume, overwrite, progress,
+                             min_delta, blstm_nodes, shape_weight)
+
+
+def _check_trainable(c) -> None:
+    """A corpus with no utterances, or none in its training split, is one line before any work."""
+    sizes = {k: len(c.split(k)) for k in ("train", "valid", "test")}
+    if len(c) == 0:
+        raise CorpusError("the corpus has no utterances: nothing to train on", c.root)
+    if sizes["train"] == 0:
+        raise CorpusError(f"the training split is empty ({len(c)} utterances: train 0, valid {sizes['valid']}, "
+                          f"test {sizes['test']}); draw a new split with 'talkinghead corpus resplit "
+                          f"{c.root} --seed N'", c.root)
+
+
+def _train_locked(c, out, t0, rec, sizes, topology, n_hidden, optimizer, momentum, batch_size, epochs, patience,
+                  seed, aam, aam_params, aam_sample, labels, resume, overwrite, progress, min_delta, blstm_nodes,
+                  shape_weight) -> TrainResult:
+    """:func:`train` from step 1 on, holding the run directory's lock."""
+    from talkinghead.corpus.features import LabelSettings, aam_fingerprint
+    from talkinghead.nn.optim import Optimizer
+
     aam_path = out / "aam.npz"
     if aam is None:
         aam_obj = build_or_load_aam(c, aam_path, aam_sample, aam_with_shape_weight(aam_params, shape_weight),
@@ -147,7 +173,7 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, 
             if not overwrite:
                 raise TrainingError(
                     f"{out} holds a run trained with other settings ({_diff(old, settings)}); "
-                    "use another output directory or --overwrite (overwrite=True in Python)")
+                    "use another output directory or --overwrite")
             log.info("overwriting the run in %s", out)
             shutil.rmtree(ckpt_dir, ignore_errors=True)
             (out / "model.npz").unlink(missing_ok=True)
@@ -177,7 +203,8 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, 
     trainer.fit(net, trL, trV, vaL, vaV, resume=resume)
     meta = {"pipeline": {"name": name, "corpus": str(Path(c.root).resolve()), "aam_file": "aam.npz",
                          "aam_fingerprint": aam_fingerprint(aam_obj), "labels": labels.key(c.fps), "fps": c.fps,
-                         "settings": settings, "train_ids": list(c.manifest["split"]["train"])}}
+                         "settings": settings, "train_ids": list(c.manifest["split"]["train"]),
+                         "split": {k: list(c.manifest["split"][k]) for k in ("train", "valid", "test")}}}
     model_path = trainer.save_model(out / "model.npz", meta=meta)
     res = TrainResult(out_dir=out, model_path=Path(model_path), aam_path=aam_path,
                       history_path=ckpt_dir / "history.json", history=list(trainer.history_),

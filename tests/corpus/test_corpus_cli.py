@@ -3,6 +3,8 @@
 import json
 import shutil
 
+import pytest
+
 from talkinghead.cli import main
 
 
@@ -29,6 +31,8 @@ def test_ingest_cli(grid_dir, tmp_path, capsys):
     assert main(args) == 2  # words, not phones: refused with the option that helps
     assert "--word-alignments" in capsys.readouterr().err and not (out / "corpus.json").exists()
     assert main(args + ["--word-alignments"]) == 0
+    err = capsys.readouterr().err   # one clip: no test utterance, said aloud
+    assert f"warning: the test split of {out} is empty (1 utterances, fractions 0.8/0.1/0.1)" in err
     assert main(["corpus", "info", str(out), "--check", "full"]) == 0
     assert "1 utterances, 75 frames" in capsys.readouterr().out
     # the GRID path no longer dead-ends: the corpus trains
@@ -59,3 +63,27 @@ def test_ingest_cut_cli(grid_dir, tmp_path):
     c = Corpus.open(out, validate="full")
     assert sorted(u.id for u in c) == ["first", "second"]
     assert sum(u.n_frames for u in c) <= 75
+
+
+def test_resplit_takes_fractions_and_warns_of_an_empty_test_split(tiny_corpus, tmp_path, capsys):
+    import json
+
+    c = tmp_path / "c"
+    shutil.copytree(tiny_corpus, c, ignore=shutil.ignore_patterns("cache"))
+    assert main(["corpus", "resplit", str(c), "--seed", "1"]) == 0
+    captured = capsys.readouterr()
+    assert "test 0" in captured.out and "warning: the test split" in captured.err and "--fractions" in captured.err
+    assert main(["corpus", "resplit", str(c), "--seed", "1", "--fractions", "0.34,0.33,0.33"]) == 0
+    captured = capsys.readouterr()
+    assert "train 1, valid 1, test 1" in captured.out and "warning" not in captured.err
+    assert json.loads((c / "corpus.json").read_text())["split"]["fractions"] == [0.34, 0.33, 0.33]
+    with pytest.raises(SystemExit):
+        main(["corpus", "resplit", str(c), "--seed", "1", "--fractions", "0.5,0.5,0.5"])
+    assert "summing to 1" in capsys.readouterr().err
+
+
+def test_an_unfinished_corpus_says_rerun_to_resume(tmp_path, capsys):
+    (tmp_path / "c" / ".build").mkdir(parents=True)
+    (tmp_path / "c" / ".build" / "options.json").write_text("{}")
+    assert main(["corpus", "info", str(tmp_path / "c")]) == 2
+    assert "unfinished corpus" in capsys.readouterr().err

@@ -42,3 +42,43 @@ def test_paper_recipe_report_example_scores_best_and_last_weights(demo_dir, caps
     # the best weights are what model.npz holds: its metrics are evaluate()'s
     rows = evaluate(*load_run(demo_dir / "run"), demo_dir / "corpus", "test", baselines=False)
     assert r["best"]["appearance_rmse"] == pytest.approx(rows["FBB-8"]["appearance_rmse"], abs=1e-3)
+
+
+def test_evaluate_refuses_a_resplit_corpus_whose_test_split_holds_training_utterances(demo_dir, tmp_path, caplog):
+    import shutil
+    from types import SimpleNamespace
+
+    from talkinghead.errors import CorpusError
+    from talkinghead.system import open_corpus
+    from talkinghead.system.evaluation import check_split
+
+    model, _ = load_run(demo_dir / "run")
+    pipe = model.meta["pipeline"]
+    c = open_corpus(pipe["corpus"])
+    assert pipe["split"] == {k: c.manifest["split"][k] for k in ("train", "valid", "test")}   # recorded
+    check_split(model, c, "test")                                   # the split it was trained with: fine
+    copy = tmp_path / "corpus"
+    shutil.copytree(pipe["corpus"], copy, ignore=shutil.ignore_patterns("cache"))
+    moved = open_corpus(copy)
+    moved.resplit(99)
+    here = SimpleNamespace(meta={"pipeline": dict(pipe, corpus=str(copy))})   # the run, as if trained on the copy
+    leaked = set(pipe["split"]["train"]) & {u.id for u in moved.split("test")}
+    if not leaked:  # this seed happened to keep the test split clean: move a training utterance in
+        split = dict(moved.manifest["split"])
+        first = split["train"][0] if split["train"][0] in pipe["split"]["train"] else pipe["split"]["train"][0]
+        split.update({k: [i for i in split[k] if i != first] for k in ("train", "valid", "test")})
+        split["test"].append(first)
+        moved.manifest["split"] = split
+    with pytest.raises(CorpusError, match="were training utterances of this run.*--split-from-corpus"):
+        check_split(here, moved, "test")
+    with caplog.at_level("WARNING"):
+        check_split(here, moved, "test", split_from_corpus=True)
+    assert "these scores include training data" in caplog.text
+    check_split(SimpleNamespace(meta={"pipeline": dict(pipe, corpus=str(tmp_path / "elsewhere"))}), moved, "test")
+
+
+def test_evaluate_output_equal_to_the_model_is_refused(demo_dir, capsys):
+    model = demo_dir / "run" / "model.npz"
+    before = model.read_bytes()
+    assert main(["evaluate", str(demo_dir / "run"), "-o", str(model), "--no-progress"]) == 2
+    assert "is the input RUN" in capsys.readouterr().err and model.read_bytes() == before

@@ -147,3 +147,23 @@ def test_cli_synthesize_default_background_and_params(demo_dir, tmp_path, capsys
                  "--save-params", str(params)]) == 0
     V = np.load(params)
     assert frames(out)[0] == len(V) and "without audio" in capsys.readouterr().out
+
+
+def test_synthesize_refuses_an_output_over_its_inputs_and_takes_an_empty_directory(demo_dir, tmp_path, capsys):
+    run = demo_dir / "run"
+    c = open_corpus(demo_dir / "corpus")
+    longest = max(c.split("train"), key=lambda u: u.n_frames)        # the default background
+    video = Path(longest.video)
+    before = video.read_bytes()
+    lab = tmp_path / "a.lab"
+    lab.write_text("0 2000000 sil\n2000000 4000000 ae\n4000000 6000000 sil\n")
+    for out, says in [(video, "lies inside the input --corpus"), (lab, "is the input --alignment"),
+                      (run / "model.npz", "is the input RUN")]:
+        assert main(["synthesize", str(run), "--alignment", str(lab), "-o", str(out), "--no-progress"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.splitlines() == [err] and says in err, err
+    assert video.read_bytes() == before
+    empty = tmp_path / "frames"
+    empty.mkdir()
+    assert main(["synthesize", str(run), "--alignment", str(lab), "-o", str(empty), "--no-progress"]) == 0
+    assert len(list(empty.glob("*.png"))) == 15

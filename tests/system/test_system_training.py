@@ -134,3 +134,41 @@ def test_bad_outputs_and_topology_fail_before_any_work(demo_dir, tmp_path, capsy
     assert main(["synthesize", str(demo_dir / "run"), "--text", TEXT, "--utterance", "nope",
                  "-o", str(tmp_path / "y.mp4")]) == 2
     assert "no utterance 'nope'" in capsys.readouterr().err
+
+
+def test_a_second_train_into_a_run_directory_in_use_is_one_line(demo_dir, tmp_path, capsys):
+    import os
+    import subprocess
+    import sys
+
+    run = tmp_path / "run"
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom talkinghead.outputs import "
+                               "directory_lock\nwith directory_lock(sys.argv[1], 'run'):\n print('held', flush=True)"
+                               "\n time.sleep(60)", str(run)], stdout=subprocess.PIPE, text=True,
+                              env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)))
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        assert main(["train", str(demo_dir / "corpus"), "-o", str(run), "--epochs", "1", "--no-progress"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.splitlines() == [err] and f"run in use by PID {holder.pid}" in err
+    finally:
+        holder.kill()
+        holder.wait()
+    assert sorted(p.name for p in run.iterdir()) == [".talkinghead.lock"]   # nothing of a second run written
+
+
+def test_train_on_a_corpus_without_utterances_or_training_split_is_one_line(demo_dir, tmp_path, capsys):
+    from talkinghead.corpus.format import read_manifest
+
+    c = tmp_path / "c"
+    shutil.copytree(demo_dir / "corpus", c, ignore=shutil.ignore_patterns("cache"))
+    m = read_manifest(c)
+    (c / "corpus.json").write_text(json.dumps(dict(m, split={"train": [], "valid": [], "test": [u["id"] for u in
+                                                                                            m["utterances"]]})))
+    assert main(["train", str(c), "-o", str(tmp_path / "run"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [err] and "the training split is empty" in err and "corpus resplit" in err
+    (c / "corpus.json").write_text(json.dumps(dict(m, utterances=[], split={"train": [], "valid": [], "test": []})))
+    assert main(["train", str(c), "-o", str(tmp_path / "run"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [err] and "no utterances" in err
