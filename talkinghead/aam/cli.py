@@ -17,7 +17,7 @@ import logging
 import numpy as np
 
 from talkinghead._cliutil import count_or_fraction, examples, float_range, int_range, shape_weight
-from talkinghead.errors import AAMError
+from talkinghead.errors import AAMError, LandmarkError
 from talkinghead.fileio import save_npy
 from talkinghead.outputs import check_output
 
@@ -75,7 +75,7 @@ def register(subparsers) -> None:
 
 
 def _build(args) -> int:
-    from talkinghead.aam.landmarks import read_landmark_sequence
+    from talkinghead.aam.landmarks import locate_frame_error, read_landmark_sequence
     from talkinghead.aam.model import AAM
     from talkinghead.video import iter_frames
 
@@ -86,11 +86,18 @@ def _build(args) -> int:
     lms = [read_landmark_sequence(p) for p in args.landmarks]
     # each clip's frame count must match its landmarks: check per clip while streaming
     frames = itertools.chain.from_iterable(_checked(iter_frames(f), len(lm), f) for f, lm in zip(args.frames, lms))
-    aam = AAM.build(frames, np.concatenate(lms), sample=args.sample, n_shape=args.n_shape,
-                    n_texture=args.n_texture, n_appearance=args.n_appearance,
-                    texture_method=args.texture_method, photometric=args.photometric, seed=args.seed,
-                    shape_weight=args.shape_weight,
-                    tmp_dir=args.tmp_dir, progress=not args.no_progress)
+    try:
+        aam = AAM.build(frames, np.concatenate(lms), sample=args.sample, n_shape=args.n_shape,
+                        n_texture=args.n_texture, n_appearance=args.n_appearance,
+                        texture_method=args.texture_method, photometric=args.photometric, seed=args.seed,
+                        shape_weight=args.shape_weight,
+                        tmp_dir=args.tmp_dir, progress=not args.no_progress)
+    except (LandmarkError, AAMError) as exc:  # "frame 80" of all clips -> the clip, its frame, its landmarks
+        located = locate_frame_error(exc, [(f"--frames {f}", len(lm), p)
+                                           for f, lm, p in zip(args.frames, lms, args.landmarks)])
+        if located is exc:
+            raise
+        raise located from exc
     aam.save(args.output)
     print(f"{args.output}: {aam.n_frames_} frames, {aam.n_shape_} shape / {aam.n_texture_} texture / "
           f"{aam.n_appearance_} appearance components, {aam.n_pixels_} pixels "

@@ -129,6 +129,26 @@ SCHEMES = {IBUG68.name: IBUG68}
 # --------------------------------------------------------------------------- validation
 
 
+def locate_frame_error(exc, clips):
+    """``exc`` (a :class:`LandmarkError` or :class:`~talkinghead.errors.AAMError` saying
+    ``frame T: ...`` of frames concatenated from several clips) told where the frame is: the clip
+    and its own frame number, and the clip's file.  ``clips``: ``[(name, n_frames, path), ...]`` in
+    the order they were concatenated.  Returns a new error of the same type, or ``exc`` when the
+    message names no frame."""
+    m = re.match(r"frame (\d+): (.*)", getattr(exc, "reason", None) or str(exc), re.S)
+    if m is None:
+        return exc
+    t, rest = int(m[1]), m[2]
+    start = 0
+    for name, n, path in clips:
+        if t < start + n:
+            text = f"{name}, frame {t - start}: {rest}"
+            return LandmarkError(text, path) if isinstance(exc, LandmarkError) else type(exc)(
+                f"{path}: {text}" if path else text)
+        start += n
+    return exc
+
+
 def validate_landmarks(points, n_points: int | None = None, image_size=None, where: str | None = None,
                        path=None, margin: float = 0.0) -> np.ndarray:
     """Check one shape and return it as float64 ``(N, 2)``.

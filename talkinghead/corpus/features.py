@@ -238,4 +238,13 @@ def build_aam(corpus: Corpus, split: str = "train", sample: int | None = 20000, 
     shape_lm = None
     if pose == "3d" or (pose == "auto" and all(u.extra.get("pose") == "3d" for u in utts)):
         shape_lm = np.concatenate([frontal_landmarks(u) for u in utts], axis=0)
-    return AAM.build(iter_corpus_frames(utts), lm, sample=sample, shape_landmarks=shape_lm, **params)
+    from talkinghead.aam.landmarks import locate_frame_error
+    from talkinghead.errors import AAMError, LandmarkError
+
+    try:
+        return AAM.build(iter_corpus_frames(utts), lm, sample=sample, shape_landmarks=shape_lm, **params)
+    except (LandmarkError, AAMError) as exc:  # "frame 5 of the split" -> the utterance, its frame, its file
+        located = locate_frame_error(exc, [(f"utterance {u.id}", u.n_frames, u.landmarks) for u in utts])
+        if located is exc:
+            raise
+        raise located from exc

@@ -138,3 +138,16 @@ def test_image_directories_are_read_in_frame_number_order(tmp_path):
     for k in (9, 10, 100, 2):
         write_image(tmp_path / f"img{k}.png", np.full((8, 8, 3), k, np.uint8))
     assert [int(f[0, 0, 0]) for f in read_frames(tmp_path)] == [2, 9, 10, 100]
+
+
+def test_a_bad_frame_of_several_clips_is_named_by_clip_frame_and_file():
+    from talkinghead.aam.landmarks import locate_frame_error
+    from talkinghead.errors import AAMError
+
+    clips = [("utterance a", 10, "lm/a.npy"), ("utterance b", 5, "lm/b.npy")]
+    e = locate_frame_error(LandmarkError("frame 12: degenerate shape: the points are coincident"), clips)
+    assert isinstance(e, LandmarkError) and str(e) == "lm/b.npy: utterance b, frame 2: degenerate shape: the points are coincident"
+    e = locate_frame_error(AAMError("frame 3: landmark 40 lies 30 px outside the image"), clips)
+    assert type(e) is AAMError and str(e) == "lm/a.npy: utterance a, frame 3: landmark 40 lies 30 px outside the image"
+    other = LandmarkError("no frame here")
+    assert locate_frame_error(other, clips) is other
