@@ -7,7 +7,7 @@ The cepstrum is that of Davis & Mermelstein (1980) with the conventions of the H
 
 1. pre-emphasis  s'(n) = s(n) − k s(n−1), k = 0.97 (here on the whole signal);
 2. a Hamming window of 25 ms, centred on each analysis instant;
-3. the magnitude spectrum |X(f)| of a zero-padded FFT (HTK: USEPOWER = F);
+3. the magnitude spectrum ``|X(f)|`` of a zero-padded FFT (HTK: USEPOWER = F);
 4. a bank of triangular filters equally spaced on the mel scale
    mel(f) = 2595 log10(1 + f / 700), each rising from the centre of its left neighbour to its own
    centre and falling to the centre of its right neighbour (weights linear in mel);

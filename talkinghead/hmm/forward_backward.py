@@ -1,5 +1,5 @@
 """The forward–backward algorithm in log space for left-to-right chains without skips
-(Rabiner, *Proc. IEEE* 1989, Sect. III-A: the forward variable α, Eqs. 19–20; the backward
+(Rabiner, Proc. IEEE 1989, Sect. III-A: the forward variable α, Eqs. 19–20; the backward
 variable β, Eqs. 24–25; the state occupancy γ, Eq. 27).
 
 A *chain* of ``Q`` emitting states is entered in state 0 at its first frame; in state ``q`` it
@@ -8,7 +8,7 @@ frame it leaves state ``Q − 1`` (the exit ``1 − a_{Q−1,Q−1}`` into HTK's
 is part of the likelihood).  A phone segment is a chain of S states (HRest, re-estimation within
 the segment); an utterance is the chains of its phones concatenated (HERest, embedded
 re-estimation with the phone boundaries free).  In log space, with ``b_q(o_t)`` the emission
-density,
+density::
 
     log α_0(0) = log b_0(o_0)
     log α_t(q) = logaddexp(log α_{t−1}(q) + log a_qq,  log α_{t−1}(q−1) + log(1 − a_{q−1,q−1}))

@@ -1,6 +1,6 @@
 """Decision-tree clustering of context-dependent HMM states by the MDL criterion (Young, Odell &
-Woodland, *HLT* 1994; Odell, PhD thesis, Cambridge 1995, ch. 4; Shinoda & Watanabe, *J. Acoust.
-Soc. Jpn. (E)* 21(2), 2000).
+Woodland, HLT 1994; Odell, PhD thesis, Cambridge 1995, ch. 4; Shinoda & Watanabe, J. Acoust.
+Soc. Jpn. (E) 21(2), 2000).
 
 **Items.**  Each item is one context (a triphone ``(left, current, right)`` of phone indices) with
 the sufficient statistics of the frames it owns: occupancy ``Γ_i``, ``Σ γ o`` and ``Σ γ o²``
