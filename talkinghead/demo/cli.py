@@ -58,7 +58,8 @@ def _demo(args) -> int:
           f"{tr['best_epoch']} of {tr['n_epochs']}")
     if s.get("hmm"):
         h = s["hmm"]
-        print(f"{h['name']}: {h['n_models']} phone HMMs in {h['seconds']['total']:.1f} s")
+        unit = "tied states" if "tree" in h["name"] else "phone HMMs"
+        print(f"{h['name']}: {h['n_models']} {unit} in {h['seconds']['total']:.1f} s")
     print("test split metrics (RMSE: lower is better; correlation: higher is better):")
     print_table(s["metrics"])
     out = Path(args.output)
