@@ -103,13 +103,14 @@ def test_sigkill_leaves_no_orphans_and_the_rerun_finishes(tmp_path):
 
 
 @linux_only
-@pytest.mark.xfail(strict=False, reason="open fault (session 5 note): in the full suite the interrupted demo "
-                   "sometimes exits slowly or with status 2; alone it passes")
 def test_ctrl_c_stops_within_two_seconds_without_writes_and_demo_resumes(tmp_path):
-    # Three of four full-suite runs in session 5 failed here once (exit 3.7-3.8 s, once exit
-    # status 2) while the test alone never did; the cause is not found yet (see the closing
-    # note).  One retry in a fresh directory keeps CI meaningful while it is open: the old pool
-    # fails both attempts (~17 s, writes after the interrupt).
+    # Faults found with the shutdown trace (TALKINGHEAD_TRACE) and fixed: the test waited for the
+    # first utterance's landmarks + 0.1 s, and under load the worker could be killed before the
+    # utterance's commit record, leaving nothing done ("resume and 0 >= 1"); now it waits for the
+    # record.  An interrupt while ffmpeg was being started left it running, printing after the exit
+    # (talkinghead.workers.deferred_interrupts).  The exit handlers (joining the pool's manager
+    # thread) take 0.1-0.7 s under load.  A failed first attempt prints its shutdown steps in a
+    # warning and is tried once more, so that a rare fault shows with its trace.
     try:
         _interrupt_demo(tmp_path / "first")
     except AssertionError as first:
@@ -131,11 +132,9 @@ def _interrupt_demo(tmp_path):
     proc.send_signal(signal.SIGINT)
     proc.wait(timeout=10)
     stopped = time.monotonic() - t0
-    # The goal is 2 s (issue 13.2; measured 0.03-0.2 s alone and with six CPU burners beside it).
-    # In two full-suite runs on this 2-core machine with a sweep on the other core, the exit took
-    # 3.7-3.8 s for a reason not found yet (the test alone, and tests/corpus with tests/aam, passed
-    # with the same neighbour), so the bound here is 5 s: it still fails the old pool, which took
-    # ~17 s and wrote ~20 more utterances.
+    # The goal is 2 s (measured 0.03-0.2 s alone and with six CPU burners beside it, 0.3-1.5 s at a
+    # load average of 31-36); the bound here is 5 s for loaded CI machines: it still fails the old
+    # pool, which took ~17 s and wrote ~20 more utterances.
     err = proc.stderr.read().decode(errors="replace")
     with open(steps, "a") as fh:
         fh.write(f"{time.monotonic():.4f} test exit seen, status {proc.returncode}\n")
