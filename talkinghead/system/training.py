@@ -20,7 +20,7 @@ from typing import Mapping
 
 from talkinghead.errors import AAMError, CorpusError, TrainingError
 from talkinghead.fileio import write_json
-from talkinghead.outputs import directory_lock
+from talkinghead.outputs import directory_lock, refuse_symlinks_leaving
 from talkinghead.system.features import aam_with_shape_weight, build_or_load_aam, features, open_corpus
 from talkinghead.system.rundir import load_aam, output_dir
 
@@ -73,6 +73,9 @@ def _run_settings(topology, n_hidden, opt, batch_size, patience, seed, labels_ke
             "normalise_targets": recipe["normalise_targets"], "init_std": recipe["init_std"],
             "min_delta": float(min_delta), "blstm_nodes": blstm_nodes}
 
+
+#: What a training run writes in its directory (and ``--overwrite`` may replace).
+RUN_ENTRIES = ("aam.npz", "aam.json", "model.npz", "run.json", "train")
 
 #: Values of the settings added after run.json existed, as runs written before them were trained.
 _LEGACY_SETTINGS = {"recipe": "fast", "normalise_inputs": True, "normalise_targets": True, "init_std": None,
@@ -147,6 +150,9 @@ def _train_locked(c, out, t0, rec, sizes, topology, n_hidden, optimizer, momentu
     """:func:`train` from step 1 on, holding the run directory's lock."""
     from talkinghead.corpus.features import LabelSettings, aam_fingerprint
     from talkinghead.nn.optim import Optimizer
+
+    # a run is written only inside its own tree (docs/formats.md): no link of its files leaving it
+    refuse_symlinks_leaving(out, RUN_ENTRIES, "run")
 
     aam_path = out / "aam.npz"
     if aam is None:

@@ -172,3 +172,16 @@ def test_train_on_a_corpus_without_utterances_or_training_split_is_one_line(demo
     assert main(["train", str(c), "-o", str(tmp_path / "run"), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.splitlines() == [err] and "no utterances" in err
+
+
+def test_train_refuses_a_run_whose_checkpoint_directory_links_outside_it(demo_dir, tmp_path, capsys):
+    elsewhere = tmp_path / "someone-elses"
+    elsewhere.mkdir()
+    (elsewhere / "checkpoint.npz").write_bytes(b"not ours")
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "train").symlink_to(elsewhere)
+    assert main(["train", str(demo_dir / "corpus"), "-o", str(run), "--overwrite", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [err] and "is a symlink to" in err and "outside the run" in err
+    assert (elsewhere / "checkpoint.npz").read_bytes() == b"not ours"
