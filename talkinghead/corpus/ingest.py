@@ -287,7 +287,7 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
     Alignments must be phone-level, unless ``word_alignments`` (GRID ``.align``): see
     :func:`read_alignment_file`.  Without ``alignments_dir``, each clip is force-aligned to its
     transcript (:mod:`talkinghead.align`, ``aligner="pocketsphinx"``): ``transcripts`` is the text of
-    the one clip, a ``{id: text}`` mapping or a directory of ``<id>.txt``; the audio is the clip's
+    the one clip (a ``str``), a ``{id: text}`` mapping or a directory of ``<id>.txt`` (a ``Path``); the audio is the clip's
     own, or ``audio_dir/<id>.*``; ``max_mismatch`` refuses a transcript that does not fit the audio
     (``"default"``: :data:`talkinghead.align.DEFAULT_MAX_MISMATCH`; ``None`` accepts any).  Every clip is
     aligned before anything is written, so a bad transcript leaves no output directory.
