@@ -212,8 +212,9 @@ class IngestReport:
         return corpus_summary(root, self.manifest)
 
 
-#: Minutes of speech below which ``corpus ingest`` warns that the data is too little to train on;
-#: from the learning curve of the built-in speaker in docs/real-data.md.
+#: Minutes of speech below which ``corpus ingest`` warns that the data is too little to train on:
+#: on the built-in speaker's learning curve (docs/real-data.md) the network's test error falls
+#: steeply up to 4 min of *training* speech, the 80 % training split of 5 min.
 MIN_SPEECH_MINUTES = 5.0
 
 
@@ -241,8 +242,9 @@ class CorpusSummary:
                + (f" ({', '.join(f'{k}: {v} frames' for k, v in list(self.turned.items())[:5])})" if self.turned else "")]
         if self.speech_minutes < MIN_SPEECH_MINUTES:
             out.append(f"warning: {self.speech_minutes:.2f} min of speech is too little to train on: on the built-in "
-                       f"speaker the test error still falls steeply below {MIN_SPEECH_MINUTES:g} min of training "
-                       "speech (docs/real-data.md, learning curve); record more")
+                       "speaker the network's test error falls steeply up to 4 min of training speech (the 80 % "
+                       f"training split of {MIN_SPEECH_MINUTES:g} min) and little after (docs/real-data.md, "
+                       "learning curve); record more")
         if self.phones_missing:
             out.append(f"warning: {len(self.phones_missing)} phones of the phone set never occur; the network "
                        "cannot learn their mouth shapes (record sentences that contain them, e.g. ARCTIC prompts)")
