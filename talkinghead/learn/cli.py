@@ -4,6 +4,7 @@
     talkinghead learn check [EXERCISE ...] [--file F | --solutions]
     talkinghead learn list
     talkinghead learn hunt start DIR [--seed N] | report DIR | hint DIR | answer DIR LINE | reveal DIR
+    talkinghead learn hunt next DIR [--seed N] | status DIR       the next round; every round's score
 
 ``check`` exits with 0 when every graded exercise passes and 1 otherwise; ``hunt answer`` with 0
 for the right line and 1 for a wrong one.
@@ -53,7 +54,7 @@ def register(subparsers) -> None:
     ls = sub.add_parser("list", help="the exercises, in order", epilog=examples("talkinghead learn list"))
     ls.set_defaults(func=_list)
 
-    h = sub.add_parser("hunt", help="the bug hunt: start, report, hint, answer, reveal",
+    h = sub.add_parser("hunt", help="the bug hunt: start, report, hint, answer, reveal, next, status",
                        epilog=examples("talkinghead learn hunt start hunt/ --seed 7", "talkinghead learn hunt report hunt/"))
     hs = h.add_subparsers(dest="hunt_command", metavar="STEP", required=True)
     a = hs.add_parser("start", help="plant a hidden bug in DIR/reference.py",
@@ -62,9 +63,15 @@ def register(subparsers) -> None:
     a.add_argument("--seed", type=int_range(0), default=None, help="the seed that picks the bug (default: a fresh one, recorded)")
     a.add_argument("--force", action="store_true", help="start over in a directory with a hunt")
     a.set_defaults(func=_hunt_start)
+    n = hs.add_parser("next", help="the next round: plant a new bug in DIR/reference.py (the current round must be over)",
+                      epilog=examples("talkinghead learn hunt next hunt/"))
+    n.add_argument("directory", type=Path, metavar="DIR", help="directory of the hunt")
+    n.add_argument("--seed", type=int_range(0), default=None,
+                   help="the seed that picks the bug (default: drawn from the seeds played, a bug not played yet)")
+    n.set_defaults(func=_hunt_next)
     for name, text in [("report", "the gradient-check report of DIR/reference.py"),
                        ("hint", "a hint (20 points)"), ("reveal", "give up: show the bug (score 0)"),
-                       ("status", "seed, answers, hints and score")]:
+                       ("status", "every round's seed, answers, hints and score, and the total")]:
         q = hs.add_parser(name, help=text, epilog=examples(f"talkinghead learn hunt {name} hunt/"))
         q.add_argument("directory", type=Path, metavar="DIR", help="directory of the hunt")
         q.set_defaults(func=globals()[f"_hunt_{name}"])
@@ -121,6 +128,16 @@ def _hunt_start(args) -> int:
     return 0
 
 
+def _hunt_next(args) -> int:
+    from talkinghead.learn import hunt
+
+    r = hunt.next_round(args.directory, seed=args.seed)
+    n = len(hunt.status(args.directory)["rounds"])
+    print(f"round {n}: planted a new bug in {args.directory / 'reference.py'} (seed {r['seed']}).\n"
+          f"  see what is wrong:  talkinghead learn hunt report {args.directory}")
+    return 0
+
+
 def _hunt_report(args) -> int:
     from talkinghead.learn import hunt
 
@@ -146,8 +163,10 @@ def _hunt_status(args) -> int:
     from talkinghead.learn import hunt
 
     s = hunt.status(args.directory)
-    print(f"seed {s['seed']}, {s['status']}, wrong answers {s['wrong'] or 'none'}, hints {s['hints']}, "
-          f"score {s['score']}")
+    for r in s["rounds"]:
+        print(f"round {r['round']}: seed {r['seed']}, {r['status']}, wrong answers {r['wrong'] or 'none'}, "
+              f"hints {r['hints']}, score {r['score']}")
+    print(hunt.total_text(s["rounds"]))
     return 0
 
 

@@ -9,7 +9,9 @@ the library's fast kernels, and its hand-written gradients against central diffe
 own forward pass, per tensor.  :func:`answer` takes a line number of ``DIR/reference.py``.
 
 Score: 100, minus 25 per wrong answer and 20 per hint (the first names the function, the second
-the equation); at least 0; giving up (:func:`reveal`) scores 0.
+the equation); at least 0; giving up (:func:`reveal`) scores 0.  A directory keeps a running game:
+once a round is over, :func:`next_round` plants a new bug (a seed drawn from the seeds played so
+far, preferring a bug not yet played), and :func:`status` shows every round's score and the total.
 """
 
 from __future__ import annotations
@@ -28,13 +30,18 @@ from talkinghead.nn import functional as Fn
 from talkinghead.nn import loss as nn_loss
 from talkinghead.nn.gradcheck import GradcheckReport, TensorCheck, numeric_gradient, relative_error
 
-__all__ = ["FORMAT", "WRONG_ANSWER", "HINT", "mutation_for_seed", "start", "report", "hint", "answer", "reveal",
-           "status", "score"]
+__all__ = ["FORMAT", "WRONG_ANSWER", "HINT", "mutation_for_seed", "total_text", "start", "next_seed", "next_round",
+           "report", "hint", "answer", "reveal", "status", "score"]
 
-FORMAT, VERSION = "talkinghead-bughunt", 1
+FORMAT, VERSION = "talkinghead-bughunt", 2
 WRONG_ANSWER, HINT = 25, 20           # points lost
 OK = 1e-6                             # a tensor whose worst relative error is above this is wrong
 STATE, COPY = "hunt.json", "reference.py"
+
+# hunt.json holds every round played in the directory, the current one last:
+#   {"format": FORMAT, "version": 2, "rounds": [{"seed", "status", "wrong", "hints"}, ...]}
+# status is "open", "solved" or "revealed".  Version 1 (one round, its fields at the top level)
+# is read as a game of one round.
 
 
 def mutation_for_seed(seed: int):
@@ -42,27 +49,80 @@ def mutation_for_seed(seed: int):
     return REFERENCE_MUTATIONS[int(np.random.default_rng(seed).integers(len(REFERENCE_MUTATIONS)))]
 
 
-def score(state: dict) -> int:
-    """100 − 25 per wrong answer − 20 per hint, at least 0; 0 after giving up."""
-    if state["status"] == "revealed":
+def score(round_: dict) -> int:
+    """One round's score: 100 − 25 per wrong answer − 20 per hint, at least 0; 0 after giving up."""
+    if round_["status"] == "revealed":
         return 0
-    return max(0, 100 - WRONG_ANSWER * len(state["wrong"]) - HINT * state["hints"])
+    return max(0, 100 - WRONG_ANSWER * len(round_["wrong"]) - HINT * round_["hints"])
+
+
+def total_text(rounds: list[dict]) -> str:
+    """The running score of a game as text: ``total S of 100·n over n rounds``."""
+    n = len(rounds)
+    return f"total {sum(score(r) for r in rounds)} of {100 * n} over {n} round{'s' if n > 1 else ''}"
+
+
+def _new_round(seed: int) -> dict:
+    return {"seed": int(seed), "status": "open", "wrong": [], "hints": 0}
+
+
+def _plant(directory: Path, seed: int) -> None:
+    directory.mkdir(parents=True, exist_ok=True)
+    with atomic_write(directory / COPY, "w") as fh:
+        fh.write(plant(reference_source(), mutation_for_seed(seed)))
 
 
 def start(directory, seed: int | None = None, overwrite: bool = False) -> dict:
     """Plant a bug (drawn from ``seed``; a fresh seed is drawn and recorded when None) in
-    ``directory/reference.py`` and start a game in ``directory/hunt.json``.  Returns the state."""
+    ``directory/reference.py`` and start a game of one round in ``directory/hunt.json``.
+    Returns the round."""
     directory = Path(directory)
     if (directory / STATE).exists() and not overwrite:
-        raise ExerciseError(f"{directory / STATE} exists: a hunt is going on there (pass --force to start over)")
+        raise ExerciseError(f"{directory / STATE} exists: a hunt is going on there (play the next round with: "
+                            f"talkinghead learn hunt next {directory}; or pass --force to start over)")
     seed = secrets.randbelow(2 ** 31) if seed is None else int(seed)
-    planted = plant(reference_source(), mutation_for_seed(seed))
-    directory.mkdir(parents=True, exist_ok=True)
-    with atomic_write(directory / COPY, "w") as fh:
-        fh.write(planted)
-    state = {"format": FORMAT, "version": VERSION, "seed": seed, "status": "open", "wrong": [], "hints": 0}
-    write_json(directory / STATE, state)
-    return state
+    _plant(directory, seed)
+    game = {"format": FORMAT, "version": VERSION, "rounds": [_new_round(seed)]}
+    write_json(directory / STATE, game)
+    return game["rounds"][-1]
+
+
+def next_seed(game: dict) -> int:
+    """The seed of the next round, drawn from the seeds played so far (so a game started with a
+    seed replays the same rounds): the first draw of ``np.random.default_rng(seeds)`` whose bug
+    has not been planted in this game yet, or any draw once all of them have."""
+    played = [r["seed"] for r in game["rounds"]]
+    seen = {mutation_for_seed(s).name for s in played}
+    rng = np.random.default_rng(played)
+    fresh = len(seen) < len(REFERENCE_MUTATIONS)
+    while True:
+        seed = int(rng.integers(2 ** 31))
+        if not fresh or mutation_for_seed(seed).name not in seen:
+            return seed
+
+
+def next_round(directory, seed: int | None = None) -> dict:
+    """Start the next round of the game in ``directory``: plant a new bug (from ``seed``, or from
+    :func:`next_seed`) in ``directory/reference.py``.  The current round must be over (answered
+    right, or given up with :func:`reveal`).  Returns the new round."""
+    directory = Path(directory)
+    game = _load(directory)
+    current = game["rounds"][-1]
+    if current["status"] == "open":
+        raise ExerciseError(f"{directory / STATE}: round {len(game['rounds'])} is still open; answer it or give up "
+                            f"(talkinghead learn hunt reveal {directory}) before the next round")
+    seed = next_seed(game) if seed is None else int(seed)
+    _plant(directory, seed)
+    game["rounds"].append(_new_round(seed))
+    write_json(directory / STATE, game)
+    return game["rounds"][-1]
+
+
+def _check_round(path, i, r) -> None:
+    ok = (isinstance(r, dict) and isinstance(r.get("seed"), int) and r.get("status") in ("open", "solved", "revealed")
+          and isinstance(r.get("wrong"), list) and isinstance(r.get("hints"), int))
+    if not ok:
+        raise ExerciseError(f"{path}: round {i} is damaged (it needs seed, status, wrong and hints)")
 
 
 def _load(directory) -> dict:
@@ -70,63 +130,81 @@ def _load(directory) -> dict:
     if not path.is_file():
         raise ExerciseError(f"{path}: no bug hunt here (start one with: talkinghead learn hunt start {directory})")
     try:
-        state = json.loads(path.read_text())
+        game = json.loads(path.read_text())
     except json.JSONDecodeError as exc:
         raise ExerciseError(f"{path}, line {exc.lineno}: not valid JSON ({exc.msg})") from exc
-    if not isinstance(state, dict) or state.get("format") != FORMAT or state.get("version") != VERSION:
-        raise ExerciseError(f"{path}: not a {FORMAT} file of version {VERSION}")
-    return state
+    if not isinstance(game, dict) or game.get("format") != FORMAT or game.get("version") not in (1, VERSION):
+        raise ExerciseError(f"{path}: not a {FORMAT} file of version 1 or {VERSION}")
+    if game["version"] == 1:                                           # one round, at the top level
+        game = {"format": FORMAT, "version": VERSION,
+                "rounds": [{k: game.get(k) for k in ("seed", "status", "wrong", "hints")}]}
+    if not isinstance(game.get("rounds"), list) or not game["rounds"]:
+        raise ExerciseError(f"{path}: no rounds in this bug hunt")
+    for i, r in enumerate(game["rounds"], 1):
+        _check_round(path, i, r)
+    return game
+
+
+def _save(directory, game) -> None:
+    write_json(Path(directory) / STATE, game)
 
 
 def status(directory) -> dict:
-    """The game's state, with its ``score``."""
-    state = _load(directory)
-    return dict(state, score=score(state))
+    """The current round (``seed``, ``status``, ``wrong``, ``hints``, ``score``), with
+    ``round`` (its number, from 1), ``rounds`` (every round with its score) and ``total`` (the
+    sum of the rounds' scores, out of 100 per round)."""
+    game = _load(directory)
+    rounds = [dict(r, round=i, score=score(r)) for i, r in enumerate(game["rounds"], 1)]
+    return dict(rounds[-1], rounds=rounds, total=sum(r["score"] for r in rounds))
 
 
-def _answer_line(state) -> int:
-    m = mutation_for_seed(state["seed"])
-    return mutated_line(reference_source(), m)
+def _answer_line(round_) -> int:
+    return mutated_line(reference_source(), mutation_for_seed(round_["seed"]))
 
 
 def hint(directory) -> str:
-    """The next hint (the function, then the equation), for 20 points each."""
-    state = _load(directory)
-    m = mutation_for_seed(state["seed"])
-    if state["status"] == "open" and state["hints"] < 2:
-        state["hints"] += 1
-        write_json(Path(directory) / STATE, state)
-    shown = [f"the bug is in {m.function}()", f"it breaks {m.label} (docs/nn.md)"][: max(state["hints"], 1)]
-    return "; ".join(shown) + f"  (score now {score(state)})"
+    """The next hint of the current round (the function, then the equation), for 20 points each."""
+    game = _load(directory)
+    r = game["rounds"][-1]
+    m = mutation_for_seed(r["seed"])
+    if r["status"] == "open" and r["hints"] < 2:
+        r["hints"] += 1
+        _save(directory, game)
+    shown = [f"the bug is in {m.function}()", f"it breaks {m.label} (docs/nn.md)"][: max(r["hints"], 1)]
+    return "; ".join(shown) + f"  (score now {score(r)})"
 
 
 def answer(directory, line: int) -> tuple[bool, str]:
-    """Check the student's answer, a line number of ``directory/reference.py``."""
-    state = _load(directory)
-    m = mutation_for_seed(state["seed"])
-    right = _answer_line(state)
-    if state["status"] != "open":
-        return line == right, f"this hunt is over ({state['status']}, score {score(state)}); start a new one"
+    """Check the student's answer for the current round, a line number of ``directory/reference.py``."""
+    game = _load(directory)
+    r = game["rounds"][-1]
+    m = mutation_for_seed(r["seed"])
+    right = _answer_line(r)
+    if r["status"] != "open":
+        return line == right, (f"this round is over ({r['status']}, score {score(r)}); play the next one with: "
+                               f"talkinghead learn hunt next {directory}")
     if line == right:
-        state["status"] = "solved"
-        write_json(Path(directory) / STATE, state)
+        r["status"] = "solved"
+        _save(directory, game)
         return True, (f"right: line {right} is the bug ({m.label}): {m.what}.\n"
-                      f"  planted: {m.bad.strip()}\n  correct: {m.good.strip()}\nscore {score(state)}")
-    if line not in state["wrong"]:
-        state["wrong"].append(int(line))
-        write_json(Path(directory) / STATE, state)
-    return False, f"not line {line}: keep looking (score now {score(state)})"
+                      f"  planted: {m.bad.strip()}\n  correct: {m.good.strip()}\nscore {score(r)}; "
+                      f"{total_text(game['rounds'])}")
+    if line not in r["wrong"]:
+        r["wrong"].append(int(line))
+        _save(directory, game)
+    return False, f"not line {line}: keep looking (score now {score(r)})"
 
 
 def reveal(directory) -> str:
-    """Give up: the line and the bug (score 0)."""
-    state = _load(directory)
-    m = mutation_for_seed(state["seed"])
-    if state["status"] == "open":
-        state["status"] = "revealed"
-        write_json(Path(directory) / STATE, state)
-    return (f"line {_answer_line(state)} ({m.function}, {m.label}): {m.what}.\n  planted: {m.bad.strip()}\n"
-            f"  correct: {m.good.strip()}\nscore {score(state)}")
+    """Give up the current round: the line and the bug (score 0 for the round)."""
+    game = _load(directory)
+    r = game["rounds"][-1]
+    m = mutation_for_seed(r["seed"])
+    if r["status"] == "open":
+        r["status"] = "revealed"
+        _save(directory, game)
+    return (f"line {_answer_line(r)} ({m.function}, {m.label}): {m.what}.\n  planted: {m.bad.strip()}\n"
+            f"  correct: {m.good.strip()}\nscore {score(r)}; {total_text(game['rounds'])}")
 
 
 # ---------------------------------------------------------------------------------------------

@@ -36,4 +36,13 @@ def test_hunt_through_the_cli(tmp_path, capsys):
     assert main(["learn", "hunt", "answer", d, str(line)]) == 0
     assert "right: line" in capsys.readouterr().out
     assert main(["learn", "hunt", "status", d]) == 0
-    assert "solved" in capsys.readouterr().out
+    assert "round 1: seed 0, solved" in capsys.readouterr().out
+    assert main(["learn", "hunt", "next", d, "--seed", "3"]) == 0
+    assert "round 2: planted a new bug" in capsys.readouterr().out
+    assert main(["learn", "hunt", "next", d]) == 2                            # round 2 is still open
+    assert "round 2 is still open" in capsys.readouterr().err
+    assert main(["learn", "hunt", "reveal", d]) == 0
+    capsys.readouterr()
+    assert main(["learn", "hunt", "status", d]) == 0
+    out = capsys.readouterr().out
+    assert "round 2: seed 3, revealed" in out and "total 75 of 200 over 2 rounds" in out

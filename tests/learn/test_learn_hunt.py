@@ -44,7 +44,7 @@ def test_the_same_seed_plants_the_same_bug(tmp_path):
     hunt.start(tmp_path / "b", seed=1234)
     assert (tmp_path / "a" / "reference.py").read_text() == (tmp_path / "b" / "reference.py").read_text()
     state = hunt.start(tmp_path / "c")                               # no seed: a fresh one, recorded
-    assert json.loads((tmp_path / "c" / "hunt.json").read_text())["seed"] == state["seed"]
+    assert json.loads((tmp_path / "c" / "hunt.json").read_text())["rounds"][0]["seed"] == state["seed"]
 
 
 def test_answers_hints_and_score(tmp_path):
@@ -59,10 +59,10 @@ def test_answers_hints_and_score(tmp_path):
     assert "lstm_step_backward" in hunt.hint(tmp_path)               # -20
     assert "B8" in hunt.hint(tmp_path)                               # -20
     right, text = hunt.answer(tmp_path, line)
-    assert right and text.endswith("score 35") and "forget gate" in text
+    assert right and text.endswith("score 35; total 35 of 100 over 1 round") and "forget gate" in text
     assert hunt.status(tmp_path)["status"] == "solved"
     right, text = hunt.answer(tmp_path, line + 1)                    # over: nothing changes
-    assert "this hunt is over" in text and hunt.status(tmp_path)["score"] == 35
+    assert "this round is over" in text and hunt.status(tmp_path)["score"] == 35
 
 
 def test_giving_up_scores_zero(tmp_path):
@@ -76,4 +76,58 @@ def test_a_damaged_state_file_is_named(tmp_path):
         hunt.report(tmp_path)
     (tmp_path / "hunt.json").write_text("{not json")
     with pytest.raises(ExerciseError, match=r"hunt\.json, line 1: not valid JSON"):
+        hunt.status(tmp_path)
+
+
+def _solve(directory):
+    """Answer the current round right: the line where the planted copy differs from the reference."""
+    planted = (directory / "reference.py").read_text().splitlines()
+    line = next(i for i, (a, b) in enumerate(zip(planted, reference_source().splitlines()), 1) if a != b)
+    return hunt.answer(directory, line)
+
+
+def test_rounds_keep_a_running_score(tmp_path):
+    hunt.start(tmp_path, seed=5)
+    with pytest.raises(ExerciseError, match="round 1 is still open"):
+        hunt.next_round(tmp_path)
+    hunt.answer(tmp_path, 1)                                         # round 1: one wrong answer, 75
+    assert _solve(tmp_path)[0]
+    second = hunt.next_round(tmp_path)                               # round 2: a new bug, given up
+    assert second["seed"] != 5 and second["status"] == "open"
+    assert hunt.mutation_for_seed(second["seed"]).name != hunt.mutation_for_seed(5).name
+    assert hunt.status(tmp_path)["round"] == 2
+    hunt.reveal(tmp_path)
+    hunt.next_round(tmp_path, seed=_seed_for("bias_mean"))           # round 3: a chosen bug, 2 hints
+    assert "db = dz.mean(axis=0)" in (tmp_path / "reference.py").read_text()
+    hunt.hint(tmp_path), hunt.hint(tmp_path)
+    right, text = _solve(tmp_path)
+    assert right and "total 135 of 300 over 3 rounds" in text
+    s = hunt.status(tmp_path)
+    assert [(r["round"], r["status"], r["score"]) for r in s["rounds"]] == [
+        (1, "solved", 75), (2, "revealed", 0), (3, "solved", 60)]
+    assert s["total"] == 135 and s["score"] == 60
+
+
+def test_the_rounds_of_a_seeded_game_replay_and_avoid_repeats(tmp_path):
+    seeds = {}
+    for name in ("a", "b"):
+        hunt.start(tmp_path / name, seed=11)
+        for _ in range(3):
+            hunt.reveal(tmp_path / name)
+            hunt.next_round(tmp_path / name)
+        seeds[name] = [r["seed"] for r in hunt.status(tmp_path / name)["rounds"]]
+    assert seeds["a"] == seeds["b"]
+    assert len({hunt.mutation_for_seed(s).name for s in seeds["a"]}) == 4
+
+
+def test_a_one_round_file_of_version_1_still_loads(tmp_path):
+    hunt.start(tmp_path, seed=0)
+    (tmp_path / "hunt.json").write_text(json.dumps({"format": hunt.FORMAT, "version": 1, "seed": 0,
+                                                    "status": "solved", "wrong": [3], "hints": 0}))
+    s = hunt.status(tmp_path)
+    assert s["total"] == 75 and len(s["rounds"]) == 1
+    hunt.next_round(tmp_path)
+    assert json.loads((tmp_path / "hunt.json").read_text())["version"] == 2
+    (tmp_path / "hunt.json").write_text(json.dumps({"format": hunt.FORMAT, "version": 2, "rounds": [{"seed": 1}]}))
+    with pytest.raises(ExerciseError, match="round 1 is damaged"):
         hunt.status(tmp_path)
