@@ -6,7 +6,7 @@ import time
 from pathlib import Path
 
 from talkinghead._cliutil import examples, int_range
-from talkinghead.system.cli import add_recipe_arguments, print_table
+from talkinghead.system.cli import add_recipe_arguments, print_sync, print_table
 
 
 def register(subparsers) -> None:
@@ -62,6 +62,7 @@ def _demo(args) -> int:
         print(f"{h['name']}: {h['n_models']} {unit} in {h['seconds']['total']:.1f} s")
     print("test split metrics (RMSE: lower is better; correlation: higher is better):")
     print_table(s["metrics"])
+    print_sync(s["metrics"])
     out = Path(args.output)
     print(f"wrote {out / 'demo.mp4'} (utterance {s['demo_video']['utterance']}: "
           f"{' | '.join(s['demo_video']['panels'])})")

@@ -184,9 +184,15 @@ def _predictions(models: dict, aam, corpus, u) -> tuple[np.ndarray, dict]:
     labels = label_settings_from_meta(first.meta, corpus.phone_set)
     _, (L,), (V,) = features(corpus, aam, [u], labels)
     _, trL, trV = features(corpus, aam, "train", labels)
+    from talkinghead.audio.inputs import input_settings
+    from talkinghead.system.features import model_inputs
+
     systems = {}
     for name, m in models.items():
         lab = label_settings_from_meta(m.meta, corpus.phone_set)
+        if input_settings(getattr(m, "meta", None))[0] != "labels":     # a model reading the audio too
+            systems[name] = predict(m, model_inputs(m, corpus, aam, [u])[1])[0]
+            continue
         systems[name] = predict(m, [L if lab == labels else features(corpus, aam, [u], lab)[1][0]])[0]
     systems[BASELINE] = PhoneMeanBaseline().fit(trL, trV).predict([L])[0]
     return V, systems
@@ -260,6 +266,7 @@ def make_page(run_dir, corpus=None, metrics=None, split: str = "test", utterance
     lip = _lip_openings(aam, V, systems, u, notes)
     traj = [figure(p) for p in content.trajectory_plots(V, systems, c.fps, dims, lip, [k / c.fps for k in keys])]
     bg = background_from_utterance(u, c.fps, aam.scheme_.name)
+    sync_plot = content.sync_plot(rows)
     strip = content.key_frame_strip(aam, bg, {"resynthesis": V, **systems}, keys, c.fps, height=200)
     key_fig = Figure(strip, f"utterance {u.id}, frames {', '.join(str(int(k)) for k in keys)} (the dotted lines in "
                             f"the plots above), one row each: {' | '.join(['recorded', RESYNTHESIS, *systems])}, "
@@ -276,7 +283,8 @@ def make_page(run_dir, corpus=None, metrics=None, split: str = "test", utterance
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     return ReportPage(
         title=f"talkinghead report: {name}", facts=_facts(run_dir, c, aam, models, u), metrics=rows,
-        metrics_note=metrics_note, curves=curves, trajectories=traj, trajectory_note=traj_note, key_frames=key_fig,
+        metrics_note=metrics_note, curves=curves, sync=None if sync_plot is None else figure(sync_plot),
+        trajectories=traj, trajectory_note=traj_note, key_frames=key_fig,
         videos=linked, notes=notes, footer=f"talkinghead {__version__}; plots drawn by {backend}; written {stamp}.")
 
 

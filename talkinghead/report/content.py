@@ -100,6 +100,27 @@ def landmark_lip_opening(aam, landmarks: np.ndarray) -> np.ndarray:
     return shapes[:, lo, 1] - shapes[:, up, 1]
 
 
+# ----------------------------------------------------------------------------- lip sync
+
+def sync_plot(rows: Mapping[str, Mapping]) -> LinePlot | None:
+    """The offset curve of each system (``sync_curve`` over ``sync_lags_ms`` of
+    :func:`talkinghead.system.evaluate`'s rows): mean distance 1 − r over the test utterances
+    at each lag of the video against the audio; the offset is the lag of the minimum, and the
+    recorded video's offset is the dotted line.  None when no row has a curve."""
+    have = {n: r for n, r in rows.items() if r.get("sync_curve")}
+    if not have:
+        return None
+    series = [Series(np.asarray(r["sync_curve"], float), np.asarray(r["sync_lags_ms"], float),
+                     f"{n} ({r['sync_offset_ms']:+.0f} ms)") for n, r in have.items()]
+    rec = next(iter(have.values())).get("sync_recorded_offset_ms")
+    return LinePlot(series, "lip sync: distance over the video's lag", "video lag against the audio (ms)",
+                    "1 − r (mean over utterances)", () if rec is None else (float(rec),),
+                    caption="Lip sync of each system: mean distance 1 − r between the mouth opening of V "
+                            "(Eq. 7) and the audio's MFCCs (canonical correlation) at each lag; the offset in the "
+                            "legend is the median over the utterances of each one's best lag (positive: the video "
+                            "lags the audio)" + ("" if rec is None else "; dotted: the recorded video's offset"))
+
+
 # ----------------------------------------------------------------------------- trajectories
 
 def trajectory_plots(truth: np.ndarray, systems: Mapping[str, np.ndarray], fps: float, dims: int = 3,

@@ -90,6 +90,7 @@ class ReportPage:
     trajectories: Sequence[Figure] = ()
     trajectory_note: str = ""
     key_frames: Figure | None = None
+    sync: Figure | None = None
     videos: Sequence[Video] = ()
     notes: Sequence[str] = ()
     footer: str = ""
@@ -172,7 +173,8 @@ def _extra_numbers(rows: Mapping[str, Mapping]) -> str:
     keys = []
     for r in rows.values():
         for k, v in r.items():
-            if k not in METRICS and k not in ("n_frames",) and k not in keys and v is not None:
+            if k not in METRICS and k not in ("n_frames",) and not k.startswith("sync_") and k not in keys \
+                    and v is not None:
                 keys.append(k)
     if not keys:
         return ""
@@ -191,6 +193,25 @@ def _extra_numbers(rows: Mapping[str, Mapping]) -> str:
                 cells.append(f"<td>{_e(v)}</td>")
         out.append(f"<tr><td>{_e(name)}</td>{''.join(cells)}</tr>")
     out.append("</tbody></table></details>")
+    return "\n".join(out)
+
+
+def sync_table(rows: Mapping[str, Mapping]) -> str:
+    """Offset (ms, positive: the video lags the audio) and SyncNet-style confidence of each system,
+    medians and per utterance, with the recorded video's offset on the same utterances."""
+    rec = next(iter(rows.values())).get("sync_recorded_offset_ms")
+    out = ["<table class=\"metrics\"><thead><tr><th>system</th><th>offset (ms)</th><th>confidence</th>"
+           "<th>per utterance: offset ms (confidence)</th></tr></thead><tbody>"]
+    for name, r in rows.items():
+        per = r.get("sync_per_utterance") or {}
+        shown = ", ".join(f"{u} {v[0]:+.0f} ({v[1]:.2f})" for u, v in list(per.items())[:12])
+        out.append(f"<tr><td>{_e(name)}</td><td class=\"num\">{r['sync_offset_ms']:+.0f}</td>"
+                   f"<td class=\"num\">{_e(_number(r.get('sync_confidence')))}</td><td>{_e(shown)}</td></tr>")
+    out.append("</tbody></table>")
+    out.append("<p class=\"note\">Mouth opening of V (Eq. 7) against the recording's MFCCs, canonical correlation "
+               "over lags of \u00b18 frames; offset = the lag of the smallest distance, confidence = median \u2212 "
+               "minimum distance (SyncNet's statistic)." + ("" if rec is None else
+                                                           f" The recorded video's own offset: {rec:+.0f} ms.") + "</p>")
     return "\n".join(out)
 
 
@@ -231,6 +252,14 @@ def render_page(page: ReportPage) -> str:
     else:
         parts.append("<p class=\"note\">no metrics</p>")
     parts.append("</section>")
+
+    sync_rows = {n: r for n, r in page.metrics.items() if r.get("sync_offset_ms") is not None}
+    if sync_rows:
+        parts.append("<section id=\"lip-sync\"><h2>Lip sync</h2>")
+        parts.append(sync_table(sync_rows))
+        if page.sync is not None:
+            parts.append(_figure(page.sync))
+        parts.append("</section>")
 
     parts.append("<section id=\"curves\"><h2>Training and validation curves</h2>")
     parts.append("<div class=\"grid\">" + "".join(_figure(f) for f in page.curves) + "</div>" if page.curves

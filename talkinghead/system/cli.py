@@ -65,6 +65,15 @@ def register(subparsers) -> None:
     t.add_argument("--epochs", type=int_range(1), default=50, help="maximum number of epochs (default 50)")
     t.add_argument("--seed", type=int_range(0), default=0,
                    help="seed of the AAM sample, the initial weights and the minibatch order (default 0)")
+    t.add_argument("--input", choices=("labels", "audio", "both"), default="labels",
+                   help="what the network reads: text labels L (the paper; default), acoustic features of the "
+                        "corpus audio (speech-driven, Fan et al. 2016) or both")
+    t.add_argument("--audio-features", choices=("mfcc", "logmel"), default="mfcc",
+                   help="acoustic features for --input audio/both: 13 MFCCs or 26 log-mel energies, + deltas")
+    t.add_argument("--chunk", type=int_range(1), default=None,
+                   help="latency-controlled BLSTM: chunks of this many frames (default: whole utterances)")
+    t.add_argument("--lookahead", type=int_range(0), default=0,
+                   help="with --chunk: future frames the reverse direction reads past each chunk (default 0)")
     t.add_argument("--aam", type=Path, default=None, help="use this AAM file instead of building one")
     t.add_argument("--aam-sample", type=int_range(1), default=20000, help="random training frames for the AAM (20000)")
     t.add_argument("--n-shape", type=count_or_fraction, default=66, help="shape components: count, fraction, all")
@@ -76,7 +85,7 @@ def register(subparsers) -> None:
     t.set_defaults(func=_train)
 
     s = subparsers.add_parser("synthesize",
-                              help="text or an alignment -> talking-head video (with audio)",
+                              help="text, an alignment or a recording -> talking-head video (with audio)",
                               description="Section 2: text -> Festival TTS -> alignment -> L -> network -> V -> "
                               "AAM reconstruction -> warp + stitch into a background video of the speaker.",
                               epilog=examples('talkinghead synthesize run/ --text "Hello there." -o hello.mp4',
@@ -84,14 +93,15 @@ def register(subparsers) -> None:
                                               "-o a0001.mp4"))
     s.add_argument("run", type=Path, help="run directory written by 'talkinghead train' (model.npz + aam.npz) or "
                    "'talkinghead baseline train' (hmm.npz + aam.npz)")
-    src = s.add_mutually_exclusive_group(required=True)
+    src = s.add_mutually_exclusive_group()
     src.add_argument("--text", help="text to speak (Festival; without it mean phone durations and no audio)")
     src.add_argument("--alignment", type=Path, help="phone alignment file of natural speech (.lab, TextGrid, ...)")
     s.add_argument("--time-scale", type=positive_float, default=1.0,
                    help="multiply --alignment times by this to get 100 ns units (GRID .align: 400)")
     s.add_argument("--word-alignments", action="store_true",
                    help="--alignment times words (GRID .align): spread each word's phones over its interval")
-    s.add_argument("--audio", type=Path, help="audio to mux (default: the TTS audio for --text)")
+    s.add_argument("--audio", type=Path, help="audio to mux (default: the TTS audio for --text); alone, without "
+                   "--text/--alignment: speech-driven synthesis from this recording (a model trained with --input audio)")
     s.add_argument("--background", type=Path,
                    help="background video/image with landmarks beside it (default: the longest training "
                    "utterance of the run's corpus)")
@@ -137,6 +147,21 @@ OTHER_READINGS = ("pooled_shape_rmse", "pooled_texture_rmse", "pooled_appearance
                   "shape_param_rmse", "texture_param_rmse")
 
 
+def print_sync(rows) -> None:
+    """The lip-sync measure of each system (rows of :func:`talkinghead.system.evaluate`), if any."""
+    rows = {n: r for n, r in rows.items() if r.get("sync_offset_ms") is not None}
+    if not rows:
+        return
+    rec = next(iter(rows.values())).get("sync_recorded_offset_ms")
+    print("lip sync (mouth opening of V by Eq. 7 against the audio's MFCCs; offset > 0: the video lags; "
+          "medians over the utterances):")
+    width = max(len(n) for n in rows)
+    for n, r in rows.items():
+        print(f"  {n.ljust(width)}  offset {r['sync_offset_ms']:+5.0f} ms  confidence {r['sync_confidence']:.3f}")
+    if rec is not None:
+        print(f"  {'(recorded video)'.ljust(width)}  offset {rec:+5.0f} ms")
+
+
 def print_table(rows) -> None:
     from talkinghead.evaluate import format_table
 
@@ -148,7 +173,13 @@ def print_table(rows) -> None:
 
 
 def _train(args) -> int:
+    from talkinghead.audio.features import AudioFeatureSettings
     from talkinghead.system import train
+
+    if args.lookahead and args.chunk is None:
+        from talkinghead.errors import TrainingError
+
+        raise TrainingError("--lookahead needs --chunk (without it the network reads whole utterances)")
 
     res = train(args.corpus, args.output, topology=args.topology, n_hidden=args.hidden, optimizer=args.optimizer,
                 lr=args.lr, momentum=args.momentum, batch_size=args.batch_size, epochs=args.epochs,
@@ -156,7 +187,9 @@ def _train(args) -> int:
                 aam_params={"n_shape": args.n_shape, "n_texture": args.n_texture,
                             "n_appearance": args.n_appearance},
                 resume=not args.no_resume, overwrite=args.overwrite, recipe=args.recipe, min_delta=args.min_delta,
-                blstm_nodes=args.blstm_nodes, shape_weight=args.shape_weight, progress=not args.no_progress)
+                blstm_nodes=args.blstm_nodes, shape_weight=args.shape_weight, progress=not args.no_progress,
+                chunk=args.chunk, lookahead=args.lookahead if args.chunk is not None else 0, input=args.input,
+                audio_features=AudioFeatureSettings(kind=args.audio_features))
     best = res.history[res.best_epoch - 1] if res.history and res.best_epoch else {}
     print(f"trained {res.name} on {res.n_train} utterances ({res.n_valid} validation): best epoch "
           f"{res.best_epoch} of {res.n_epochs}" + (f", validation RMSE of V {best['val_rmse']:.4g} (AAM parameter "
@@ -191,6 +224,20 @@ def _synthesize(args) -> int:
         check_output(args.output, {"--corpus": c.root})  # not over (or into) the background's corpus
     source = args.text if args.text is not None else args.alignment
     t0 = time.perf_counter()
+    if source is None:
+        if args.audio is None:
+            from talkinghead.errors import TalkingHeadError
+
+            raise TalkingHeadError("give --text, --alignment or --audio (a recording, for a model trained on audio)")
+        from talkinghead.system.synthesis import synthesize_from_audio
+
+        r = synthesize_from_audio(model, aam, args.audio, background, args.output, blend=args.blend, crf=args.crf,
+                                  preset=args.preset, progress=not args.no_progress)
+        if args.save_params:
+            save_npy(args.save_params, r.V)
+        print(f"wrote {r.path}: {r.n_frames} frames ({r.n_frames / 25.0:.2f} s at 25 fps) from the recording "
+              f"{args.audio}, in {time.perf_counter() - t0:.1f} s")
+        return 0
     r = synthesize(model, aam, source, background, args.output, audio=args.audio, tts=args.tts, truth=args.truth,
                    blend=args.blend, crf=args.crf, preset=args.preset, progress=not args.no_progress,
                    time_scale=args.time_scale, word_alignments=args.word_alignments)
@@ -219,5 +266,6 @@ def _evaluate(args) -> int:
         n = next(iter(rows.values()))
         print(f"{args.split} split: {n['n_utterances']} utterances, {n['n_frames']} frames")
         print_table(rows)
+        print_sync(rows)
     return 0
 

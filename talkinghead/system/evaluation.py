@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from talkinghead.errors import CorpusError
-from talkinghead.system.features import features, open_corpus
+from talkinghead.system.features import features, model_inputs, open_corpus
 from talkinghead.system.rundir import check_model_aam, label_settings_from_meta, load_aam, load_model
 from talkinghead.system.synthesis import predict
 
@@ -54,7 +54,7 @@ def check_split(model, corpus, split: str, split_from_corpus: bool = False) -> N
 
 
 def evaluate(model, aam, corpus, split: str = "test", baselines: bool = True, name: str | None = None,
-             progress: bool = False, split_from_corpus: bool = False) -> dict[str, dict]:
+             progress: bool = False, split_from_corpus: bool = False, sync: bool = True) -> dict[str, dict]:
     """The metrics of Table 3 (:func:`talkinghead.evaluate.evaluate_predictions`) on ``split``.
 
     Returns ``{system name: metrics}`` for the network (named ``name`` or as in its
@@ -63,6 +63,14 @@ def evaluate(model, aam, corpus, split: str = "test", baselines: bool = True, na
     (:class:`~talkinghead.evaluate.PhoneMeanBaseline`) and the global mean of V.  A ``split``
     holding utterances the run trained on is refused unless ``split_from_corpus``
     (:func:`check_split`).
+
+    With ``sync`` and recordings in the corpus, each row also holds the lip-sync measure
+    (:func:`talkinghead.audio.lipsync.lip_sync_rows`: mouth opening of V̂ by Eq. 7 against the
+    recording's MFCCs): ``sync_offset_ms`` and ``sync_confidence`` (medians over the split),
+    ``sync_per_utterance`` ``{id: [offset ms, confidence]}``, the mean distance curve
+    ``sync_curve`` over the lags ``sync_lags_ms``, and ``sync_recorded_offset_ms``, the offset of
+    the recorded video's own V on the same utterances (a system in sync matches it).  A model
+    trained on audio (``train --input audio|both``) is fed the features it was trained on.
     """
     from talkinghead.evaluate import PhoneMeanBaseline, evaluate_predictions
 
@@ -71,15 +79,32 @@ def evaluate(model, aam, corpus, split: str = "test", baselines: bool = True, na
     c = open_corpus(corpus)
     check_split(model, c, split, split_from_corpus)
     labels = label_settings_from_meta(model.meta, c.phone_set)
-    _, teL, teV = features(c, aam, split, labels, progress)
+    ids, teL, teV = features(c, aam, split, labels, progress)
     if not teL:
         raise CorpusError(f"the {split} split is empty", c.root)
     name = name or ((model.meta or {}).get("pipeline") or {}).get("name") or "network"
-    rows = {name: evaluate_predictions(aam, predict(model, teL), teV)}
+    teX = model_inputs(model, c, aam, split, progress)[1]
+    preds = {name: predict(model, teX)}
     if baselines:
         _, trL, trV = features(c, aam, "train", labels, progress)
         base = PhoneMeanBaseline().fit(trL, trV)
-        rows["phone-state mean"] = evaluate_predictions(aam, base.predict(teL), teV)
-        rows["global mean"] = evaluate_predictions(aam, [np.tile(base.global_mean_, (len(v), 1)) for v in teV], teV)
+        preds["phone-state mean"] = base.predict(teL)
+        preds["global mean"] = [np.tile(base.global_mean_, (len(v), 1)) for v in teV]
+    rows = {n: evaluate_predictions(aam, P, teV) for n, P in preds.items()}
+    if sync:
+        _add_sync(rows, aam, preds, teV, [c[i] for i in ids], c.fps)
     return rows
+
+
+def _add_sync(rows: dict, aam, preds: dict, teV, utterances, fps: float) -> None:
+    """The lip-sync entries of :func:`evaluate`'s rows (nothing when no utterance has audio)."""
+    from talkinghead.audio.lipsync import RECORDED, lip_sync_rows, utterance_mfccs
+
+    if not any(getattr(u, "audio", None) is not None for u in utterances):
+        return
+    mfccs = utterance_mfccs(utterances, fps)
+    sync = lip_sync_rows(aam, {RECORDED: teV, **preds}, utterances, fps, mfccs=mfccs)
+    recorded = sync.pop(RECORDED, {}).get("sync_offset_ms")
+    for n, s in sync.items():
+        rows[n].update(s, sync_recorded_offset_ms=recorded)
 

@@ -23,11 +23,12 @@ from typing import Mapping
 import numpy as np
 
 from talkinghead.fileio import write_json
-from talkinghead.system.rundir import load_aam
+from talkinghead.system.rundir import label_settings_from_meta, load_aam
 
 log = logging.getLogger(__name__)
 
-__all__ = ["PAPER_AAM", "aam_with_shape_weight", "build_or_load_aam", "features", "labels_to_log", "open_corpus"]
+__all__ = ["PAPER_AAM", "aam_with_shape_weight", "build_or_load_aam", "features", "labels_to_log", "model_inputs",
+           "network_inputs", "open_corpus"]
 
 #: AAM settings of the paper (Section 5.1): 66 / 100 / 87 components, 20,000 training frames.
 PAPER_AAM = {"n_shape": 66, "n_texture": 100, "n_appearance": 87}
@@ -80,6 +81,35 @@ def features(corpus, aam, split: str | None = "train", labels=None, progress: bo
     fx = FeatureExtractor(aam=load_aam(aam), labels=labels, cache=cache, progress=progress)
     with labels_to_log():
         return fx.load(c, split)
+
+
+def network_inputs(corpus, aam, split, labels=None, input: str = "labels", audio_features=None,
+                   progress: bool = False) -> tuple[list[str], list[np.ndarray], list[np.ndarray]]:
+    """:func:`features` with the network input of kind ``input`` (:data:`talkinghead.audio.inputs.INPUT_KINDS`):
+    ``labels`` L, ``audio`` the acoustic features A of each utterance's recording (MFCC or log-mel
+    with deltas, one row per video frame; ``audio_features`` an
+    :class:`~talkinghead.audio.features.AudioFeatureSettings`) or ``both`` ``[L | A]``.
+    Returns ``(ids, [X_k], [V_k])``."""
+    from talkinghead.audio.inputs import audio_inputs, check_input_kind, combine
+
+    check_input_kind(input)
+    c = open_corpus(corpus)
+    ids, L, V = features(c, aam, split, labels, progress)
+    if input == "labels":
+        return ids, L, V
+    A = audio_inputs([c[i] for i in ids], c.fps, audio_features)
+    return ids, [combine(input, lk, ak) for lk, ak in zip(L, A)], V
+
+
+def model_inputs(model, corpus, aam, split, progress: bool = False):
+    """:func:`network_inputs` of the kind a trained model reads (its metadata; labels for models
+    without the entry and for HMM systems)."""
+    from talkinghead.audio.inputs import input_settings
+
+    c = open_corpus(corpus)
+    kind, st = input_settings(getattr(model, "meta", None))
+    return network_inputs(c, aam, split, label_settings_from_meta(getattr(model, "meta", None), c.phone_set),
+                          kind, st, progress)
 
 
 # ----------------------------------------------------------------------------- AAM

@@ -113,7 +113,10 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
     ``.mp4`` / ``.mkv`` / ``.mov`` (audio muxed), a ``.gif`` or a directory of PNG frames
     (:func:`talkinghead.video.output_kind`); ``crf`` / ``preset`` (None: the default
     :data:`talkinghead.video.DEFAULT_PRESET`) set the x264 encoder of video files.
+    A model trained on ``audio`` or ``both`` (``train --input``) also reads the acoustic features
+    of the audio (the TTS audio for text, else ``audio``, which it then needs).
     """
+    from talkinghead.audio.inputs import combine, input_settings
     from talkinghead.corpus.features import LabelSettings
     from talkinghead.labels import Alignment, encode, frame_count, read_alignment
     from talkinghead.labels.alignment import scale_alignment
@@ -145,6 +148,16 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
     n = frame_count(alignment, fps)
     with labels_to_log():
         L = encode(alignment, n, fps, **labels.encode_kwargs())
+    kind, audio_st = input_settings(model.meta)
+    if kind != "labels":
+        from talkinghead.audio.features import audio_features
+        from talkinghead.errors import TrainingError
+        from talkinghead.video import read_audio
+
+        if audio is None:
+            raise TrainingError(f"this model reads {kind}: give the audio (or text spoken by Festival)")
+        wave, sr = read_audio(audio) if isinstance(audio, (str, os.PathLike)) else audio
+        L = combine(kind, L, audio_features(wave, sr, fps, n_frames=n, settings=audio_st).astype(np.float32))
     V = predict(model, [L])[0]
     bg = as_background(background, aam, fps)
     warn_if_other_speaker(bg, pipe.get("corpus"), f"the model {pipe.get('name') or 'network'}")

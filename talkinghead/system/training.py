@@ -21,7 +21,7 @@ from typing import Mapping
 from talkinghead.errors import AAMError, CorpusError, TrainingError
 from talkinghead.fileio import write_json
 from talkinghead.outputs import directory_lock, refuse_symlinks_leaving
-from talkinghead.system.features import aam_with_shape_weight, build_or_load_aam, features, open_corpus
+from talkinghead.system.features import aam_with_shape_weight, build_or_load_aam, network_inputs, open_corpus
 from talkinghead.system.rundir import load_aam, output_dir
 
 log = logging.getLogger(__name__)
@@ -66,12 +66,14 @@ class TrainResult:
 
 
 def _run_settings(topology, n_hidden, opt, batch_size, patience, seed, labels_key, aam_fp, recipe: Mapping,
-                  min_delta: float, blstm_nodes: str) -> dict:
+                  min_delta: float, blstm_nodes: str, chunk=None, lookahead: int = 0, input: str = "labels",
+                  audio_features: dict | None = None) -> dict:
     return {"topology": topology, "n_hidden": n_hidden, "optimizer": opt.get_params(), "batch_size": batch_size,
             "patience": patience, "seed": seed, "labels": labels_key, "aam_fingerprint": aam_fp,
             "recipe": recipe["recipe"], "normalise_inputs": recipe["normalise_inputs"],
             "normalise_targets": recipe["normalise_targets"], "init_std": recipe["init_std"],
-            "min_delta": float(min_delta), "blstm_nodes": blstm_nodes}
+            "min_delta": float(min_delta), "blstm_nodes": blstm_nodes, "chunk": chunk, "lookahead": lookahead,
+            "input": input, "audio_features": audio_features}
 
 
 #: What a training run writes in its directory (and ``--overwrite`` may replace).
@@ -79,14 +81,16 @@ RUN_ENTRIES = ("aam.npz", "aam.json", "model.npz", "run.json", "train")
 
 #: Values of the settings added after run.json existed, as runs written before them were trained.
 _LEGACY_SETTINGS = {"recipe": "fast", "normalise_inputs": True, "normalise_targets": True, "init_std": None,
-                    "min_delta": 0.0, "blstm_nodes": "per-direction"}
+                    "min_delta": 0.0, "blstm_nodes": "per-direction", "chunk": None, "lookahead": 0,
+                    "input": "labels", "audio_features": None}
 
 
 def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, lr: float | None = None,
           momentum: float = 0.9, batch_size: int = 8, epochs: int = 50, patience: int = 8, seed: int = 0,
           aam=None, aam_params: Mapping | None = None, aam_sample: int | None = 20000, labels=None,
           resume: bool = True, overwrite: bool = False, progress: bool = True, recipe: str = "fast",
-          min_delta: float = 0.0, blstm_nodes: str = "per-direction", shape_weight="cootes") -> TrainResult:
+          min_delta: float = 0.0, blstm_nodes: str = "per-direction", shape_weight="cootes",
+          chunk: int | None = None, lookahead: int = 0, input: str = "labels", audio_features=None) -> TrainResult:
     """Train the talking-head network of Section 4 on a corpus; write the run to ``out_dir``.
 
     1. the AAM (``aam``: a built AAM or its file; None builds one on the training split with
@@ -111,9 +115,17 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, 
     override the recipe's.  ``run.json`` records the recipe and every value it implies, the
     layer sizes and the parameter count.  ``resume`` continues an interrupted run from its
     checkpoint; a run directory trained with other settings is refused unless ``overwrite``.
+
+    ``chunk`` / ``lookahead`` (frames): train a latency-controlled network (Zhang et al. 2016,
+    :class:`talkinghead.nn.Network`), the chunking stored in the model for streaming.  ``input``:
+    what the network reads, ``labels`` (the paper), ``audio`` (acoustic features of the corpus
+    recordings, ``audio_features`` an :class:`~talkinghead.audio.features.AudioFeatureSettings`,
+    default MFCC + Δ + ΔΔ; Fan et al., MTAP 2016) or ``both``; recorded in the model metadata.
     """
-    from talkinghead.corpus.features import LabelSettings, aam_fingerprint
+    from talkinghead.audio.features import AudioFeatureSettings
+    from talkinghead.audio.inputs import check_input_kind
     from talkinghead.nn import Network
+    from talkinghead.nn.functional import check_chunking
     from talkinghead.nn.optim import Optimizer
     from talkinghead.nn.recipe import hidden_sizes, resolve_recipe
 
@@ -123,6 +135,9 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, 
     rec = resolve_recipe(recipe, None if isinstance(optimizer, Optimizer) else optimizer, lr, momentum)
     sizes = hidden_sizes(topology, n_hidden, blstm_nodes)
     _check_network_fits(topology, sizes)
+    chunk, lookahead = check_chunking(chunk, lookahead)
+    check_input_kind(input)
+    audio_st = None if input == "labels" else (audio_features or AudioFeatureSettings())
     Network.from_topology(topology, 1, sizes, 1)  # a bad topology / size fails now, not after the features
     if not (float(min_delta) >= 0):
         raise TrainingError(f"min_delta is a relative change and must be >= 0, got {min_delta!r}")
@@ -130,7 +145,7 @@ def train(corpus, out_dir, topology: str = "FBB", n_hidden=128, optimizer=None, 
     with directory_lock(out, "run"):  # one writer per run directory: two trainings would mix their files
         return _train_locked(c, out, t0, rec, sizes, topology, n_hidden, optimizer, momentum, batch_size, epochs,
                              patience, seed, aam, aam_params, aam_sample, labels, resume, overwrite, progress,
-                             min_delta, blstm_nodes, shape_weight)
+                             min_delta, blstm_nodes, shape_weight, chunk, lookahead, input, audio_st)
 
 
 def _check_trainable(c) -> None:
@@ -146,8 +161,9 @@ def _check_trainable(c) -> None:
 
 def _train_locked(c, out, t0, rec, sizes, topology, n_hidden, optimizer, momentum, batch_size, epochs, patience,
                   seed, aam, aam_params, aam_sample, labels, resume, overwrite, progress, min_delta, blstm_nodes,
-                  shape_weight) -> TrainResult:
+                  shape_weight, chunk=None, lookahead=0, input="labels", audio_st=None) -> TrainResult:
     """:func:`train` from step 1 on, holding the run directory's lock."""
+    from talkinghead.audio.inputs import input_meta
     from talkinghead.corpus.features import LabelSettings, aam_fingerprint
     from talkinghead.nn.optim import Optimizer
 
@@ -168,7 +184,8 @@ def _train_locked(c, out, t0, rec, sizes, topology, n_hidden, optimizer, momentu
     labels = labels or LabelSettings(phone_set=c.phone_set)
     opt = recipe_optimizer(rec, momentum, optimizer if isinstance(optimizer, Optimizer) else None)
     settings = _run_settings(topology, n_hidden, opt, batch_size, patience, seed, labels.key(c.fps),
-                             aam_fingerprint(aam_obj), rec, min_delta, blstm_nodes)
+                             aam_fingerprint(aam_obj), rec, min_delta, blstm_nodes, chunk, lookahead, input,
+                             None if audio_st is None else audio_st.to_dict())
     run_path = out / "run.json"
     ckpt_dir = out / "train"
     if run_path.exists():
@@ -186,16 +203,18 @@ def _train_locked(c, out, t0, rec, sizes, topology, n_hidden, optimizer, momentu
     elif overwrite:
         shutil.rmtree(ckpt_dir, ignore_errors=True)
 
-    _, trL, trV = features(c, aam_obj, "train", labels, progress)
-    _, vaL, vaV = features(c, aam_obj, "valid", labels, progress)
+    _, trL, trV = network_inputs(c, aam_obj, "train", labels, input, audio_st, progress)
+    _, vaL, vaV = network_inputs(c, aam_obj, "valid", labels, input, audio_st, progress)
     if not trL:
         raise CorpusError("the training split is empty", c.root)
     if not vaL:
         log.warning("the validation split is empty: early stopping watches the training loss")
         vaL = vaV = None
     net, trainer = recipe_network_and_trainer(rec, opt, topology, sizes, trL[0].shape[1], trV[0].shape[1], seed,
-                                              batch_size, epochs, patience, min_delta, ckpt_dir, progress)
-    name = f"{topology}-{n_hidden}"
+                                              batch_size, epochs, patience, min_delta, ckpt_dir, progress,
+                                              chunk=chunk, lookahead=lookahead)
+    name = f"{topology}-{n_hidden}" + ("" if input == "labels" else f"-{input}") + \
+        ("" if chunk is None else f"-lc{chunk}+{lookahead}")
     recipe_record = _recipe_record(rec, opt, batch_size, patience, min_delta, epochs)
     network_record = {"name": name, "topology": topology, "nodes": n_hidden, "blstm_nodes": blstm_nodes,
                       "cells_per_direction": sizes, "n_params": net.n_params}
@@ -210,7 +229,8 @@ def _train_locked(c, out, t0, rec, sizes, topology, n_hidden, optimizer, momentu
     meta = {"pipeline": {"name": name, "corpus": str(Path(c.root).resolve()), "aam_file": "aam.npz",
                          "aam_fingerprint": aam_fingerprint(aam_obj), "labels": labels.key(c.fps), "fps": c.fps,
                          "settings": settings, "train_ids": list(c.manifest["split"]["train"]),
-                         "split": {k: list(c.manifest["split"][k]) for k in ("train", "valid", "test")}}}
+                         "split": {k: list(c.manifest["split"][k]) for k in ("train", "valid", "test")},
+                         **input_meta(input, audio_st)}}
     model_path = trainer.save_model(out / "model.npz", meta=meta)
     res = TrainResult(out_dir=out, model_path=Path(model_path), aam_path=aam_path,
                       history_path=ckpt_dir / "history.json", history=list(trainer.history_),
@@ -231,15 +251,17 @@ def recipe_optimizer(rec: Mapping, momentum: float = 0.9, optimizer=None):
 
 def recipe_network_and_trainer(rec: Mapping, opt, topology: str, sizes, n_in: int, n_out: int, seed: int,
                                batch_size: int, epochs: int, patience: int, min_delta: float,
-                               checkpoint_dir=None, progress: bool = False):
+                               checkpoint_dir=None, progress: bool = False, chunk: int | None = None,
+                               lookahead: int = 0):
     """``(Network, Trainer)`` of Section 4 as a resolved recipe sets them up: initial weights
     (``init_std``), z-scoring of inputs / targets, early stopping after ``patience`` epochs
-    without a relative improvement above ``min_delta``.  Shared by :func:`train` and the sweep."""
+    without a relative improvement above ``min_delta``.  Shared by :func:`train` and the sweep.
+    ``chunk`` / ``lookahead``: a latency-controlled network (:class:`talkinghead.nn.Network`)."""
     from talkinghead.nn import Network
     from talkinghead.nn.train import Trainer
 
     net = Network.from_topology(topology, n_in=n_in, n_hidden=sizes, n_out=n_out, seed=seed,
-                                init_std=rec["init_std"])
+                                init_std=rec["init_std"], chunk=chunk, lookahead=lookahead)
     trainer = Trainer(opt, batch_size=batch_size, max_epochs=epochs, patience=patience, seed=seed,
                       normalise_inputs=rec["normalise_inputs"], normalise_targets=rec["normalise_targets"],
                       min_delta=min_delta, relative_delta=True, checkpoint_dir=checkpoint_dir, progress=progress)
