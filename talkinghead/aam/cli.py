@@ -133,7 +133,7 @@ def _show(args) -> int:
 
 def _project(args) -> int:
     from talkinghead.aam.landmarks import read_landmark_sequence
-    from talkinghead.aam.model import AAM
+    from talkinghead.aam.model import AAM, clip_to_model_range
     from talkinghead.video import iter_frames
 
     check_output(args.output, {"MODEL": args.model, "--frames": args.frames, "--landmarks": args.landmarks},
@@ -141,6 +141,9 @@ def _project(args) -> int:
     aam = AAM.load(args.model)
     lm = read_landmark_sequence(args.landmarks)
     v = aam.project_sequence(iter_frames(args.frames), lm)
+    # the same range rule as the renderer: a frame this far out is not a face the AAM knows
+    v = clip_to_model_range(v, aam, hint=f"frames of --frames {args.frames} that this AAM does not fit: "
+                                         "another speaker, or landmarks of another video?")
     save_npy(args.output, v)
     print(f"{args.output}: V {v.shape}")
     return 0

@@ -41,7 +41,7 @@ from talkinghead.fileio import load_npz, save_npz
 
 log = logging.getLogger(__name__)
 
-__all__ = ["AAM"]
+__all__ = ["AAM", "MAX_SD", "clip_to_model_range"]
 
 FORMAT = "talkinghead.aam"
 VERSION = 1
@@ -65,6 +65,34 @@ def _resolve_count(requested, fallback_energy, variances, total) -> int:
                  requested, len(var), k, 100 * fallback_energy)
         return k
     return choose_n_components(var, requested, total)
+
+
+#: Appearance parameters further than this many standard deviations (of the AAM's appearance
+#: modes, ``sqrt(appearance_variances_)``) from the mean are clipped: no face of the training data
+#: is near, the reconstruction is noise, and huge values (1e12) make the warp and the float-to-uint8
+#: cast slow and noisy.
+MAX_SD = 10.0
+
+
+def clip_to_model_range(V: np.ndarray, aam, max_sd: float = MAX_SD,
+                        hint: str = "parameters of another model, or of other units?") -> np.ndarray:
+    """``V (T, n_a)`` with every value beyond ``max_sd`` standard deviations of its mode clipped
+    to it, and a warning naming the frames (first five) and the largest deviation.  The sd of a
+    mode is ``sqrt(appearance_variances_)``, at least 1e-3 of the largest.  ``hint`` ends the warning
+    (its likely cause).  Used by the renderer, ``aam project`` and ``evaluate``."""
+    sd = np.sqrt(np.maximum(np.asarray(aam.appearance_variances_, dtype=np.float64), 0.0))
+    # modes of (numerically) no variance, kept with n_appearance=None, take a floor of 1e-3 of the
+    # largest sd: their own sd is rounding noise, and a value along them changes the face little
+    sd = np.maximum(sd, 1e-3 * max(float(sd.max(initial=0.0)), 1e-300))
+    z = np.abs(V) / sd
+    far = (z > max_sd).any(axis=1)
+    if not far.any():
+        return V
+    frames = np.flatnonzero(far)
+    shown = ", ".join(str(int(f)) for f in frames[:5]) + (" ..." if len(frames) > 5 else "")
+    log.warning("appearance parameters of %d frame(s) (%s) lie up to %.3g sd from the AAM mean; clipped to "
+                "+/-%g sd (%s)", len(frames), shown, float(z.max()), max_sd, hint)
+    return np.clip(V, -max_sd * sd, max_sd * sd)
 
 
 class AAM:

@@ -53,6 +53,16 @@ def check_split(model, corpus, split: str, split_from_corpus: bool = False) -> N
                       "--split-from-corpus to measure it anyway", corpus.root / "corpus.json")
 
 
+def _in_model_range(aam, ids, V_hats) -> list[np.ndarray]:
+    """Predictions ``[V̂_k (T_k, n_a)]`` clipped to the AAM's range as the renderer clips them
+    (:func:`talkinghead.aam.model.clip_to_model_range`, with a warning naming the utterance and
+    frames), so the metrics score the faces that would be rendered."""
+    from talkinghead.aam.model import clip_to_model_range
+
+    return [clip_to_model_range(v, aam, hint=f"predictions for utterance {uid}: a diverged network?")
+            for uid, v in zip(ids, V_hats)]
+
+
 def evaluate(model, aam, corpus, split: str = "test", baselines: bool = True, name: str | None = None,
              progress: bool = False, split_from_corpus: bool = False, sync: bool = True) -> dict[str, dict]:
     """The metrics of Table 3 (:func:`talkinghead.evaluate.evaluate_predictions`) on ``split``.
@@ -84,7 +94,7 @@ def evaluate(model, aam, corpus, split: str = "test", baselines: bool = True, na
         raise CorpusError(f"the {split} split is empty", c.root)
     name = name or ((model.meta or {}).get("pipeline") or {}).get("name") or "network"
     teX = model_inputs(model, c, aam, split, progress)[1]
-    preds = {name: predict(model, teX)}
+    preds = {name: _in_model_range(aam, ids, predict(model, teX))}
     if baselines:
         _, trL, trV = features(c, aam, "train", labels, progress)
         base = PhoneMeanBaseline().fit(trL, trV)

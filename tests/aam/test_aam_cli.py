@@ -46,3 +46,25 @@ def test_build_with_a_shape_weight(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["aam", "build", "--frames", "x", "--landmarks", "y", "-o", "z.npz", "--shape-weight", "heavy"])
     assert "expected 'cootes', 'none' or a positive number, got 'heavy'" in capsys.readouterr().err
+
+
+def test_project_clips_parameters_far_beyond_the_modes_with_a_warning_naming_the_frames(
+        grid_aam_full, tmp_path, monkeypatch, caplog):
+    model = tmp_path / "aam.npz"
+    grid_aam_full.save(model)
+    n_a = grid_aam_full.n_appearance_
+    far = np.zeros((75, n_a))
+    far[3, 0], far[7, -1] = 1e12, -1e9   # as a frame of another face would project
+    monkeypatch.setattr(AAM, "project_sequence", lambda self, frames, lm: far.copy())
+    out = tmp_path / "V.npy"
+    with caplog.at_level("WARNING"):
+        assert main(["aam", "project", str(model), "--frames", str(GRID / "id2_vcd_swwp2s.mpg"),
+                     "--landmarks", str(GRID / "id2_vcd_swwp2s"), "-o", str(out)]) == 0
+    assert "2 frame(s) (3, 7)" in caplog.text and "clipped to +/-10 sd" in caplog.text
+    assert "id2_vcd_swwp2s.mpg" in caplog.text
+    V = np.load(out)
+    sd = np.sqrt(grid_aam_full.appearance_variances_)
+    assert np.isclose(V[3, 0], 10 * sd[0]) and V[7, -1] == -10 * max(sd[-1], 1e-3 * sd.max())
+    untouched = np.ones_like(far, bool)
+    untouched[3, 0] = untouched[7, -1] = False
+    assert (V[untouched] == 0).all()

@@ -82,3 +82,22 @@ def test_evaluate_output_equal_to_the_model_is_refused(demo_dir, capsys):
     before = model.read_bytes()
     assert main(["evaluate", str(demo_dir / "run"), "-o", str(model), "--no-progress"]) == 2
     assert "is the input RUN" in capsys.readouterr().err and model.read_bytes() == before
+
+
+def test_evaluate_clips_predictions_far_beyond_the_modes_naming_the_utterance(demo_dir, monkeypatch, caplog):
+    import talkinghead.system.evaluation as evaluation
+
+    honest = evaluation.predict
+
+    def diverged(model, Ls):
+        V_hats = honest(model, Ls)
+        V_hats[0][1] = 1e300   # one frame of one utterance: shape and texture errors would overflow
+        return V_hats
+
+    monkeypatch.setattr(evaluation, "predict", diverged)
+    run = demo_dir / "run"
+    with caplog.at_level("WARNING"):
+        rows = evaluate(run / "model.npz", run / "aam.npz", demo_dir / "corpus", baselines=False)
+    assert "1 frame(s) (1)" in caplog.text and "clipped to +/-10 sd" in caplog.text
+    assert "predictions for utterance" in caplog.text
+    assert all(np.isfinite(v) for v in next(iter(rows.values())).values())
