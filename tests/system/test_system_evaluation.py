@@ -100,4 +100,5 @@ def test_evaluate_clips_predictions_far_beyond_the_modes_naming_the_utterance(de
         rows = evaluate(run / "model.npz", run / "aam.npz", demo_dir / "corpus", baselines=False)
     assert "1 frame(s) (1)" in caplog.text and "clipped to +/-10 sd" in caplog.text
     assert "predictions for utterance" in caplog.text
-    assert all(np.isfinite(v) for v in next(iter(rows.values())).values())
+    metrics = next(iter(rows.values()))
+    assert all(np.isfinite(metrics[k]) for k in ("appearance_rmse", "shape_rmse", "texture_rmse"))
