@@ -11,7 +11,6 @@ import warnings
 
 #: Old name -> (new module, new name).
 MOVED = {
-    "add_recipe_arguments": ("talkinghead.system.cli", "add_recipe_arguments"),
     "OTHER_READINGS": ("talkinghead.system.cli", "OTHER_READINGS"),
     "register": ("talkinghead.pipeline_cli", "_register_both"),
 }

@@ -33,5 +33,6 @@ def test_old_cli_register_adds_the_four_subcommands_with_a_warning():
     with pytest.warns(DeprecationWarning, match="talkinghead.system.cli.register and talkinghead.demo.cli.register"):
         pipeline_cli.register(sub)
     assert {"train", "synthesize", "evaluate", "demo"} <= set(sub.choices)
-    with pytest.warns(DeprecationWarning, match="talkinghead.system.cli.add_recipe_arguments"):
-        from talkinghead.pipeline_cli import add_recipe_arguments  # noqa: F401
+    with pytest.warns(DeprecationWarning, match="talkinghead.system.cli.OTHER_READINGS"):
+        from talkinghead.pipeline_cli import OTHER_READINGS
+    assert "pooled_appearance_rmse" in OTHER_READINGS

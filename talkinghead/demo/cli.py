@@ -6,7 +6,11 @@ import time
 from pathlib import Path
 
 from talkinghead._cliutil import examples, int_range
-from talkinghead.system.cli import add_recipe_arguments, print_sync, print_table
+from talkinghead.system.cli import print_sync, print_table
+from talkinghead.system.settings import TrainSettings
+
+#: The options ``talkinghead demo`` shares with ``talkinghead train`` (fields of TrainSettings).
+SHARED = ("n_hidden", "recipe", "blstm_nodes", "epochs", "patience", "min_delta", "shape_weight")
 
 
 def register(subparsers) -> None:
@@ -19,11 +23,11 @@ def register(subparsers) -> None:
     d.add_argument("-o", "--output", type=Path, default=Path("talkinghead-demo"),
                    help="output directory (default ./talkinghead-demo)")
     d.add_argument("--utterances", type=int_range(1, 593), default=None, help="ARCTIC prompts to synthesise (default 60)")
-    d.add_argument("--epochs", type=int_range(1), default=None, help="maximum epochs (default 40)")
-    d.add_argument("--hidden", type=int_range(1), default=None, help="nodes per layer (default 128; --quick: 16)")
     d.add_argument("--seed", type=int_range(0), default=0,
                    help="seed of the corpus, the split, the AAM sample and the training (default 0)")
-    add_recipe_arguments(d, None, "8; --quick: 3")
+    TrainSettings.add_arguments(d, only=SHARED, defaults={
+        "epochs": "40; --quick: 3", "n_hidden": "128; --quick: 16", "patience": "8; --quick: 3", "recipe": "fast",
+        "min_delta": "0", "blstm_nodes": "per-direction", "shape_weight": "cootes"})
     d.add_argument("--quick", action="store_true", help="smoke-test sizes (12 utterances, FBB-16, 3 epochs)")
     d.add_argument("--no-festival", action="store_true", help="no audio and no tts.mp4 even if Festival exists")
     d.add_argument("--text", default=None, help="sentence for tts.mp4")
@@ -37,15 +41,12 @@ def register(subparsers) -> None:
 def _demo(args) -> int:
     from talkinghead.demo.run import DemoSettings, demo
 
-    kw = {"seed": args.seed, "recipe": args.recipe, "min_delta": args.min_delta,
-          "blstm_nodes": args.blstm_nodes, "shape_weight": args.shape_weight}
-    for name, value in (("patience", args.patience), ("utterances", args.utterances), ("epochs", args.epochs),
-                        ("n_hidden", args.hidden), ("text", args.text), ("jobs", args.jobs), ("preset", args.preset)):
-        if value is not None:
-            kw[name] = value
+    kw = {name: getattr(args, name) for name in ("utterances", "text", "jobs", "preset")
+          if getattr(args, name) is not None}
     if args.no_festival:
         kw["festival"] = False
-    settings = DemoSettings.quick(**kw) if args.quick else DemoSettings(**kw)
+    base = DemoSettings.quick() if args.quick else DemoSettings()
+    settings = base.replace(**kw, train=TrainSettings.from_args(args, base.train))
     t0 = time.perf_counter()
     s = demo(args.output, settings, progress=not args.no_progress)
     c = s["corpus"]

@@ -8,73 +8,82 @@ evaluation, synthesis), the HMM baseline (:mod:`talkinghead.hmm.run`) and the re
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from talkinghead.fileio import write_json
 from talkinghead.outputs import locks_directory
 from talkinghead.system import (evaluate, features, label_settings_from_meta, load_run, open_corpus, predict,
                                 render_comparison, synthesize, text_to_alignment, train)
 from talkinghead.system.rundir import output_dir
+from talkinghead.system.settings import TrainSettings
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DEMO_TEXT", "DemoSettings", "demo"]
+__all__ = ["DEMO_TEXT", "DEMO_TRAIN", "QUICK_TRAIN", "DemoSettings", "demo"]
 
 #: The sentence of the text-driven demo (``tts.mp4``).
 DEMO_TEXT = "Hello. I am a talking head, driven by a deep bidirectional long short-term memory network."
 
 
-@dataclass
+#: The demo's training settings: :class:`~talkinghead.system.settings.TrainSettings` with 40
+#: epochs and a smaller AAM from 1,000 frames, kept by energy (99 % shape, 95 % texture, 95 %
+#: appearance: the built-in speaker's lower face has few degrees of freedom, docs/guide.md §4).
+DEMO_TRAIN = TrainSettings(epochs=40, aam_sample=1000, n_shape=0.99, n_texture=0.95, n_appearance=0.95)
+#: ``--quick``: FBB-16, 3 epochs, patience 3, an AAM of 300 frames with 10 texture components.
+QUICK_TRAIN = DEMO_TRAIN.replace(epochs=3, patience=3, n_hidden=16, aam_sample=300, n_texture=10, n_appearance=0.98)
+
+
+@dataclass(frozen=True)
 class DemoSettings:
-    """Sizes of ``talkinghead demo``.  Defaults: a few minutes on 2 CPU cores (see docs/guide.md);
-    :meth:`quick` is a smoke-test size.  ``recipe``, ``min_delta``, ``blstm_nodes`` and
-    ``shape_weight`` are those of :func:`train`; ``optimizer`` / ``lr`` None take the recipe's
-    (``lr`` of the fast recipe's Adam is 2e-3 here, see :meth:`train_kwargs`)."""
+    """What ``talkinghead demo`` makes: the corpus (``utterances`` ARCTIC prompts of the built-in
+    speaker, with Festival audio when ``festival`` — ``"auto"``: when installed), the network
+    (``train``, a :class:`~talkinghead.system.settings.TrainSettings`, default
+    :data:`DEMO_TRAIN`; its ``seed`` also seeds the corpus and its split), the HMM baseline
+    (``hmm_context`` / ``hmm_training``, then ``hmm_mge_epochs`` MGE epochs; None: no HMM) and
+    ``tts.mp4`` (``text``).  Defaults: a few
+    minutes on 2 CPU cores (see docs/guide.md); :meth:`quick` is a smoke-test size.
+    :meth:`replace` takes the fields of both classes by name."""
 
     utterances: int = 60
-    epochs: int = 40
-    patience: int = 8
-    n_hidden: int = 128
-    topology: str = "FBB"
-    batch_size: int = 8
-    optimizer: str | None = None
-    lr: float | None = None
-    seed: int = 0
-    aam_sample: int | None = 1000
-    aam_params: dict = field(default_factory=lambda: {"n_shape": 0.99, "n_texture": 0.95, "n_appearance": 0.95})
+    train: TrainSettings = DEMO_TRAIN
     festival: object = "auto"
     text: str | None = DEMO_TEXT
     jobs: int | None = None
     preset: str | None = None
-    hmm_mge_epochs: int | None = 10  # the HMM baseline (Section 5.3) beside the network; None: no HMM
+    hmm_mge_epochs: int | None = 10
     #: The baseline's contexts and ML training: the strongest that keeps the demo within its budget
     #: (tree-clustered triphone states, Baum–Welch, then MGE; docs/hmm.md gives the costs).
     hmm_context: str = "tree"
     hmm_training: str = "baum-welch"
-    recipe: str = "fast"
-    min_delta: float = 0.0
-    blstm_nodes: str = "per-direction"
-    shape_weight: object = "cootes"
 
-    #: The demo's learning rate of each recipe when ``lr`` is None (None: the recipe's own).
+    #: The demo's learning rate of each recipe when ``train.lr`` is None (None: the recipe's own).
     DEMO_LR = {"fast": 2e-3, "paper": None}
 
-    def train_kwargs(self) -> dict:
-        """The keyword arguments of :func:`train` for these settings (network, recipe, AAM)."""
-        lr = self.lr if self.lr is not None else self.DEMO_LR.get(self.recipe)
-        return {"topology": self.topology, "n_hidden": self.n_hidden, "optimizer": self.optimizer, "lr": lr,
-                "batch_size": self.batch_size, "epochs": self.epochs, "patience": self.patience, "seed": self.seed,
-                "aam_params": self.aam_params, "aam_sample": self.aam_sample, "recipe": self.recipe,
-                "min_delta": self.min_delta, "blstm_nodes": self.blstm_nodes, "shape_weight": self.shape_weight}
+    @property
+    def seed(self) -> int:
+        """The seed of the corpus, its split, the AAM sample and the training (``train.seed``)."""
+        return self.train.seed
+
+    def train_settings(self) -> TrainSettings:
+        """The settings the demo trains with: ``train``, with the fast recipe's Adam at lr 2e-3
+        (:data:`DEMO_LR`) when no ``lr`` is given."""
+        lr = self.train.lr if self.train.lr is not None else self.DEMO_LR.get(self.train.recipe)
+        return self.train.replace(lr=lr)
+
+    def replace(self, **changes) -> "DemoSettings":
+        """A copy with ``changes``: fields of :class:`DemoSettings` and of
+        :class:`~talkinghead.system.settings.TrainSettings` (``epochs=2``) by name."""
+        train = {k: changes.pop(k) for k in list(changes) if k in TrainSettings.field_names()}
+        base = changes.pop("train", self.train)
+        return dataclasses.replace(self, train=base.replace(**train), **changes)
 
     @classmethod
-    def quick(cls, **kw) -> "DemoSettings":
-        base = dict(utterances=12, epochs=3, patience=3, n_hidden=16, aam_sample=300, hmm_mge_epochs=1,
-                    aam_params={"n_shape": 0.99, "n_texture": 10, "n_appearance": 0.98})
-        base.update(kw)
-        return cls(**base)
+    def quick(cls, **changes) -> "DemoSettings":
+        """Smoke-test sizes (12 utterances, :data:`QUICK_TRAIN`, one MGE epoch), with ``changes``."""
+        return cls(utterances=12, train=QUICK_TRAIN, hmm_mge_epochs=1).replace(**changes)
 
 
 @locks_directory("out_dir", "demo")
@@ -118,7 +127,7 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
     timings["corpus"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    res = train(c, out / "run", overwrite=True, progress=progress, **s.train_kwargs())
+    res = train(c, out / "run", s.train_settings(), overwrite=True, progress=progress)
     timings["aam_features_train"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -168,7 +177,7 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
     timings["report"] = time.perf_counter() - t
     timings["total"] = sum(timings.values())
     summary = {
-        "settings": {k: v for k, v in vars(s).items()},
+        "settings": dataclasses.asdict(s),
         "festival": use_festival,
         "corpus": {"utterances": len(c), "frames": c.n_frames,
                    "split": {k: len(c.split(k)) for k in ("train", "valid", "test")}},

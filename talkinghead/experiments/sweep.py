@@ -26,7 +26,7 @@ settings is skipped (its files are not touched); a missing or broken one is run 
 settings that decide a job's result (corpus, AAM, labels, training options) are kept in
 ``DIR/sweep.json``; a rerun with other ones is refused with the list of what differs.  The grid
 itself (topologies, nodes, seeds) may change between runs: ``results.json`` and the tables hold
-every finished job of the directory, so a grid can be filled over several sessions.
+every finished job of the directory, so a grid can be filled in by several runs.
 
 A job gives the same metrics, bit for bit, on every executor: the same arrays, the same seeds
 and one BLAS thread in every worker (:func:`talkinghead.threads.blas_threads`).
@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import inspect
 import json
 import logging
 import tempfile
@@ -50,15 +49,19 @@ from talkinghead.errors import FileFormatError, ModelFileError, NetworkError, Tr
 from talkinghead.experiments.table1 import TABLE1_NODES, TABLE2_TOPOLOGIES, topology_rank
 from talkinghead.fileio import atomic_write, write_json
 from talkinghead.outputs import locks_directory
+from talkinghead.system.settings import TrainSettings
 
 log = logging.getLogger(__name__)
 
 __all__ = [
     "TABLE1_NODES",
     "TABLE2_TOPOLOGIES",
+    "GRID_FIELDS",
+    "NOT_IN_SWEEP",
     "Job",
     "SweepData",
     "grid",
+    "job_settings",
     "prepare",
     "register",
     "run_job",
@@ -74,10 +77,12 @@ RESULTS_NAME = "results.json"
 RUNS_NAME = "runs.json"
 JOB_FILES = ("model.npz", "history.json", "metrics.json")
 
-#: Keywords of :func:`talkinghead.system.train` that are not training options of a sweep job:
-#: the data, the grid coordinates, the AAM and the run-directory handling are the sweep's own.
-_NOT_TRAIN_OPTIONS = frozenset({"corpus", "out_dir", "topology", "n_hidden", "seed", "aam", "aam_params",
-                                "aam_sample", "labels", "resume", "overwrite", "progress", "shape_weight"})
+#: The fields of :class:`~talkinghead.system.settings.TrainSettings` that the grid varies; every
+#: other field that is not an AAM setting is a training option of every job.
+GRID_FIELDS = ("topology", "n_hidden", "seed")
+#: Fields a sweep does not offer: its data are the label matrices L of :func:`prepare`, so the
+#: network input is always ``labels``.
+NOT_IN_SWEEP = ("input", "audio_features")
 
 
 # ----------------------------------------------------------------------------- the grid
@@ -120,17 +125,23 @@ def grid(topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes: Iterable[int] = T
 # ----------------------------------------------------------------------------- options
 
 def _train_defaults() -> dict:
-    """The training keywords of :func:`talkinghead.system.train` and their defaults
-    (everything but the data, grid and run-directory keywords, see ``_NOT_TRAIN_OPTIONS``)."""
-    from talkinghead.system import train
+    """The training options of a sweep job and their defaults: the fields of
+    :class:`~talkinghead.system.settings.TrainSettings` but the grid's (:data:`GRID_FIELDS`), the
+    AAM's (the sweep builds one AAM for all jobs) and :data:`NOT_IN_SWEEP`."""
+    defaults = TrainSettings().to_dict()
+    return {name: defaults[name] for name in TrainSettings.field_names(aam=False)
+            if name not in GRID_FIELDS and name not in NOT_IN_SWEEP}
 
-    return {name: p.default for name, p in inspect.signature(train).parameters.items()
-            if name not in _NOT_TRAIN_OPTIONS and p.default is not inspect.Parameter.empty}
+
+def job_settings(job: Job, options: Mapping | None = None) -> TrainSettings:
+    """The :class:`~talkinghead.system.settings.TrainSettings` of one job: the training ``options``
+    with the job's topology, nodes (``n_hidden``) and seed."""
+    return TrainSettings().replace(**dict(options or {}), topology=job.topology, n_hidden=job.nodes, seed=job.seed)
 
 
 def resolve_train_options(options: Mapping | None = None) -> dict:
-    """The full training options of a sweep job: :func:`talkinghead.system.train`'s defaults
-    updated with ``options`` (e.g. ``{"epochs": 40, "optimizer": "sgd"}``).  An unknown key is a
+    """The full training options of a sweep job: the defaults of :func:`_train_defaults` updated
+    with ``options`` (e.g. ``{"epochs": 40, "optimizer": "sgd"}``).  An unknown key is a
     :class:`TypeError` naming it and the known ones."""
     defaults = _train_defaults()
     unknown = sorted(set(options or {}) - set(defaults))
@@ -202,21 +213,12 @@ def prepare(corpus, out_dir, aam_params: Mapping | None = None, aam_sample: int 
 # ----------------------------------------------------------------------------- one job
 
 def _fit(data: SweepData, job: Job, options: Mapping):
-    """Section 4 for one job, built as :func:`talkinghead.system.train` builds it, on arrays
-    instead of a corpus: the recipe (:func:`talkinghead.nn.recipe.resolve_recipe`: optimiser,
-    z-scoring, initial weights) with ``optimizer`` / ``lr`` / ``momentum`` overriding it, the
-    cells per layer from ``nodes`` read as ``blstm_nodes``
-    (:func:`talkinghead.nn.recipe.hidden_sizes`), and early stopping after ``patience`` epochs
-    without a relative improvement above ``min_delta``."""
-    from talkinghead.nn.recipe import hidden_sizes, resolve_recipe
-    from talkinghead.system import recipe_network_and_trainer, recipe_optimizer
+    """Section 4 for one job, built as :func:`talkinghead.system.train` builds it
+    (:func:`talkinghead.system.training.network_and_trainer` of :func:`job_settings`), on arrays
+    instead of a corpus."""
+    from talkinghead.system.training import network_and_trainer
 
-    rec = resolve_recipe(options["recipe"], options["optimizer"], options["lr"], options["momentum"])
-    sizes = hidden_sizes(job.topology, job.nodes, options["blstm_nodes"])
-    opt = recipe_optimizer(rec, options["momentum"])
-    net, trainer = recipe_network_and_trainer(rec, opt, job.topology, sizes, data.n_in, data.n_out, job.seed,
-                                              options["batch_size"], options["epochs"], options["patience"],
-                                              options["min_delta"])
+    net, trainer = network_and_trainer(job_settings(job, options), data.n_in, data.n_out)
     valid = (data.valid_L, data.valid_V) if data.valid_L else (None, None)
     trainer.fit(net, data.train_L, data.train_V, *valid)
     return net, trainer
@@ -459,8 +461,8 @@ def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes:
     """Run the grid ``topologies × nodes × seeds`` on ``corpus`` into ``out_dir`` (see the module
     docstring); returns the rows of ``results.json``.
 
-    ``train_options``: keywords of :func:`talkinghead.system.train` for every job (see
-    :func:`resolve_train_options`); ``aam_params`` / ``aam_sample`` / ``aam_seed``: the AAM, as for
+    ``train_options``: fields of :class:`~talkinghead.system.settings.TrainSettings` for every job
+    (all but the grid's and the AAM's, see :func:`resolve_train_options`); ``aam_params`` / ``aam_sample`` / ``aam_seed``: the AAM, as for
     ``train``.  ``executor``: any :class:`concurrent.futures.Executor`
     (:func:`.executors.local_executor`, :func:`.executors.dask_executor`, a thread pool...);
     None runs the jobs one after the other in this process.  Jobs already finished in
@@ -601,25 +603,6 @@ def _run(todo, data, options, executor, out, digest, progress) -> list:
 
 # ----------------------------------------------------------------------------- command line
 
-#: Options of ``talkinghead train`` that a sweep takes over unchanged, with the keyword of
-#: :func:`talkinghead.system.train` each sets (the rest of ``train``'s options map by name).
-_AAM_DESTS = {"aam_sample": "aam_sample", "n_shape": "n_shape", "n_texture": "n_texture",
-              "n_appearance": "n_appearance", "shape_weight": "shape_weight"}
-
-
-def _train_actions() -> list:
-    """The argparse actions of ``talkinghead train`` that set a training option or the AAM, so
-    that ``sweep`` offers every option ``train`` has (``--recipe``, ``--patience``...), with the
-    same help and checks, without restating them."""
-    from talkinghead.system import cli as system_cli
-
-    sub = argparse.ArgumentParser(add_help=False).add_subparsers()
-    system_cli.register(sub)
-    train_parser = sub.choices["train"]
-    wanted = set(_train_defaults()) | set(_AAM_DESTS)
-    return [a for a in train_parser._actions if a.dest in wanted and a.option_strings]
-
-
 def _csv(kind):
     def parse(text: str):
         try:
@@ -649,9 +632,8 @@ def register(subparsers) -> None:
     p.add_argument("--nodes", type=_csv(int), default=list(TABLE1_NODES),
                    help="comma-separated nodes per layer (default 128,256,512)")
     p.add_argument("--seeds", type=_csv(int), default=[0], help="comma-separated seeds (default 0)")
-    g = p.add_argument_group("training and AAM options (as for talkinghead train)")
-    for action in _train_actions():
-        g._add_action(action)
+    TrainSettings.add_arguments(p.add_argument_group("training and AAM options (as for talkinghead train)"),
+                                exclude=GRID_FIELDS + NOT_IN_SWEEP)
     e = p.add_argument_group("where the jobs run")
     e.add_argument("--executor", choices=("local", "dask"), default="local",
                    help="local: a process pool (default); dask: dask.distributed (extra [distributed])")
@@ -670,12 +652,8 @@ def _cli(args) -> int:
     from talkinghead.experiments import table1
     from talkinghead.experiments.executors import dask_executor, local_executor
 
-    defaults = _train_defaults()
-    options = {k: getattr(args, k) for k in defaults if hasattr(args, k)}
-    from talkinghead.system.features import aam_with_shape_weight
-
-    aam_params = aam_with_shape_weight({k: getattr(args, k) for k in ("n_shape", "n_texture", "n_appearance")},
-                                        args.shape_weight)
+    settings = TrainSettings.from_args(args)
+    options = {k: getattr(settings, k) for k in _train_defaults()}
     if args.scheduler and args.executor != "dask":
         raise TrainingError("--scheduler is an address of a dask cluster: add --executor dask")
     make = (lambda: dask_executor(args.workers, args.scheduler)) if args.executor == "dask" else \
@@ -684,7 +662,7 @@ def _cli(args) -> int:
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     with make() as ex:
         rows = sweep(args.corpus, args.output, args.topologies, args.nodes, args.seeds, train_options=options,
-                     aam_params=aam_params, aam_sample=args.aam_sample, executor=ex, rescore=args.rescore,
+                     aam_params=settings.aam_params, aam_sample=settings.aam_sample, executor=ex, rescore=args.rescore,
                      progress=not args.no_progress)
     print(table1.to_markdown(table1.summarise(rows)) if rows else "no finished job", end="")
     runs_path = Path(args.output) / RUNS_NAME

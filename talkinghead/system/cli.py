@@ -16,31 +16,11 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import (count_or_fraction, examples, float_range, int_range, non_negative_float,
-                                  positive_float, shape_weight)
+from talkinghead._cliutil import examples, int_range, positive_float
 from talkinghead.outputs import check_output
 from talkinghead.system.rundir import run_corpus
+from talkinghead.system.settings import TrainSettings
 from talkinghead.video import DEFAULT_PRESET, X264_PRESETS
-
-
-def add_recipe_arguments(p, patience_default, patience_help: str | None = None) -> None:
-    """``--recipe``, ``--patience``, ``--min-delta``, ``--blstm-nodes``, ``--shape-weight`` (train, demo)."""
-    p.add_argument("--recipe", choices=("fast", "paper"), default="fast",
-                   help="fast (default): Adam on z-scored inputs and targets; paper: Section 5.1, momentum SGD of "
-                   "Eq. 11 (lr 1e-6, momentum 0.9) on the SSE of the raw appearance vectors, no z-scoring, "
-                   "Gaussian initial weights")
-    p.add_argument("--patience", type=int_range(1), default=patience_default,
-                   help="early stopping: stop after this many epochs (R) without an obvious improvement "
-                   f"(default {patience_help or patience_default})")
-    p.add_argument("--min-delta", type=non_negative_float, default=0.0,
-                   help="relative change of the best validation error that counts as an improvement "
-                   "(0.01 = 1 %%; default 0: any decrease)")
-    p.add_argument("--blstm-nodes", choices=("per-direction", "total"), default="per-direction",
-                   help="read --hidden for a B layer per direction (default) or as both directions together "
-                   "(128 = 64 + 64)")
-    p.add_argument("--shape-weight", type=shape_weight, default="cootes",
-                   help="weight of the shape parameters in the AAM's combined PCA (Eq. 6): cootes (default, "
-                   "sqrt of texture/shape variance), none (Eq. 6 as printed) or a number")
 
 
 def register(subparsers) -> None:
@@ -52,33 +32,8 @@ def register(subparsers) -> None:
                               epilog=examples("talkinghead train corpus/ -o run/ --topology FBB --hidden 128"))
     t.add_argument("corpus", type=Path, help="corpus directory (talkinghead corpus synth / ingest)")
     t.add_argument("-o", "--output", required=True, type=Path, help="run directory")
-    t.add_argument("--topology", default="FBB", help="layers from input to output, F and B (default FBB)")
-    t.add_argument("--hidden", type=int_range(1), default=128, help="nodes per layer (per direction for B unless --blstm-nodes total; default 128)")
-    add_recipe_arguments(t, 8)
-    t.add_argument("--optimizer", choices=("adam", "sgd"), default=None,
-                   help="override the recipe's optimiser: adam or sgd = momentum SGD of Eq. 11")
-    t.add_argument("--lr", type=positive_float, default=None, help="learning rate (default: the recipe's; 1e-3 adam, 1e-6 sgd)")
-    t.add_argument("--momentum", type=float_range(0, 1, low_inclusive=True, high_inclusive=False), default=0.9,
-                   help="momentum for sgd (default 0.9)")
-    t.add_argument("--batch-size", type=int_range(1), default=8,
-                   help="whole utterances per minibatch (default 8; gradients summed over its frames)")
-    t.add_argument("--epochs", type=int_range(1), default=50, help="maximum number of epochs (default 50)")
-    t.add_argument("--seed", type=int_range(0), default=0,
-                   help="seed of the AAM sample, the initial weights and the minibatch order (default 0)")
-    t.add_argument("--input", choices=("labels", "audio", "both"), default="labels",
-                   help="what the network reads: text labels L (the paper; default), acoustic features of the "
-                        "corpus audio (speech-driven, Fan et al. 2016) or both")
-    t.add_argument("--audio-features", choices=("mfcc", "logmel"), default="mfcc",
-                   help="acoustic features for --input audio/both: 13 MFCCs or 26 log-mel energies, + deltas")
-    t.add_argument("--chunk", type=int_range(1), default=None,
-                   help="latency-controlled BLSTM: chunks of this many frames (default: whole utterances)")
-    t.add_argument("--lookahead", type=int_range(0), default=0,
-                   help="with --chunk: future frames the reverse direction reads past each chunk (default 0)")
     t.add_argument("--aam", type=Path, default=None, help="use this AAM file instead of building one")
-    t.add_argument("--aam-sample", type=int_range(1), default=20000, help="random training frames for the AAM (20000)")
-    t.add_argument("--n-shape", type=count_or_fraction, default=66, help="shape components: count, fraction, all")
-    t.add_argument("--n-texture", type=count_or_fraction, default=100, help="texture components (100)")
-    t.add_argument("--n-appearance", type=count_or_fraction, default=87, help="appearance components (87)")
+    TrainSettings.add_arguments(t.add_argument_group("training settings (talkinghead.system.TrainSettings)"))
     t.add_argument("--overwrite", action="store_true", help="replace a run with other settings in the directory")
     t.add_argument("--no-resume", action="store_true", help="start afresh even if a checkpoint exists")
     t.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
@@ -173,29 +128,17 @@ def print_table(rows) -> None:
 
 
 def _train(args) -> int:
-    from talkinghead.audio.features import AudioFeatureSettings
     from talkinghead.system import train
 
-    if args.lookahead and args.chunk is None:
-        from talkinghead.errors import TrainingError
-
-        raise TrainingError("--lookahead needs --chunk (without it the network reads whole utterances)")
-
-    res = train(args.corpus, args.output, topology=args.topology, n_hidden=args.hidden, optimizer=args.optimizer,
-                lr=args.lr, momentum=args.momentum, batch_size=args.batch_size, epochs=args.epochs,
-                patience=args.patience, seed=args.seed, aam=args.aam, aam_sample=args.aam_sample,
-                aam_params={"n_shape": args.n_shape, "n_texture": args.n_texture,
-                            "n_appearance": args.n_appearance},
-                resume=not args.no_resume, overwrite=args.overwrite, recipe=args.recipe, min_delta=args.min_delta,
-                blstm_nodes=args.blstm_nodes, shape_weight=args.shape_weight, progress=not args.no_progress,
-                chunk=args.chunk, lookahead=args.lookahead if args.chunk is not None else 0, input=args.input,
-                audio_features=AudioFeatureSettings(kind=args.audio_features))
+    settings = TrainSettings.from_args(args)
+    res = train(args.corpus, args.output, settings, aam=args.aam, resume=not args.no_resume,
+                overwrite=args.overwrite, progress=not args.no_progress)
     best = res.history[res.best_epoch - 1] if res.history and res.best_epoch else {}
     print(f"trained {res.name} on {res.n_train} utterances ({res.n_valid} validation): best epoch "
           f"{res.best_epoch} of {res.n_epochs}" + (f", validation RMSE of V {best['val_rmse']:.4g} (AAM parameter "
                                                    "units)"
                                                    if best.get("val_rmse") is not None else "")
-          + f"; {res.n_params} parameters, recipe {args.recipe}; {res.seconds:.1f} s")
+          + f"; {res.n_params} parameters, recipe {settings.recipe}; {res.seconds:.1f} s")
     print(f"wrote {res.model_path}, {res.aam_path}, {res.history_path}")
     return 0
 

@@ -258,8 +258,9 @@ def runs(tmp_path_factory):
                       progress=False)
     open_corpus(root / "corpus").resplit(0, (0.4, 0.2, 0.4))
     small = {"n_shape": 4, "n_texture": 6, "n_appearance": 5}
-    a = train(root / "corpus", root / "fbb", "FBB", 4, epochs=2, aam_params=small, aam_sample=300, progress=False)
-    train(root / "corpus", root / "ff", "FF", 4, epochs=2, aam=a.aam_path, progress=False)
+    a = train(root / "corpus", root / "fbb", topology="FBB", n_hidden=4, epochs=2, aam_sample=300, progress=False,
+              **small)
+    train(root / "corpus", root / "ff", topology="FF", n_hidden=4, epochs=2, aam=a.aam_path, progress=False)
     return root
 
 

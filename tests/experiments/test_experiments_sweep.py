@@ -107,8 +107,8 @@ def test_grid_is_table2_order_seed_major_and_checks_topologies():
         S.grid(["FBX"], [128])
 
 
-def test_train_options_are_pipeline_train_keywords():
-    from talkinghead.system import train
+def test_train_options_are_the_fields_of_train_settings_but_the_grid_and_the_aam():
+    from talkinghead.system import TrainSettings
 
     opts = S.resolve_train_options({"epochs": 3})
     assert opts["epochs"] == 3 and opts["patience"] == 8 and opts["recipe"] == "fast"
@@ -117,7 +117,10 @@ def test_train_options_are_pipeline_train_keywords():
     legacy = {"optimizer": "adam", "lr": None, "momentum": 0.9, "batch_size": 8, "epochs": 3, "patience": 8}
     assert S._effective_train(legacy) == S._effective_train(opts)
     assert S._effective_train({**opts, "recipe": "paper"})["optimizer"] == "sgd"
-    assert set(opts) <= set(train.__code__.co_varnames)
+    assert set(opts) == set(TrainSettings.field_names(aam=False)) - {"topology", "n_hidden", "seed", "input",
+                                                                     "audio_features"}
+    s = S.job_settings(S.Job("FB", 6, 2), opts)
+    assert (s.topology, s.n_hidden, s.seed, s.epochs) == ("FB", 6, 2, 3) and s.name == "FB-6"
     with pytest.raises(TypeError, match="nodes_per_layer"):
         S.resolve_train_options({"nodes_per_layer": 3})
 

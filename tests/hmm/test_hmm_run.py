@@ -82,8 +82,8 @@ def test_rerun_with_other_settings_is_refused_and_mismatched_aams_named(hmm_runs
         train_baseline(hmm_runs / "corpus", hmm_runs / "net", aam=hmm_runs / "net" / "aam.npz", mge_epochs=0, max_iter=1,
                        progress=False)
     other = tmp_path / "other"
-    train(hmm_runs / "corpus", other, topology="F", n_hidden=2, epochs=1, aam_sample=150,
-          aam_params={"n_shape": 3, "n_texture": 3, "n_appearance": 0.9}, progress=False)
+    train(hmm_runs / "corpus", other, topology="F", n_hidden=2, epochs=1, aam_sample=150, n_shape=3, n_texture=3,
+          n_appearance=0.9, progress=False)
     with pytest.raises(AAMError, match=r"AAM [0-9a-f]{16} but the run .* AAM [0-9a-f]{16}"):
         train_baseline(hmm_runs / "corpus", tmp_path / "h2", like=hmm_runs / "net", aam=other / "aam.npz", progress=False)
     from talkinghead.aam import AAM

@@ -1,7 +1,7 @@
 """The report of a real (tiny) run: demo writes it, ``talkinghead report`` writes it, content is right.
 
-The session fixture ``demo_dir`` (conftest.py) is ``talkinghead demo --quick`` with 8 utterances,
-FBB-8 and 2 epochs, without Festival.
+The session fixture ``demo_dir`` (tests/conftest.py, shared with tests/system and tests/demo) is
+``talkinghead demo --quick`` with 8 utterances, FBB-8 and 2 epochs, with Festival when installed.
 """
 
 import json
@@ -44,7 +44,8 @@ def test_demo_writes_a_report_with_every_section(demo_dir):
     strip = figs[-1]
     assert strip.shape[0] > 4 * 150                                # four rows of key frames
     # the video beside the page is linked and has a poster still
-    assert p.attrs("video", "src") == ["demo.mp4"] and "demo.mp4" in p.attrs("a", "href")
+    beside = ["demo.mp4", *(["tts.mp4"] if summary["tts_video"] else [])]      # tts.mp4 when Festival is there
+    assert p.attrs("video", "src") == beside and "demo.mp4" in p.attrs("a", "href")
     assert summary["demo_video"]["utterance"] in body
     if summary.get("hmm"):                                          # the demo's HMM baseline is one more system
         hmm = summary["hmm"]["name"]
@@ -168,7 +169,8 @@ def test_cli_report_usage_errors(demo_dir, capsys):
 def test_write_report_api_matches_the_cli(demo_dir, tmp_path):
     page = make_page(demo_dir / "run", demo_dir / "corpus", metrics=demo_dir / "metrics.json",
                      videos=None, page_dir=demo_dir, backend="opencv", dims=2, n_key_frames=1)
-    assert [v.path for v in page.videos] == ["demo.mp4"]               # found beside the page
+    beside = ["demo.mp4", *(["tts.mp4"] if (demo_dir / "tts.mp4").exists() else [])]
+    assert [v.path for v in page.videos] == beside                     # found beside the page
     assert len(page.trajectories) == 3 and page.key_frames.image.shape[0] > 150
     path = write_report(tmp_path / "x.html", demo_dir / "run", demo_dir / "corpus",
                         metrics=json.loads((demo_dir / "metrics.json").read_text()), backend="opencv",
@@ -219,7 +221,7 @@ def test_report_in_chromium_loads_only_itself_and_its_video(demo_dir, tmp_path, 
 def test_further_runs_on_the_same_aam_are_more_systems(demo_dir, tmp_path):
     from talkinghead.system import train
 
-    other = train(demo_dir / "corpus", tmp_path / "ff", "FF", 4, epochs=1, aam=demo_dir / "run" / "aam.npz",
+    other = train(demo_dir / "corpus", tmp_path / "ff", topology="FF", n_hidden=4, epochs=1, aam=demo_dir / "run" / "aam.npz",
                   progress=False)
     out = tmp_path / "both.html"
     assert main(["report", str(demo_dir / "run"), str(other.out_dir), "--corpus", str(demo_dir / "corpus"),
@@ -231,8 +233,8 @@ def test_further_runs_on_the_same_aam_are_more_systems(demo_dir, tmp_path):
     strip = _figures(text)[-1]
     assert strip.shape[1] > 5 * 120                                     # recorded | resynthesis | FBB | FF | mean
     # a run on another AAM is refused, naming both
-    solo = train(demo_dir / "corpus", tmp_path / "solo", "F", 2, epochs=1, aam_sample=60,
-                 aam_params={"n_shape": 2, "n_texture": 2, "n_appearance": 2}, progress=False)
+    solo = train(demo_dir / "corpus", tmp_path / "solo", topology="F", n_hidden=2, epochs=1, aam_sample=60,
+                 n_shape=2, n_texture=2, n_appearance=2, progress=False)
     with pytest.raises(AAMError, match="another AAM"):
         make_page(demo_dir / "run", demo_dir / "corpus", metrics=demo_dir / "metrics.json",
                   others=[solo.out_dir], backend="opencv", n_key_frames=1)

@@ -10,7 +10,7 @@ from quick_demo import QUICK, TEXT
 
 from talkinghead.cli import main
 from talkinghead.errors import AAMError, TrainingError
-from talkinghead.system import evaluate, features, load_run, predict, synthesize, train
+from talkinghead.system import evaluate, features, load_run, predict, settings_of_run, synthesize, train
 
 
 def test_train_resumes_a_finished_run_without_training(demo_dir, caplog):
@@ -20,7 +20,7 @@ def test_train_resumes_a_finished_run_without_training(demo_dir, caplog):
     before = np.load(demo_dir / "run" / "model.npz")
     aam_stamp = (demo_dir / "run" / "aam.npz").stat().st_mtime_ns
     with caplog.at_level(logging.INFO, logger="talkinghead.system"):
-        res = train(demo_dir / "corpus", demo_dir / "run", progress=False, **s.train_kwargs())
+        res = train(demo_dir / "corpus", demo_dir / "run", s.train_settings(), progress=False)
     assert res.n_epochs == 2 and len(res.history) == 2
     # the AAM of the run is reused, not rebuilt (issue 13.3)
     assert "reusing the AAM" in caplog.text and (demo_dir / "run" / "aam.npz").stat().st_mtime_ns == aam_stamp
@@ -32,8 +32,7 @@ def test_train_resumes_a_finished_run_without_training(demo_dir, caplog):
 
 def test_train_refuses_a_run_directory_with_other_settings(demo_dir):
     with pytest.raises(TrainingError, match="other settings.*n_hidden"):
-        train(demo_dir / "corpus", demo_dir / "run", n_hidden=4, aam_params=QUICK.aam_params,
-              aam_sample=QUICK.aam_sample, epochs=1, progress=False)
+        train(demo_dir / "corpus", demo_dir / "run", QUICK.train_settings(), n_hidden=4, epochs=1, progress=False)
 
 
 def test_train_with_given_aam_and_sgd_then_evaluate(demo_dir, tmp_path):
@@ -57,13 +56,15 @@ def test_cli_train_paper_recipe_total_blstm_nodes_is_recorded(demo_dir, tmp_path
     capsys.readouterr()
     assert main(["train", str(demo_dir / "corpus"), "-o", str(run), "--aam", str(demo_dir / "run" / "aam.npz"),
                  "--topology", "FB", "--hidden", "6", "--recipe", "paper", "--blstm-nodes", "total",
-                 "--epochs", "2", "--patience", "3", "--min-delta", "0.01", "--batch-size", "3"]) == 0
+                 "--epochs", "2", "--patience", "3", "--min-delta", "0.01", "--batch-size", "3",
+                 "--clip-norm", "1e9"]) == 0
     out = capsys.readouterr().out
     info = json.loads((run / "run.json").read_text())
     rec, net = info["recipe"], info["network"]
     assert rec["name"] == "paper" and info["settings"]["recipe"] == "paper"
     assert rec["optimizer"]["kind"] == "MomentumSGD" and rec["optimizer"]["lr"] == 1e-6
-    assert rec["optimizer"]["momentum"] == 0.9
+    assert rec["optimizer"]["momentum"] == 0.9 and rec["optimizer"]["clip_norm"] == 1e9
+    assert info["train"]["clip_norm"] == 1e9 and info["train"]["recipe"] == "paper"
     assert rec["normalise_inputs"] is False and rec["normalise_targets"] is False
     assert rec["init"]["kind"] == "gaussian" and rec["batch_size"] == {"utterances": 3}
     assert rec["early_stopping"] == {"patience": 3, "min_delta": 0.01, "min_delta_mode": "relative",
@@ -92,17 +93,20 @@ def test_run_json_of_earlier_versions_still_resumes(demo_dir, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(demo_dir / "run", run)
     info = json.loads((run / "run.json").read_text())
+    assert settings_of_run(run) == s.train_settings()           # run.json's "train" entry
+    del info["train"]
     for key in ("recipe", "normalise_inputs", "normalise_targets", "init_std", "min_delta", "blstm_nodes"):
         del info["settings"][key]                     # as run.json was written before these existed
     (run / "run.json").write_text(json.dumps(info))
-    res = train(demo_dir / "corpus", run, progress=False, **s.train_kwargs())
+    assert settings_of_run(run) == s.train_settings()           # rebuilt from "settings", "epochs", aam.json
+    res = train(demo_dir / "corpus", run, s.train_settings(), progress=False)
     assert res.n_epochs == 2 and res.recipe["name"] == "fast"
 
 
 def test_shape_weight_reaches_the_aam_and_a_mismatch_is_refused(demo_dir, tmp_path):
     s = QUICK
-    res = train(demo_dir / "corpus", tmp_path / "sw", topology="F", n_hidden=4, epochs=1,
-                aam_params=s.aam_params, aam_sample=s.aam_sample, shape_weight="none", progress=False)
+    res = train(demo_dir / "corpus", tmp_path / "sw", s.train.replace(topology="F", n_hidden=4, epochs=1,
+                                                                      shape_weight="none"), progress=False)
     _, aam = load_run(res.out_dir)
     assert aam.shape_weight == "none" and aam.shape_weight_ == 1.0
     assert json.loads((res.out_dir / "aam.json").read_text())["params"]["shape_weight"] == "none"
