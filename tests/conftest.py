@@ -30,10 +30,16 @@ def demo_dir(tmp_path_factory):
     synthesis with Festival audio when installed, AAM, features, training, the HMM baseline,
     evaluation, rendering, report): tests/demo checks what it wrote, tests/system reuses its
     corpus and run directory (:mod:`quick_demo` has its sizes)."""
+    import contextlib
+    import io
+
     from quick_demo import ARGS
 
     out = tmp_path_factory.mktemp("demo")
-    assert main(["demo", "-o", str(out), *ARGS]) == 0
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        assert main(["demo", "-o", str(out), *ARGS]) == 0
+    (out / "stdout.txt").write_text(printed.getvalue(), encoding="utf-8")   # what it printed, for the guide's test
     return out
 
 

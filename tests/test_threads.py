@@ -48,7 +48,7 @@ def test_openblas_handles_are_kept_until_new_modules_are_imported(monkeypatch):
 @pytest.fixture
 def two_blas_threads():
     """BLAS at 2 threads for the test (so a pin to 1 is visible), as a block of its own: other
-    blocks may be active (tests/aam/conftest.py holds one for the whole session)."""
+    blocks may be active (tests/aam/conftest.py holds one for the whole test session)."""
     if th.get_blas_threads() is None:
         pytest.skip("numpy is not linked against OpenBLAS here")
     with th.blas_threads(2):

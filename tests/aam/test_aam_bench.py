@@ -13,6 +13,6 @@ def test_bench_aam_runs_and_reports_rates(tmp_path, capsys):
     res = json.loads(out.read_text())
     rates = res["warp_projection_fps"]["fps"]
     assert len(rates) >= 5 and all(v["best"] >= v["median"] > 0 for v in rates.values())
-    assert 25000 < res["warp_projection_fps"]["pixels"] < 45000  # the 720x576 workload of the brief
+    assert 25000 < res["warp_projection_fps"]["pixels"] < 45000  # the 720x576 workload (the paper's frame size)
     em = res["build"]["talkinghead em (streaming EM-PCA)"]
     assert em["seconds"] > 0 and em["peak_traced_GB"] > 0 and em["texture_info"]["method"] == "em"

@@ -1,4 +1,4 @@
-"""Shared fixtures of the corpus tests: one tiny synthetic corpus, generated once per session."""
+"""Shared fixtures of the corpus tests: one tiny synthetic corpus, generated once per test session."""
 
 from pathlib import Path
 

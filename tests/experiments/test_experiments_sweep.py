@@ -53,7 +53,7 @@ def tiny_aam(tiny_corpus, tmp_path_factory):
 
 
 def _new_sweep_dir(parent: Path, aam_dir: Path) -> Path:
-    """A sweep directory holding the session's AAM (``build_or_load_aam`` then reuses it)."""
+    """A sweep directory holding the test session's AAM (``build_or_load_aam`` then reuses it)."""
     d = parent / "sweep"
     d.mkdir()
     for name in ("aam.npz", "aam.json"):
