@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 WORDS = [
     r"\bsessions?\b",
     r"\bsittings?\b",
-    r"\bengineers?\b",
+    r"\bengineers\b|\bother engineer\b",   # "a careful engineer would check" is a role, not a history
     r"\bagents?\b",
     r"\bcoordinator\b",
     r"\bthe brief\b",
@@ -75,4 +75,5 @@ def test_the_list_finds_narrative_and_lets_the_allowed_phrases_pass():
     assert narrative("We measured 3.8 s") and narrative("Session 3 took the same measurement")
     assert not narrative('@pytest.fixture(scope="session")\nthe session fixture ``demo_dir``')
     assert not narrative("Popen(args, start_new_session=True)\nthe lead-in of a recording session")
+    assert not narrative("what a careful engineer would check")
     assert narrative("a recording session, and session 4 measured it")   # the allowed phrase does not cover the rest
