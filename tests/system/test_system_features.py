@@ -21,7 +21,7 @@ def test_aam_is_reused_when_the_deciding_inputs_match_and_rebuilt_when_one_chang
     recorded = json.loads((tmp_path / "aam.json").read_text())
     assert "seconds" in recorded and "n_appearance" in recorded  # recorded, but not compared
     stamp = (tmp_path / "aam.npz").stat().st_mtime_ns
-    s = QUICK
+    s = QUICK.train
     with caplog.at_level(logging.INFO, logger="talkinghead.system"):
         aam = build_or_load_aam(demo_dir / "corpus", tmp_path / "aam.npz", s.aam_sample, s.aam_params, s.seed)
     assert "reusing the AAM" in caplog.text and (tmp_path / "aam.npz").stat().st_mtime_ns == stamp
