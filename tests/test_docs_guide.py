@@ -11,14 +11,16 @@ BLOCK = re.compile(r"<!-- demo-output -->\n```\n(.*?)\n```", re.S)
 
 def shape_of(text: str, out_dir: str | None = None) -> list[str]:
     """The lines of a demo printout with what varies from run to run taken out: the output
-    directory becomes ``demo``, every number ``…``, the spoken sentence ``'…'``, Festival or not
-    ``audio: …``, rules of dashes ``---``, and runs of spaces one space."""
+    directory becomes ``demo``, every number (and an utterance's number) ``…``, the spoken
+    sentence ``'…'``, Festival or not ``audio: …``, rules of dashes ``---``, and runs of spaces
+    one space."""
     if out_dir:
         text = text.replace(out_dir.rstrip("/"), "demo")
     lines = []
     for line in text.splitlines():
         line = re.sub(r"\('.*'\)", "('…')", line)
-        line = re.sub(r"\d+(?:[.,]\d+)*|…", "…", line)
+        line = re.sub(r"\b(arctic_a)\d+", r"\1…", line)                   # an utterance id
+        line = re.sub(r"(?<![A-Za-z])\d+(?:[.,]\d+)*|…", "…", line)      # a number (not the 4 of mp4)
         line = re.sub(r"audio: (festival|none)", "audio: …", line)
         line = re.sub(r"-{3,}", "---", line)
         lines.append(" ".join(line.split()))
