@@ -214,7 +214,8 @@ def test_report_in_chromium_loads_only_itself_and_its_video(demo_dir, tmp_path, 
     assert duration > 1.0
     assert [s for s, _ in sections] == list(SECTIONS) and all(h > 50 for _, h in sections)
     files = {u for u in urls if u.startswith("file:")}
-    assert files == {(demo_dir / "report.html").as_uri(), (demo_dir / "demo.mp4").as_uri()}
+    videos = ["demo.mp4", *(["tts.mp4"] if (demo_dir / "tts.mp4").exists() else [])]   # tts.mp4: with Festival
+    assert files == {(demo_dir / "report.html").as_uri(), *((demo_dir / v).as_uri() for v in videos)}
     assert not [u for u in urls if re.match(r"(https?|wss?|ftp):", u)]    # (chrome:// is the browser's own tab)
 
 
