@@ -1,6 +1,15 @@
 """Synthesis (Section 2): L -> V̂ -> a photo-real video, from text, an alignment or a corpus utterance.
 
-==================================  ======================================================="""
+==================================  ==============================================================
+:func:`predict`                     V̂ of label matrices, through a network or an HMM system
+:func:`text_to_alignment`           text -> Festival TTS (speech + phone timings) or mean durations
+:func:`synthesize`                  text or an alignment -> L -> V̂ -> rendered video with the audio
+:func:`synthesize_from_audio`       a recording alone -> acoustic features -> V̂ -> video (speech-driven)
+:func:`render_comparison`           several systems' V̂ of one corpus utterance, side by side
+:func:`background_from_utterance`   a render background from a corpus utterance
+:func:`as_background`               a background as given, from an utterance, or from a file
+==================================  ==============================================================
+"""
 
 from __future__ import annotations
 
