@@ -26,7 +26,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     kw = {k: v for k, v in (("utterances", args.utterances), ("epochs", args.epochs)) if v is not None}
-    settings = (DemoSettings.quick if args.quick else DemoSettings)(seed=args.seed, **kw)
+    settings = (DemoSettings.quick() if args.quick else DemoSettings()).replace(seed=args.seed, **kw)
     summary = demo(args.output, settings)
     print(format_table(summary["metrics"]))
     print("timings (s):", summary["timings_s"])
