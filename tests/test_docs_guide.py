@@ -21,6 +21,7 @@ def shape_of(text: str, out_dir: str | None = None) -> list[str]:
         line = re.sub(r"\('.*'\)", "('…')", line)
         line = re.sub(r"\b(arctic_a)\d+", r"\1…", line)                   # an utterance id
         line = re.sub(r"(?<![A-Za-z])\d+(?:[.,]\d+)*|…", "…", line)      # a number (not the 4 of mp4)
+        line = re.sub(r"(?<=\s)[+-]…", "…", line)                          # and its sign
         line = re.sub(r"audio: (festival|none)", "audio: …", line)
         line = re.sub(r"-{3,}", "---", line)
         lines.append(" ".join(line.split()))
@@ -34,6 +35,10 @@ def test_the_guide_shows_the_lines_the_demo_prints(demo_dir):
     guide = shape_of(m.group(1))
     if not any(ln.startswith("wrote demo/tts.mp4") for ln in printed):   # no Festival: no tts.mp4
         guide = [ln for ln in guide if not ln.startswith("wrote demo/tts.mp4")]
+    if not any(ln.startswith("lip sync") for ln in printed):             # no audio: no lip-sync rows
+        start = next(i for i, ln in enumerate(guide) if ln.startswith("lip sync"))
+        end = next(i for i, ln in enumerate(guide) if ln.startswith("wrote "))
+        guide = guide[:start] + guide[end:]
     assert guide == printed, "docs/guide.md's demo output differs from what `talkinghead demo` prints:\n" + \
         "\n".join(f"guide: {g}\ndemo:  {p}" for g, p in zip(guide, printed) if g != p)
 

@@ -51,14 +51,12 @@ def files():
 
 def narrative(text: str) -> list[tuple[int, str]]:
     """``(line number, line)`` of each line with a word of the list outside the allowed phrases."""
-    hits = []
-    for n, line in enumerate(text.splitlines(), 1):
-        rest = line
-        for phrase in ALLOWED:
-            rest = re.sub(re.escape(phrase), " ", rest, flags=re.I)
-        if PATTERN.search(rest):
-            hits.append((n, line.strip()))
-    return hits
+    rest = text
+    for phrase in ALLOWED:  # blanked out where they stand, also across a line break
+        words = r"\s+".join(re.escape(w) for w in phrase.split())
+        rest = re.sub(words, lambda m: re.sub(r"\S", " ", m.group(0)), rest, flags=re.I)
+    return [(n, line.strip()) for n, (line, left) in enumerate(zip(text.splitlines(), rest.splitlines()), 1)
+            if PATTERN.search(left)]
 
 
 @pytest.mark.parametrize("path", files(), ids=lambda p: str(p.relative_to(ROOT)))
@@ -77,3 +75,4 @@ def test_the_list_finds_narrative_and_lets_the_allowed_phrases_pass():
     assert not narrative("Popen(args, start_new_session=True)\nthe lead-in of a recording session")
     assert not narrative("what a careful engineer would check")
     assert narrative("a recording session, and session 4 measured it")   # the allowed phrase does not cover the rest
+    assert not narrative("the quick demo's corpus (the session\nfixture ``demo_dir``)")     # across a line break

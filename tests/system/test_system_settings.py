@@ -90,10 +90,10 @@ def test_a_new_field_reaches_the_parser_and_the_run_key_from_its_declaration_alo
 
     @dataclass(frozen=True)
     class More(TrainSettings):
-        chunk: int = field(default=0, metadata=option("--chunk", "frames per chunk (default 0: whole utterances)",
-                                                      type=int))
+        warmup: int = field(default=0, metadata=option("--warmup", "epochs at a lower rate first (default 0)",
+                                                       type=int))
 
     p = argparse.ArgumentParser()
     More.add_arguments(p)
-    assert More.from_args(p.parse_args(["--chunk", "20"])).chunk == 20
-    assert More().run_key()["chunk"] == 0 and More.from_dict(TrainSettings().to_dict()).chunk == 0
+    assert More.from_args(p.parse_args(["--warmup", "2"])).warmup == 2
+    assert More().run_key()["warmup"] == 0 and More.from_dict(TrainSettings().to_dict()).warmup == 0
