@@ -293,6 +293,84 @@ def _grade_reverse(mod):
                    for n, gt, w, nm, k in zip(("dX", "dW_ih", "dW_hh", "db"), out, want, num, hint)]
 
 
+def _per_sequence_reversal(X, lengths):
+    """Each sequence of ``X (T, B, ...)`` reversed within its own length, padding left at the end."""
+    out = np.zeros_like(X)
+    for k, n in enumerate(lengths):
+        out[:n, k] = X[:n, k][::-1]
+    return out
+
+
+def _add_hint(row, got, candidates):
+    """Append the message of the first ``(array, message)`` candidate that ``got`` equals."""
+    if row.passed or got is None or np.shape(got) != np.shape(candidates[0][0]):
+        return
+    for arr, text in candidates:
+        if _close(np.asarray(got, dtype=np.float64), arr, 1e-8):
+            row.message += "; " + text
+            return
+
+
+def _grade_blstm(mod):
+    X, mask, W_ih, W_hh, b = _sequence_case()
+    rng = np.random.default_rng(2)
+    H, D = W_hh.shape[1], X.shape[2]
+    rev = (rng.standard_normal((4 * H, D)) * 0.5, rng.standard_normal((4 * H, H)) * 0.5,
+           rng.standard_normal(4 * H) * 0.5)
+    fwd = (W_ih, W_hh, b)
+    params = {**_params(*fwd, reverse=False), **_params(*rev, reverse=True)}
+    lengths = mask.sum(axis=0).astype(int)
+    pad = mask == 0
+
+    Xr = _call(mod, "reverse_sequences", X.copy(), lengths)
+    rows = [compare("reversed X", Xr, _per_sequence_reversal(X, lengths), pad=pad)]
+    _add_hint(rows[0], Xr, [(X[::-1], "this is the padded array reversed as a whole: reverse each sequence "
+                                      "within its own length, and leave the padding at the end")])
+
+    Y_ref, cache_ref = R.blstm_forward(X, mask, params)
+    Y, _cache = _unpack(_call(mod, "blstm_forward", X, mask, fwd, rev), 2, "blstm_forward")
+    row = compare("Y", Y, Y_ref, pad=pad)
+    y_f, y_r = Y_ref[..., :H], Y_ref[..., H:]
+    _add_hint(row, Y, [
+        (np.concatenate([y_r, y_f], axis=2), "the two halves are swapped: Y[..., :H] is the forward direction"),
+        (np.concatenate([y_f, _per_sequence_reversal(y_r, lengths)], axis=2),
+         "the reverse half is still in reversed time: reverse its outputs back (reverse_sequences)"),
+        (np.concatenate([y_f, R.lstm_forward(X[::-1], None, _params(*rev, reverse=False))[0][::-1]], axis=2),
+         "the reverse half comes from the padded array reversed as a whole: a short sequence's "
+         "recursion must start at its own last frame"),
+        (np.concatenate([y_f, R.lstm_forward(X, mask, _params(*rev, reverse=False))[0]], axis=2),
+         "the reverse half runs forwards in time: reverse each sequence first"),
+        (np.concatenate([y_f, _per_sequence_reversal(R.lstm_forward(X, mask, _params(*rev, reverse=False))[0],
+                                                     lengths)], axis=2),
+         "the reverse half runs forwards in time over the sequences as given: reverse each sequence "
+         "before the scan, not only its outputs after it")])
+    rows.append(row)
+
+    dY = np.random.default_rng(9).standard_normal(Y_ref.shape) * mask[..., None]
+    out = _unpack(_call(mod, "blstm_backward", dY, _cache), 7, "blstm_backward")
+    dX_ref, g = R.blstm_backward(dY, cache_ref)
+    dX_f = R.lstm_backward(dY[..., :H], R.lstm_forward(X, mask, params)[1])[0]
+    dX_r = dX_ref - dX_f
+
+    def loss():
+        return float(np.sum(R.blstm_forward(X, mask, params)[0] * dY))
+
+    arrays = [X, *fwd, *rev]
+    num = _numeric(loss, arrays)
+    names = ("dX", "dW_ih", "dW_hh", "db", "dW_ih_reverse", "dW_hh_reverse", "db_reverse")
+    keys = ("weight_ih_l0", "weight_hh_l0", "bias_l0", "weight_ih_l0_reverse", "weight_hh_l0_reverse",
+            "bias_l0_reverse")
+    want = [dX_ref] + [g[k] for k in keys]
+    hint = [dict(pad=pad)] + [dict(gates=True)] * 6
+    grads = [compare(n, gt, w, numeric=nm, **k) for n, gt, w, nm, k in zip(names, out, want, num, hint)]
+    _add_hint(grads[0], out[0], [
+        (dX_f, "only the forward direction's input error: dX is the sum of both directions'"),
+        (dX_r, "only the reverse direction's input error: dX is the sum of both directions'"),
+        (dX_f + _per_sequence_reversal(dX_r, lengths),
+         "the reverse direction's input error is still in reversed time: reverse it back before adding")])
+    return rows + grads
+
+
 def _grade_dense_sse(mod):
     rng = np.random.default_rng(7)
     T, B, D, N = 4, 3, 5, 2
@@ -368,6 +446,8 @@ EXERCISES = {e.name: e for e in [
              ("lstm_step_forward", "lstm_step_backward"), _grade_step_backward),
     Exercise("reverse", "the reverse direction over a padded batch, forward and BPTT",
              ("lstm_reverse_forward", "lstm_reverse_backward"), _grade_reverse),
+    Exercise("blstm", "a BLSTM layer: both halves concatenated, the reverse one by per-sequence reversal, and BPTT",
+             ("reverse_sequences", "blstm_forward", "blstm_backward"), _grade_blstm),
     Exercise("dense_sse", "dense layer and output layer (Eqs. 12, 14, 15), SSE (Eqs. 10, 13)",
              ("dense_forward", "dense_backward", "sse", "sse_grad"), _grade_dense_sse),
     Exercise("momentum", "one momentum SGD step (Eq. 11)", ("momentum_step",), _grade_momentum),

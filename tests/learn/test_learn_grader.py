@@ -48,8 +48,23 @@ def test_the_reference_itself_passes_through_the_exercise_signatures():
         lstm_reverse_backward=lambda dY, cache: reverse(R.lstm_backward(dY, cache)),
         dense_forward=lambda X, W, b, act: R.dense_forward(X, {"weight": W, "bias": b}, act),
         dense_backward=lambda dY, cache: dense(R.dense_backward(dY, cache)),
-        sse=R.sse, sse_grad=R.sse_grad, momentum_step=R.momentum_sgd_step)
+        sse=R.sse, sse_grad=R.sse_grad, momentum_step=R.momentum_sgd_step,
+        reverse_sequences=_reverse_by_index,
+        blstm_forward=lambda X, mask, fwd, rev: R.blstm_forward(X, mask, {**G._params(*fwd, False),
+                                                                          **G._params(*rev, True)}),
+        blstm_backward=lambda dY, cache: (lambda o: (o[0], *(o[1][k] for k in BLSTM_KEYS)))(R.blstm_backward(dY, cache)))
     assert all(r.passed for r in G.grade_all(mod))
+
+
+BLSTM_KEYS = ("weight_ih_l0", "weight_hh_l0", "bias_l0", "weight_ih_l0_reverse", "weight_hh_l0_reverse",
+              "bias_l0_reverse")
+
+
+def _reverse_by_index(X, lengths):
+    """Per-sequence reversal written as a gather: frame t of sequence b comes from lengths[b]-1-t."""
+    t, n = np.arange(X.shape[0])[:, None], np.asarray(lengths)[None, :]
+    src = np.where(t < n, n - 1 - t, t)
+    return np.where((t < n)[(...,) + (None,) * (X.ndim - 2)], X[src, np.arange(X.shape[1])[None, :]], 0.0)
 
 
 def test_the_stubs_are_not_done_yet():
@@ -91,6 +106,19 @@ WRONG = [
      "Y", "padded array reversed as a whole", []),
     ("reverse", ("lstm_step_backward(dY[t], dh, dc, caches[t])", "lstm_step_backward(dY[t], 0 * dh, 0 * dc, caches[t])"),
      "dX", "right at t = 0, where BPTT starts", ["Y"]),
+    ("blstm", ("    return out\n", "    return X[::-1]\n"), "reversed X", "padded array reversed as a whole", []),
+    ("blstm", ("[Y_f, reverse_sequences(Y_r, lengths)]", "[reverse_sequences(Y_r, lengths), Y_f]"), "Y",
+     "the two halves are swapped", ["reversed X"]),
+    ("blstm", ("[Y_f, reverse_sequences(Y_r, lengths)]", "[Y_f, Y_r]"), "Y", "still in reversed time",
+     ["reversed X", "dX", "dW_ih_reverse", "db_reverse"]),
+    ("blstm", ("lstm_scan_forward(reverse_sequences(X, lengths), mask, *rev)", "lstm_scan_forward(X, mask, *rev)"),
+     "Y", "runs forwards in time", ["reversed X", "dW_ih", "db"]),
+    ("blstm", ("return (dX_f + reverse_sequences(dX_r, lengths),", "return (dX_f,"), "dX",
+     "only the forward direction's input error", ["Y", "dW_ih", "dW_ih_reverse"]),
+    ("blstm", ("dX_f + reverse_sequences(dX_r, lengths)", "dX_f + dX_r"), "dX", "still in reversed time",
+     ["Y", "dW_ih_reverse", "db_reverse"]),
+    ("blstm", ("lstm_scan_backward(reverse_sequences(dY[..., H:], lengths), cache_r)",
+               "lstm_scan_backward(dY[..., H:], cache_r)"), "dW_ih_reverse", "worst at", ["Y", "dW_ih", "db"]),
     ("dense_sse", ("dY * (1 - Y ** 2)", "dY * (1 - Y)"), "dX (tanh)", "worst at", ["dX (identity)", "E"]),
     ("dense_sse", ("return 0.5 * float(", "return float("), "E", "constant factor 2", ["dE/dYhat"]),
     ("dense_sse", ("np.sum(mask[..., None] * (Yhat - V) ** 2)", "np.sum((Yhat - V) ** 2)"), "E",

@@ -1,5 +1,5 @@
 """BPTT exercises: an LSTM step forward and backward, the reverse direction over a padded batch,
-the dense output layer with the SSE loss, and one momentum step (Fan et al., ICASSP 2015, Eqs. 10-15).
+a BLSTM layer's concatenated output by per-sequence reversal, the dense output layer with the SSE loss, and one momentum step (Fan et al., ICASSP 2015, Eqs. 10-15).
 
 Fill in every function below at ``raise NotImplementedError``, then let the library grade it::
 
@@ -126,6 +126,85 @@ def lstm_reverse_backward(dY, cache):
         dX[t], dh, dc, gi, gh, gb = lstm_step_backward(dY[t], dh, dc, caches[t])
         dW_ih, dW_hh, db = dW_ih + gi, dW_hh + gh, db + gb
     return dX, dW_ih, dW_hh, db
+    ### END SOLUTION
+
+
+# ---------------------------------------------------------------------------------------------
+# Exercise blstm: a BLSTM layer's output, the two halves concatenated, and BPTT through it
+# ---------------------------------------------------------------------------------------------
+
+def lstm_scan_forward(X, mask, W_ih, W_hh, b):
+    """Given: the forward direction, t = 0, ..., T-1 from h = c = 0, with your
+    :func:`lstm_step_forward`.  ``X (T, B, D)`` -> ``Y (T, B, H)`` and a cache."""
+    T, B, _ = X.shape
+    H = W_hh.shape[1]
+    h, c = np.zeros((B, H)), np.zeros((B, H))
+    Y = np.zeros((T, B, H))
+    steps = []
+    for t in range(T):
+        Y[t], h, c, cache = lstm_step_forward(X[t], h, c, mask[t], W_ih, W_hh, b)
+        steps.append(cache)
+    return Y, (steps, X.shape, H)
+
+
+def lstm_scan_backward(dY, cache):
+    """Given: BPTT through :func:`lstm_scan_forward` with your :func:`lstm_step_backward`.
+    ``dY (T, B, H)`` -> ``dX (T, B, D)``, ``dW_ih``, ``dW_hh``, ``db``."""
+    steps, (T, B, D), H = cache
+    dX = np.zeros((T, B, D))
+    dh, dc = np.zeros((B, H)), np.zeros((B, H))
+    dW_ih = dW_hh = db = 0.0
+    for t in range(T - 1, -1, -1):
+        dX[t], dh, dc, gi, gh, gb = lstm_step_backward(dY[t], dh, dc, steps[t])
+        dW_ih, dW_hh, db = dW_ih + gi, dW_hh + gh, db + gb
+    return dX, dW_ih, dW_hh, db
+
+
+def reverse_sequences(X, lengths):
+    """Reverse every sequence of a padded batch within its own length: frame t of sequence b
+    becomes frame ``lengths[b] - 1 - t``, and the padding stays at the end (``X[::-1]`` would
+    put a short sequence's padding first).  ``X (T, B, ...)``, ``lengths (B,)`` of ints.
+    Returns a new array of X's shape; the function is its own inverse.
+    """
+    ### BEGIN SOLUTION
+    out = np.zeros_like(X)
+    for k, n in enumerate(lengths):
+        out[:n, k] = X[:n, k][::-1]
+    return out
+    ### END SOLUTION
+
+
+def blstm_forward(X, mask, fwd, rev):
+    """A BLSTM layer: ``Y (T, B, 2H)``, the forward direction's outputs in ``Y[..., :H]`` and the
+    reverse direction's in ``Y[..., H:]`` (torch's layout).  ``fwd``, ``rev``: the tuples
+    ``(W_ih, W_hh, b)`` of the two directions.
+
+    Compute the reverse direction by per-sequence reversal: reverse each sequence with
+    :func:`reverse_sequences`, run :func:`lstm_scan_forward` over it with the same mask (the
+    padding is still at the end), and reverse its outputs back.  Returns Y (zero on padding)
+    and a cache for :func:`blstm_backward`.
+    """
+    ### BEGIN SOLUTION
+    lengths = mask.sum(axis=0).astype(int)
+    Y_f, cache_f = lstm_scan_forward(X, mask, *fwd)
+    Y_r, cache_r = lstm_scan_forward(reverse_sequences(X, lengths), mask, *rev)
+    return np.concatenate([Y_f, reverse_sequences(Y_r, lengths)], axis=2), (cache_f, cache_r, lengths)
+    ### END SOLUTION
+
+
+def blstm_backward(dY, cache):
+    """BPTT through :func:`blstm_forward`: split ``dY (T, B, 2H)`` into its halves, send each
+    half back through its own direction (the reverse half in the reversed time of its forward
+    pass), and return ``dX (T, B, D)`` (both directions' input errors, in the original time
+    order, added), then ``dW_ih, dW_hh, db`` of the forward direction and of the reverse one:
+    7 values.
+    """
+    ### BEGIN SOLUTION
+    cache_f, cache_r, lengths = cache
+    H = dY.shape[2] // 2
+    dX_f, *g_f = lstm_scan_backward(dY[..., :H], cache_f)
+    dX_r, *g_r = lstm_scan_backward(reverse_sequences(dY[..., H:], lengths), cache_r)
+    return (dX_f + reverse_sequences(dX_r, lengths), *g_f, *g_r)
     ### END SOLUTION
 
 
