@@ -27,7 +27,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "learn", help="BPTT exercises to start, check and list, graded by the library; hunt: find a bug planted in a copy of the reference",
         description="Exercises: write an LSTM step forward and backward, the reverse direction over a padded "
-        "batch, the dense layer with the SSE loss and a momentum step; the grader compares every tensor with "
+        "batch, a BLSTM layer's concatenated output, the dense layer with the SSE loss and a momentum step; the grader compares every tensor with "
         "the expected values and central differences and says what is wrong.  Bug hunt: find the line of a "
         "hidden bug in a copy of talkinghead/nn/reference.py from its gradient-check report.",
         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -13,7 +13,7 @@ def test_student_copy_has_no_solutions_and_instructor_copy_no_markers():
     assert "SOLUTION" not in student and "SOLUTION" not in solutions
     assert "dc_prev = (1 - m) * dc + dc_new * f" in solutions and "dc_new * f" not in student
     n_functions = sum(len(e.functions) for e in G.EXERCISES.values()) - 1   # lstm_step_forward counted twice
-    assert student.count('raise NotImplementedError("your code here")') == n_functions == 9
+    assert student.count('raise NotImplementedError("your code here")') == n_functions == 12
 
 
 def test_write_then_load_then_grade(tmp_path):
