@@ -249,42 +249,119 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
-def articulate(starts: np.ndarray, ends: np.ndarray, phones: Sequence[str], n_frames: int, fps: float,
-               style: SpeakingStyle | None = None, rng: np.random.Generator | None = None,
-               path=None, segment_gain: np.ndarray | None = None) -> np.ndarray:
-    """Articulatory trajectories ``(T, P)`` of a phone segmentation.
+#: The articulation models (``corpus synth --coarticulation``): Cohen & Massaro's dominance
+#: blending (:func:`coarticulate`, the default, reach about two phones) and the long-range
+#: model of :mod:`talkinghead.corpus.lookahead`.
+COARTICULATION = ("cohen-massaro", "lookahead")
 
-    ``starts, ends (S,)`` seconds, ``phones`` S symbols.  Blends the targets with
-    :func:`coarticulate` at the frame centres, applies the ``style`` (gain on
-    jaw/aperture, spread bias, ``θ`` scaled by ``rate``) and AR(1) noise from
-    ``rng`` (none when ``rng`` is None), then makes closure and tuck decisive:
-    ``closure = smoothstep((c - 0.35) / 0.4)`` so a bilabial really seals the lips.
-    Columns follow :data:`PARAMS`; jaw, aperture, protrusion, closure, tuck and
-    tongue lie in [0, 1], spread in [-1, 1].
 
-    ``segment_gain (S,)`` (prosody, :func:`prosodic_gain`) scales the jaw and aperture
-    *targets* of each segment before the blending, so an emphasised syllable's wider
-    opening is coarticulated into its neighbours in both directions like any target.
+def check_coarticulation(model: str) -> str:
+    """``model`` if it names an articulation model (:data:`COARTICULATION`), else ValueError."""
+    if model not in COARTICULATION:
+        raise ValueError(f"unknown coarticulation model {model!r}; known: {', '.join(COARTICULATION)}")
+    return model
+
+
+def raw_trajectory(starts: np.ndarray, ends: np.ndarray, phones: Sequence[str], times: np.ndarray,
+                   model: str = "cohen-massaro", rate: float = 1.0, segment_gain: np.ndarray | None = None,
+                   phrase_position: bool = True, path=None) -> np.ndarray:
+    """The label-driven trajectory ``(T, P)`` at ``times (T,)`` before :func:`finish_params`.
+
+    ``cohen-massaro``: :func:`coarticulate` with every ``θ`` times ``rate`` and the jaw /
+    aperture targets times ``segment_gain (S,)``; ``lookahead``:
+    :func:`talkinghead.corpus.lookahead.lookahead_trajectory` (``phrase_position`` there).
     """
-    style = style or SpeakingStyle(noise=0.0)
     starts = np.asarray(starts, dtype=np.float64)
     ends = np.asarray(ends, dtype=np.float64)
+    if check_coarticulation(model) == "lookahead":
+        from talkinghead.corpus.lookahead import lookahead_trajectory
+
+        return lookahead_trajectory(starts, ends, phones, times, rate=rate, phrase_position=phrase_position,
+                                    segment_gain=segment_gain, path=path)
     targets, alpha, tb, ta = phone_targets(phones, path)
     if segment_gain is not None:
         targets[:, [_J, _A]] *= np.asarray(segment_gain, dtype=np.float64)[:, None]
-    centres = 0.5 * (starts + ends)
-    times = frame_times(n_frames, fps)
-    traj = coarticulate(times, centres, targets, alpha, tb * style.rate, ta * style.rate)
-    traj[:, [_J, _A]] *= style.gain
-    traj[:, _S] += style.spread_bias
-    if rng is not None and style.noise > 0:
-        traj += ar1_noise(n_frames, P, style.noise, style.rho, rng)
+    return coarticulate(times, 0.5 * (starts + ends), targets, alpha, tb * rate, ta * rate)
+
+
+def finish_params(traj: np.ndarray) -> np.ndarray:
+    """Make closure, tuck and tongue decisive and clip to the parameter ranges (in place, returned):
+    ``closure = smoothstep((c - 0.35) / 0.4)`` so a bilabial really seals the lips; jaw, aperture,
+    protrusion, closure, tuck and tongue lie in [0, 1] (jaw, aperture up to 1.1), spread in [-1, 1]."""
     traj[:, _C] = _smoothstep((traj[:, _C] - 0.35) / 0.4)
     traj[:, _U] = _smoothstep((traj[:, _U] - 0.30) / 0.45)
     traj[:, _T] = _smoothstep((traj[:, _T] - 0.25) / 0.5)
     lo = np.array([0, 0, -1, 0, 0, 0, 0.0])
     hi = np.array([1.1, 1.1, 1, 1, 1, 1, 1.0])
     return np.clip(traj, lo, hi)
+
+
+def articulate(starts: np.ndarray, ends: np.ndarray, phones: Sequence[str], n_frames: int, fps: float,
+               style: SpeakingStyle | None = None, rng: np.random.Generator | None = None,
+               path=None, segment_gain: np.ndarray | None = None, model: str = "cohen-massaro") -> np.ndarray:
+    """Articulatory trajectories ``(T, P)`` of a phone segmentation.
+
+    ``starts, ends (S,)`` seconds, ``phones`` S symbols.  Builds the label-driven trajectory at
+    the frame centres with the articulation ``model`` (:func:`raw_trajectory`: Cohen–Massaro
+    :func:`coarticulate` or the long-range :mod:`~talkinghead.corpus.lookahead` model), applies
+    the ``style`` (gain on jaw/aperture, spread bias, coarticulation ``rate``) and AR(1) noise
+    from ``rng`` (none when ``rng`` is None), then :func:`finish_params`.  Columns follow
+    :data:`PARAMS`.
+
+    ``segment_gain (S,)`` (prosody, :func:`prosodic_gain`) scales the jaw and aperture
+    *targets* of each segment before the blending, so an emphasised syllable's wider
+    opening is coarticulated into its neighbours in both directions like any target.
+    """
+    style = style or SpeakingStyle(noise=0.0)
+    traj = raw_trajectory(starts, ends, phones, frame_times(n_frames, fps), model, style.rate, segment_gain,
+                          path=path)
+    traj[:, [_J, _A]] *= style.gain
+    traj[:, _S] += style.spread_bias
+    if rng is not None and style.noise > 0:
+        traj += ar1_noise(n_frames, P, style.noise, style.rho, rng)
+    return finish_params(traj)
+
+
+def windowed_trajectory(starts: np.ndarray, ends: np.ndarray, phones: Sequence[str], times: np.ndarray,
+                        model: str = "cohen-massaro", context: int = 1, path=None) -> np.ndarray:
+    """The label-driven trajectory ``(T, P)`` seen through a window of ``±context`` phones.
+
+    Frame ``t`` belongs to the segment ``i`` its centre falls in (the last one after the end);
+    its value is :func:`raw_trajectory` of the segments ``i - context … i + context`` alone,
+    without phrase position (:func:`declination_gain` / the look-ahead model's phrase gain): what a
+    model that sees only ``±context`` phones of the labels, with their durations, can know.
+    """
+    starts = np.asarray(starts, dtype=np.float64)
+    ends = np.asarray(ends, dtype=np.float64)
+    S = len(phones)
+    seg = np.clip(np.searchsorted(ends, times, side="right"), 0, S - 1)
+    out = np.empty((len(times), P))
+    for i in np.unique(seg):
+        lo, hi = max(0, i - context), min(S, i + context + 1)
+        at = seg == i
+        out[at] = raw_trajectory(starts[lo:hi], ends[lo:hi], list(phones[lo:hi]), times[at], model,
+                                 phrase_position=False, path=path)
+    return out
+
+
+def oracle_params(starts: np.ndarray, ends: np.ndarray, phones: Sequence[str], n_frames: int, fps: float,
+                  model: str = "cohen-massaro", prosody: bool = False, context: int | None = None,
+                  path=None) -> np.ndarray:
+    """The trajectory ``(T, P)`` the generator draws from the labels alone (the *oracle*).
+
+    Neutral style, no noise, no accents: with ``context`` None the whole utterance (phrase
+    position included when the speaker has ``prosody`` — for Cohen–Massaro the declination of
+    :func:`declination_gain`; the look-ahead model always has it), else the ``±context``-phone
+    window of :func:`windowed_trajectory`.  A corpus made with the label-independent variation
+    switched off stores exactly the full oracle as its truth.
+    """
+    times = frame_times(n_frames, fps)
+    if context is None:
+        gain = declination_gain(phones) if prosody and model == "cohen-massaro" else None
+        traj = raw_trajectory(starts, ends, phones, times, model, 1.0, gain, path=path)
+    else:
+        traj = windowed_trajectory(starts, ends, phones, times, model, int(context), path=path)
+    return finish_params(traj)
 
 
 # ----------------------------------------------------------------------------- geometry
@@ -536,15 +613,29 @@ def phrases(phones: Sequence[str]) -> np.ndarray:
     return out
 
 
+def declination_gain(phones: Sequence[str], declination: float = 0.2) -> np.ndarray:
+    """Jaw/aperture gain ``(S,)`` of declination: articulation is larger at the start of a phrase
+    than at its end (the jaw follows the falling intonation and loudness), falling linearly by
+    ``declination`` over each pause-delimited phrase, centred on 1 (pauses: 1)."""
+    ph = [normalise_phone(p) for p in phones]
+    phrase = phrases(ph)
+    gain = np.ones(len(ph))
+    for k in range(phrase.max() + 1 if len(ph) else 0):
+        idx = np.nonzero(phrase == k)[0]
+        u = np.linspace(0.0, 1.0, len(idx)) if len(idx) > 1 else np.zeros(1)
+        gain[idx] = 1.0 + declination * (0.5 - u)
+    return gain
+
+
 def prosodic_gain(phones: Sequence[str], rng: np.random.Generator, accent_prob: float = 0.3,
-                  accent_gain: float = 0.25, declination: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+                  accent_gain: float = 0.25, declination: float = 0.2, declining: bool = True
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """Jaw/aperture gain ``(S,)`` per segment from prosody, and the accented vowels ``(S,)`` bool.
 
     Two regularities of read speech, in a form that needs no prosodic annotation:
 
-    * *declination* -- articulation is larger at the start of a phrase than at its
-      end (the jaw follows the falling intonation and loudness): the gain falls
-      linearly by ``declination`` over each pause-delimited phrase, centred on 1;
+    * *declination* (:func:`declination_gain`; left out with ``declining`` False, for a model
+      that has its own) -- carried by the labels (the pauses);
     * *pitch accents* -- a random ``accent_prob`` of the vowels carry an accent and
       open wider by ``accent_gain`` times ``U(0.6, 1.4)`` (the position of the
       accent is what the phones do not say; the network sees its effect only in the
@@ -552,12 +643,7 @@ def prosodic_gain(phones: Sequence[str], rng: np.random.Generator, accent_prob: 
     """
     S = len(phones)
     ph = [normalise_phone(p) for p in phones]
-    phrase = phrases(ph)
-    gain = np.ones(S)
-    for k in range(phrase.max() + 1 if S else 0):
-        idx = np.nonzero(phrase == k)[0]
-        u = np.linspace(0.0, 1.0, len(idx)) if len(idx) > 1 else np.zeros(1)
-        gain[idx] = 1.0 + declination * (0.5 - u)
+    gain = declination_gain(ph, declination) if declining else np.ones(S)
     vowel = np.array([p in _VOWELS for p in ph], dtype=bool)
     accented = vowel & (rng.random(S) < accent_prob)
     gain[accented] *= 1.0 + accent_gain * rng.uniform(0.6, 1.4, int(accented.sum()))

@@ -101,7 +101,8 @@ def _init_worker(options: dict) -> None:
     speech = options["speech"]
     _WORKER["speaker"] = SyntheticSpeaker(
         fps=options["fps"], head_motion=options["head_motion"], blinks=options["blinks"],
-        prosody=speech["prosody"],
+        prosody=speech["prosody"], coarticulation=speech.get("coarticulation", "cohen-massaro"),
+        variation=speech.get("variation", True),
     )
     _WORKER["options"] = options
     _WORKER["noise"] = _landmark_noise_model(speech["landmark_noise"])
@@ -249,12 +250,18 @@ def _synth_one(index: int, utt_id: str, text: str, alignment, audio) -> dict:
     landmarks, noise = _observed_landmarks(index, utt, frames)
     entry = write_utterance(stage, utt_id, iter(frames), landmarks, alignment, opts["fps"],
                             transcript=text, audio=audio, video_format=opts["video_format"], crf=opts["crf"])
+    oracles = {}
+    for name, params in utt.extra["oracle"].items():
+        oracles[f"{name}_params"] = params.astype(np.float32)
+        oracles[f"{name}_posefree"] = speaker.oracle_landmarks(params)
     save_npz(stage / "truth" / f"{utt_id}.npz",
              {"params": utt.params.astype(np.float32), "posefree": utt.posefree, "head": utt.head,
               "landmarks": utt.landmarks,
               "blinks": utt.blinks.astype(np.float32), "smile": utt.extra["smile"].astype(np.float32),
-              "brows": utt.extra["brows"].astype(np.float32)},
+              "brows": utt.extra["brows"].astype(np.float32), **oracles},
              {"format": TRUTH_FORMAT, "version": 1, "params": list(_params_names()),
+              "coarticulation": speaker.coarticulation, "variation": speaker.variation,
+              "oracles": {name: ctx for name, ctx in _oracle_contexts().items()},
               "style": {k: float(v) for k, v in vars(utt.style).items()}, "index": index,
               "asymmetry": utt.extra["asymmetry"], "landmark_noise": noise,
               "seed": opts["seed"]})
@@ -262,6 +269,12 @@ def _synth_one(index: int, utt_id: str, text: str, alignment, audio) -> dict:
     entry["timing_s"] = {"render": round(time.perf_counter() - t1, 3)}
     commit_utterance(root, utt_id, entry)
     return entry
+
+
+def _oracle_contexts():
+    from talkinghead.corpus.synthetic import ORACLES
+
+    return ORACLES
 
 
 def _params_names():

@@ -149,6 +149,18 @@ def _add_speech_options(s) -> None:
                    "or PX pixels of i.i.d. jitter; exact landmarks stay in truth/ (default none, paper tracker)")
     g.add_argument("--tracker", choices=["mediapipe"], default=None,
                    help="store the landmarks a real tracker finds on the rendered frames (optional extra)")
+    from talkinghead.corpus.articulation import COARTICULATION
+
+    g.add_argument("--coarticulation", choices=COARTICULATION, default=None,
+                   help="articulation model: cohen-massaro (dominance blending, reach about two phones; the "
+                   "default) or lookahead (look-ahead lip rounding over any number of consonants, vowel-to-vowel "
+                   "carrier, speaking rate, phrase position; the paper preset's)")
+    var = g.add_mutually_exclusive_group()
+    var.add_argument("--variation", dest="variation", action="store_const", const=True, default=None,
+                     help="label-independent variation: style, AR(1) noise, smile, accents, blinks, head motion "
+                     "(the default)")
+    var.add_argument("--no-variation", dest="variation", action="store_const", const=False,
+                     help="none of it: the truth is the trajectory the labels alone determine")
 
 
 def _landmark_noise(text: str) -> str:
@@ -183,7 +195,7 @@ def speech_from_args(args):
         noise = "none"  # the tracker's own landmarks replace the preset's noise model
     return speaker_options(args.preset, duration_stretch=args.duration_stretch, tempo_sd=args.tempo_sd,
                            lead_in=args.lead_in, tail=args.tail, prosody=args.prosody, landmark_noise=noise,
-                           tracker=args.tracker)
+                           tracker=args.tracker, coarticulation=args.coarticulation, variation=args.variation)
 
 
 def _synth(args) -> int:

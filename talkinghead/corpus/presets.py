@@ -7,7 +7,8 @@ a named set of them (:data:`PRESETS`), and explicit options override it.
 The ``paper`` preset makes a corpus the size of the paper's (593 ARCTIC part-A
 utterances, 81,974 frames, 5.5 s each): Festival's slt speaks 1.4 times slower with
 a per-utterance tempo spread of 7 %, a mean lead-in of 0.5 s and tail of 0.65 s
-(the shipped timings give 81,628 frames with seed 0), prosody on, and landmarks as
+(the shipped timings give 81,628 frames with seed 0), prosody on, the long-range
+articulation model (:mod:`talkinghead.corpus.lookahead`), and landmarks as
 a real tracker gives them (:mod:`talkinghead.corpus.tracker_noise`).
 """
 
@@ -29,6 +30,12 @@ class SpeakerOptions:
     standard deviation per coordinate).  ``tracker`` ``"mediapipe"`` runs the real
     tracker on the rendered frames instead (optional extra).  The exact landmarks are
     always in ``truth/<id>.npz``.
+
+    ``coarticulation`` is the articulation model (``"cohen-massaro"``, the default, or the
+    long-range ``"lookahead"``, :mod:`talkinghead.corpus.lookahead`; the ``paper`` preset uses
+    it).  ``variation`` (default True: a real speaker's face varies in ways the phones do not
+    predict) switches all label-independent variation: style, AR(1) noise, smile, accents,
+    blinks and head motion; with False the truth is the label-driven trajectory alone.
     """
 
     duration_stretch: float = 1.0
@@ -38,9 +45,14 @@ class SpeakerOptions:
     prosody: bool = False
     landmark_noise: str = "none"
     tracker: str | None = None
+    coarticulation: str = "cohen-massaro"
+    variation: bool = True
 
     def __post_init__(self):
+        from talkinghead.corpus.articulation import check_coarticulation
+
         parse_landmark_noise(self.landmark_noise)
+        check_coarticulation(self.coarticulation)
         for name in ("duration_stretch",):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -61,7 +73,7 @@ class SpeakerOptions:
 
 PRESETS: dict[str, dict] = {
     "paper": {"duration_stretch": 1.4, "tempo_sd": 0.07, "lead_in": 0.5, "tail": 0.65, "prosody": True,
-              "landmark_noise": "tracker"},
+              "landmark_noise": "tracker", "coarticulation": "lookahead"},
 }
 
 

@@ -367,7 +367,8 @@ class SyntheticUtterance:
     ``landmarks (T, 68, 2)`` in frame pixels (what the video shows), ``posefree (T, 68, 2)``
     before head motion, ``params (T, P)`` articulatory parameters (:data:`articulation.PARAMS`),
     ``blinks (T,)``, ``head (T, 2, 3)`` similarity matrices, ``style`` the speaking style,
-    ``extra["smile"] (T,)``, ``extra["brows"] (T,)`` and ``extra["asymmetry"]`` the expression.
+    ``extra["smile"] (T,)``, ``extra["brows"] (T,)`` and ``extra["asymmetry"]`` the expression,
+    ``extra["oracle"]`` ``{name: params (T, P)}`` the label-driven trajectories of :data:`ORACLES`.
     """
 
     landmarks: np.ndarray
@@ -382,6 +383,13 @@ class SyntheticUtterance:
     @property
     def n_frames(self) -> int:
         return len(self.landmarks)
+
+
+#: The oracle trajectories stored with every utterance (:func:`articulation.oracle_params`):
+#: name -> phones of context on each side (None: the whole utterance).
+ORACLES = {"oracle": None, "oracle1": 1}
+#: Their row names in the tables of ``evaluate`` / ``compare`` / ``sweep`` / ``report``.
+ORACLE_ROWS = {"oracle": "oracle", "oracle1": "oracle ±1 phone"}
 
 
 class SyntheticSpeaker:
@@ -406,20 +414,32 @@ class SyntheticSpeaker:
         declination and pitch accents scale the jaw/aperture targets, accents raise the
         brows, the smile level drifts slowly.  Drawn from the separate ``prosody_rng`` of
         :meth:`trajectory`, so turning it on leaves every other random draw unchanged.
+    coarticulation : str
+        The articulation model (:data:`articulation.COARTICULATION`): ``"cohen-massaro"``
+        (default, the dominance blending of :func:`articulation.coarticulate`) or
+        ``"lookahead"`` (the long-range model of :mod:`talkinghead.corpus.lookahead`).
+    variation : bool
+        The label-independent variation (default True, as a real speaker has it): per-utterance
+        style, AR(1) noise, smile and asymmetry, pitch accents, brow raises and expression drift,
+        blinks, head motion.  False turns all of it off whatever the flags above say, so the
+        truth is the trajectory the labels alone determine (:func:`articulation.oracle_params`).
     """
 
     def __init__(self, face: SpeakerFace | None = None, fps: float = 25.0, head_motion: bool = True,
                  blinks: bool = True, style_variation: bool = True, noise: bool = True,
-                 mouth_interior: bool = True, expression: bool = True, prosody: bool = False):
+                 mouth_interior: bool = True, expression: bool = True, prosody: bool = False,
+                 coarticulation: str = "cohen-massaro", variation: bool = True):
         self.face = face if face is not None else SpeakerFace.builtin()
         self.fps = float(fps)
-        self.head_motion = head_motion
-        self.blinks = blinks
-        self.style_variation = style_variation
-        self.noise = noise
+        self.variation = bool(variation)
+        self.head_motion = head_motion and self.variation
+        self.blinks = blinks and self.variation
+        self.style_variation = style_variation and self.variation
+        self.noise = noise and self.variation
         self.mouth_interior = mouth_interior
-        self.expression = expression
+        self.expression = expression and self.variation
         self.prosody = prosody
+        self.coarticulation = art.check_coarticulation(coarticulation)
         self._renderer: SpeakerRenderer | None = None
 
     @property
@@ -449,13 +469,19 @@ class SyntheticSpeaker:
         if not self.noise:
             style = art.SpeakingStyle(style.gain, style.spread_bias, style.rate, 0.0, style.rho)
         gain = accented = None
-        if self.prosody:
+        declining = self.coarticulation == "cohen-massaro"  # the look-ahead model has its own phrase gain
+        if self.prosody and self.variation:
             prosody_rng = prosody_rng if prosody_rng is not None else np.random.default_rng(1)
-            gain, accented = art.prosodic_gain(phones, prosody_rng)
+            gain, accented = art.prosodic_gain(phones, prosody_rng, declining=declining)
+        elif self.prosody and declining:
+            gain = art.declination_gain(phones)
         params = art.articulate(starts, ends, phones, n_frames, self.fps, style, rng if self.noise else None,
-                                path=al.path, segment_gain=gain)
+                                path=al.path, segment_gain=gain, model=self.coarticulation)
         neutral = self.face.landmarks
         posefree = art.landmarks_from_params(params, neutral)
+        oracle = {name: art.oracle_params(starts, ends, phones, n_frames, self.fps, self.coarticulation,
+                                          self.prosody, context, path=al.path)
+                  for name, context in ORACLES.items()}
         if self.expression:
             smile, asym = art.expression_track(n_frames, rng)
             if self.prosody:
@@ -464,7 +490,7 @@ class SyntheticSpeaker:
         else:
             smile, asym = np.zeros(n_frames), 0.0
         brows = np.zeros(n_frames)
-        if self.prosody:
+        if self.prosody and self.variation:
             brows = art.accent_track(art.frame_times(n_frames, self.fps), 0.5 * (starts + ends), accented)
             posefree = art.apply_brows(posefree, brows, neutral)
         blinks = art.blink_track(n_frames, self.fps, rng) if self.blinks else np.zeros(n_frames)
@@ -476,7 +502,12 @@ class SyntheticSpeaker:
                                     np.asarray(neutral[30], dtype=np.float64))
         landmarks = art.apply_head_motion(posefree, motion)
         return SyntheticUtterance(landmarks, posefree, params, blinks, motion.matrices(), style, self.fps,
-                                  {"smile": smile, "asymmetry": asym, "brows": brows})
+                                  {"smile": smile, "asymmetry": asym, "brows": brows, "oracle": oracle})
+
+    def oracle_landmarks(self, params: np.ndarray) -> np.ndarray:
+        """The pose-free landmarks ``(T, 68, 2)`` of oracle ``params (T, P)``: the mouth model alone
+        (no expression, brows, blinks or head motion)."""
+        return art.landmarks_from_params(params, self.face.landmarks)
 
     def frames(self, utt: SyntheticUtterance) -> Iterator[np.ndarray]:
         """Stream the rendered frames of ``utt``: RGB uint8 ``(H, W, 3)``, one at a time."""
