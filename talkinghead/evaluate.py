@@ -76,6 +76,7 @@ __all__ = [
     "evaluate_predictions",
     "format_table",
     "frame_correlations",
+    "paired_bootstrap",
     "rmse",
     "shape_param_rmse",
     "shape_rmse",
@@ -276,14 +277,25 @@ def correlation_per_dim(V_hat, V) -> float:
     return float(np.mean(num / den))
 
 
-def evaluate_predictions(aam, V_hat, V, chunk: int = 256) -> dict:
+def _utterance_sums(per_frame: np.ndarray, lengths: Sequence[int]) -> list[float]:
+    """Sums ``(K,)`` of a per-frame quantity ``(N,)`` over consecutive utterances of ``lengths``."""
+    edges = np.concatenate([[0], np.cumsum(lengths)])
+    return [float(per_frame[a:b].sum()) for a, b in zip(edges[:-1], edges[1:])]
+
+
+def evaluate_predictions(aam, V_hat, V, chunk: int = 256, per_utterance: bool = False) -> dict:
     """All four metrics of Table 3 (Eqs. 16–19, per-frame) for predictions ``V_hat`` against ``V``
     (lists of ``(T_k, n_a)``), and the other readings (see the module docstring).
 
     Returns ``{"shape_rmse", "texture_rmse", "appearance_rmse", "correlation",
     "pooled_shape_rmse", "pooled_texture_rmse", "pooled_appearance_rmse", "correlation_per_dim",
     "shape_param_rmse", "texture_param_rmse", "n_frames", "n_utterances"}`` (floats / ints,
-    JSON-ready: an undefined ``correlation_per_dim`` is None)."""
+    JSON-ready: an undefined ``correlation_per_dim`` is None).
+
+    With ``per_utterance`` also ``"per_utterance": {"n_frames": [T_k], metric: [S_k]}`` for the four
+    metrics of Table 3, ``S_k`` the sum over utterance ``k``'s frames of the per-frame quantity whose
+    mean is the metric (so any set of utterances scores ``Σ S_k / Σ T_k``: the input of
+    :func:`paired_bootstrap`)."""
     V_hat, V = _as_list(V_hat), _as_list(V)
     P, T = _paired_frames(V_hat, V)
     _check_aam(aam, P.shape[1])
@@ -292,7 +304,7 @@ def evaluate_predictions(aam, V_hat, V, chunk: int = 256) -> dict:
     t_sq, bt_sq, n3p = _texture_errors(aam, D, chunk)
     v_sq = _rowsq(D)
     r_dim = correlation_per_dim(P, T)
-    return {
+    out = {
         "shape_rmse": _frame_root_mean(s_sq, n2),
         "texture_rmse": _frame_root_mean(t_sq, n3p),
         "appearance_rmse": _frame_root_mean(v_sq, D.shape[1]),
@@ -306,6 +318,36 @@ def evaluate_predictions(aam, V_hat, V, chunk: int = 256) -> dict:
         "n_frames": int(len(D)),
         "n_utterances": len(V),
     }
+    if per_utterance:
+        lengths = [len(v) for v in V]
+        frame = {"shape_rmse": np.sqrt(s_sq / n2), "texture_rmse": np.sqrt(t_sq / n3p),
+                 "appearance_rmse": np.sqrt(v_sq / D.shape[1]), "correlation": frame_correlations(P, T)}
+        out["per_utterance"] = {"n_frames": lengths, **{m: _utterance_sums(x, lengths) for m, x in frame.items()}}
+    return out
+
+
+def paired_bootstrap(sums_a, sums_b, n_frames, n_boot: int = 2000, seed: int = 0, level: float = 0.95
+                     ) -> tuple[float, float, float]:
+    """Paired bootstrap interval of the difference ``A − B`` of a frame-mean metric over utterances.
+
+    ``sums_a, sums_b (K,)``: per-utterance sums of the per-frame quantity of systems A and B on the
+    same ``K`` utterances of ``n_frames (K,)`` frames (:func:`evaluate_predictions` with
+    ``per_utterance``).  The statistic of a set of utterances is ``Σ S_k / Σ T_k``; ``n_boot`` sets
+    of ``K`` utterances are drawn with replacement (``np.random.default_rng(seed)``), the same set
+    for both systems (paired: what varies between utterances varies for both), and the interval is
+    the ``(1 − level)/2`` and ``(1 + level)/2`` percentiles of the differences (Efron & Tibshirani
+    1993, ch. 13).  Returns ``(difference on all utterances, low, high)``.
+    """
+    a, b = np.asarray(sums_a, dtype=np.float64), np.asarray(sums_b, dtype=np.float64)
+    n = np.asarray(n_frames, dtype=np.float64)
+    if not (a.shape == b.shape == n.shape) or a.ndim != 1 or len(a) == 0:
+        raise NetworkError(f"paired bootstrap needs equal-length per-utterance sums, got {a.shape}, {b.shape}, "
+                           f"{n.shape}")
+    d = a - b
+    idx = np.random.default_rng(seed).integers(0, len(d), size=(int(n_boot), len(d)))
+    boot = d[idx].sum(axis=1) / n[idx].sum(axis=1)
+    lo, hi = np.percentile(boot, [50 * (1 - level), 50 * (1 + level)])
+    return float(d.sum() / n.sum()), float(lo), float(hi)
 
 
 def format_table(rows: Mapping[str, Mapping[str, float]], metrics: Sequence[str] = METRICS) -> str:

@@ -1,0 +1,139 @@
+"""Oracle rows: the synthetic speaker's own label-driven trajectory, scored like a system.
+
+A synthetic corpus stores with every utterance (``truth/<id>.npz``, written by
+:mod:`talkinghead.corpus.build`) the articulatory trajectory its generator draws from the labels
+alone — neutral style, no noise, accents, smile, blinks or head motion
+(:func:`talkinghead.corpus.articulation.oracle_params`) — and the same trajectory seen through a
+window of ±1 phone (:func:`~talkinghead.corpus.articulation.windowed_trajectory`), each with its
+pose-free landmarks.  :func:`oracle_appearance` renders those landmarks with the speaker's own
+renderer (:class:`~talkinghead.corpus.synthetic.SpeakerRenderer`, no head motion) and projects the
+frames with the AAM, so the oracles' appearance vectors ``V (T, n_a)`` are in the units of every
+other system's; ``evaluate``, ``compare``, ``sweep`` and ``report`` score them as the rows
+"oracle" and "oracle ±1 phone".
+
+What they mean:
+
+* **oracle** — what the labels determine of the truth.  Its error is the label-independent part
+  (the variation, the landmark noise, the video coding): a ceiling a model can approach, though
+  not strictly a bound (the variation's mean is not exactly zero in appearance space);
+* **oracle ±1 phone** — the best a model can do that sees ±1 phone of the labels (with their
+  durations) and nothing further.  A system that beats it has demonstrably used longer context.
+
+The rendered V are cached in ``<corpus>/cache/oracle/<AAM fingerprint>/<id>.npz``.
+Corpora without oracle arrays (other sources, or synthetic ones made before the oracles were
+stored) simply have no oracle rows: :func:`oracle_names` is empty.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Sequence
+
+import numpy as np
+
+from talkinghead.errors import ModelFileError
+from talkinghead.fileio import load_npz, save_npz
+
+log = logging.getLogger(__name__)
+
+#: The caption every table with oracle rows carries.
+CAPTION = ("oracle rows (not systems): the synthetic speaker's trajectory drawn from the labels alone, and "
+           "the same seen through ±1 phone of context; a system that beats the ±1-phone oracle has "
+           "demonstrably used longer context.")
+
+CACHE_FORMAT = "talkinghead-oracle-features"
+CACHE_VERSION = 1
+
+
+def _truth(corpus, u) -> tuple[dict, dict] | None:
+    from talkinghead.corpus.build import TRUTH_FORMAT
+
+    rel = u.extra.get("truth") if u.extra else None
+    if not rel or not (corpus.root / rel).exists():
+        return None
+    return load_npz(corpus.root / rel, TRUTH_FORMAT, (1,))
+
+
+def oracle_names(corpus) -> list[str]:
+    """Names of the oracles (:data:`~talkinghead.corpus.synthetic.ORACLES`) every utterance of
+    ``corpus`` stores, in table order; empty when any utterance lacks them."""
+    from talkinghead.corpus.synthetic import ORACLES
+
+    names = list(ORACLES)
+    for u in corpus.utterances:
+        got = _truth(corpus, u)
+        if got is None:
+            return []
+        names = [n for n in names if f"{n}_posefree" in got[0]]
+        if not names:
+            return []
+    return names
+
+
+def is_oracle_row(name: str, row=None) -> bool:
+    """Whether a table row is an oracle (marked ``"oracle": True``, or named like one)."""
+    from talkinghead.corpus.synthetic import ORACLE_ROWS
+
+    return bool((row or {}).get("oracle")) or name in ORACLE_ROWS.values()
+
+
+def row_name(name: str) -> str:
+    """The table row of an oracle: ``"oracle"``, ``"oracle ±1 phone"``."""
+    from talkinghead.corpus.synthetic import ORACLE_ROWS
+
+    return ORACLE_ROWS.get(name, name)
+
+
+def _renderer(corpus):
+    from talkinghead.corpus.synthetic import SpeakerFace, SpeakerRenderer
+
+    return SpeakerRenderer(SpeakerFace.builtin(), mouth_interior=True)
+
+
+def render_oracle(renderer, posefree: np.ndarray, params: np.ndarray):
+    """Frames ``(H, W, 3)`` uint8 of oracle landmarks ``posefree (T, 68, 2)`` and ``params (T, P)``,
+    streamed (no head motion)."""
+    for t in range(len(posefree)):
+        yield renderer.render(posefree[t], None, params[t])
+
+
+def oracle_appearance(corpus, aam, utterances: Sequence, names: Sequence[str] | None = None,
+                      cache: bool = True, progress: bool = False) -> dict[str, list[np.ndarray]]:
+    """``{oracle name: [V_k (T_k, n_a)]}`` of ``utterances`` (their order), each rendered from the
+    stored oracle landmarks and projected with ``aam`` (cached per AAM fingerprint)."""
+    from tqdm.auto import tqdm
+
+    from talkinghead.corpus.features import aam_fingerprint
+
+    names = list(names) if names is not None else oracle_names(corpus)
+    out: dict[str, list[np.ndarray]] = {n: [] for n in names}
+    if not names:
+        return out
+    fp = aam_fingerprint(aam)
+    cache_dir = corpus.root / "cache" / "oracle" / fp
+    renderer = None
+    for u in tqdm(list(utterances), desc="oracles", unit="utt", disable=not progress, leave=False):
+        path = cache_dir / f"{u.id}.npz"
+        arrays = {}
+        if cache and path.exists():
+            try:
+                arrays, meta = load_npz(path, CACHE_FORMAT, (CACHE_VERSION,))
+                if meta.get("aam") != fp:
+                    arrays = {}
+            except ModelFileError as exc:
+                log.warning("ignoring unreadable oracle cache %s (%s)", path, exc)
+                arrays = {}
+        missing = [n for n in names if n not in arrays]
+        if missing:
+            truth, _ = _truth(corpus, u)
+            renderer = renderer or _renderer(corpus)
+            for n in missing:
+                pf = np.asarray(truth[f"{n}_posefree"], dtype=np.float64)
+                arrays[n] = aam.project_sequence(render_oracle(renderer, pf, truth[f"{n}_params"]), pf)
+            if cache:
+                save_npz(path, dict(arrays), {"format": CACHE_FORMAT, "version": CACHE_VERSION, "aam": fp, "id": u.id})
+        for n in names:
+            if len(arrays[n]) != u.n_frames:
+                raise ModelFileError(f"oracle {n} has {len(arrays[n])} frames but the utterance {u.n_frames}", path)
+            out[n].append(np.asarray(arrays[n], dtype=np.float64))
+    return out
