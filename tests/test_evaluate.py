@@ -252,3 +252,35 @@ def test_phone_mean_baseline_errors():
     b = PhoneMeanBaseline().fit([_labels([0], [0])], [np.zeros((1, 1))])
     with pytest.raises(NetworkError, match="expected"):
         b.predict([np.zeros((3, 5))])
+
+
+def test_paired_bootstrap_against_a_hand_computed_case():
+    from talkinghead.evaluate import paired_bootstrap
+
+    # two utterances of 10 frames; per-frame means of A - B: 0.1 and 0.3.  Resampling two
+    # utterances gives {1,1} (p 1/4): 0.1, {1,2} (1/2): 0.2, {2,2} (1/4): 0.3, so the 2.5 and
+    # 97.5 percentiles are exactly 0.1 and 0.3, and the difference on both is 0.2
+    a, b, n = [5.0, 7.0], [4.0, 4.0], [10, 10]
+    diff, lo, hi = paired_bootstrap(a, b, n, n_boot=4000, seed=3)
+    assert diff == pytest.approx(0.2) and lo == pytest.approx(0.1) and hi == pytest.approx(0.3)
+    # frame-weighted: 10 and 30 frames with means -1 and +1: the whole is (−10 + 30) / 40 = 0.5
+    diff, lo, hi = paired_bootstrap([-10.0, 30.0], [0.0, 0.0], [10, 30], n_boot=4000, seed=0)
+    assert diff == pytest.approx(0.5) and lo == pytest.approx(-1.0) and hi == pytest.approx(1.0)
+    # seeded, and pairing cancels what both systems share: a common per-utterance offset changes nothing
+    again = paired_bootstrap([-10.0 + 100, 30.0 - 50], [100.0, -50.0], [10, 30], n_boot=4000, seed=0)
+    assert again == pytest.approx((diff, lo, hi))
+    with pytest.raises(Exception, match="equal-length"):
+        paired_bootstrap([1.0], [1.0, 2.0], [1, 1])
+
+
+def test_per_utterance_sums_give_the_metrics(grid_aam):
+    aam, V = grid_aam
+    rng = np.random.default_rng(0)
+    parts = [V[:30], V[30:]]
+    pred = [p + rng.normal(0, 3, p.shape) for p in parts]
+    m = evaluate_predictions(aam, pred, parts, per_utterance=True)
+    pu = m["per_utterance"]
+    assert pu["n_frames"] == [30, 45]
+    for k in METRICS:  # Σ S_k / Σ T_k is the metric; one utterance alone is its own metric
+        assert sum(pu[k]) / 75 == pytest.approx(m[k])
+        assert pu[k][0] / 30 == pytest.approx(evaluate_predictions(aam, pred[:1], parts[:1])[k])
