@@ -177,6 +177,8 @@ def markdown_table(table: Mapping[str, Mapping[str, float]]) -> str:
 
 
 def register(subparsers) -> None:
+    from talkinghead._cliutil import int_range
+
     p = subparsers.add_parser("compare", help="Table 3 analogue: the metrics of several runs side by side",
                               description="Shape / texture / appearance RMSE and correlation (Eqs. 16-19) of "
                               "each run (network or HMM baseline) on one corpus split, with the frame-wise "
@@ -190,9 +192,9 @@ def register(subparsers) -> None:
     p.add_argument("--no-paper", action="store_true", help="leave out the paper's rows")
     p.add_argument("-o", "--output", type=Path, help="write the JSON here (and the Markdown beside it, .md)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars (for logs and scripts)")
-    p.add_argument("--bootstrap", type=int, default=2000, metavar="N",
+    p.add_argument("--bootstrap", type=int_range(1), default=2000, metavar="N",
                    help="bootstrap resamples of the test utterances for the 95%% intervals (default 2000)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default 0)")
+    p.add_argument("--seed", type=int_range(0), default=0, help="seed of the bootstrap (default 0)")
     p.set_defaults(func=_run)
 
 
@@ -205,9 +207,6 @@ def _run(args) -> int:
                   "--corpus": args.corpus}
         check_output(args.output, inputs, suffixes=(".json",), kind="comparison table")
         check_output(Path(args.output).with_suffix(".md"), inputs, kind="comparison table")
-    if args.bootstrap < 1:
-        print(f"talkinghead: error: --bootstrap must be at least 1, got {args.bootstrap}")
-        return 2
     res = compare(args.runs, args.corpus, args.split, baselines=not args.no_baselines, paper=not args.no_paper,
                   progress=not args.no_progress, n_boot=args.bootstrap, seed=args.seed)
     md = report_markdown(res)

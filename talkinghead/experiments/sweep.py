@@ -231,14 +231,18 @@ def _model_bytes(trainer, meta: dict) -> bytes:
         return trainer.save_model(Path(tmp) / "model.npz", meta=meta).read_bytes()
 
 
-def score(data: SweepData, model) -> dict:
+def score(data: SweepData, model, split: str = "test") -> dict:
     """The metrics of Table 1 (Eqs. 16–19, :func:`talkinghead.evaluate.evaluate_predictions`) of a
-    :class:`~talkinghead.nn.modelio.Model` on the test split, with one BLAS thread (as in a job)."""
+    :class:`~talkinghead.nn.modelio.Model` on the test (or ``"valid"``) split, with one BLAS thread
+    (as in a job).  An empty split scores None."""
     from talkinghead.evaluate import evaluate_predictions
     from talkinghead.threads import blas_threads
 
+    L, V = (data.test_L, data.test_V) if split == "test" else (data.valid_L, data.valid_V)
+    if not L:
+        return None
     with blas_threads(1):
-        return evaluate_predictions(data.aam, model.predict(data.test_L), data.test_V)
+        return evaluate_predictions(data.aam, model.predict(L), V)
 
 
 def run_job(data: SweepData, job: Job, options: Mapping) -> dict:
@@ -246,7 +250,8 @@ def run_job(data: SweepData, job: Job, options: Mapping) -> dict:
     ``options`` (:func:`resolve_train_options`), score it on the test split (Eqs. 16–19,
     :func:`talkinghead.evaluate.evaluate_predictions`).  Reads and keeps no file.
 
-    Returns ``{"job", "model" (bytes of model.npz), "history", "metrics", "n_params", "epochs",
+    Returns ``{"job", "model" (bytes of model.npz), "history", "metrics", "valid_metrics" (the same
+    on the validation split: what a choice of configuration may look at), "n_params", "epochs",
     "best_epoch", "stopped_early", "seconds"}``."""
     from talkinghead.nn.modelio import Model
     from talkinghead.threads import blas_threads
@@ -254,13 +259,15 @@ def run_job(data: SweepData, job: Job, options: Mapping) -> dict:
     t0 = time.perf_counter()
     with blas_threads(1):
         net, trainer = _fit(data, job, options)
-        metrics = score(data, Model(net, trainer.normaliser_))
+        model = Model(net, trainer.normaliser_)
+        metrics = score(data, model)
+        valid_metrics = score(data, model, "valid")
     meta = {"pipeline": {"name": f"{job.topology}-{job.nodes}", "aam_fingerprint": data.meta.get("aam_fingerprint"),
                          "labels": data.meta.get("labels"), "fps": data.meta.get("fps"),
                          "corpus": data.meta.get("corpus"), "aam_file": "../../aam.npz"},
             "sweep": {"job": job.to_dict(), "options": dict(options)}}
     return {"job": job.to_dict(), "model": _model_bytes(trainer, meta), "history": list(trainer.history_),
-            "metrics": metrics, "n_params": int(net.n_params), "epochs": int(trainer.n_epochs_),
+            "metrics": metrics, "valid_metrics": valid_metrics, "n_params": int(net.n_params), "epochs": int(trainer.n_epochs_),
             "best_epoch": int(trainer.best_epoch_), "stopped_early": bool(trainer.stopped_early_),
             "seconds": round(time.perf_counter() - t0, 3)}
 
@@ -405,7 +412,7 @@ def _write_job(out_dir: Path, result: dict, digest: str) -> dict:
 
 
 #: What ``results.json`` holds of each job's ``metrics.json``, after topology, nodes and seed.
-_RESULT_KEYS = ("name", "metrics", "n_params", "epochs", "best_epoch", "stopped_early", "seconds")
+_RESULT_KEYS = ("name", "metrics", "valid_metrics", "n_params", "epochs", "best_epoch", "stopped_early", "seconds")
 
 
 def collect(out_dir, digest: str) -> list[dict]:
@@ -415,7 +422,7 @@ def collect(out_dir, digest: str) -> list[dict]:
     for d in sorted((Path(out_dir) / "jobs").glob("*")):
         rec = _read_finished(d, digest) if d.is_dir() else None
         if rec is not None:
-            rows.append({**rec["job"], **{k: rec[k] for k in _RESULT_KEYS}})
+            rows.append({**rec["job"], **{k: rec.get(k) for k in _RESULT_KEYS}})
     rows.sort(key=lambda r: (topology_rank(r["topology"]), r["nodes"], r["seed"]))
     return rows
 
@@ -488,6 +495,7 @@ def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes:
     old = _read_settings(out)
     _refuse_changes(out, old, settings)      # before the AAM: a changed setting is refused at once
     remove_stale_temporaries(out)
+    _log_command(out)
     data = prepare(c, out, aam_params, aam_sample, aam_seed, progress)
     settings["aam"]["fingerprint"] = aam_fingerprint(data.aam)
     settings["labels"] = data.meta["labels"]
@@ -522,9 +530,27 @@ def _rescore(out: Path, data: SweepData, digest: str) -> None:
     for d in sorted((out / "jobs").glob("*")):
         rec = _read_finished(d, digest) if d.is_dir() else None
         if rec is not None:
-            rec["metrics"] = score(data, load_model(d / "model.npz"))
+            model = load_model(d / "model.npz")
+            rec["metrics"] = score(data, model)
+            rec["valid_metrics"] = score(data, model, "valid")
             write_json(d / "metrics.json", rec)
             log.info("rescored %s", d.name)
+
+
+PROVENANCE_NAME = "provenance.json"
+
+
+def _log_command(out: Path) -> None:
+    """Append this invocation's command, commit, date and machine
+    (:func:`talkinghead.experiments.provenance.provenance`) to ``DIR/provenance.json``."""
+    from talkinghead.experiments.provenance import provenance
+
+    path = out / PROVENANCE_NAME
+    try:
+        done = json.loads(path.read_text(encoding="utf-8")) if path.exists() else []
+    except json.JSONDecodeError:
+        done = []
+    write_json(path, [*done, provenance()])
 
 
 def _log_run(out: Path, executor, n_done: int, seconds: float) -> dict:
