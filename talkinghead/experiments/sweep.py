@@ -437,7 +437,7 @@ def write_outputs(out_dir, rows: Sequence[Mapping], figure: bool = True) -> None
     if rows:
         summary = table1.summarise(rows)
         with atomic_write(out / "table1.md", "w") as fh:
-            fh.write(table1.to_markdown(summary))
+            fh.write(table1.to_markdown(summary) + table1.oracle_markdown(read_oracles(out)))
         with atomic_write(out / "table1.csv", "w") as fh:
             fh.write(table1.to_csv(summary))
         if figure:
@@ -507,6 +507,7 @@ def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes:
     else:
         digest = old["digest"]                # the jobs of the directory carry this one
 
+    write_oracles(out, c, data, progress)
     if rescore:
         _rescore(out, data, digest)
     todo = [j for j in jobs if _read_finished(job_dir(out, j), digest) is None]
@@ -521,6 +522,32 @@ def sweep(corpus, out_dir, topologies: Iterable[str] = TABLE2_TOPOLOGIES, nodes:
     if failures:
         raise TrainingError(f"{len(failures)} job(s) failed: " + "; ".join(f"{j.name}: {e}" for j, e in failures))
     return rows
+
+
+ORACLES_NAME = "oracles.json"
+
+
+def write_oracles(out: Path, corpus, data: SweepData, progress: bool = False) -> dict:
+    """The oracle rows (:func:`talkinghead.pipeline.oracle_rows`) of the test split, with this
+    sweep's AAM, in ``DIR/oracles.json`` (``{row name: metrics}``; ``{}`` for a corpus without
+    oracles).  They do not depend on any job, so they are computed once per directory."""
+    from talkinghead.pipeline import oracle_rows
+
+    path = out / ORACLES_NAME
+    if path.exists():
+        try:
+            return json.loads(path.read_text(encoding="utf-8"))
+        except json.JSONDecodeError:
+            pass
+    rows = oracle_rows(corpus, data.aam, "test", data.test_V, progress)
+    write_json(path, rows)
+    return rows
+
+
+def read_oracles(out_dir) -> dict:
+    """``DIR/oracles.json`` of a sweep directory (``{}`` when absent)."""
+    path = Path(out_dir) / ORACLES_NAME
+    return json.loads(path.read_text(encoding="utf-8")) if path.exists() else {}
 
 
 def _rescore(out: Path, data: SweepData, digest: str) -> None:

@@ -238,3 +238,19 @@ def _plot_cv2(s: Summary, path, metrics) -> None:
             from talkinghead.errors import RenderError
 
             raise RenderError(f"could not write {path}")
+
+
+def oracle_markdown(oracles: Mapping[str, Mapping]) -> str:
+    """The oracle rows of a sweep (``DIR/oracles.json``) as a Markdown table with its caption, to go
+    under Table 1 ("" without oracles): one row per oracle, the four metrics to three decimals."""
+    if not oracles:
+        return ""
+    from talkinghead.corpus.oracle import CAPTION
+
+    out = ["", "| oracle (test split) | " + " | ".join(HEADS[m] for m in METRICS) + " |",
+           "|" + "---|" * (len(METRICS) + 1)]
+    for name, r in oracles.items():
+        cells = ["–" if r.get(m) is None else f"{r[m]:.3f}" for m in METRICS]
+        out.append(f"| *{name}* | " + " | ".join(cells) + " |")
+    out += ["", CAPTION, ""]
+    return "\n".join(out)
