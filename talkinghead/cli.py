@@ -48,6 +48,7 @@ COMMANDS: list[str] = [
     "talkinghead.hmm.cli",
     "talkinghead.experiments.compare",
     "talkinghead.experiments.abtest",
+    "talkinghead.experiments.results",
     "talkinghead.report.cli",
     "talkinghead.learn.cli",
     "talkinghead.stream.cli",

@@ -214,7 +214,9 @@ def _run(args) -> int:
     print(f"{args.split} split of {args.corpus}: {n} frames (paper rows: the paper's own data)\n")
     print(md)
     if args.output:
-        write_json(args.output, res.to_dict())
+        from talkinghead.experiments.provenance import provenance
+
+        write_json(args.output, {**res.to_dict(), "provenance": provenance()})
         with atomic_write(Path(args.output).with_suffix(".md"), "w") as fh:
             fh.write(md + "\n")
         print(f"\nwrote {args.output} and {Path(args.output).with_suffix('.md')}")

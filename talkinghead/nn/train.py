@@ -92,6 +92,21 @@ def sequence_sse(y_hat: Sequence[np.ndarray], y: Sequence[np.ndarray]) -> tuple[
     return total, frames
 
 
+def frame_rmse(y_hat: Sequence[np.ndarray], y: Sequence[np.ndarray]) -> float:
+    """Eq. 18 over a list of sequences: ``(1/N) Σ_k Σ_t sqrt( ‖ŷ_kt − y_kt‖² / D )`` (the per-frame
+    RMSE averaged over all ``N`` frames), in the units of ``y``."""
+    total, frames = 0.0, 0
+    for a, b in zip(y_hat, y):
+        d = np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)
+        total += float(np.sqrt(np.einsum("ij,ij->i", d, d) / d.shape[1]).sum())
+        frames += d.shape[0]
+    return total / max(frames, 1)
+
+
+#: What early stopping watches (:class:`Trainer` ``stop_on``).
+STOP_ON = ("loss", "rmse")
+
+
 def minibatches(n: int, batch_size: int, rng: np.random.Generator) -> list[np.ndarray]:
     """A random order of the ``n`` sequence indices, cut into consecutive groups of ``batch_size``
     (the last one may be smaller).  Draws exactly one ``rng.permutation(n)``."""
@@ -167,6 +182,12 @@ class Trainer:
     relative_delta:
         Read ``min_delta`` as a fraction of the best validation error so far (0.01: an epoch must
         lower it by more than 1 %) instead of an absolute amount (:func:`improves`).
+    stop_on:
+        What "validation error" means for early stopping and the best epoch: ``"loss"`` (default:
+        the training loss Eq. 10 per frame on the validation split, on the trainer's target scale,
+        so the stopping rule watches the objective being minimised) or ``"rmse"`` (Eq. 18, the
+        per-frame RMSE of the *raw* targets, :func:`frame_rmse`: the reported metric, so that with
+        z-scored targets the loss, the stopping rule and the metric still agree on what is better).
     seed:
         Seed of the generator that orders the training sequences.
     checkpoint_dir:
@@ -198,7 +219,11 @@ class Trainer:
         progress: bool = True,
         callbacks: Sequence[Callable] = (),
         relative_delta: bool = False,
+        stop_on: str = "loss",
     ):
+        if stop_on not in STOP_ON:
+            raise NetworkError(f"stop_on must be one of {STOP_ON}, got {stop_on!r}")
+        self.stop_on = stop_on
         if batch_size < 1:
             raise NetworkError(f"batch_size must be >= 1, got {batch_size}")
         if max_epochs < 1:
@@ -234,6 +259,7 @@ class Trainer:
             "normalise_targets": self.normalise_targets,
             "min_delta": self.min_delta,
             "relative_delta": self.relative_delta,
+            **({"stop_on": self.stop_on} if self.stop_on != "loss" else {}),
             "seed": self.seed,
             "optimizer": self.optimizer.get_params(),
         }
@@ -422,11 +448,13 @@ class Trainer:
                 if not math.isfinite(val_loss):
                     net.flat[...] = good_flat
                     raise TrainingError(f"the validation error became non-finite in epoch {epoch}")
-                raw_sse, _ = sequence_sse(self.normaliser_.inverse_y(y_hat), raw_vys)
+                raw_hat = self.normaliser_.inverse_y(y_hat)
+                raw_sse, _ = sequence_sse(raw_hat, raw_vys)
                 val_rmse = math.sqrt(2.0 * raw_sse / (vframes * vys[0].shape[1]))
-                improved = improves(val_loss, state["best_val"], self.min_delta, self.relative_delta)
+                crit = val_loss if self.stop_on == "loss" else frame_rmse(raw_hat, raw_vys)
+                improved = improves(crit, state["best_val"], self.min_delta, self.relative_delta)
                 if improved:
-                    state["best_val"], state["best_epoch"], state["bad_epochs"] = val_loss, epoch, 0
+                    state["best_val"], state["best_epoch"], state["bad_epochs"] = crit, epoch, 0
                     state["best_flat"] = net.flat.copy()
                 else:
                     state["bad_epochs"] += 1

@@ -143,7 +143,12 @@ def _best(rows: Mapping[str, Mapping], metric: str) -> str | None:
 
 
 def metrics_table(ours: Mapping[str, Mapping], paper: Mapping[str, Mapping], note: str = "") -> str:
-    """Our rows, then the paper's, in one table with the columns of Table 3 (best of ours in bold)."""
+    """Our rows, then the oracles (when the corpus has them, :mod:`talkinghead.corpus.oracle`) and the
+    paper's, in one table with the columns of Table 3 (best of our systems in bold)."""
+    from talkinghead.corpus.oracle import CAPTION, is_oracle_row
+
+    oracles = {k: v for k, v in ours.items() if is_oracle_row(k, v)}
+    ours = {k: v for k, v in ours.items() if k not in oracles}
     head = "".join(f"<th>{_e(HEADS.get(m, m))}</th>" for m in METRICS)
     out = ["<table class=\"metrics\">", f"<thead><tr><th>system</th>{head}<th>frames</th></tr></thead>"]
     best = {m: _best(ours, m) for m in METRICS}
@@ -156,6 +161,13 @@ def metrics_table(ours: Mapping[str, Mapping], paper: Mapping[str, Mapping], not
             cells.append(f"<td class=\"num\">{'<b>' + s + '</b>' if best[m] == name else s}</td>")
         out.append(f"<tr><td>{_e(name)}</td>{''.join(cells)}<td class=\"num\">{_e(_number(r.get('n_frames')))}</td></tr>")
     out.append("</tbody>")
+    if oracles:
+        out.append(f"<tbody class=\"paper oracle\"><tr class=\"group\"><th colspan=\"{len(METRICS) + 2}\">"
+                   f"{_e(CAPTION)}</th></tr>")
+        for name, r in oracles.items():
+            cells = "".join(f"<td class=\"num\">{_e(_number(r.get(m)))}</td>" for m in METRICS)
+            out.append(f"<tr><td>{_e(name)}</td>{cells}<td class=\"num\">{_e(_number(r.get('n_frames')))}</td></tr>")
+        out.append("</tbody>")
     if paper:
         out.append(f"<tbody class=\"paper\"><tr class=\"group\"><th colspan=\"{len(METRICS) + 2}\">the paper "
                    "(Table 3, its data)</th></tr>")
@@ -173,7 +185,7 @@ def _extra_numbers(rows: Mapping[str, Mapping]) -> str:
     keys = []
     for r in rows.values():
         for k, v in r.items():
-            if k not in METRICS and k not in ("n_frames",) and not k.startswith("sync_") and k not in keys \
+            if k not in METRICS and k not in ("n_frames", "oracle") and not k.startswith("sync_") and k not in keys \
                     and v is not None:
                 keys.append(k)
     if not keys:

@@ -143,8 +143,13 @@ def test_sweep_writes_jobs_results_tables_and_figure(local_run):
     # more nodes, more parameters; a BLSTM layer has more than a feed-forward one
     by = {r["name"]: r["n_params"] for r in rows}
     assert by["F-4-s0"] < by["F-6-s0"] and by["F-4-s0"] < by["FBB-4-s0"]
-    md = (out / "table1.md").read_text()
+    md, oracles = (out / "table1.md").read_text().split("\n| oracle (test split)")
     assert md.count("\n| ") == 2 and "| FBB |" in md and md.count("**") == 2 * 4
+    # the synthetic corpus stores its oracles: their rows go under the table, set apart
+    stored = json.loads((out / "oracles.json").read_text())
+    assert list(stored) == ["oracle", "oracle ±1 phone"] and stored["oracle"]["oracle"] is True
+    assert f"| *oracle* | {stored['oracle']['shape_rmse']:.3f} |" in oracles and "longer context" in oracles
+    assert all(r["valid_metrics"]["appearance_rmse"] > 0 for r in rows)
     csv_rows = (out / "table1.csv").read_text().splitlines()
     assert csv_rows[0].startswith("topology,shape_rmse@4,shape_rmse@4_sd,shape_rmse@4_n")
     assert [line.split(",")[0] for line in csv_rows[1:]] == ["F", "FBB"]
@@ -405,3 +410,36 @@ def test_a_job_record_that_does_not_fit_its_directory_is_redone_not_counted(loca
     with caplog.at_level("WARNING"):
         assert S._read_finished(job, rec["settings_digest"]) is None
     assert says in caplog.text and "it will be run again" in caplog.text
+
+
+# ----------------------------------------------------------------------------- choice on validation
+
+def test_the_choice_of_configuration_reads_no_test_data(tiny_corpus, sweep_dir):
+    """Learning rate and topology chosen on the validation split: the same choice with another
+    test split, although the test metrics change."""
+    from dataclasses import replace
+
+    from talkinghead.experiments.results import candidates, choose
+
+    data = S.prepare(tiny_corpus, sweep_dir, AAM_PARAMS, AAM_SAMPLE)
+    other = replace(data, test_L=data.train_L[:2], test_V=data.train_V[:2])  # a different "test split"
+
+    def sources(d):
+        out = []
+        for lr in (3e-3, 3e-2):
+            opts = S.resolve_train_options({**OPTIONS, "lr": lr})
+            rows = []
+            for job in (S.Job("F", 4), S.Job("FF", 4)):
+                r = S.run_job(d, job, opts)
+                rows.append({**r["job"], "name": job.name, **{k: r[k] for k in ("metrics", "valid_metrics")}})
+            out.append({"kind": "sweep", "name": f"lr{lr:g}", "settings": {"train": opts}, "rows": rows})
+        return out
+
+    a, b = candidates(sources(data)), candidates(sources(other))
+    ca, cb = choose(a), choose(b)
+    assert (ca["sweep"], ca["topology"], ca["nodes"]) == (cb["sweep"], cb["topology"], cb["nodes"])
+    assert ca["valid_mean"] == cb["valid_mean"] == min(float(np.mean(c["valid"])) for c in a)
+    assert ca["test"]["appearance_rmse"] != cb["test"]["appearance_rmse"]  # the test split did change
+    # and the choice follows the validation metric: make another candidate best there, it is chosen
+    a[-1]["valid"] = [ca["valid_mean"] - 1.0]
+    assert choose(a)["topology"] == a[-1]["topology"] and choose(a)["sweep"] == a[-1]["sweep"]

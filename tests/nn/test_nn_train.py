@@ -305,3 +305,40 @@ def test_without_normalisation_losses_are_in_target_units():
     model = tr.model()
     for a, b in zip(model.predict(xs), tr.net_.predict(xs)):
         np.testing.assert_array_equal(a, b)
+
+
+def test_frame_rmse_is_eq18():
+    from talkinghead.nn.train import frame_rmse
+
+    a = [np.array([[3.0, 4.0]]), np.array([[0.0, 0.0], [1.0, 1.0]])]
+    b = [np.array([[0.0, 0.0]]), np.array([[0.0, 0.0], [0.0, 0.0]])]
+    # per frame sqrt(‖d‖² / 2): sqrt(25/2), 0, 1 -> mean over 3 frames
+    assert frame_rmse(a, b) == pytest.approx((np.sqrt(12.5) + 0 + 1) / 3)
+
+
+def test_stopping_on_the_raw_rmse_picks_the_epoch_of_the_best_eq18(tmp_path):
+    """stop_on="rmse": the best epoch is the one with the lowest Eq. 18 RMSE of the raw targets on
+    the validation split, whatever the z-scored loss says; targets of very unequal scale make the
+    two differ."""
+    from talkinghead.nn.train import frame_rmse
+
+    xs, ys = smoothing_task(2, 4)
+    vxs, vys = smoothing_task(3, 8)
+    scale = np.array([100.0, 1.0, 0.01])
+    ys, vys = [y * scale for y in ys], [y * scale for y in vys]
+    seen = {}
+
+    def record(event, info):  # the raw-V RMSE of each epoch's weights, computed here independently
+        if event == "epoch_end":
+            nz = tr.normaliser_
+            y_hat = nz.inverse_y(net.predict(nz.transform_x(vxs, dtype=net.dtype)))
+            seen[info["epoch"]] = frame_rmse(y_hat, vys)
+
+    net = _net("BB", hidden=16)
+    tr = Trainer(Adam(lr=0.05), batch_size=2, max_epochs=40, patience=4, seed=1, progress=False,
+                 stop_on="rmse", callbacks=[record])
+    tr.fit(net, xs, ys, vxs, vys)
+    assert tr.best_epoch_ == min(seen, key=seen.get)
+    assert all(v >= seen[tr.best_epoch_] for e, v in seen.items() if e > tr.best_epoch_)
+    with pytest.raises(NetworkError, match="stop_on"):
+        Trainer(stop_on="val")
