@@ -55,7 +55,7 @@ class Comparison:
 
     def to_dict(self) -> dict:
         return {"format": FORMAT, "version": VERSION, "split": self.split, "n_boot": self.n_boot,
-                "seed": self.seed, "systems": self.table, "intervals": self.intervals}
+                "seed": self.seed, "systems": self.table, "order": list(self.table), "intervals": self.intervals}
 
 
 def compare(runs: Sequence, corpus, split: str = "test", baselines: bool = True, paper: bool = True,

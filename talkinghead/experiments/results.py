@@ -171,7 +171,9 @@ def _compare_section(src: Mapping) -> list[str]:
     doc = src["doc"]
     out = [f"## Table 3 analogue: `{src['name']}`", ""]
     out += _provenance_lines(src["provenance"])
-    out += ["", markdown_table(doc["systems"])]
+    order = [n for n in doc.get("order", []) if n in doc["systems"]]
+    systems = {n: doc["systems"][n] for n in order + [n for n in doc["systems"] if n not in order]}
+    out += ["", markdown_table(systems)]
     if any(r.get("oracle") for r in doc["systems"].values()):
         out += ["", CAPTION]
     out += ["", f"Paired bootstrap 95 % intervals of A − B over the {doc['split']} utterances ({doc['n_boot']} "
@@ -224,7 +226,7 @@ def claims(sources: Sequence[Mapping]) -> list[str]:
             out.append(f"- **FBB best** — FBB-{base} was not run.")
         else:
             rival = min((k for k in c128 if k[0] != "FBB"), key=lambda k: np.mean(c128[k]), default=None)
-            verdict = "holds" if best[0] == "FBB" else "does not hold"
+            verdict = "holds on the seed means" if best[0] == "FBB" else "does not hold on the seed means"
             line = f"- **FBB best at {base} nodes: {verdict}.** FBB-{base} {_stat(fbb)}"
             if rival:
                 line += (f"; best other {rival[0]}-{base} {_stat(c128[rival])}; the difference is "
@@ -235,7 +237,8 @@ def claims(sources: Sequence[Mapping]) -> list[str]:
         if three and fewer:
             b3 = min(three, key=lambda k: np.mean(three[k]))
             bf = min(fewer, key=lambda k: np.mean(fewer[k]))
-            verdict = "holds" if np.mean(three[b3]) < np.mean(fewer[bf]) else "does not hold"
+            verdict = "holds on the seed means" if np.mean(three[b3]) < np.mean(fewer[bf]) else \
+                "does not hold on the seed means"
             out.append(f"- **Three layers better than one or two: {verdict}.** Best three-layer {b3[0]}-{base} "
                        f"{_stat(three[b3])}; best one/two-layer {bf[0]}-{base} {_stat(fewer[bf])}; "
                        f"{_separated(three[b3], fewer[bf])}.")
@@ -346,7 +349,12 @@ def _build(args) -> int:
     from talkinghead.experiments.provenance import command
 
     intro = args.intro.read_text(encoding="utf-8") if args.intro else ""
-    page = build_page(args.sources, args.title, intro, generator=command())
+    argv = ["results", "build", *map(str, args.sources), "-o", str(args.output)]
+    if args.title != "Results":
+        argv += ["--title", args.title]
+    if args.intro:
+        argv += ["--intro", str(args.intro)]
+    page = build_page(args.sources, args.title, intro, generator=command(argv))
     with atomic_write(args.output, "w") as fh:
         fh.write(page)
     print(f"wrote {args.output} from {len(args.sources)} source(s)")

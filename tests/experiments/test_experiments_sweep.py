@@ -149,7 +149,7 @@ def test_sweep_writes_jobs_results_tables_and_figure(local_run):
     stored = json.loads((out / "oracles.json").read_text())
     assert list(stored) == ["oracle", "oracle ±1 phone"] and stored["oracle"]["oracle"] is True
     assert f"| *oracle* | {stored['oracle']['shape_rmse']:.3f} |" in oracles and "longer context" in oracles
-    assert all(r["valid_metrics"]["appearance_rmse"] > 0 for r in rows)
+    assert all(r["valid_metrics"] is None for r in rows)  # this corpus's split has no validation utterance
     csv_rows = (out / "table1.csv").read_text().splitlines()
     assert csv_rows[0].startswith("topology,shape_rmse@4,shape_rmse@4_sd,shape_rmse@4_n")
     assert [line.split(",")[0] for line in csv_rows[1:]] == ["F", "FBB"]
@@ -422,6 +422,7 @@ def test_the_choice_of_configuration_reads_no_test_data(tiny_corpus, sweep_dir):
     from talkinghead.experiments.results import candidates, choose
 
     data = S.prepare(tiny_corpus, sweep_dir, AAM_PARAMS, AAM_SAMPLE)
+    data = replace(data, valid_L=data.train_L[-1:], valid_V=data.train_V[-1:])  # the tiny split has none
     other = replace(data, test_L=data.train_L[:2], test_V=data.train_V[:2])  # a different "test split"
 
     def sources(d):
