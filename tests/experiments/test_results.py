@@ -62,7 +62,8 @@ def test_table3_rows_and_intervals_are_the_compare_file(page):
     for name, r in doc["systems"].items():
         shown = f"*{name}*" if r.get("oracle") else name
         assert _table_rows(section, shown)[0][1:] == [f"{r[m]:.3f}" for m in METRICS], name
-    shown_order = [line.split(" | ")[0][2:].strip("*") for line in section.split("\n\n")[1].splitlines()[2:]]
+    block = next(b for b in section.split("\n\n") if b.startswith("| system |"))
+    shown_order = [line.split(" | ")[0][2:].strip("*") for line in block.splitlines()[2:]]
     assert shown_order == doc["order"]  # the order compare printed them in (the JSON keys are sorted)
     for iv in doc["intervals"]:
         row = _table_rows(section, f"{iv['a']} − {iv['b']}")[0]
