@@ -56,8 +56,9 @@ def load_source(path) -> dict:
         settings = _read_json(p / "sweep.json")
         rows = _read_json(p / RESULTS_NAME) if (p / RESULTS_NAME).exists() else []
         prov = _read_json(p / PROVENANCE_NAME) if (p / PROVENANCE_NAME).exists() else []
+        aam = _read_json(p / "aam.json") if (p / "aam.json").exists() else {}
         return {"kind": "sweep", "name": p.name, "path": p, "settings": settings.get("settings", {}),
-                "rows": rows, "oracles": read_oracles(p), "provenance": prov}
+                "rows": rows, "oracles": read_oracles(p), "provenance": prov, "aam": aam}
     f = p / "results.json" if p.is_dir() else p
     doc = _read_json(f)
     if not isinstance(doc, dict) or doc.get("format") != "talkinghead.compare":
@@ -150,7 +151,16 @@ def _sweep_section(src: Mapping) -> list[str]:
 
     out = [f"## Table 1 / Table 2 analogue: `{src['name']}`", ""]
     out += _provenance_lines(src["provenance"])
-    out += ["", f"Training options: {_train_text(src['settings'].get('train', {}))}.", ""]
+    corpus = src["settings"].get("corpus", {})
+    facts = [f"Training options: {_train_text(src['settings'].get('train', {}))}."]
+    if corpus:
+        facts.append(f"Corpus: {corpus.get('utterances')} utterances, {corpus.get('frames'):,} frames at "
+                     f"{corpus.get('fps'):g} fps.")
+    aam = src.get("aam") or {}
+    if aam.get("n_appearance"):
+        facts.append(f"AAM: {aam.get('n_shape')} shape, {aam.get('n_texture')} texture, {aam['n_appearance']} "
+                     f"appearance components from {aam.get('sample')} training frames.")
+    out += ["", " ".join(facts), ""]
     if src["rows"]:
         out.append(table1.to_markdown(table1.summarise(src["rows"])).rstrip())
         out.append(table1.oracle_markdown(src["oracles"]).rstrip())
@@ -315,7 +325,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("results", help="choose a configuration on validation; build the results page",
                               description="Read sweep directories and compare JSON files: choose the best "
                               "configuration on the validation split alone (select), or write the results page "
-                              "with every table under the command that made it (build).")
+                              "with every table under the command that made it (build).",
+                              epilog=examples("talkinghead results select sweep-fast/ sweep-paper-lr1e-7/",
+                                              "talkinghead results build sweep/ table3.json -o docs/results.md"))
     sub = p.add_subparsers(dest="results_command", required=True, metavar="{select,build}")
     s = sub.add_parser("select", help="the configuration with the best mean validation metric",
                        epilog=examples("talkinghead results select sweep-fast/ sweep-paper-lr1e-7/"))

@@ -385,8 +385,9 @@ def test_a_job_directory_is_a_run_that_evaluate_and_compare_take(local_run, tiny
         assert got[key] == pytest.approx(want[key], rel=1e-9), key
     assert main(["compare", str(out / "jobs" / "F-4-s0"), str(job), "--corpus", str(tiny_corpus), "--no-paper",
                  "-o", str(tmp_path / "t3.json")]) == 0
-    table = json.loads((tmp_path / "t3.json").read_text())
-    assert list(table)[:2] == ["F-4", "FBB-4"]
+    doc = json.loads((tmp_path / "t3.json").read_text())
+    table = doc["systems"]
+    assert doc["order"][:2] == ["F-4", "FBB-4"]
     assert table["FBB-4"]["appearance_rmse"] == pytest.approx(want["appearance_rmse"], rel=1e-9)
 
 
