@@ -322,7 +322,8 @@ def build_page(paths: Sequence, title: str = "Results", intro: str = "", generat
 def register(subparsers) -> None:
     from talkinghead._cliutil import examples
 
-    p = subparsers.add_parser("results", help="choose a configuration on validation; build the results page",
+    p = subparsers.add_parser("results", help="select: choose a configuration on validation; build: the results "
+                              "page from the runs' files",
                               description="Read sweep directories and compare JSON files: choose the best "
                               "configuration on the validation split alone (select), or write the results page "
                               "with every table under the command that made it (build).",
