@@ -143,7 +143,8 @@ def demo(out_dir, settings: DemoSettings | None = None, progress: bool = True) -
                               progress=progress, context=s.hmm_context, training=s.hmm_training)
         hmm, _ = load_run(hres.out_dir)
         rows = {res.name: rows.pop(res.name),
-                **evaluate(hmm, aam, c, "test", baselines=False, name=hres.name, progress=progress), **rows}
+                **evaluate(hmm, aam, c, "test", baselines=False, name=hres.name, progress=progress, oracles=False),
+                **rows}
         timings["hmm_train_evaluate"] = time.perf_counter() - t
     write_json(out / "metrics.json", rows)
 

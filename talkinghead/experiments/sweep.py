@@ -528,10 +528,10 @@ ORACLES_NAME = "oracles.json"
 
 
 def write_oracles(out: Path, corpus, data: SweepData, progress: bool = False) -> dict:
-    """The oracle rows (:func:`talkinghead.pipeline.oracle_rows`) of the test split, with this
+    """The oracle rows (:func:`talkinghead.system.evaluation.oracle_rows`) of the test split, with this
     sweep's AAM, in ``DIR/oracles.json`` (``{row name: metrics}``; ``{}`` for a corpus without
     oracles).  They do not depend on any job, so they are computed once per directory."""
-    from talkinghead.pipeline import oracle_rows
+    from talkinghead.system.evaluation import oracle_rows
 
     path = out / ORACLES_NAME
     if path.exists():

@@ -19,7 +19,7 @@ above: the HMM baseline (:mod:`talkinghead.hmm`), the experiments, the report an
 (:mod:`talkinghead.demo`) are built on it (see DESIGN.md).
 """
 
-from talkinghead.system.evaluation import evaluate
+from talkinghead.system.evaluation import evaluate, oracle_rows
 from talkinghead.system.features import PAPER_AAM, build_or_load_aam, features, open_corpus
 from talkinghead.system.rundir import label_settings_from_meta, load_run, register_model_reader
 from talkinghead.system.settings import TrainSettings
@@ -36,6 +36,7 @@ __all__ = [
     "background_from_utterance",
     "build_or_load_aam",
     "evaluate",
+    "oracle_rows",
     "features",
     "label_settings_from_meta",
     "load_run",

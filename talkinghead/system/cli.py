@@ -125,6 +125,10 @@ def print_table(rows) -> None:
     print(format_table(rows))
     print("other readings (pooled RMSE, per-dimension correlation, RMSE of the AAM parameters):")
     print(format_table(rows, OTHER_READINGS))
+    from talkinghead.corpus.oracle import CAPTION, is_oracle_row
+
+    if any(is_oracle_row(n, r) for n, r in rows.items()):
+        print(CAPTION)
 
 
 def _train(args) -> int:

@@ -3,10 +3,13 @@
 :func:`evaluate` scores a network or an HMM system (:func:`talkinghead.system.rundir.load_run`)
 with :func:`talkinghead.evaluate.evaluate_predictions` and, beside it, two frame-wise lookups
 fitted on the training split (:class:`~talkinghead.evaluate.PhoneMeanBaseline` and the global
-mean of V).
+mean of V), and, on a synthetic corpus that stores them, the oracle rows of
+:mod:`talkinghead.corpus.oracle` (:func:`oracle_rows`).
 """
 
 from __future__ import annotations
+
+from typing import Sequence
 
 import numpy as np
 
@@ -15,7 +18,7 @@ from talkinghead.system.features import features, model_inputs, open_corpus
 from talkinghead.system.rundir import check_model_aam, label_settings_from_meta, load_aam, load_model
 from talkinghead.system.synthesis import predict
 
-__all__ = ["check_split", "evaluate"]
+__all__ = ["check_split", "evaluate", "oracle_rows"]
 
 
 def check_split(model, corpus, split: str, split_from_corpus: bool = False) -> None:
@@ -64,7 +67,8 @@ def _in_model_range(aam, ids, V_hats) -> list[np.ndarray]:
 
 
 def evaluate(model, aam, corpus, split: str = "test", baselines: bool = True, name: str | None = None,
-             progress: bool = False, split_from_corpus: bool = False, sync: bool = True) -> dict[str, dict]:
+             progress: bool = False, split_from_corpus: bool = False, sync: bool = True, oracles: bool = True,
+             per_utterance: bool = False) -> dict[str, dict]:
     """The metrics of Table 3 (:func:`talkinghead.evaluate.evaluate_predictions`) on ``split``.
 
     Returns ``{system name: metrics}`` for the network (named ``name`` or as in its
@@ -81,6 +85,11 @@ def evaluate(model, aam, corpus, split: str = "test", baselines: bool = True, na
     ``sync_curve`` over the lags ``sync_lags_ms``, and ``sync_recorded_offset_ms``, the offset of
     the recorded video's own V on the same utterances (a system in sync matches it).  A model
     trained on audio (``train --input audio|both``) is fed the features it was trained on.
+
+    With ``oracles`` and a synthetic corpus that stores them, also the rows ``"oracle"`` and
+    ``"oracle ±1 phone"`` (:func:`oracle_rows`; no lip-sync entries: they have no recording of
+    their own).  ``per_utterance``: each row also carries the per-utterance sums of
+    :func:`~talkinghead.evaluate.evaluate_predictions` (for the intervals of ``compare``).
     """
     from talkinghead.evaluate import PhoneMeanBaseline, evaluate_predictions
 
@@ -100,9 +109,11 @@ def evaluate(model, aam, corpus, split: str = "test", baselines: bool = True, na
         base = PhoneMeanBaseline().fit(trL, trV)
         preds["phone-state mean"] = base.predict(teL)
         preds["global mean"] = [np.tile(base.global_mean_, (len(v), 1)) for v in teV]
-    rows = {n: evaluate_predictions(aam, P, teV) for n, P in preds.items()}
+    rows = {n: evaluate_predictions(aam, P, teV, per_utterance=per_utterance) for n, P in preds.items()}
     if sync:
         _add_sync(rows, aam, preds, teV, [c[i] for i in ids], c.fps)
+    if oracles:
+        rows.update(oracle_rows(c, aam, split, teV, progress, per_utterance))
     return rows
 
 
@@ -117,4 +128,19 @@ def _add_sync(rows: dict, aam, preds: dict, teV, utterances, fps: float) -> None
     recorded = sync.pop(RECORDED, {}).get("sync_offset_ms")
     for n, s in sync.items():
         rows[n].update(s, sync_recorded_offset_ms=recorded)
+
+
+def oracle_rows(corpus, aam, split: str, V: Sequence[np.ndarray], progress: bool = False,
+                per_utterance: bool = False) -> dict[str, dict]:
+    """``{"oracle": metrics, "oracle ±1 phone": metrics}`` of the synthetic speaker's label-driven
+    trajectories (:mod:`talkinghead.corpus.oracle`) on ``split`` against its targets ``V``
+    (:func:`~talkinghead.system.features.features` order), each marked ``"oracle": True``; empty for
+    a corpus without them."""
+    from talkinghead.corpus.oracle import oracle_appearance, row_name
+    from talkinghead.evaluate import evaluate_predictions
+
+    c = open_corpus(corpus)
+    got = oracle_appearance(c, load_aam(aam), c.split(split), progress=progress)
+    return {row_name(n): {**evaluate_predictions(aam, Vo, list(V), per_utterance=per_utterance), "oracle": True}
+            for n, Vo in got.items()}
 

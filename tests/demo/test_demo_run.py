@@ -22,7 +22,7 @@ def test_demo_writes_corpus_run_metrics_and_videos(demo_dir, capsys):
     assert [h["epoch"] for h in hist] == [1, 2]
     # metrics: the network and both baselines, finite where defined
     rows = json.loads((demo_dir / "metrics.json").read_text())
-    assert set(rows) == {"FBB-8", "HMM-tree+MGE", "phone-state mean", "global mean"}
+    assert set(rows) == {"FBB-8", "HMM-tree+MGE", "phone-state mean", "global mean", "oracle", "oracle ±1 phone"}
     assert summary["hmm"]["name"] == "HMM-tree+MGE" and (demo_dir / "hmm" / "hmm.npz").exists()
     for name, r in rows.items():
         for m in ("shape_rmse", "texture_rmse", "appearance_rmse"):

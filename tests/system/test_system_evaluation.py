@@ -15,7 +15,8 @@ def test_cli_evaluate_json_and_errors(demo_dir, tmp_path, capsys):
     assert main(["evaluate", str(demo_dir / "run"), "--json", "-o", str(tmp_path / "m.json")]) == 0
     printed = json.loads(capsys.readouterr().out)
     assert printed == json.loads((tmp_path / "m.json").read_text())
-    assert set(printed) == {"FBB-8", "phone-state mean", "global mean"}
+    assert set(printed) == {"FBB-8", "phone-state mean", "global mean", "oracle", "oracle ±1 phone"}
+    assert printed["oracle"]["oracle"] is True and "oracle" not in printed["FBB-8"]  # the speaker's own
     # a directory without a model: one readable error line, exit status 2
     assert main(["evaluate", str(tmp_path)]) == 2
     assert "no model.npz" in capsys.readouterr().err

@@ -41,7 +41,8 @@ def test_train_with_given_aam_and_sgd_then_evaluate(demo_dir, tmp_path):
     model, aam = load_run(tmp_path / "run2")
     assert model.net.config["topology"] == "FB" and res.name == "FB-4"
     rows = evaluate(model, aam, demo_dir / "corpus", "valid", baselines=False)
-    assert list(rows) == ["FB-4"] and rows["FB-4"]["n_utterances"] == 1
+    assert list(rows) == ["FB-4", "oracle", "oracle ±1 phone"] and rows["FB-4"]["n_utterances"] == 1
+    assert evaluate(model, aam, demo_dir / "corpus", "valid", baselines=False, oracles=False).keys() == {"FB-4"}
     # features of a split are what the network sees: L (T, 3K+3), V (T, n_a)
     ids, Ls, Vs = features(demo_dir / "corpus", aam, "valid")
     assert Ls[0].shape == (Vs[0].shape[0], model.net.config["n_in"]) and Vs[0].shape[1] == aam.n_appearance_
