@@ -249,41 +249,6 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
-#: The articulation models (``corpus synth --coarticulation``): Cohen & Massaro's dominance
-#: blending (:func:`coarticulate`, the default, reach about two phones) and the long-range
-#: model of :mod:`talkinghead.corpus.lookahead`.
-COARTICULATION = ("cohen-massaro", "lookahead")
-
-
-def check_coarticulation(model: str) -> str:
-    """``model`` if it names an articulation model (:data:`COARTICULATION`), else ValueError."""
-    if model not in COARTICULATION:
-        raise ValueError(f"unknown coarticulation model {model!r}; known: {', '.join(COARTICULATION)}")
-    return model
-
-
-def raw_trajectory(starts: np.ndarray, ends: np.ndarray, phones: Sequence[str], times: np.ndarray,
-                   model: str = "cohen-massaro", rate: float = 1.0, segment_gain: np.ndarray | None = None,
-                   phrase_position: bool = True, path=None) -> np.ndarray:
-    """The label-driven trajectory ``(T, P)`` at ``times (T,)`` before :func:`finish_params`.
-
-    ``cohen-massaro``: :func:`coarticulate` with every ``θ`` times ``rate`` and the jaw /
-    aperture targets times ``segment_gain (S,)``; ``lookahead``:
-    :func:`talkinghead.corpus.lookahead.lookahead_trajectory` (``phrase_position`` there).
-    """
-    starts = np.asarray(starts, dtype=np.float64)
-    ends = np.asarray(ends, dtype=np.float64)
-    if check_coarticulation(model) == "lookahead":
-        from talkinghead.corpus.lookahead import lookahead_trajectory
-
-        return lookahead_trajectory(starts, ends, phones, times, rate=rate, phrase_position=phrase_position,
-                                    segment_gain=segment_gain, path=path)
-    targets, alpha, tb, ta = phone_targets(phones, path)
-    if segment_gain is not None:
-        targets[:, [_J, _A]] *= np.asarray(segment_gain, dtype=np.float64)[:, None]
-    return coarticulate(times, 0.5 * (starts + ends), targets, alpha, tb * rate, ta * rate)
-
-
 def finish_params(traj: np.ndarray) -> np.ndarray:
     """Make closure, tuck and tongue decisive and clip to the parameter ranges (in place, returned):
     ``closure = smoothstep((c - 0.35) / 0.4)`` so a bilabial really seals the lips; jaw, aperture,
@@ -298,70 +263,39 @@ def finish_params(traj: np.ndarray) -> np.ndarray:
 
 def articulate(starts: np.ndarray, ends: np.ndarray, phones: Sequence[str], n_frames: int, fps: float,
                style: SpeakingStyle | None = None, rng: np.random.Generator | None = None,
-               path=None, segment_gain: np.ndarray | None = None, model: str = "cohen-massaro") -> np.ndarray:
-    """Articulatory trajectories ``(T, P)`` of a phone segmentation.
+               path=None, segment_gain: np.ndarray | None = None) -> np.ndarray:
+    """Articulatory trajectories ``(T, P)`` of a phone segmentation, Cohen–Massaro model.
 
-    ``starts, ends (S,)`` seconds, ``phones`` S symbols.  Builds the label-driven trajectory at
-    the frame centres with the articulation ``model`` (:func:`raw_trajectory`: Cohen–Massaro
-    :func:`coarticulate` or the long-range :mod:`~talkinghead.corpus.lookahead` model), applies
-    the ``style`` (gain on jaw/aperture, spread bias, coarticulation ``rate``) and AR(1) noise
-    from ``rng`` (none when ``rng`` is None), then :func:`finish_params`.  Columns follow
-    :data:`PARAMS`.
+    ``starts, ends (S,)`` seconds, ``phones`` S symbols.  Blends the targets with
+    :func:`coarticulate` at the frame centres (every ``θ`` times ``style.rate``), applies the
+    ``style`` (:func:`apply_style`: gain on jaw/aperture, spread bias, AR(1) noise from ``rng``,
+    none when ``rng`` is None), then :func:`finish_params`.  Columns follow :data:`PARAMS`.
+    (:func:`talkinghead.corpus.coarticulation.articulate` chooses the model.)
 
     ``segment_gain (S,)`` (prosody, :func:`prosodic_gain`) scales the jaw and aperture
     *targets* of each segment before the blending, so an emphasised syllable's wider
     opening is coarticulated into its neighbours in both directions like any target.
     """
     style = style or SpeakingStyle(noise=0.0)
-    traj = raw_trajectory(starts, ends, phones, frame_times(n_frames, fps), model, style.rate, segment_gain,
-                          path=path)
+    starts = np.asarray(starts, dtype=np.float64)
+    ends = np.asarray(ends, dtype=np.float64)
+    targets, alpha, tb, ta = phone_targets(phones, path)
+    if segment_gain is not None:
+        targets[:, [_J, _A]] *= np.asarray(segment_gain, dtype=np.float64)[:, None]
+    traj = coarticulate(frame_times(n_frames, fps), 0.5 * (starts + ends), targets, alpha, tb * style.rate,
+                        ta * style.rate)
+    return finish_params(apply_style(traj, style, rng))
+
+
+def apply_style(traj: np.ndarray, style: SpeakingStyle, rng: np.random.Generator | None) -> np.ndarray:
+    """The per-utterance style on a raw trajectory ``(T, P)`` (in place, returned): jaw and aperture
+    times ``style.gain``, spread plus ``style.spread_bias``, AR(1) noise of ``style.noise`` from
+    ``rng`` (none when ``rng`` is None)."""
     traj[:, [_J, _A]] *= style.gain
     traj[:, _S] += style.spread_bias
     if rng is not None and style.noise > 0:
-        traj += ar1_noise(n_frames, P, style.noise, style.rho, rng)
-    return finish_params(traj)
-
-
-def windowed_trajectory(starts: np.ndarray, ends: np.ndarray, phones: Sequence[str], times: np.ndarray,
-                        model: str = "cohen-massaro", context: int = 1, path=None) -> np.ndarray:
-    """The label-driven trajectory ``(T, P)`` seen through a window of ``±context`` phones.
-
-    Frame ``t`` belongs to the segment ``i`` its centre falls in (the last one after the end);
-    its value is :func:`raw_trajectory` of the segments ``i - context … i + context`` alone,
-    without phrase position (:func:`declination_gain` / the look-ahead model's phrase gain): what a
-    model that sees only ``±context`` phones of the labels, with their durations, can know.
-    """
-    starts = np.asarray(starts, dtype=np.float64)
-    ends = np.asarray(ends, dtype=np.float64)
-    S = len(phones)
-    seg = np.clip(np.searchsorted(ends, times, side="right"), 0, S - 1)
-    out = np.empty((len(times), P))
-    for i in np.unique(seg):
-        lo, hi = max(0, i - context), min(S, i + context + 1)
-        at = seg == i
-        out[at] = raw_trajectory(starts[lo:hi], ends[lo:hi], list(phones[lo:hi]), times[at], model,
-                                 phrase_position=False, path=path)
-    return out
-
-
-def oracle_params(starts: np.ndarray, ends: np.ndarray, phones: Sequence[str], n_frames: int, fps: float,
-                  model: str = "cohen-massaro", prosody: bool = False, context: int | None = None,
-                  path=None) -> np.ndarray:
-    """The trajectory ``(T, P)`` the generator draws from the labels alone (the *oracle*).
-
-    Neutral style, no noise, no accents: with ``context`` None the whole utterance (phrase
-    position included when the speaker has ``prosody`` — for Cohen–Massaro the declination of
-    :func:`declination_gain`; the look-ahead model always has it), else the ``±context``-phone
-    window of :func:`windowed_trajectory`.  A corpus made with the label-independent variation
-    switched off stores exactly the full oracle as its truth.
-    """
-    times = frame_times(n_frames, fps)
-    if context is None:
-        gain = declination_gain(phones) if prosody and model == "cohen-massaro" else None
-        traj = raw_trajectory(starts, ends, phones, times, model, 1.0, gain, path=path)
-    else:
-        traj = windowed_trajectory(starts, ends, phones, times, model, int(context), path=path)
-    return finish_params(traj)
+        traj += ar1_noise(len(traj), P, style.noise, style.rho, rng)
+    return traj
 
 
 # ----------------------------------------------------------------------------- geometry

@@ -149,7 +149,7 @@ def _add_speech_options(s) -> None:
                    "or PX pixels of i.i.d. jitter; exact landmarks stay in truth/ (default none, paper tracker)")
     g.add_argument("--tracker", choices=["mediapipe"], default=None,
                    help="store the landmarks a real tracker finds on the rendered frames (optional extra)")
-    from talkinghead.corpus.articulation import COARTICULATION
+    from talkinghead.corpus.coarticulation import COARTICULATION
 
     g.add_argument("--coarticulation", choices=COARTICULATION, default=None,
                    help="articulation model: cohen-massaro (dominance blending, reach about two phones; the "

@@ -3,8 +3,8 @@
 A synthetic corpus stores with every utterance (``truth/<id>.npz``, written by
 :mod:`talkinghead.corpus.build`) the articulatory trajectory its generator draws from the labels
 alone — neutral style, no noise, accents, smile, blinks or head motion
-(:func:`talkinghead.corpus.articulation.oracle_params`) — and the same trajectory seen through a
-window of ±1 phone (:func:`~talkinghead.corpus.articulation.windowed_trajectory`), each with its
+(:func:`talkinghead.corpus.coarticulation.oracle_params`) — and the same trajectory seen through a
+window of ±1 phone (:func:`~talkinghead.corpus.coarticulation.windowed_trajectory`), each with its
 pose-free landmarks.  :func:`oracle_appearance` renders those landmarks with the speaker's own
 renderer (:class:`~talkinghead.corpus.synthetic.SpeakerRenderer`, no head motion) and projects the
 frames with the AAM, so the oracles' appearance vectors ``V (T, n_a)`` are in the units of every

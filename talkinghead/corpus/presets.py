@@ -49,7 +49,7 @@ class SpeakerOptions:
     variation: bool = True
 
     def __post_init__(self):
-        from talkinghead.corpus.articulation import check_coarticulation
+        from talkinghead.corpus.coarticulation import check_coarticulation
 
         parse_landmark_noise(self.landmark_noise)
         check_coarticulation(self.coarticulation)

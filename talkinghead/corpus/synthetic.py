@@ -36,6 +36,7 @@ import cv2
 import numpy as np
 
 from talkinghead.corpus import articulation as art
+from talkinghead.corpus import coarticulation as coart
 from talkinghead.errors import CorpusError
 
 log = logging.getLogger(__name__)
@@ -385,7 +386,7 @@ class SyntheticUtterance:
         return len(self.landmarks)
 
 
-#: The oracle trajectories stored with every utterance (:func:`articulation.oracle_params`):
+#: The oracle trajectories stored with every utterance (:func:`coarticulation.oracle_params`):
 #: name -> phones of context on each side (None: the whole utterance).
 ORACLES = {"oracle": None, "oracle1": 1}
 #: Their row names in the tables of ``evaluate`` / ``compare`` / ``sweep`` / ``report``.
@@ -415,14 +416,14 @@ class SyntheticSpeaker:
         brows, the smile level drifts slowly.  Drawn from the separate ``prosody_rng`` of
         :meth:`trajectory`, so turning it on leaves every other random draw unchanged.
     coarticulation : str
-        The articulation model (:data:`articulation.COARTICULATION`): ``"cohen-massaro"``
+        The articulation model (:data:`coarticulation.COARTICULATION`): ``"cohen-massaro"``
         (default, the dominance blending of :func:`articulation.coarticulate`) or
         ``"lookahead"`` (the long-range model of :mod:`talkinghead.corpus.lookahead`).
     variation : bool
         The label-independent variation (default True, as a real speaker has it): per-utterance
         style, AR(1) noise, smile and asymmetry, pitch accents, brow raises and expression drift,
         blinks, head motion.  False turns all of it off whatever the flags above say, so the
-        truth is the trajectory the labels alone determine (:func:`articulation.oracle_params`).
+        truth is the trajectory the labels alone determine (:func:`coarticulation.oracle_params`).
     """
 
     def __init__(self, face: SpeakerFace | None = None, fps: float = 25.0, head_motion: bool = True,
@@ -439,7 +440,7 @@ class SyntheticSpeaker:
         self.mouth_interior = mouth_interior
         self.expression = expression and self.variation
         self.prosody = prosody
-        self.coarticulation = art.check_coarticulation(coarticulation)
+        self.coarticulation = coart.check_coarticulation(coarticulation)
         self._renderer: SpeakerRenderer | None = None
 
     @property
@@ -475,11 +476,11 @@ class SyntheticSpeaker:
             gain, accented = art.prosodic_gain(phones, prosody_rng, declining=declining)
         elif self.prosody and declining:
             gain = art.declination_gain(phones)
-        params = art.articulate(starts, ends, phones, n_frames, self.fps, style, rng if self.noise else None,
+        params = coart.articulate(starts, ends, phones, n_frames, self.fps, style, rng if self.noise else None,
                                 path=al.path, segment_gain=gain, model=self.coarticulation)
         neutral = self.face.landmarks
         posefree = art.landmarks_from_params(params, neutral)
-        oracle = {name: art.oracle_params(starts, ends, phones, n_frames, self.fps, self.coarticulation,
+        oracle = {name: coart.oracle_params(starts, ends, phones, n_frames, self.fps, self.coarticulation,
                                           self.prosody, context, path=al.path)
                   for name, context in ORACLES.items()}
         if self.expression:

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from talkinghead.corpus import articulation as art
+from talkinghead.corpus import coarticulation as coart
 from talkinghead.corpus import lookahead as la
 
 FPS = 25.0
@@ -27,7 +28,7 @@ def segment_of_frames(ends, n):
 def test_rounding_starts_at_the_first_consonant(k):
     # unrounded /iy/, k consonants, rounded /uw/: Henke's look-ahead, counted in segments
     s, e, ph, n = segs(["iy"] + CONSONANTS[:k] + ["uw"])
-    p = art.oracle_params(s, e, ph, n, FPS, "lookahead")
+    p = coart.oracle_params(s, e, ph, n, FPS, "lookahead")
     seg = segment_of_frames(e, n)
     rounded = p[:, R] > 0.05
     assert seg[np.argmax(rounded)] == 2  # the first frame with protrusion lies in the first consonant
@@ -41,7 +42,7 @@ def test_rounding_starts_at_the_first_consonant(k):
 
 def test_an_unrounded_vowel_stops_the_look_ahead():
     s, e, ph, n = segs(["uw", "s", "t", "iy", "s", "t", "uw"])
-    p = art.oracle_params(s, e, ph, n, FPS, "lookahead")
+    p = coart.oracle_params(s, e, ph, n, FPS, "lookahead")
     seg = segment_of_frames(e, n)
     # /s t/ before /iy/ take its unrounded lips (no carry-over of /uw/'s rounding past them)
     assert p[seg == 3, R].max() < 0.05 and p[seg == 4, R].max() < 0.05
@@ -51,24 +52,24 @@ def test_an_unrounded_vowel_stops_the_look_ahead():
 
 def test_the_pm1_oracle_differs_only_where_longer_context_acts():
     s, e, ph, n = segs(["iy"] + CONSONANTS[:4] + ["uw"])
-    full = art.oracle_params(s, e, ph, n, FPS, "lookahead")
-    near = art.oracle_params(s, e, ph, n, FPS, "lookahead", context=1)
+    full = coart.oracle_params(s, e, ph, n, FPS, "lookahead")
+    near = coart.oracle_params(s, e, ph, n, FPS, "lookahead", context=1)
     seg = segment_of_frames(e, n)
     # the consonant next to /uw/ sees it: same rounding; the ones further away do not
     assert np.allclose(near[seg == 5, R], full[seg == 5, R])
     assert near[seg == 2, R].max() < 0.01 < full[seg == 2, R].max()
     # a frame's ±1 oracle is unchanged when a phone two segments away changes (full: changed)
     s2, e2, ph2, n2 = segs(["iy"] + CONSONANTS[:4] + ["iy"])
-    near2 = art.oracle_params(s2, e2, ph2, n2, FPS, "lookahead", context=1)
-    full2 = art.oracle_params(s2, e2, ph2, n2, FPS, "lookahead")
+    near2 = coart.oracle_params(s2, e2, ph2, n2, FPS, "lookahead", context=1)
+    full2 = coart.oracle_params(s2, e2, ph2, n2, FPS, "lookahead")
     far = seg <= 3
     assert np.array_equal(near[far], near2[far])
     assert not np.allclose(full[far], full2[far])
     # a three-segment utterance has no context beyond one phone: both agree on the middle one
     s3, e3, ph3, n3 = segs(["aa"])
     mid = segment_of_frames(e3, n3) == 1
-    assert np.allclose(art.oracle_params(s3, e3, ph3, n3, FPS, "cohen-massaro", context=1)[mid],
-                       art.oracle_params(s3, e3, ph3, n3, FPS, "cohen-massaro")[mid])
+    assert np.allclose(coart.oracle_params(s3, e3, ph3, n3, FPS, "cohen-massaro", context=1)[mid],
+                       coart.oracle_params(s3, e3, ph3, n3, FPS, "cohen-massaro")[mid])
 
 
 def test_vowel_to_vowel_carrier_reaches_through_consonants():
@@ -76,12 +77,12 @@ def test_vowel_to_vowel_carrier_reaches_through_consonants():
     base = segs(["iy", "k", "iy"])
     other = segs(["iy", "k", "aa"])
     f = segment_of_frames(base[1], base[3]) == 2
-    j0 = art.oracle_params(*base[:3], base[3], FPS, "lookahead")[f, J].mean()
-    j1 = art.oracle_params(*other[:3], other[3], FPS, "lookahead")[f, J].mean()
+    j0 = coart.oracle_params(*base[:3], base[3], FPS, "lookahead")[f, J].mean()
+    j1 = coart.oracle_params(*other[:3], other[3], FPS, "lookahead")[f, J].mean()
     assert j1 > j0 + 0.1
     # bilabials still seal the lips on top of the carrier
     s, e, ph, n = segs(["aa", "m", "aa"])
-    p = art.oracle_params(s, e, ph, n, FPS, "lookahead")
+    p = coart.oracle_params(s, e, ph, n, FPS, "lookahead")
     assert p[segment_of_frames(e, n) == 2, C].max() > 0.95
 
 
@@ -89,8 +90,8 @@ def test_speaking_rate_from_durations():
     # a short vowel undershoots (Lindblom 1963): less jaw opening than the same vowel long
     slow = segs(["t", "aa", "t"], dur=0.2)
     fast = segs(["t", "aa", "t"], dur=0.06)
-    js = art.oracle_params(*slow[:3], slow[3], FPS, "lookahead")[:, J].max()
-    jf = art.oracle_params(*fast[:3], fast[3], FPS, "lookahead")[:, J].max()
+    js = coart.oracle_params(*slow[:3], slow[3], FPS, "lookahead")[:, J].max()
+    jf = coart.oracle_params(*fast[:3], fast[3], FPS, "lookahead")[:, J].max()
     assert js > jf + 0.1
     assert la.undershoot(np.array([0.05]))[0] == pytest.approx(1 - np.exp(-1))
 
@@ -107,14 +108,14 @@ def test_phrase_position_declination_and_final_gain():
 
 def test_lookahead_is_deterministic_and_in_range():
     s, e, ph, n = segs(["hh", "eh", "l", "ow", "w", "er", "l", "d"])
-    a = art.articulate(s, e, ph, n, FPS, art.speaking_style(np.random.default_rng(1)), np.random.default_rng(2),
+    a = coart.articulate(s, e, ph, n, FPS, art.speaking_style(np.random.default_rng(1)), np.random.default_rng(2),
                        model="lookahead")
-    b = art.articulate(s, e, ph, n, FPS, art.speaking_style(np.random.default_rng(1)), np.random.default_rng(2),
+    b = coart.articulate(s, e, ph, n, FPS, art.speaking_style(np.random.default_rng(1)), np.random.default_rng(2),
                        model="lookahead")
     assert np.array_equal(a, b) and a.shape == (n, art.P)
     assert a[:, S].min() >= -1 and a[:, J].min() >= 0 and a[:, C].max() <= 1
     with pytest.raises(ValueError, match="unknown coarticulation model 'x'"):
-        art.oracle_params(s, e, ph, n, FPS, "x")
+        coart.oracle_params(s, e, ph, n, FPS, "x")
 
 
 @pytest.mark.parametrize("model", ["lookahead", "cohen-massaro"])
@@ -138,7 +139,7 @@ def test_full_oracle_is_the_truth_of_a_corpus_without_variation(tmp_path, model)
         al = u.load_alignment().phone_level()
         st = np.array([s.start for s in al.segments]) * 1e-7
         en = np.array([s.end for s in al.segments]) * 1e-7
-        again = art.oracle_params(st, en, [s.phone for s in al.segments], u.n_frames, c.fps, model, True)
+        again = coart.oracle_params(st, en, [s.phone for s in al.segments], u.n_frames, c.fps, model, True)
         np.testing.assert_allclose(again, truth["params"], atol=1e-6)
         # the ±1-phone oracle departs from it (where it departs: the constructed cases above)
         assert np.abs(truth["oracle1_params"] - truth["params"]).max() > 1e-2
