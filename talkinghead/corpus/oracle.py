@@ -6,16 +6,18 @@ alone — neutral style, no noise, accents, smile, blinks or head motion
 (:func:`talkinghead.corpus.coarticulation.oracle_params`) — and the same trajectory seen through a
 window of ±1 phone (:func:`~talkinghead.corpus.coarticulation.windowed_trajectory`), each with its
 pose-free landmarks.  :func:`oracle_appearance` renders those landmarks with the speaker's own
-renderer (:class:`~talkinghead.corpus.synthetic.SpeakerRenderer`, no head motion) and projects the
-frames with the AAM, so the oracles' appearance vectors ``V (T, n_a)`` are in the units of every
+renderer (:class:`~talkinghead.corpus.synthetic.SpeakerRenderer`, no head motion), passes the frames
+through the video coding the corpus's own frames went through (H.264 at the corpus's ``crf``,
+:func:`coded_like_corpus`: without it the oracle's texture would be cleaner than any target) and
+projects them with the AAM, so the oracles' appearance vectors ``V (T, n_a)`` are in the units of every
 other system's; ``evaluate``, ``compare``, ``sweep`` and ``report`` score them as the rows
 "oracle" and "oracle ±1 phone".
 
 What they mean:
 
 * **oracle** — what the labels determine of the truth.  Its error is the label-independent part
-  (the variation, the landmark noise, the video coding): a ceiling a model can approach, though
-  not strictly a bound (the variation's mean is not exactly zero in appearance space);
+  (the variation, the landmark noise, the coding noise of the video): a ceiling a model can
+  approach, though not strictly a bound (that part's mean is not exactly zero in appearance space);
 * **oracle ±1 phone** — the best a model can do that sees ±1 phone of the labels (with their
   durations) and nothing further.  A system that beats it has demonstrably used longer context.
 
@@ -42,7 +44,7 @@ CAPTION = ("oracle rows (not systems): the synthetic speaker's trajectory drawn 
            "demonstrably used longer context.")
 
 CACHE_FORMAT = "talkinghead-oracle-features"
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 def _truth(corpus, u) -> tuple[dict, dict] | None:
@@ -97,10 +99,29 @@ def render_oracle(renderer, posefree: np.ndarray, params: np.ndarray):
         yield renderer.render(posefree[t], None, params[t])
 
 
+def coded_like_corpus(corpus, frames, workdir):
+    """``frames`` as the corpus's videos hold them: written to ``workdir/oracle.mp4`` with the
+    corpus build's H.264 settings (``crf``, the builder's preset) and read back, streamed; PNG-frame
+    corpora are lossless, so their frames pass as they are."""
+    from pathlib import Path
+
+    from talkinghead.video import iter_frames, write_video
+
+    opts = (corpus.manifest.get("source") or {}).get("build_options") or {}
+    if opts.get("video_format", "mp4") != "mp4":
+        yield from frames
+        return
+    path = Path(workdir) / "oracle.mp4"
+    write_video(path, frames, fps=corpus.fps, crf=int(opts.get("crf", 18)), preset="veryfast")
+    yield from iter_frames(path)
+
+
 def oracle_appearance(corpus, aam, utterances: Sequence, names: Sequence[str] | None = None,
                       cache: bool = True, progress: bool = False) -> dict[str, list[np.ndarray]]:
     """``{oracle name: [V_k (T_k, n_a)]}`` of ``utterances`` (their order), each rendered from the
     stored oracle landmarks and projected with ``aam`` (cached per AAM fingerprint)."""
+    import tempfile
+
     from tqdm.auto import tqdm
 
     from talkinghead.corpus.features import aam_fingerprint
@@ -129,7 +150,9 @@ def oracle_appearance(corpus, aam, utterances: Sequence, names: Sequence[str] | 
             renderer = renderer or _renderer(corpus)
             for n in missing:
                 pf = np.asarray(truth[f"{n}_posefree"], dtype=np.float64)
-                arrays[n] = aam.project_sequence(render_oracle(renderer, pf, truth[f"{n}_params"]), pf)
+                with tempfile.TemporaryDirectory(prefix="talkinghead-oracle-") as tmp:
+                    frames = coded_like_corpus(corpus, render_oracle(renderer, pf, truth[f"{n}_params"]), tmp)
+                    arrays[n] = aam.project_sequence(frames, pf)
             if cache:
                 save_npz(path, dict(arrays), {"format": CACHE_FORMAT, "version": CACHE_VERSION, "aam": fp, "id": u.id})
         for n in names:
