@@ -278,10 +278,16 @@ def claims(sources: Sequence[Mapping]) -> list[str]:
         sys_ = s["doc"]["systems"]
         near = sys_.get("oracle ±1 phone")
         if near:
-            beat = [n for n, r in sys_.items() if not r.get("oracle") and "(paper)" not in n
-                    and r.get("appearance_rmse") is not None and r["appearance_rmse"] < near["appearance_rmse"]]
-            out.append(f"- **Longer context used ({s['name']}):** systems below the ±1-phone oracle's appearance RMSE "
-                       f"{near['appearance_rmse']:.3f}: " + (", ".join(beat) if beat else "none") + ".")
+            parts = []
+            for m, label in (("appearance_rmse", "appearance RMSE"), ("shape_rmse", "shape RMSE")):
+                beat = [n for n, r in sys_.items() if not r.get("oracle") and "(paper)" not in n
+                        and r.get(m) is not None and r[m] < near[m]]
+                excl = [iv["a"] for iv in s["doc"]["intervals"] if iv["metric"] == m and iv["b"] == "oracle ±1 phone"
+                        and iv["a"] in beat and iv["high"] < 0]
+                parts.append(f"{label} {near[m]:.3f}: " + (", ".join(beat) if beat else "none")
+                             + (f" (interval excluding 0: {', '.join(excl)})" if excl else ""))
+            out.append(f"- **Longer context used ({s['name']}):** systems below the ±1-phone oracle's "
+                       + "; ".join(parts) + ".")
     return out or ["- No cells to judge the claims on."]
 
 
