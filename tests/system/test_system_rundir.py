@@ -32,7 +32,7 @@ def test_an_hmm_run_needs_its_reader_and_the_command_line_registers_it(hmm_runs)
     first, rest = out.stdout.split("\n", 1)
     assert first.startswith("refused:") and "import talkinghead.hmm" in first and "hmm.npz" in first
     rows = json.loads(rest)
-    assert list(rows) == ["HMM-mono+MGE"] and rows["HMM-mono+MGE"]["appearance_rmse"] > 0
+    assert list(rows) == ["HMM-mono+MGE", "oracle", "oracle ±1 phone"] and rows["HMM-mono+MGE"]["appearance_rmse"] > 0
 
 
 def test_a_registered_reader_reads_its_format_and_others_go_to_the_network_reader(hmm_runs, monkeypatch):
