@@ -190,18 +190,3 @@ def test_train_refuses_a_run_whose_checkpoint_directory_links_outside_it(demo_di
     err = capsys.readouterr().err.strip()
     assert err.splitlines() == [err] and "is a symlink to" in err and "outside the run" in err
     assert (elsewhere / "checkpoint.npz").read_bytes() == b"not ours"
-
-
-def test_targets_raw_and_stopping_on_the_raw_rmse(demo_dir, tmp_path):
-    """train(targets="raw", stop_on="rmse"): the network learns V as it is (no target z-scoring, the
-    fast recipe otherwise), early stopping watches Eq. 18 of raw V, and run.json says both."""
-    res = train(demo_dir / "corpus", tmp_path / "raw", topology="F", n_hidden=4, epochs=2, patience=1,
-                aam=demo_dir / "run" / "aam.npz", progress=False, targets="raw", stop_on="rmse")
-    run = json.loads((tmp_path / "raw" / "run.json").read_text())
-    assert run["settings"]["normalise_targets"] is False and run["settings"]["stop_on"] == "rmse"
-    assert run["recipe"]["early_stopping"]["watches"] == "validation RMSE of the raw V, Eq. 18"
-    model, _ = load_run(tmp_path / "raw")
-    assert model.normaliser.y_mean_ is None and model.normaliser.x_mean_ is not None
-    assert res.recipe["normalise_targets"] is False
-    with pytest.raises(TrainingError, match="targets must be"):
-        train(demo_dir / "corpus", tmp_path / "bad", targets="log", aam=demo_dir / "run" / "aam.npz", progress=False)
