@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 
 
 def count_or_fraction(text: str) -> int | float | None:
@@ -140,3 +141,23 @@ def apply_formatter(parser) -> None:
         if isinstance(action, argparse._SubParsersAction):
             for sub in action.choices.values():
                 apply_formatter(sub)
+
+
+def max_seconds_option(parser) -> None:
+    """``--max-seconds``: the cap on one utterance's length (:func:`talkinghead.labels.encode.check_duration`)."""
+    from talkinghead.labels.encode import MAX_SECONDS
+
+    parser.add_argument("--max-seconds", type=positive_float, default=MAX_SECONDS,
+                        help=f"refuse an alignment longer than this (default {MAX_SECONDS:g} s = 1 hour)")
+
+
+@contextlib.contextmanager
+def max_seconds_hint():
+    """Re-raise a :class:`~talkinghead.errors.DurationError` (an alignment beyond the one-hour cap)
+    with the option that raises the cap, for commands that have ``--max-seconds``."""
+    from talkinghead.errors import DurationError
+
+    try:
+        yield
+    except DurationError as exc:
+        raise DurationError(f"{exc.reason}; --max-seconds allows more", exc.path, exc.line) from None

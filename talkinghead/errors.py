@@ -69,6 +69,10 @@ class AlignmentError(FileFormatError):
     """An alignment / label file is malformed, or an alignment is invalid."""
 
 
+class DurationError(AlignmentError):
+    """An alignment longer than the cap on one utterance (:data:`talkinghead.labels.encode.MAX_SECONDS`)."""
+
+
 class LandmarkError(FileFormatError):
     """A landmark file or landmark array is malformed (NaN, wrong count, outside the image...)."""
 

@@ -6,7 +6,8 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import examples, float_range, frame_rate, int_range, positive_float
+from talkinghead._cliutil import (examples, float_range, frame_rate, int_range, max_seconds_hint, max_seconds_option,
+                                  positive_float)
 
 
 def register(subparsers) -> None:
@@ -85,6 +86,7 @@ def register(subparsers) -> None:
                    help="warn, naming the frames, where the head turns (yaw or pitch) past DEG degrees (default 20)")
     i.add_argument("--time-scale", type=positive_float, default=1.0,
                    help="multiply alignment times by this to get 100 ns units (GRID .align: 400)")
+    max_seconds_option(i)
     i.add_argument("--tier", default=None, help="TextGrid tier of the phones (default: phones, phone, ... or the "
                    "only interval tier)")
     i.add_argument("--encoding", default=None, help="text encoding of the alignments (default: UTF-8 / UTF-16)")
@@ -251,13 +253,14 @@ def _ingest(args) -> int:
               "--transcripts DIR of <id>.txt")
         return 2
     transcripts = args.transcript if args.transcript is not None else args.transcripts
-    rep = ingest(args.videos, args.output, args.alignments, landmarks_dir=args.landmarks, tracker=args.tracker,
-                 time_scale=args.time_scale, fps=args.fps, name=args.name, seed=args.seed,
-                 overwrite=args.overwrite, resume=not args.overwrite, progress=not args.no_progress,
-                 word_alignments=args.word_alignments, transcripts=transcripts, audio_dir=args.audio,
-                 tier=args.tier, encoding=args.encoding,
-                 aligner=args.aligner, max_mismatch="default" if args.max_mismatch is None else args.max_mismatch,
-                 pose=args.pose, max_angle=args.max_angle)
+    with max_seconds_hint():
+        rep = ingest(args.videos, args.output, args.alignments, landmarks_dir=args.landmarks, tracker=args.tracker,
+                     time_scale=args.time_scale, fps=args.fps, name=args.name, seed=args.seed,
+                     overwrite=args.overwrite, resume=not args.overwrite, progress=not args.no_progress,
+                     word_alignments=args.word_alignments, transcripts=transcripts, audio_dir=args.audio,
+                     tier=args.tier, encoding=args.encoding, aligner=args.aligner,
+                     max_mismatch="default" if args.max_mismatch is None else args.max_mismatch,
+                     pose=args.pose, max_angle=args.max_angle, max_seconds=args.max_seconds)
     for line in rep.notes:
         print(line)
     from talkinghead.corpus.format import Corpus, read_manifest

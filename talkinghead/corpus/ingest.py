@@ -42,6 +42,7 @@ from talkinghead.corpus.format import (
 )
 from talkinghead.errors import AlignmentError, CorpusError, LandmarkError, TalkingHeadError, VideoError
 from talkinghead.labels.alignment import scale_alignment
+from talkinghead.labels.encode import MAX_SECONDS, check_duration
 from talkinghead.outputs import check_output, locks_directory
 
 log = logging.getLogger(__name__)
@@ -283,7 +284,7 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
            progress: bool = False, resume: bool = True, word_alignments: bool = False,
            transcripts=None, audio_dir=None, aligner: str = "pocketsphinx",
            max_mismatch: float | None = "default", pose: str = "3d", max_angle: float | None = None,
-           tier: str | None = None, encoding: str | None = None) -> IngestReport:
+           tier: str | None = None, encoding: str | None = None, max_seconds: float | None = None) -> IngestReport:
     """Build a corpus at ``out`` from ``videos`` (one utterance each) with their alignments and landmarks.
 
     Alignments must be phone-level, unless ``word_alignments`` (GRID ``.align``): see
@@ -301,6 +302,7 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
     normalises by a 2D similarity, as with landmark files).  A first clip that fails leaves nothing.
     ``tier``: the TextGrid tier of the phones (default: one named phones, phone, ...); ``encoding``:
     the alignments' text encoding (default: UTF-8 / UTF-16).
+    ``max_seconds``: the cap on one utterance (default one hour, :func:`talkinghead.labels.encode.check_duration`).
 
     Returns an :class:`IngestReport`.  Raises :class:`CorpusError` (naming the
     files) when counts disagree or pieces are missing; nothing is left under
@@ -357,7 +359,8 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
     try:
         manifest = _ingest_all(root, videos, ids, done, forced, source, entries, notes, committed, fps,
                                landmarks_dir, tracker, time_scale, word_alignments, tolerance_frames, pose,
-                               max_angle, name, seed, alignments_dir, options, progress)
+                               max_angle, name, seed, alignments_dir, options, progress,
+                               MAX_SECONDS if max_seconds is None else max_seconds)
     except BaseException:
         if state == "new" and committed[0] == 0:
             remove_corpus(root)  # the first clip failed: leave nothing behind
@@ -368,7 +371,7 @@ def ingest(videos: Sequence, out, alignments_dir=None, landmarks_dir=None, track
 
 def _ingest_all(root, videos, ids, done, forced, source, entries, notes, committed, fps, landmarks_dir, tracker,
                 time_scale, word_alignments, tolerance_frames, pose, max_angle, name, seed, alignments_dir, options,
-                progress) -> dict:
+                progress, max_seconds) -> dict:
     """The per-utterance loop of :func:`ingest`; returns the manifest written."""
     from tqdm.auto import tqdm
 
@@ -400,6 +403,8 @@ def _ingest_all(root, videos, ids, done, forced, source, entries, notes, committ
         else:
             al_path, alignment = source.get(uid)
             alignment = checked_alignment(alignment, al_path, time_scale, word_alignments)
+        # the one-hour cap of one utterance (labels.encode.check_duration), before any per-frame array
+        check_duration(alignment, info.n_frames, rate, max_seconds)
         lm, tracking, track_notes = _landmarks_for(video, uid, landmarks_dir, tracker, pose, max_angle)
         if lm.shape[0] != info.n_frames:
             raise CorpusError(f"utterance {uid}: the video has {info.n_frames} frames but the landmarks have "

@@ -11,12 +11,13 @@ import argparse
 import contextlib
 import warnings
 
-from talkinghead.errors import AlignmentError, PhoneSetError
-from talkinghead._cliutil import examples, float_range, frame_rate, int_range, positive_float
+from talkinghead.errors import PhoneSetError
+from talkinghead._cliutil import (examples, float_range, frame_rate, int_range, max_seconds_hint, max_seconds_option,
+                                  positive_float)
 from talkinghead.fileio import save_npy
 from talkinghead.outputs import check_output
 from talkinghead.labels.alignment import check_time_unit, scale_alignment
-from talkinghead.labels.encode import (MAX_SECONDS, LabelWarning, check_duration, encode_frame_labels, frame_count,
+from talkinghead.labels.encode import (LabelWarning, check_duration, encode_frame_labels, frame_count,
                                        frame_labels)
 from talkinghead.labels.phoneset import ALPHABETS, get_phone_set
 from talkinghead.labels.readers import FORMATS, read_alignment
@@ -57,8 +58,7 @@ def register(subparsers) -> None:
                    help="explicit symbol mapping, repeatable (e.g. --map 'xx=sil')")
     p.add_argument("--states", choices=("auto", "thirds", "hts"), default="auto", help="state rule")
     p.add_argument("--keep-short-phones", action="store_true", help="give phones shorter than a frame one frame")
-    p.add_argument("--max-seconds", type=positive_float, default=MAX_SECONDS,
-                   help=f"refuse an alignment longer than this (default {MAX_SECONDS:g} s = 1 hour)")
+    max_seconds_option(p)
     p.add_argument("--tolerance", type=float_range(0, low_inclusive=True), default=0.2, help="seconds of length mismatch padded / cut")
     p.set_defaults(func=run)
 
@@ -100,10 +100,8 @@ def run(args) -> int:
     if args.frames is None:
         check_time_unit(al)  # too fast to be speech: a unit error, not a 1-frame L
     n = args.frames if args.frames is not None else frame_count(al, args.fps, args.frame_rule)
-    try:
+    with max_seconds_hint():
         check_duration(al, n, args.fps, args.max_seconds)
-    except AlignmentError as exc:
-        raise AlignmentError(f"{exc.reason}; --max-seconds allows more", exc.path, exc.line) from None
     with warnings.catch_warnings(record=True) as caught, _phone_hint():
         warnings.simplefilter("always", LabelWarning)
         fl = frame_labels(al, n, args.fps, ps, alphabet=args.alphabet, mapping=dict(args.map),

@@ -48,7 +48,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from talkinghead.errors import AlignmentError
+from talkinghead.errors import AlignmentError, DurationError
 from talkinghead.labels.alignment import UNITS_PER_SECOND, Alignment, Segment
 from talkinghead.labels.phoneset import ARPABET, PhoneSet, get_phone_set
 
@@ -82,13 +82,13 @@ MAX_SECONDS = 3600.0
 
 def check_duration(alignment, n_frames: int, fps, max_seconds: float = MAX_SECONDS) -> None:
     """Refuse ``n_frames`` frames at ``fps`` (or the alignment's end) beyond ``max_seconds``:
-    :class:`AlignmentError` naming the file and the line of the last segment."""
+    :class:`~talkinghead.errors.DurationError` naming the file and the line of the last segment."""
     secs = max(n_frames / float(_fps_fraction(fps)), alignment.end / UNITS_PER_SECOND)
     if secs > max_seconds:
         last = alignment.segments[-1] if alignment.segments else None
-        raise AlignmentError(f"the alignment lasts {secs:.6g} s ({alignment.end} units of 100 ns), longer than the "
-                             f"maximum of {max_seconds:g} s for one utterance (wrong time unit?)",
-                             alignment.path, getattr(last, "line", None))
+        raise DurationError(f"the alignment lasts {secs:.6g} s ({alignment.end} units of 100 ns), longer than the "
+                            f"maximum of {max_seconds:g} s for one utterance (wrong time unit?)",
+                            alignment.path, getattr(last, "line", None))
 
 
 def frame_count(alignment, fps=25, rule: str = "ceil") -> int:

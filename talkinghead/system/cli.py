@@ -16,7 +16,7 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import examples, int_range, positive_float
+from talkinghead._cliutil import examples, int_range, max_seconds_hint, max_seconds_option, positive_float
 from talkinghead.outputs import check_output
 from talkinghead.system.rundir import run_corpus
 from talkinghead.system.settings import TrainSettings
@@ -55,6 +55,7 @@ def register(subparsers) -> None:
                    help="multiply --alignment times by this to get 100 ns units (GRID .align: 400)")
     s.add_argument("--word-alignments", action="store_true",
                    help="--alignment times words (GRID .align): spread each word's phones over its interval")
+    max_seconds_option(s)
     s.add_argument("--audio", type=Path, help="audio to mux (default: the TTS audio for --text); alone, without "
                    "--text/--alignment: speech-driven synthesis from this recording (a model trained with --input audio)")
     s.add_argument("--background", type=Path,
@@ -185,9 +186,11 @@ def _synthesize(args) -> int:
         print(f"wrote {r.path}: {r.n_frames} frames ({r.n_frames / 25.0:.2f} s at 25 fps) from the recording "
               f"{args.audio}, in {time.perf_counter() - t0:.1f} s")
         return 0
-    r = synthesize(model, aam, source, background, args.output, audio=args.audio, tts=args.tts, truth=args.truth,
-                   blend=args.blend, crf=args.crf, preset=args.preset, progress=not args.no_progress,
-                   time_scale=args.time_scale, word_alignments=args.word_alignments)
+    with max_seconds_hint():
+        r = synthesize(model, aam, source, background, args.output, audio=args.audio, tts=args.tts,
+                       truth=args.truth, blend=args.blend, crf=args.crf, preset=args.preset,
+                       progress=not args.no_progress, time_scale=args.time_scale,
+                       word_alignments=args.word_alignments, max_seconds=args.max_seconds)
     if args.save_params:
         save_npy(args.save_params, r.V)
     print(f"wrote {r.path}: {r.n_frames} frames ({r.n_frames / 25.0:.2f} s at 25 fps), "

@@ -97,7 +97,7 @@ class SynthesisResult:
 def synthesize(model, aam, source, background, out, audio=None, fps: float | None = None, labels=None,
                tts: str = "auto", truth=None, captions: Sequence[str] | None = None, blend: str = "feather",
                crf: int = 18, preset: str | None = None, progress: bool = False, time_scale: float = 1.0,
-               word_alignments: bool = False) -> SynthesisResult:
+               word_alignments: bool = False, max_seconds: float | None = None) -> SynthesisResult:
     """Photo-real synthesis (Section 2): ``source`` -> alignment -> L -> V̂ -> frames -> ``out``.
 
     ``source`` is text (a ``str``, always spoken, never taken for a file name: Festival, whose
@@ -106,7 +106,9 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
     ``audio``; ``time_scale`` converts the file's time unit to 100 ns, ``word_alignments``
     spreads a word-level file's phones over its words, :func:`talkinghead.labels.words.spread_words`).
     An alignment too fast to be speech, or much shorter or longer than ``audio``, is an
-    :class:`~talkinghead.errors.AlignmentError` (never a video of a frame or two).
+    :class:`~talkinghead.errors.AlignmentError` (never a video of a frame or two); one longer than
+    ``max_seconds`` (default one hour) a :class:`~talkinghead.errors.DurationError`
+    (:func:`talkinghead.labels.encode.check_duration`), before any per-frame array exists.
     ``background`` is a :class:`~talkinghead.render.Background`, a corpus
     :class:`~talkinghead.corpus.format.Utterance`, or a video/image path with landmarks beside
     it (one outside the model's training corpus is logged as a warning: another speaker?).  ``truth`` (frames or a video path) adds a left panel for side-by-side viewing.
@@ -120,6 +122,7 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
     from talkinghead.audio.inputs import combine, input_settings
     from talkinghead.corpus.features import LabelSettings
     from talkinghead.labels import Alignment, encode, frame_count, read_alignment
+    from talkinghead.labels.encode import MAX_SECONDS, check_duration
     from talkinghead.labels.alignment import scale_alignment
     from talkinghead.labels.words import spread_words
     from talkinghead.render import Compositor, Renderer, side_by_side
@@ -145,6 +148,7 @@ def synthesize(model, aam, source, background, out, audio=None, fps: float | Non
     else:
         alignment, tts_audio = text_to_alignment(str(source), tts)
         audio = audio if audio is not None else tts_audio
+    check_duration(alignment, 0, fps, MAX_SECONDS if max_seconds is None else max_seconds)
     _check_alignment_length(alignment, audio)
     n = frame_count(alignment, fps)
     with labels_to_log():

@@ -192,3 +192,22 @@ def test_ingest_takes_one_htk_master_label_file_for_all_utterances(grid_dir, tmp
     with pytest.raises(CorpusError, match="not an HTK master label file"):
         ingest([grid_dir / "bbaf2n.mpg"], tmp_path / "e", tmp_path / "notmlf.txt", landmarks_dir=grid_dir)
     assert not (tmp_path / "e").exists()  # refused before the corpus directory is made
+
+
+def test_ingest_caps_an_alignment_at_an_hour_with_the_labels_message_and_takes_max_seconds(grid_dir, tmp_path, capsys):
+    from talkinghead.cli import main
+
+    d = tmp_path / "huge"
+    d.mkdir()
+    (d / f"{CLIP}.lab").write_text("0 1000000000000000 sil\n")   # 1e8 s in 100 ns units
+    base = ["corpus", "ingest", str(grid_dir / f"{CLIP}.mpg"), "--alignments", str(d),
+            "--landmarks", str(grid_dir), "--no-progress"]
+    assert main(base + ["-o", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [err] and f"{d / CLIP}.lab:1: the alignment lasts 1e+08 s" in err
+    assert "maximum of 3600 s" in err and "--max-seconds allows more" in err
+    # a 3 s GRID clip with its own alignment is refused below a 1 s cap: the option reaches the check
+    assert main(["corpus", "ingest", str(grid_dir / f"{CLIP}.mpg"), "--alignments", str(grid_dir),
+                 "--landmarks", str(grid_dir), "--time-scale", str(GRID_TIME_SCALE), "--word-alignments",
+                 "--no-progress", "--max-seconds", "1", "-o", str(tmp_path / "d")]) == 2
+    assert "maximum of 1 s" in capsys.readouterr().err

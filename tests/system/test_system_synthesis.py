@@ -167,3 +167,18 @@ def test_synthesize_refuses_an_output_over_its_inputs_and_takes_an_empty_directo
     empty.mkdir()
     assert main(["synthesize", str(run), "--alignment", str(lab), "-o", str(empty), "--no-progress"]) == 0
     assert len(list(empty.glob("*.png"))) == 15
+
+
+def test_synthesize_caps_an_alignment_at_an_hour_with_the_labels_message_and_takes_max_seconds(
+        demo_dir, tmp_path, capsys):
+    run, out = demo_dir / "run", tmp_path / "o.mp4"
+    huge = tmp_path / "huge.lab"
+    huge.write_text("0 1000000000000000 sil\n")   # 1e8 s: 2.5e9 frames if nothing refused it
+    assert main(["synthesize", str(run), "--alignment", str(huge), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [err] and f"{huge}:1: the alignment lasts 1e+08 s" in err
+    assert "maximum of 3600 s" in err and "--max-seconds allows more" in err and not out.exists()
+    speech = tmp_path / "short.lab"
+    speech.write_text("0 5000000 sil\n5000000 9000000 hh\n9000000 14000000 ax\n14000000 20000000 sil\n")
+    assert main(["synthesize", str(run), "--alignment", str(speech), "--max-seconds", "1", "-o", str(out)]) == 2
+    assert "maximum of 1 s" in capsys.readouterr().err and not out.exists()
