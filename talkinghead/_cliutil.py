@@ -143,14 +143,6 @@ def apply_formatter(parser) -> None:
                 apply_formatter(sub)
 
 
-def max_seconds_option(parser) -> None:
-    """``--max-seconds``: the cap on one utterance's length (:func:`talkinghead.labels.encode.check_duration`)."""
-    from talkinghead.labels.encode import MAX_SECONDS
-
-    parser.add_argument("--max-seconds", type=positive_float, default=MAX_SECONDS,
-                        help=f"refuse an alignment longer than this (default {MAX_SECONDS:g} s = 1 hour)")
-
-
 @contextlib.contextmanager
 def max_seconds_hint():
     """Re-raise a :class:`~talkinghead.errors.DurationError` (an alignment beyond the one-hour cap)

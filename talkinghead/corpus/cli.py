@@ -6,8 +6,8 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import (examples, float_range, frame_rate, int_range, max_seconds_hint, max_seconds_option,
-                                  positive_float)
+from talkinghead._cliutil import examples, float_range, frame_rate, int_range, max_seconds_hint, positive_float
+from talkinghead.labels.cli import max_seconds_option
 
 
 def register(subparsers) -> None:

@@ -12,17 +12,22 @@ import contextlib
 import warnings
 
 from talkinghead.errors import PhoneSetError
-from talkinghead._cliutil import (examples, float_range, frame_rate, int_range, max_seconds_hint, max_seconds_option,
-                                  positive_float)
+from talkinghead._cliutil import (examples, float_range, frame_rate, int_range, max_seconds_hint, positive_float)
 from talkinghead.fileio import save_npy
 from talkinghead.outputs import check_output
 from talkinghead.labels.alignment import check_time_unit, scale_alignment
-from talkinghead.labels.encode import (LabelWarning, check_duration, encode_frame_labels, frame_count,
+from talkinghead.labels.encode import (MAX_SECONDS, LabelWarning, check_duration, encode_frame_labels, frame_count,
                                        frame_labels)
 from talkinghead.labels.phoneset import ALPHABETS, get_phone_set
 from talkinghead.labels.readers import FORMATS, read_alignment
 from talkinghead.labels.words import spread_words
 from talkinghead.labels.writers import write_textgrid
+
+
+def max_seconds_option(parser) -> None:
+    """``--max-seconds``: the cap on one utterance's length (:func:`talkinghead.labels.encode.check_duration`)."""
+    parser.add_argument("--max-seconds", type=positive_float, default=MAX_SECONDS,
+                        help=f"refuse an alignment longer than this (default {MAX_SECONDS:g} s = 1 hour)")
 
 
 def register(subparsers) -> None:

@@ -16,7 +16,8 @@ import json
 import time
 from pathlib import Path
 
-from talkinghead._cliutil import examples, int_range, max_seconds_hint, max_seconds_option, positive_float
+from talkinghead._cliutil import examples, int_range, max_seconds_hint, positive_float
+from talkinghead.labels.cli import max_seconds_option
 from talkinghead.outputs import check_output
 from talkinghead.system.rundir import run_corpus
 from talkinghead.system.settings import TrainSettings
