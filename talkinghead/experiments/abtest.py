@@ -468,8 +468,16 @@ def tally(key: dict, responses: Sequence[Response]) -> dict:
 
 def score_kit(kit_dir, response_files: Sequence) -> dict:
     """Score the response sheets of a kit (:func:`read_key`, :func:`read_responses`, :func:`tally`)
-    and write ``DIR/score.json``; returns what it wrote (plus ``files``: the sheets read)."""
+    and write ``DIR/score.json``; returns what it wrote (plus ``files``: the sheets read).  It holds
+    the kit's lock (the one ``abtest make`` takes), so a second scorer, or a kit being remade, is
+    refused in one line instead of racing on ``score.json``."""
     kit_dir = Path(kit_dir)
+    with directory_lock(kit_dir, "A/B kit", beside=True):
+        return _score_locked(kit_dir, response_files)
+
+
+def _score_locked(kit_dir: Path, response_files: Sequence) -> dict:
+    """:func:`score_kit` once the kit's lock is held."""
     key = read_key(kit_dir)
     numbers = [t["trial"] for t in key["trials"]]
     responses = [r for f in response_files for r in read_responses(f, numbers, key.get("kit"))]

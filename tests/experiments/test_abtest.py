@@ -450,3 +450,28 @@ def test_browser_plays_answers_saves_and_scores(runs, kit, tmp_path, chromium):
     assert (r["A"], r["neutral"], r["B"], r["n"]) == (50.0, 50.0, 0.0, 2)
     assert r["p_value"] == pytest.approx(1.0) and r["ci95"] == pytest.approx(list(preference_test(1, 0)[1]))
     assert r["listeners"]["listener 1"]["left_rate"] == (1.0 if answers[1] == "left" else 0.0)
+
+
+def test_a_second_scorer_of_one_kit_is_told_it_is_in_use(tmp_path, capsys):
+    import os
+    import subprocess
+    import sys
+
+    kit = _write_kit(tmp_path)
+    sheet = _sheet(tmp_path / "ann.csv", [("ann", 1, "left")])
+    holder = ("import sys, time\nfrom talkinghead.outputs import directory_lock\n"
+              "with directory_lock(sys.argv[1], 'A/B kit', beside=True):\n"
+              "    print('held', flush=True)\n    time.sleep(60)\n")   # a scorer (or make) in the middle of writing
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    proc = subprocess.Popen([sys.executable, "-c", holder, str(kit)], stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        assert proc.stdout.readline().strip() == "held"
+        assert main(["abtest", "score", str(kit), str(sheet)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.splitlines() == [err] and f"in use by PID {proc.pid}" in err and "A/B kit" in err
+        assert not (kit / "score.json").exists()
+    finally:
+        proc.kill()
+        proc.wait()
+    assert main(["abtest", "score", str(kit), str(sheet)]) == 0   # the holder gone, scoring works
+    assert json.loads((kit / "score.json").read_text())["counts"]["A"] == 1
