@@ -169,6 +169,9 @@ def check_inside(rel, what: str, path=None) -> None:
                           "relative to it and stay inside it)", path)
 
 
+#: The highest frame rate a corpus may declare (high-speed cameras reach 1000 fps; more is an edit error).
+MAX_FPS = 1000.0
+
 def _require(manifest: Mapping, key: str, types, path: Path):
     if key not in manifest:
         raise CorpusError(f"manifest has no {key!r} entry", path)
@@ -205,11 +208,18 @@ def read_manifest(root) -> dict:
         )
     _require(manifest, "name", str, path)
     fps = _require(manifest, "fps", (int, float), path)
-    if fps <= 0:
+    if isinstance(fps, bool):   # JSON true is an int to Python: 1 fps, then every alignment "too long"
+        raise CorpusError(f"manifest entry 'fps' has the wrong type (bool: {json.dumps(fps)})", path)
+    if not fps > 0:
         raise CorpusError(f"fps must be positive, found {fps}", path)
+    if not fps <= MAX_FPS:      # 1e308: alignments would end at frame inf
+        raise CorpusError(f"fps must be at most {MAX_FPS:g} frames per second, found {fps:g}", path)
     size = _require(manifest, "frame_size", list, path)
-    if len(size) != 2 or not all(isinstance(v, int) and v > 0 for v in size):
-        raise CorpusError(f"frame_size must be [width, height] in pixels, found {size}", path)
+    if len(size) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size):
+        raise CorpusError(f"frame_size must be [width, height] in pixels, found {json.dumps(size)}", path)
+    tol = manifest.get("tolerance_frames", DEFAULT_TOLERANCE_FRAMES)
+    if not isinstance(tol, int) or isinstance(tol, bool) or tol < 0:
+        raise CorpusError(f"tolerance_frames must be a whole number of frames >= 0, found {json.dumps(tol)}", path)
     if _require(manifest, "landmark_scheme", str, path) != "ibug68":
         raise CorpusError(f"landmark_scheme {manifest['landmark_scheme']!r} is not supported (ibug68)", path)
     _require(manifest, "phone_set", str, path)

@@ -198,3 +198,26 @@ def test_cli_train_on_a_corpus_with_a_traversing_id_exits_2_and_writes_nothing_o
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and repr(bad) in err and "not allowed" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("fps", True, r"'fps' has the wrong type \(bool: true\)"),          # JSON true is 1 to Python
+    ("fps", 1e308, "fps must be at most 1000 frames per second"),        # alignments ending at frame inf
+    ("frame_size", [True, True], r"frame_size must be \[width, height\] in pixels, found \[true, true\]"),
+    ("tolerance_frames", -3, "tolerance_frames must be a whole number of frames >= 0, found -3"),
+    ("tolerance_frames", "two", 'tolerance_frames must be a whole number of frames >= 0, found "two"'),
+    ("tolerance_frames", True, "tolerance_frames must be a whole number of frames >= 0, found true"),
+])
+def test_manifest_numbers_of_the_wrong_kind_are_one_line_naming_the_entry(tiny_corpus, tmp_path, capsys, key, value,
+                                                                           message):
+    from talkinghead.cli import main
+
+    root = _copy(tiny_corpus, tmp_path)
+    m = json.loads((root / MANIFEST_NAME).read_text())
+    m[key] = value
+    (root / MANIFEST_NAME).write_text(json.dumps(m))
+    with pytest.raises(CorpusError, match=message):
+        Corpus.open(root, validate="none")
+    assert main(["corpus", "info", str(root)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [err] and str(root / MANIFEST_NAME) in err
