@@ -164,7 +164,8 @@ def save_npy(path, array) -> None:
 def load_npz(path, format: str, versions) -> tuple[dict[str, np.ndarray], dict]:
     """Read a file written by :func:`save_npz`, checking its ``format`` name and
     that its ``version`` is one of ``versions``.  Raises :class:`ModelFileError`
-    naming the file for a missing, foreign, corrupt or unknown-version file."""
+    naming the file for a missing, foreign, corrupt or unknown-version file, or one holding arrays
+    of anything but real numbers (complex, strings, dates)."""
     path = Path(path)
     if not path.exists():
         raise ModelFileError("no such file", path)
@@ -192,6 +193,10 @@ def load_npz(path, format: str, versions) -> tuple[dict[str, np.ndarray], dict]:
             f"{format} version {meta.get('version')!r} is not supported (this talkinghead reads {list(versions)})",
             path,
         )
+    for name, a in arrays.items():   # talkinghead writes real numbers only (float, int, bool)
+        if a.dtype.kind not in "fiub":
+            raise ModelFileError(f"array {name!r} holds {a.dtype} values; a {format} file holds real numbers only "
+                                 "(edited or written by another program?)", path)
     return arrays, meta
 
 

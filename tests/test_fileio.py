@@ -126,3 +126,20 @@ def test_cli_write_failure_is_one_line_naming_the_output(tmp_path, monkeypatch, 
     assert main(["labels", str(lab), "--npy", str(tmp_path / "L.npy")]) == 2
     err = capsys.readouterr().err
     assert err == f"talkinghead: error: {tmp_path / 'L.npy'}: No space left on device\n"
+
+
+@pytest.mark.parametrize("values", [np.ones((3, 2), np.complex128), np.array([["a", "b"]] * 3),
+                                    np.array(["2026-01-01"] * 3, "datetime64[D]")])
+def test_arrays_of_anything_but_real_numbers_are_refused_naming_the_array(tmp_path, capsys, values):
+    from talkinghead.cli import main
+
+    f = tmp_path / "aam.npz"
+    save_npz(f, {"mean_shape": np.zeros((68, 2)), "appearance_components": values},
+             {"format": "talkinghead.aam", "version": 1})
+    import re
+
+    with pytest.raises(ModelFileError, match=re.escape(f"array 'appearance_components' holds {values.dtype} values")):
+        load_npz(f, "talkinghead.aam", 1)
+    assert main(["aam", "show", str(f), "-o", str(tmp_path / "m.png")]) == 2   # was: a picture, silently
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [err] and str(f) in err and "real numbers only" in err
