@@ -325,6 +325,8 @@ def _effective_train(train: Mapping) -> dict:
 
     t = {**_train_defaults(), **dict(train)}
     rec = resolve_recipe(t["recipe"], t["optimizer"], t["lr"], t["momentum"])
+    if t.get("targets") is not None:
+        rec = {**rec, "normalise_targets": t["targets"] == "z"}
     t.update({k: rec[k] for k in ("optimizer", "lr", "momentum", "normalise_inputs", "normalise_targets",
                                   "init_std")})
     return json.loads(json.dumps(t))

@@ -113,6 +113,13 @@ class TrainSettings:
     min_delta: float = field(default=0.0, metadata=option(
         "--min-delta", "relative change of the best validation error that counts as an improvement "
         "(0.01 = 1 %%; default 0: any decrease)", type=non_negative_float))
+    targets: str | None = field(default=None, metadata=option(
+        "--targets", "scale of the targets trained on: raw V or z-scored per dimension (default: the recipe's, "
+        "fast z, paper raw)", choices=("raw", "z")))
+    stop_on: str = field(default="loss", metadata=option(
+        "--stop-on", "early stopping watches the validation loss on the scale trained on (loss, default: the "
+        "objective being minimised, as every earlier run) or the validation RMSE of raw V, Eq. 18 (rmse: the "
+        "reported metric)", choices=("loss", "rmse")))
     seed: int = field(default=0, metadata=option(
         "--seed", "seed of the AAM sample, the initial weights and the minibatch order (default 0)",
         type=int_range(0)))

@@ -263,6 +263,8 @@ def resolve(settings: TrainSettings) -> tuple[dict, object]:
     from talkinghead.nn.recipe import resolve_recipe
 
     rec = resolve_recipe(settings.recipe, settings.optimizer, settings.lr, settings.momentum)
+    if settings.targets is not None:  # raw V (the metric's scale) or z-scored, over the recipe's choice
+        rec = {**rec, "normalise_targets": settings.targets == "z"}
     return rec, recipe_optimizer(rec, settings.momentum, clip_norm=settings.clip_norm)
 
 
@@ -279,7 +281,8 @@ def network_and_trainer(settings: TrainSettings, n_in: int, n_out: int, checkpoi
     sizes = hidden_sizes(settings.topology, settings.n_hidden, settings.blstm_nodes)
     return recipe_network_and_trainer(rec, opt, settings.topology, sizes, n_in, n_out, settings.seed,
                                       settings.batch_size, settings.epochs, settings.patience, settings.min_delta,
-                                      checkpoint_dir, progress, chunk=settings.chunk, lookahead=settings.lookahead)
+                                      checkpoint_dir, progress, chunk=settings.chunk, lookahead=settings.lookahead,
+                                      stop_on=settings.stop_on)
 
 
 def recipe_optimizer(rec: Mapping, momentum: float = 0.9, optimizer=None, clip_norm: float | None = None):
@@ -293,7 +296,7 @@ def recipe_optimizer(rec: Mapping, momentum: float = 0.9, optimizer=None, clip_n
 def recipe_network_and_trainer(rec: Mapping, opt, topology: str, sizes, n_in: int, n_out: int, seed: int,
                                batch_size: int, epochs: int, patience: int, min_delta: float,
                                checkpoint_dir=None, progress: bool = False, chunk: int | None = None,
-                               lookahead: int = 0):
+                               lookahead: int = 0, stop_on: str = "loss"):
     """``(Network, Trainer)`` of Section 4 as a resolved recipe sets them up: initial weights
     (``init_std``), z-scoring of inputs / targets, early stopping after ``patience`` epochs
     without a relative improvement above ``min_delta``.  Shared by :func:`train` and the sweep.
@@ -305,7 +308,8 @@ def recipe_network_and_trainer(rec: Mapping, opt, topology: str, sizes, n_in: in
                                 init_std=rec["init_std"], chunk=chunk, lookahead=lookahead)
     trainer = Trainer(opt, batch_size=batch_size, max_epochs=epochs, patience=patience, seed=seed,
                       normalise_inputs=rec["normalise_inputs"], normalise_targets=rec["normalise_targets"],
-                      min_delta=min_delta, relative_delta=True, checkpoint_dir=checkpoint_dir, progress=progress)
+                      min_delta=min_delta, relative_delta=True, checkpoint_dir=checkpoint_dir, progress=progress,
+                      stop_on=stop_on)
     return net, trainer
 
 

@@ -190,3 +190,15 @@ def test_train_refuses_a_run_whose_checkpoint_directory_links_outside_it(demo_di
     err = capsys.readouterr().err.strip()
     assert err.splitlines() == [err] and "is a symlink to" in err and "outside the run" in err
     assert (elsewhere / "checkpoint.npz").read_bytes() == b"not ours"
+
+
+def test_targets_raw_and_stopping_on_the_raw_rmse(demo_dir, tmp_path):
+    """TrainSettings(targets="raw", stop_on="rmse"): the network learns V as it is (the fast recipe
+    otherwise), early stopping watches Eq. 18 of raw V, and run.json records both."""
+    res = train(demo_dir / "corpus", tmp_path / "raw", topology="F", n_hidden=4, epochs=2, patience=1,
+                aam=demo_dir / "run" / "aam.npz", progress=False, targets="raw", stop_on="rmse")
+    run = json.loads((tmp_path / "raw" / "run.json").read_text())
+    assert run["settings"]["normalise_targets"] is False and run["settings"]["stop_on"] == "rmse"
+    model, _ = load_run(tmp_path / "raw")
+    assert model.normaliser.y_mean_ is None and model.normaliser.x_mean_ is not None
+    assert res.n_epochs >= 1
