@@ -115,7 +115,7 @@ class TrainSettings:
         "(0.01 = 1 %%; default 0: any decrease)", type=non_negative_float))
     targets: str | None = field(default=None, metadata=option(
         "--targets", "scale of the targets trained on: raw V or z-scored per dimension (default: the recipe's, "
-        "fast z, paper raw)", choices=("raw", "z")))
+        "fast z, paper raw)", choices=("raw", "z"), run_key=False))  # run.json has its effect: normalise_targets
     stop_on: str = field(default="loss", metadata=option(
         "--stop-on", "early stopping watches the validation loss on the scale trained on (loss, default: the "
         "objective being minimised, as every earlier run) or the validation RMSE of raw V, Eq. 18 (rmse: the "

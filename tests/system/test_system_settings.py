@@ -81,7 +81,7 @@ def test_a_run_json_without_its_train_entry_is_read_from_what_it_recorded():
 def test_run_key_is_what_decides_the_weights_by_itself():
     key = TrainSettings().run_key()
     assert set(key) == {"topology", "n_hidden", "blstm_nodes", "chunk", "lookahead", "input", "recipe", "batch_size",
-                        "patience", "min_delta", "seed"}
+                        "patience", "min_delta", "stop_on", "seed"}
 
 
 def test_a_new_field_reaches_the_parser_and_the_run_key_from_its_declaration_alone():
