@@ -142,7 +142,7 @@ def _provenance_lines(prov: Sequence[Mapping]) -> list[str]:
 
 
 def _train_text(train: Mapping) -> str:
-    keys = ("recipe", "optimizer", "lr", "epochs", "patience", "batch_size")
+    keys = ("recipe", "optimizer", "lr", "epochs", "patience", "batch_size", "targets", "stop_on")
     return ", ".join(f"{k} {train[k]}" for k in keys if train.get(k) is not None)
 
 
@@ -195,10 +195,13 @@ def _compare_section(src: Mapping) -> list[str]:
 # ----------------------------------------------------------------------------- the claims
 
 def _cells(sources, nodes=None) -> dict:
-    """``{(sweep, topology, nodes): [test appearance RMSE per seed]}`` of the fast-recipe sweeps."""
+    """``{(topology, nodes): [test appearance RMSE per seed]}`` of the sweeps of the fast recipe as
+    it stands (z-scored targets, stopping on the loss): the grid the claims are about."""
     out: dict[tuple, list] = {}
     for s in sources:
-        if s["kind"] != "sweep" or s["settings"].get("train", {}).get("recipe", "fast") != "fast":
+        train = s["settings"].get("train", {}) if s["kind"] == "sweep" else {}
+        if s["kind"] != "sweep" or train.get("recipe", "fast") != "fast" or train.get("targets") not in (None, "z") \
+                or train.get("stop_on", "loss") != "loss":
             continue
         for r in s["rows"]:
             if nodes is None or int(r["nodes"]) == nodes:
