@@ -1,7 +1,7 @@
 """The report of a real (tiny) run: demo writes it, ``talkinghead report`` writes it, content is right.
 
-The session fixture ``demo_dir`` (tests/conftest.py, shared with tests/system and tests/demo) is
-``talkinghead demo --quick`` with 8 utterances, FBB-8 and 2 epochs, with Festival when installed.
+The session fixture ``demo_dir`` (tests/report/conftest.py) is ``talkinghead demo --quick`` with 8
+utterances, FBB-8 and 2 epochs, without Festival.
 """
 
 import json
