@@ -200,7 +200,7 @@ def test_mediapipe_tracker_option_says_what_to_install(tmp_path):
         pass
     from talkinghead.errors import MissingDependencyError
 
-    with pytest.raises(MissingDependencyError, match="pip install mediapipe"):
+    with pytest.raises(MissingDependencyError, match=r"\[tracker\]"):
         synthesize_corpus(tmp_path / "m", n_utterances=1, use_festival=False, jobs=1, progress=False,
                           speech=SpeakerOptions(tracker="mediapipe"))
     assert not (tmp_path / "m").exists()
