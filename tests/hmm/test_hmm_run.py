@@ -50,7 +50,8 @@ def test_evaluate_cli_takes_the_hmm_run(hmm_runs, capsys):
     capsys.readouterr()
     assert main(["evaluate", str(hmm_runs / "hmm"), "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
-    assert set(rows) == {"HMM-mono+MGE", "phone-state mean", "global mean"}
+    # the synthetic corpus stores its generator's oracle trajectories, shown as rows of their own
+    assert set(rows) == {"HMM-mono+MGE", "phone-state mean", "global mean", "oracle", "oracle ±1 phone"}
     assert rows["HMM-mono+MGE"]["appearance_rmse"] > 0
 
 
