@@ -26,7 +26,9 @@ def register(subparsers) -> None:
                        description="Writes aam.npz, hmm.npz, run.json and train/history.json into the run "
                        "directory (the shape of a network run).",
                        epilog=examples("talkinghead baseline train corpus/ -o hmm/ --like fbb128/",
-                                       "talkinghead baseline train corpus/ -o hmm-tri/ --like fbb128/ --context tri"))
+                                       "talkinghead baseline train corpus/ -o hmm-tri/ --like fbb128/ --context tri",
+                                       "talkinghead baseline train corpus/ -o hmm-tree-mge/ --like fbb128/ --context tree "
+                                       "--ml-from hmm-tree/"))
     t.add_argument("corpus", type=Path, help="corpus directory")
     t.add_argument("-o", "--output", required=True, type=Path, help="run directory")
     t.add_argument("--like", type=Path, help="a network run whose AAM and label settings to reuse (same V)")
@@ -50,6 +52,9 @@ def register(subparsers) -> None:
     t.add_argument("--mge-epochs", type=int_range(0), default=10, help="MGE epochs (default 10; 0: ML only)")
     t.add_argument("--mge-lr", type=float_range(0), default=1.0, help="MGE first step, as a fraction of the exact line-search step (default 1.0; "
                    "it decays over the epochs)")
+    t.add_argument("--ml-from", type=Path, metavar="RUN",
+                   help="start MGE from the models of this ML-only baseline run (--mge-epochs 0, same corpus, "
+                   "AAM, labels, --context and --training) instead of training them again")
     t.add_argument("--mge-variances", action="store_true",
                    help="MGE refines the state variances too (log-variance steps; default: the means only)")
     t.add_argument("--max-iter", type=int_range(1), default=20, help="Viterbi re-estimation passes (default 20)")
@@ -109,7 +114,7 @@ def _train(args) -> int:
                        overwrite=args.overwrite, progress=not args.no_progress, training=args.training,
                        bw_iter=args.bw_iter, embedded_iter=args.embedded_iter, mdl_factor=args.mdl_factor,
                        min_occupancy=args.min_occupancy, boundary_slack=args.boundary_slack,
-                       mge_variances=args.mge_variances)
+                       mge_variances=args.mge_variances, ml_from=args.ml_from)
     s = r.seconds
     print(f"trained {r.name}: {r.n_models} models on {r.n_train} utterances ({r.n_valid} validation), "
           f"{r.ml_iterations} ML passes; {s['ml']:.1f} s ML + {s['mge']:.1f} s MGE ({s['total']:.1f} s in all)")

@@ -63,6 +63,39 @@ def _like_run(like):
     return aam, label_settings_from_meta(model.meta), model.meta
 
 
+def _ml_source(run, est, corpus, fingerprint: str, labels, mge_epochs: int):
+    """The ML models of the baseline run ``run`` for MGE to start from, and what identifies them
+    (``{"run", "sha256"}``); a :class:`TrainingError` naming the run if they are not this run's ML
+    stage: another corpus split, AAM, label settings, context or training, or a run with MGE."""
+    import hashlib
+
+    from talkinghead.hmm.model import load_hmms
+
+    path = Path(run)
+    hmm_path = path / "hmm.npz" if path.is_dir() else path
+    if not hmm_path.is_file():
+        raise TrainingError(f"--ml-from {run}: no baseline run there (no hmm.npz)")
+    if mge_epochs == 0:
+        raise TrainingError(f"--ml-from {run} with --mge-epochs 0 would only copy that run")
+    h = load_hmms(hmm_path)
+    pipe = h.meta.get("pipeline") or {}
+    problems = []
+    if pipe.get("aam_fingerprint") != fingerprint:
+        problems.append(f"AAM {pipe.get('aam_fingerprint')} (this run: {fingerprint})")
+    if pipe.get("labels") != labels.key(corpus.fps):
+        problems.append("other label settings")
+    if list(pipe.get("train_ids") or []) != list(corpus.manifest["split"]["train"]):
+        problems.append("another training split")
+    if (h.context, h.training) != (est.context, est.training):
+        problems.append(f"context {h.context} / training {h.training} (asked: {est.context} / {est.training})")
+    if (pipe.get("settings") or {}).get("mge", {}).get("epochs", 0) != 0:
+        problems.append("MGE already ran on it (give an ML-only run, --mge-epochs 0)")
+    if problems:
+        raise TrainingError(f"--ml-from {hmm_path}: not this run's ML stage: " + "; ".join(problems))
+    sha = hashlib.sha256(hmm_path.read_bytes()).hexdigest()
+    return h, {"run": str(hmm_path.resolve()), "sha256": sha}
+
+
 def baseline_name(context: str, training: str, mge_epochs: int) -> str:
     """The system's name in tables: ``HMM-<context>``, ``-Viterbi`` for Viterbi-only training (the
     default, Baum–Welch, has no suffix), ``+MGE`` when MGE ran: ``HMM-mono-Viterbi``, ``HMM-tree+MGE``."""
@@ -74,7 +107,7 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
                    var_floor: float = 0.01, min_count: int = 10, max_iter: int = 20, mge_lr: float = 1.0,
                    seed: int = 0, overwrite: bool = False, progress: bool = True, training: str = "baum-welch",
                    bw_iter: int = 5, embedded_iter: int = 5, mdl_factor: float = 1.0, min_occupancy: float = 10.0,
-                   boundary_slack: int | None = 4, mge_variances: bool = False) -> BaselineResult:
+                   boundary_slack: int | None = 4, mge_variances: bool = False, ml_from=None) -> BaselineResult:
     """Train the HMM baseline (Section 5.3) on a corpus; write the run to ``out_dir``.
 
     ``like``: a network run directory whose AAM and label settings are reused, so both systems
@@ -83,6 +116,11 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
     (:class:`talkinghead.hmm.PhoneHMMs`, ``context`` mono / tri / tree, ``training`` viterbi /
     baum-welch) on the training split, then ``mge_epochs`` epochs of MGE
     (:class:`talkinghead.hmm.MGE`, 0 for none; ``mge_variances``: the variances too) stopping on the validation split.
+
+    ``ml_from``: an ML-only baseline run (``mge_epochs=0``) on the same corpus, AAM and labels whose
+    models MGE starts from, instead of training them again: ``context`` and ``training`` must be that
+    run's, and its ML settings are recorded as this run's.  A Table 3 set (ML, then ML + MGE) then
+    pays for the ML stage once.
     """
     from talkinghead.corpus.features import LabelSettings, aam_fingerprint
     from talkinghead.hmm.mge import MGE
@@ -105,18 +143,25 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
     else:
         labels = LabelSettings(phone_set=c.phone_set)
         aam_obj = load_aam(aam) if aam is not None else None
-    out = output_dir(out_dir)
-    aam_path = out / "aam.npz"
-    if aam_obj is None:
-        aam_obj = build_or_load_aam(c, aam_path, aam_sample, aam_params, seed, progress)
-    fp = aam_fingerprint(aam_obj)
     est = PhoneHMMs(context=context, n_states=n_states, upsample=upsample, var_floor=var_floor,
                     min_count=min_count, max_iter=max_iter, training=training, bw_iter=bw_iter,
                     embedded_iter=embedded_iter, mdl_factor=mdl_factor, min_occupancy=min_occupancy,
                     boundary_slack=boundary_slack)
     mge = MGE(epochs=mge_epochs, lr=mge_lr, variances=mge_variances)
+    source = None
+    if ml_from is not None and aam_obj is not None:  # a bad --ml-from fails before the run directory exists
+        est, source = _ml_source(ml_from, est, c, aam_fingerprint(aam_obj), labels, mge_epochs)
+    out = output_dir(out_dir)
+    aam_path = out / "aam.npz"
+    if aam_obj is None:
+        aam_obj = build_or_load_aam(c, aam_path, aam_sample, aam_params, seed, progress)
+    fp = aam_fingerprint(aam_obj)
+    if ml_from is not None and source is None:
+        est, source = _ml_source(ml_from, est, c, fp, labels, mge_epochs)
     settings = {"system": "hmm", "hmm": est.get_params(), "mge": mge.get_params(), "labels": labels.key(c.fps),
                 "aam_fingerprint": fp, "like": str(Path(like).resolve()) if like is not None else None}
+    if source is not None:
+        settings["ml_from"] = source
     if (out / "model.npz").exists():
         raise TrainingError(f"{out} holds a network run (model.npz): use another output directory")
     run_path = out / "run.json"
@@ -142,7 +187,8 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
     phones = list(get_phone_set(labels.phone_set).phones)
 
     t, cpu = time.perf_counter(), time.process_time()
-    est.fit(trL, trV, phones)
+    if source is None:
+        est.fit(trL, trV, phones)
     seconds["ml"] = time.perf_counter() - t
     cpu_seconds = {"ml": time.process_time() - cpu}
     t, cpu = time.perf_counter(), time.process_time()
@@ -161,7 +207,7 @@ def train_baseline(corpus, out_dir, like=None, context: str = "mono", mge_epochs
     est.save(hmm_path)
     seconds["total"] = time.perf_counter() - t0
     history_path = out / "train" / "history.json"
-    write_json(history_path, {"ml": est.history_, "mge": mge_info, "seconds": seconds, "cpu_seconds": cpu_seconds,
+    write_json(history_path, {"ml": est.history_, "ml_from": source, "mge": mge_info, "seconds": seconds, "cpu_seconds": cpu_seconds,
                               "peak_rss_mb": peak_rss_mb(), "n_models": len(est.names_), "models": est.names_})
     log.info("trained %s (%d models) in %.1f s", name, len(est.names_), seconds["total"])
     return BaselineResult(out, hmm_path, aam_path, history_path, name, len(est.names_), len(trL), len(vaL),

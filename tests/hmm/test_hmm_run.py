@@ -132,3 +132,35 @@ def test_tree_baseline_trains_from_the_cli_and_info_prints_its_trees(hmm_runs, t
     assert "HMM-mono+MGE: context mono, training baum-welch" in capsys.readouterr().out
     assert main(["baseline", "info", str(tmp_path)]) == 2
     assert "not a baseline run" in capsys.readouterr().err
+
+
+def test_mge_from_an_ml_run_equals_training_both_stages_in_one_run(hmm_runs, tmp_path, capsys):
+    corpus, net = str(hmm_runs / "corpus"), str(hmm_runs / "net")
+    common = ["--like", net, "--max-iter", "3", "--bw-iter", "1", "--embedded-iter", "1", "--no-progress"]
+    assert main(["baseline", "train", corpus, "-o", str(tmp_path / "ml"), "--mge-epochs", "0", *common]) == 0
+    assert main(["baseline", "train", corpus, "-o", str(tmp_path / "both"), "--mge-epochs", "2", *common]) == 0
+    assert main(["baseline", "train", corpus, "-o", str(tmp_path / "from"), "--mge-epochs", "2",
+                 "--ml-from", str(tmp_path / "ml"), *common]) == 0
+    both, _ = load_run(tmp_path / "both")
+    from_ml, _ = load_run(tmp_path / "from")
+    np.testing.assert_array_equal(from_ml.means_, both.means_)   # ML is deterministic: the same start, the same MGE
+    np.testing.assert_array_equal(from_ml.variances_, both.variances_)
+    hist = json.loads((tmp_path / "from" / "train" / "history.json").read_text())
+    assert hist["ml_from"]["run"].endswith("hmm.npz") and len(hist["ml_from"]["sha256"]) == 64
+    assert hist["ml"] == json.loads((tmp_path / "ml" / "train" / "history.json").read_text())["ml"]
+    assert hist["cpu_seconds"]["ml"] < 0.5 * json.loads((tmp_path / "both" / "train" / "history.json")
+                                                         .read_text())["cpu_seconds"]["ml"] + 0.05
+    capsys.readouterr()
+    # refused: a run with MGE, another context, and MGE off
+    assert main(["baseline", "train", corpus, "-o", str(tmp_path / "x"), "--ml-from", str(tmp_path / "both"),
+                 *common]) == 2
+    assert "MGE already ran on it" in capsys.readouterr().err
+    assert main(["baseline", "train", corpus, "-o", str(tmp_path / "x"), "--ml-from", str(tmp_path / "ml"),
+                 "--context", "tree", *common]) == 2
+    assert "context mono / training baum-welch (asked: tree / baum-welch)" in capsys.readouterr().err
+    assert main(["baseline", "train", corpus, "-o", str(tmp_path / "x"), "--ml-from", str(tmp_path / "ml"),
+                 "--mge-epochs", "0", *common]) == 2
+    assert "would only copy that run" in capsys.readouterr().err
+    assert main(["baseline", "train", corpus, "-o", str(tmp_path / "x"), "--ml-from", str(tmp_path), *common]) == 2
+    assert "no baseline run there" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()  # refused before the run directory is made
