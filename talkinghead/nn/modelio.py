@@ -169,6 +169,12 @@ class Model:
     def __iter__(self):
         return iter((self.net, self.normaliser, self.meta))
 
+    def with_chunking(self, chunk: int | None, lookahead: int = 0) -> "Model":
+        """The same model run latency-controlled with ``chunk`` / ``lookahead`` frames
+        (:meth:`talkinghead.nn.Network.with_chunking`; ``chunk`` None: whole utterances), e.g. a
+        network trained on whole utterances, scored as :mod:`talkinghead.stream` would run it."""
+        return type(self)(net=self.net.with_chunking(chunk, lookahead), normaliser=self.normaliser, meta=self.meta)
+
     def predict(self, xs) -> list[np.ndarray]:
         """List of (T_k, n_in) inputs -> list of (T_k, n_out) outputs in target units."""
         dtype = self.net.dtype

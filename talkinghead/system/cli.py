@@ -90,6 +90,11 @@ def register(subparsers) -> None:
     e.add_argument("--split", choices=("train", "valid", "test"), default="test",
                    help="the corpus split to measure (default test)")
     e.add_argument("--no-baselines", action="store_true", help="only the network")
+    e.add_argument("--chunk", type=int_range(1), default=None,
+                   help="run the network latency-controlled with chunks of this many frames, as streaming "
+                   "would (default: the model's own setting; with --lookahead alone: 1)")
+    e.add_argument("--lookahead", type=int_range(0), default=None,
+                   help="with --chunk: future frames the reverse direction reads past each chunk (default 0)")
     e.add_argument("--split-from-corpus", action="store_true",
                    help="measure the corpus's split even when it holds utterances the run was trained on "
                    "(after 'corpus resplit'; a warning says so)")
@@ -208,7 +213,9 @@ def _evaluate(args) -> int:
         check_output(args.output, {"RUN": [args.run / n for n in ("model.npz", "hmm.npz", "aam.npz", "run.json")],
                                    "--corpus": args.corpus}, suffixes=(".json",), kind="metrics file")
     rows = evaluate(model, aam, run_corpus(model, args.corpus), args.split, baselines=not args.no_baselines,
-                    progress=not args.no_progress, split_from_corpus=args.split_from_corpus)
+                    progress=not args.no_progress, split_from_corpus=args.split_from_corpus,
+                    chunking=None if args.chunk is None and args.lookahead is None
+                    else (args.chunk or 1, args.lookahead or 0))
     if args.output:
         write_json(args.output, rows)
     if args.json:

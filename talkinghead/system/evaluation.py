@@ -13,7 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
-from talkinghead.errors import CorpusError
+from talkinghead.errors import CorpusError, NetworkError
 from talkinghead.system.features import features, model_inputs, open_corpus
 from talkinghead.system.rundir import check_model_aam, label_settings_from_meta, load_aam, load_model
 from talkinghead.system.synthesis import predict
@@ -68,7 +68,7 @@ def _in_model_range(aam, ids, V_hats) -> list[np.ndarray]:
 
 def evaluate(model, aam, corpus, split: str = "test", baselines: bool = True, name: str | None = None,
              progress: bool = False, split_from_corpus: bool = False, sync: bool = True, oracles: bool = True,
-             per_utterance: bool = False) -> dict[str, dict]:
+             per_utterance: bool = False, chunking: tuple[int, int] | None = None) -> dict[str, dict]:
     """The metrics of Table 3 (:func:`talkinghead.evaluate.evaluate_predictions`) on ``split``.
 
     Returns ``{system name: metrics}`` for the network (named ``name`` or as in its
@@ -90,6 +90,10 @@ def evaluate(model, aam, corpus, split: str = "test", baselines: bool = True, na
     ``"oracle ±1 phone"`` (:func:`oracle_rows`; no lip-sync entries: they have no recording of
     their own).  ``per_utterance``: each row also carries the per-utterance sums of
     :func:`~talkinghead.evaluate.evaluate_predictions` (for the intervals of ``compare``).
+
+    ``chunking``: ``(chunk, lookahead)`` frames to run the network latency-controlled with instead
+    of its own setting (:meth:`talkinghead.nn.modelio.Model.with_chunking`), as ``talkinghead
+    stream`` would run it; the row's name says so.  A :class:`NetworkError` for an HMM run.
     """
     from talkinghead.evaluate import PhoneMeanBaseline, evaluate_predictions
 
@@ -102,6 +106,11 @@ def evaluate(model, aam, corpus, split: str = "test", baselines: bool = True, na
     if not teL:
         raise CorpusError(f"the {split} split is empty", c.root)
     name = name or ((model.meta or {}).get("pipeline") or {}).get("name") or "network"
+    if chunking is not None:
+        if not hasattr(model, "with_chunking"):
+            raise NetworkError(f"{name} is not a network: only a network runs latency-controlled (chunk, lookahead)")
+        model = model.with_chunking(*chunking)
+        name = f"{name} (chunk {chunking[0]}, lookahead {chunking[1]})"
     teX = model_inputs(model, c, aam, split, progress)[1]
     preds = {name: _in_model_range(aam, ids, predict(model, teX))}
     if baselines:
@@ -131,7 +140,7 @@ def _add_sync(rows: dict, aam, preds: dict, teV, utterances, fps: float) -> None
 
 
 def oracle_rows(corpus, aam, split: str, V: Sequence[np.ndarray], progress: bool = False,
-                per_utterance: bool = False) -> dict[str, dict]:
+                per_utterance: bool = False, chunking: tuple[int, int] | None = None) -> dict[str, dict]:
     """``{"oracle": metrics, "oracle ±1 phone": metrics}`` of the synthetic speaker's label-driven
     trajectories (:mod:`talkinghead.corpus.oracle`) on ``split`` against its targets ``V``
     (:func:`~talkinghead.system.features.features` order), each marked ``"oracle": True``; empty for

@@ -103,3 +103,28 @@ def test_evaluate_clips_predictions_far_beyond_the_modes_naming_the_utterance(de
     assert "predictions for utterance" in caplog.text
     metrics = next(iter(rows.values()))
     assert all(np.isfinite(metrics[k]) for k in ("appearance_rmse", "shape_rmse", "texture_rmse"))
+
+
+def test_evaluate_streamed_runs_the_whole_utterance_network_latency_controlled(demo_dir, capsys):
+    from talkinghead.system import features, open_corpus, predict
+
+    model, aam = load_run(demo_dir / "run")
+    capsys.readouterr()
+    assert main(["evaluate", str(demo_dir / "run"), "--lookahead", "1", "--no-baselines", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert "FBB-8 (chunk 1, lookahead 1)" in rows
+    # the row is the metrics of the chunked network's own predictions, which differ from the whole-utterance pass
+    _, _, teV = features(open_corpus(demo_dir / "corpus"), aam, "test")
+    streamed = predict(model.with_chunking(1, 1), features(open_corpus(demo_dir / "corpus"), aam, "test")[1])
+    whole = predict(model, features(open_corpus(demo_dir / "corpus"), aam, "test")[1])
+    assert max(float(np.abs(a - b).max()) for a, b in zip(streamed, whole)) > 1e-6
+    from talkinghead.evaluate import evaluate_predictions
+
+    want = evaluate_predictions(aam, [np.asarray(v, np.float64) for v in streamed], teV)
+    assert rows["FBB-8 (chunk 1, lookahead 1)"]["appearance_rmse"] == pytest.approx(want["appearance_rmse"], rel=1e-6)
+    # one chunk as long as any utterance and no lookahead is the whole-utterance network
+    long = main(["evaluate", str(demo_dir / "run"), "--chunk", "100000", "--no-baselines", "--json"])
+    assert long == 0
+    plain = evaluate(model, aam, demo_dir / "corpus", "test", baselines=False, oracles=False, sync=False)
+    assert json.loads(capsys.readouterr().out)["FBB-8 (chunk 100000, lookahead 0)"]["appearance_rmse"] == \
+        pytest.approx(plain["FBB-8"]["appearance_rmse"], rel=1e-9)
