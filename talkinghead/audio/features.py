@@ -23,6 +23,12 @@ delta-deltas are then taken at the video rate by HTK's regression formula (Eq. 5
 book's Section 5.9): d_t = Σ_θ θ (c_{t+θ} − c_{t−θ}) / (2 Σ_θ θ²), θ = 1 ... Θ, the first and last
 frames repeated at the edges.  The frame count comes from the caller (the video's), not from
 the audio.
+
+``normalise="utterance"`` then standardises every column over the utterance (cepstral mean and
+variance normalisation, Viikki & Laurila, Speech Communication 25, 1998): a gain or a fixed channel
+only adds a constant to each log-mel energy, hence to each cepstrum, so it cancels, and a voice
+recorded on another microphone, at another level, reaches the network on the scale it was trained
+on.  It needs the whole utterance (its mean), so it is for offline synthesis.
 """
 
 from __future__ import annotations
@@ -37,7 +43,12 @@ from scipy.signal import resample_poly
 from talkinghead.errors import AudioError
 
 __all__ = ["AudioFeatureSettings", "hz_to_mel", "mel_to_hz", "mel_filterbank", "analysis_frames",
-           "log_mel_spectrogram", "dct_matrix", "mfcc", "deltas", "audio_features", "frame_count"]
+           "log_mel_spectrogram", "dct_matrix", "mfcc", "deltas", "audio_features", "normalise_utterance",
+           "frame_count", "NORMALISATIONS"]
+
+
+#: Per-utterance normalisations of :func:`audio_features`' columns.
+NORMALISATIONS = ("none", "utterance")
 
 
 @dataclass(frozen=True)
@@ -46,7 +57,8 @@ class AudioFeatureSettings:
 
     ``kind``: ``"mfcc"`` (``n_ceps`` cepstra c_0 ... c_{n_ceps−1}) or ``"logmel"`` (the
     ``n_filters`` log-mel energies); ``order``: 0 static only, 1 + deltas, 2 + delta-deltas;
-    ``sr``: the rate the audio is resampled to first."""
+    ``sr``: the rate the audio is resampled to first; ``normalise``: ``"none"`` or ``"utterance"``
+    (each column standardised over the utterance, CMVN)."""
 
     kind: str = "mfcc"
     n_ceps: int = 13
@@ -60,12 +72,16 @@ class AudioFeatureSettings:
     delta_window: int = 2
     order: int = 2
     sr: int = 16000
+    normalise: str = "none"
 
     def __post_init__(self):
         if self.kind not in ("mfcc", "logmel"):
             raise AudioError(f"audio feature kind must be 'mfcc' or 'logmel', got {self.kind!r}")
         if self.kind == "mfcc" and not 1 <= self.n_ceps <= self.n_filters:
             raise AudioError(f"n_ceps must be in 1 ... n_filters={self.n_filters}, got {self.n_ceps}")
+        if self.normalise not in NORMALISATIONS:
+            raise AudioError(f"audio feature normalise must be one of {', '.join(NORMALISATIONS)}, "
+                             f"got {self.normalise!r}")
         if self.order not in (0, 1, 2) or self.sub_frames < 1 or self.delta_window < 1 or self.n_filters < 2:
             raise AudioError(f"bad audio feature settings: {self}")
 
@@ -79,7 +95,10 @@ class AudioFeatureSettings:
         return self.n_static * (self.order + 1)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        if d["normalise"] == "none":    # as written before the field existed, so older runs compare equal
+            del d["normalise"]
+        return d
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "AudioFeatureSettings":
@@ -212,11 +231,21 @@ def audio_features(wave, sr: float, fps: float = 25.0, n_frames: int | None = No
     """The network's acoustic input, one row per video frame: ``(n_frames, settings.dim)`` =
     [static | Δ | ΔΔ], static = MFCC or log-mel averaged over the frame's ``sub_frames`` analysis
     instants.  ``n_frames``: the video's frame count (default: round(duration · fps)); audio
-    shorter than that is zero-padded (its frames are then the floor's features)."""
+    shorter than that is zero-padded (its frames are then the floor's features).  With
+    ``settings.normalise == "utterance"`` every column is then standardised over the utterance
+    (:func:`normalise_utterance`)."""
     st = settings or AudioFeatureSettings()
     static = (mfcc if st.kind == "mfcc" else log_mel_spectrogram)(wave, sr, fps, n_frames, st)
     static = static.reshape(-1, st.sub_frames, static.shape[1]).mean(axis=1)
     out = [static]
     for _ in range(st.order):
         out.append(deltas(out[-1], st.delta_window))
-    return np.concatenate(out, axis=1)
+    X = np.concatenate(out, axis=1)
+    return normalise_utterance(X) if st.normalise == "utterance" else X
+
+
+def normalise_utterance(X: np.ndarray, floor: float = 1e-8) -> np.ndarray:
+    """Cepstral mean and variance normalisation over one utterance: ``X (T, d)`` -> ``(X − mean) /
+    std`` per column (a column of constant value becomes 0; std floored at ``floor``)."""
+    X = np.asarray(X, dtype=np.float64)
+    return (X - X.mean(axis=0)) / np.maximum(X.std(axis=0), floor)

@@ -85,6 +85,10 @@ class TrainSettings:
     audio_features: str = field(default="mfcc", metadata=option(
         "--audio-features", "acoustic features for --input audio/both: 13 MFCCs or 26 log-mel energies, + deltas "
         "(default mfcc)", choices=("mfcc", "logmel"), run_key=False))
+    audio_norm: str = field(default="none", metadata=option(
+        "--audio-norm", "per-utterance normalisation of the acoustic features: none (default) or utterance "
+        "(cepstral mean and variance normalisation: another microphone, level or voice reaches the network on "
+        "the scale it was trained on)", choices=("none", "utterance"), run_key=False))
     # ------------------------------------------------------------------ the recipe and the optimiser
     recipe: str = field(default="fast", metadata=option(
         "--recipe", "fast (default): Adam on z-scored inputs and targets; paper: Section 5.1, momentum SGD of "
@@ -153,7 +157,8 @@ class TrainSettings:
         an audio or both input; None for labels (the field is then unused)."""
         from talkinghead.audio.features import AudioFeatureSettings
 
-        return None if self.input == "labels" else AudioFeatureSettings(kind=self.audio_features)
+        return None if self.input == "labels" else AudioFeatureSettings(kind=self.audio_features,
+                                                                          normalise=self.audio_norm)
 
     @property
     def aam_params(self) -> dict:

@@ -114,3 +114,26 @@ def test_settings_round_trip_and_refuse_unknown_keys():
         AudioFeatureSettings.from_dict({"n_mel": 3})
     with pytest.raises(AudioError, match="kind"):
         AudioFeatureSettings(kind="plp")
+
+
+def test_utterance_normalisation_cancels_a_gain_and_leaves_zero_mean_unit_variance_columns():
+    """A gain g adds ln g to every log-mel energy (magnitude spectrum), so only c_0 moves, by
+    sqrt(2/N)·N·ln g = sqrt(52)·ln 10 = 16.60 for N = 26 filters and g = 10 (the lifter is 1 at
+    i = 0): CMVN (``normalise="utterance"``) gives the same rows for the quiet and the loud
+    recording."""
+    rng = np.random.default_rng(1)
+    t = np.arange(SR) / SR
+    wave = np.sin(2 * np.pi * 220 * t) * (1 + np.sin(2 * np.pi * 3 * t)) + 0.05 * rng.standard_normal(SR)
+    raw = audio_features(wave, SR, fps=25)
+    raw_loud = audio_features(10 * wave, SR, fps=25)
+    np.testing.assert_allclose(raw_loud[:, 0] - raw[:, 0], math.sqrt(52) * math.log(10), atol=1e-6)
+    np.testing.assert_allclose(raw_loud[:, 1:13], raw[:, 1:13], atol=1e-6)   # the other statics did not
+    st = AudioFeatureSettings(normalise="utterance")
+    cmvn, cmvn_loud = audio_features(wave, SR, fps=25, settings=st), audio_features(10 * wave, SR, fps=25, settings=st)
+    np.testing.assert_allclose(cmvn_loud, cmvn, atol=1e-6)
+    np.testing.assert_allclose(cmvn.mean(axis=0), 0, atol=1e-9)
+    np.testing.assert_allclose(cmvn.std(axis=0), 1, atol=1e-9)
+    assert AudioFeatureSettings.from_dict(st.to_dict()) == st
+    assert "normalise" not in AudioFeatureSettings().to_dict()        # older runs' dicts compare equal
+    with pytest.raises(AudioError, match="normalise"):
+        AudioFeatureSettings(normalise="global")
