@@ -128,11 +128,12 @@ def main(argv=None) -> int:
     out["provenance"] = {"command": " ".join(["python", *sys.argv]), "commit": commit,
                          "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                          "machine": f"{platform.node()} {platform.machine()}"}
-    print(f"{'clip':16s} " + "  ".join(f"{n[:22]:>22s}: r / lag / sync ms" for n in systems) + "   real: sync ms")
+    print("per clip: r (lag of the best r, frames) and the sync offset in ms against the clip's MFCCs")
+    print(f"{'clip':16s} " + " ".join(f"{n:>28s}" for n in systems) + f" {'real mouth':>12s}")
     for i in ids:
-        cols = "  ".join(f"{out['clips'][n][i]['r']:+22.2f}: {out['clips'][n][i]['lag_frames']:+d} / "
-                         f"{out['clips'][n][i]['sync_offset_ms']:+.0f}" for n in systems)
-        print(f"{i:16s} {cols}   {real_sync[i].offset_ms:+.0f}")
+        cols = " ".join(f"{out['clips'][n][i]['r']:+14.2f} ({out['clips'][n][i]['lag_frames']:+d}) "
+                        f"{out['clips'][n][i]['sync_offset_ms']:+6.0f} ms" for n in systems)
+        print(f"{i:16s} {cols} {real_sync[i].offset_ms:+9.0f} ms")
     for n in systems:
         s = out["summary"][n]
         print(f"{n}: mean r {s['mean_r']:+.3f} (range {s['min_r']:+.2f} ... {s['max_r']:+.2f}), chance "
