@@ -3,7 +3,7 @@ follow the real speaker's?
 
 Usage::
 
-    python examples/real_data/real_voice.py GRID_DIR --audio-run RUN [--labels-run RUN] [-o OUT.json]
+    python examples/real_data/real_voice.py GRID_DIR --audio-run RUN [--audio-run RUN2 ...] [--labels-run RUN] [-o OUT.json]
 
 GRID_DIR holds GRID clips (``<name>.mpg``, 25 fps, the speaker's own voice in the audio track) with
 their per-frame landmarks (``<name>/frame_NNN.pts``).  The networks were trained on another,
@@ -17,7 +17,9 @@ synthetic speaker, so their lips can only be compared with the real ones in *sha
 * ``sync``: the lip-sync offset and confidence of the predicted mouth against the clip's own MFCCs
   (:func:`talkinghead.audio.sync.measure_sync`), beside the same measure of the real mouth;
 * ``chance``: the mean correlation of each clip's prediction with the *other* clips' real openings,
-  the floor a prediction that ignores the audio would reach.
+  the floor a prediction that ignores the audio would reach;
+* for every pair of systems, the paired bootstrap 95 % interval of the mean difference of ``r``
+  over the clips (2000 resamples, seed 0).
 
 ``--audio-run``: a run trained with ``--input audio`` (the recording alone, no text, no aligner).
 ``--labels-run``: a label-driven run; its labels come from a pocketsphinx forced alignment of the
@@ -64,6 +66,13 @@ def best_lag(pred: np.ndarray, real: np.ndarray, max_lag: int = 4) -> tuple[int,
     return best
 
 
+def paired_interval(d: np.ndarray, n_boot: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """95 % bootstrap interval of the mean of the per-clip differences ``d (n,)``."""
+    rng = np.random.default_rng(seed)
+    means = d[rng.integers(0, len(d), (n_boot, len(d)))].mean(axis=1)
+    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
+
+
 def label_inputs(model, clip: Path, n_frames: int, fps: float) -> np.ndarray:
     """L (T, 3K+3) of ``clip`` from a pocketsphinx alignment to its GRID transcript."""
     from talkinghead.align import align_clip, grid_transcript
@@ -76,12 +85,13 @@ def label_inputs(model, clip: Path, n_frames: int, fps: float) -> np.ndarray:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("grid_dir", type=Path)
-    p.add_argument("--audio-run", type=Path, required=True)
+    p.add_argument("--audio-run", type=Path, action="append", required=True,
+                   help="a run trained with --input audio (may be given more than once)")
     p.add_argument("--labels-run", type=Path)
     p.add_argument("-o", "--output", type=Path)
     args = p.parse_args(argv)
     fps = 25.0
-    systems = {"audio": load_run(args.audio_run)}
+    systems = {f"audio ({r.name})": load_run(r) for r in args.audio_run}
     if args.labels_run:
         systems["labels (pocketsphinx)"] = load_run(args.labels_run)
     clips = sorted(c for c in args.grid_dir.glob("*.mpg") if c.with_suffix("").is_dir())
@@ -93,7 +103,7 @@ def main(argv=None) -> int:
         wave, sr = read_audio(clip)
         mfcc[clip.stem] = audio_features(wave, sr, fps, n_frames=T, settings=AudioFeatureSettings())
         for name, (model, aam) in systems.items():
-            X = (recording_features(wave, sr, fps, model.meta, n_frames=T) if name == "audio"
+            X = (recording_features(wave, sr, fps, model.meta, n_frames=T) if name.startswith("audio")
                  else label_inputs(model, clip, T, fps))
             preds[name][clip.stem] = mouth_opening_from_appearance(aam, predict(model, [X])[0])
     out = {"clips": {}, "summary": {}}
@@ -117,6 +127,14 @@ def main(argv=None) -> int:
                                 "mean_chance_r": float(ch.mean()), "clips_above_chance": int((r > ch).sum()),
                                 "median_lag_frames": float(np.median([v["lag_frames"] for v in rows.values()])),
                                 "median_sync_offset_ms": float(np.median([v["sync_offset_ms"] for v in rows.values()]))}
+    names = list(systems)
+    out["paired"] = {}
+    for a_i, a in enumerate(names):
+        for b in names[a_i + 1:]:
+            d = np.array([out["clips"][a][i]["r"] - out["clips"][b][i]["r"] for i in ids])
+            lo, hi = paired_interval(d)
+            out["paired"][f"{a} - {b}"] = {"mean": float(d.mean()), "low": lo, "high": hi,
+                                           "clips_a_higher": int((d > 0).sum())}
     out["summary"]["real speaker"] = {
         "median_sync_offset_ms": float(np.median([s.offset_ms for s in real_sync.values()])),
         "median_sync_confidence": float(np.median([s.confidence for s in real_sync.values()]))}
@@ -139,6 +157,9 @@ def main(argv=None) -> int:
         print(f"{n}: mean r {s['mean_r']:+.3f} (range {s['min_r']:+.2f} ... {s['max_r']:+.2f}), chance "
               f"{s['mean_chance_r']:+.3f}, above chance {s['clips_above_chance']}/{len(ids)}, median lag "
               f"{s['median_lag_frames']:+.0f} frames, median sync offset {s['median_sync_offset_ms']:+.0f} ms")
+    for k, v in out["paired"].items():
+        print(f"r of {k}: {v['mean']:+.3f} [{v['low']:+.3f}, {v['high']:+.3f}] (paired bootstrap 95 %), "
+              f"higher on {v['clips_a_higher']}/{len(ids)} clips")
     print(f"real speaker: median sync offset {out['summary']['real speaker']['median_sync_offset_ms']:+.0f} ms")
     if args.output:
         args.output.write_text(json.dumps(out, indent=1))
