@@ -1,5 +1,7 @@
-"""The experiments of docs/streaming.md and docs/training.md ("Speech-driven input"), at a scale
-stated by the arguments.
+"""The experiments of docs/streaming.md ("Test error against lookahead") and docs/training.md
+("Labels, audio and both"), through the Python API at a scale stated by the arguments: a quick
+version for a small corpus (the docs' tables, at the paper's scale, are made with the
+``talkinghead train`` / ``compare`` / ``evaluate`` commands they show).
 
     python examples/streaming_and_speech.py lookahead CORPUS OUT [--hidden 64 --epochs 30]
     python examples/streaming_and_speech.py inputs CORPUS OUT [--hidden 64 --epochs 30]

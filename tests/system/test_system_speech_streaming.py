@@ -49,3 +49,27 @@ def test_stream_an_alignment_through_the_demo_run(demo_dir, tmp_path, capsys):
     text = capsys.readouterr().out
     assert out.exists() and "latency label in -> frame out" in text and "real-time factor" in text
     assert np.isfinite(float(text.split("real-time factor ")[1].split()[0]))
+
+
+def test_audio_norm_run_reads_a_louder_recording_as_the_same_voice(demo_dir, tmp_path):
+    """``--audio-norm utterance`` is stored with the model and applied at synthesis: the same
+    recording 10x louder gives the same V̂ (CMVN cancels the gain), while the plain audio run's
+    V̂ moves with the level."""
+    from talkinghead.audio.inputs import recording_features
+    from talkinghead.system import predict
+
+    aam = demo_dir / "run" / "aam.npz"
+    runs = {}
+    for norm in ("none", "utterance"):
+        runs[norm] = tmp_path / norm
+        assert main(["train", str(demo_dir / "corpus"), "-o", str(runs[norm]), "--aam", str(aam), "--topology", "FB",
+                     "--hidden", "4", "--epochs", "1", "--input", "audio", "--audio-norm", norm,
+                     "--no-progress"]) == 0
+    models = {norm: load_run(run)[0] for norm, run in runs.items()}
+    assert models["utterance"].meta["pipeline"]["audio_features"]["normalise"] == "utterance"
+    assert "normalise" not in models["none"].meta["pipeline"]["audio_features"]
+    wave, sr = read_audio(sorted((demo_dir / "corpus" / "audio").glob("*.wav"))[0])
+    V = {(norm, gain): predict(m, [recording_features(gain * wave, sr, 25.0, m.meta)])[0]
+         for norm, m in models.items() for gain in (1.0, 10.0)}     # what synthesize --audio feeds the model
+    np.testing.assert_allclose(V["utterance", 10.0], V["utterance", 1.0], atol=1e-3)
+    assert np.abs(V["none", 10.0] - V["none", 1.0]).max() > 1e-2
