@@ -1,8 +1,9 @@
-"""``talkinghead stream``: a talking head streamed from text or from alignment lines on stdin,
-with the measured latency (label frame in -> video frame out) and real-time factor printed.
+"""``talkinghead stream``: a talking head streamed from text, from alignment lines on stdin or from
+speech, with the measured latency (input frame in -> video frame out) and real-time factor printed.
 
     talkinghead stream run/ --text "Hello there." -o hello.mp4 --realtime
     cat a0001.lab | talkinghead stream run/ --labels - --audio a0001.wav -o a0001.mp4
+    talkinghead stream run-audio/ --speech me.wav -o me.mp4 --realtime
 """
 
 from __future__ import annotations
@@ -15,17 +16,22 @@ from talkinghead._cliutil import examples, int_range
 
 def register(subparsers) -> None:
     s = subparsers.add_parser(
-        "stream", help="stream a talking head from text or alignment lines (latency-controlled BLSTM)",
+        "stream", help="stream a talking head from text, alignment lines or speech (latency-controlled BLSTM)",
         description="Frames are rendered as soon as their chunk plus the lookahead frames have arrived (Zhang et "
         "al. 2016's latency-controlled BLSTM): the video is written while the input still arrives. Prints the "
         "latency from each label frame in to its video frame out and the real-time factor of the compute.",
         epilog=examples('talkinghead stream run/ --text "Hello there." -o hello.mp4 --realtime',
-                        "talkinghead stream run/ --labels - --audio a0001.wav -o a0001.mp4"))
+                        "talkinghead stream run/ --labels - --audio a0001.wav -o a0001.mp4",
+                        "talkinghead stream run-audio/ --speech me.wav -o me.mp4 --realtime"))
     s.add_argument("run", type=Path, help="run directory (talkinghead train)")
     src = s.add_mutually_exclusive_group(required=True)
     src.add_argument("--text", help="text to speak (Festival; its audio is muxed)")
     src.add_argument("--labels", metavar="FILE|-",
                      help="HTK alignment lines 'start end phone' (100 ns), read as they arrive; - reads stdin")
+    src.add_argument("--speech", type=Path, metavar="FILE",
+                     help="a recording (WAV or any file with an audio track) for a model trained with --input "
+                          "audio: fed in 10 ms blocks, at the microphone's rate with --realtime; the latency is "
+                          "measured from the moment each frame's audio is in")
     s.add_argument("-o", "--output", type=Path, required=True, help="video (.mp4/.mkv/.mov/.gif) or PNG directory")
     s.add_argument("--audio", type=Path, default=None, help="audio to mux (with --labels)")
     s.add_argument("--chunk", type=int_range(1), default=None,
@@ -56,15 +62,22 @@ def _stream(args) -> int:
     lines = None
     if args.labels is not None:
         lines = sys.stdin if args.labels == "-" else open(args.labels, encoding="utf-8")
+    speech = None
+    if args.speech is not None:
+        from talkinghead.video import read_audio
+
+        speech = read_audio(args.speech)
     try:
         r = stream(model, aam, bg, args.output, text=args.text, lab_lines=lines, audio=args.audio,
-                   chunk=args.chunk, lookahead=args.lookahead, realtime=args.realtime)
+                   chunk=args.chunk, lookahead=args.lookahead, realtime=args.realtime, speech=speech)
     finally:
         if lines is not None and lines is not sys.stdin:
             lines.close()
     print(f"wrote {r.path}: {r.n_frames} frames")
     print(r.stats.summary())
-    if not args.realtime and args.text is not None:
+    if not args.realtime and (args.text is not None or speech is not None):
         print("(input fed as fast as it was taken: the latency is compute only; --realtime adds the wait for "
-              f"the lookahead, {r.stats.lookahead * 40} ms at 25 fps)")
+              f"the lookahead, {r.stats.lookahead * 40} ms at 25 fps"
+              + ("; speech also waits for the audio the features' deltas read, 160 ms with the defaults"
+                 if speech is not None else "") + ")")
     return 0

@@ -51,7 +51,8 @@ class StreamFrame:
 @dataclass
 class StreamStats:
     """What a stream measured: per-frame latencies (s), the compute time of the network and of
-    rendering, the frames out and the fps of the labels."""
+    rendering, the frames out and the fps of the labels; ``source``: what a latency starts from
+    (``"label"``: the label frame's arrival; ``"audio"``: the moment the frame's audio was in)."""
 
     fps: float
     chunk: int
@@ -62,6 +63,7 @@ class StreamStats:
     n_frames: int = 0
     first_out: float | None = None
     last_in: float | None = None
+    source: str = "label"
 
     @property
     def compute_s(self) -> float:
@@ -81,7 +83,7 @@ class StreamStats:
         med = float(np.median(lat)) if lat.size else float("nan")
         p95 = float(np.percentile(lat, 95)) if lat.size else float("nan")
         return (f"{self.n_frames} frames, chunk {self.chunk} + lookahead {self.lookahead} frames "
-                f"({self.lookahead * 1000.0 / self.fps:.0f} ms): latency label in -> frame out median "
+                f"({self.lookahead * 1000.0 / self.fps:.0f} ms): latency {self.source} in -> frame out median "
                 f"{med:.0f} ms, 95th percentile {p95:.0f} ms; compute {self.compute_s * 1000.0 / max(self.n_frames, 1):.1f} "
                 f"ms/frame (network {self.net_s * 1000.0 / max(self.n_frames, 1):.1f}, render "
                 f"{self.render_s * 1000.0 / max(self.n_frames, 1):.1f}) = {self.compute_fps:.0f} fps, "
