@@ -1,7 +1,8 @@
 """examples/gradcheck_walkthrough.py runs as a script, and the numbers it prints say what its text
 claims: the hand-written pieces agree with the library, the library's gradient check passes, the
 planted bugs are caught (or, for the one the text says is hidden, missed), masking is exact, and
-torch agrees (or the script says torch is missing and goes on)."""
+torch agrees (or the script says torch is missing and goes on); examples/real_data/real_voice.py
+runs on the GRID clips of tests/data and its lag and interval helpers say what they should."""
 
 import importlib.util
 import os
@@ -10,6 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -106,3 +108,45 @@ def test_walkthrough_uses_the_reference_not_a_copy():
     assert "from talkinghead.nn import reference as R" in src
     for own in ("def sigmoid", "def lstm_step", "def lstm_forward", "np.exp(-"):
         assert own not in src, own
+
+
+def _load_example(path: Path):
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_real_voice_lag_and_interval_helpers():
+    rv = _load_example(ROOT / "examples" / "real_data" / "real_voice.py")
+    t = np.arange(75)
+    real = np.sin(2 * np.pi * t / 17.0) + 0.3 * np.sin(2 * np.pi * t / 5.0)
+    late = np.roll(real, 2)                                   # the prediction 2 frames late
+    lag, r = rv.best_lag(late, real)
+    assert lag == 2 and r > 0.99 and rv.pearson(real, real) == pytest.approx(1.0)
+    lo, hi = rv.paired_interval(np.array([0.1, 0.2, 0.3, 0.15, 0.25]))
+    assert 0.1 < lo < 0.2 < hi < 0.3
+
+
+def test_real_voice_runs_on_real_clips(demo_dir, tmp_path):
+    """The script on the three GRID clips of tests/data with a speech-driven run of the demo corpus:
+    every clip gets a correlation in [-1, 1], and the summary and the pair's interval are written."""
+    import json
+    import shutil
+
+    from talkinghead.cli import main
+
+    run = tmp_path / "audio"
+    assert main(["train", str(demo_dir / "corpus"), "-o", str(run), "--aam", str(demo_dir / "run" / "aam.npz"),
+                 "--topology", "FB", "--hidden", "4", "--epochs", "1", "--input", "audio", "--no-progress"]) == 0
+    shutil.copytree(run, tmp_path / "audio2")
+    out = tmp_path / "rv.json"
+    printed = _run([str(ROOT / "examples" / "real_data" / "real_voice.py"), str(ROOT / "tests" / "data" / "faces" / "grid"),
+                    "--audio-run", str(run), "--audio-run", str(tmp_path / "audio2"), "-o", str(out)])
+    res = json.loads(out.read_text())
+    rows = res["clips"]["audio (audio)"]
+    assert sorted(rows) == ["bbaf2n", "id2_vcd_swwp2s", "lbax4n"]
+    assert all(-1 <= v["r"] <= 1 and -4 <= v["lag_frames"] <= 4 for v in rows.values())
+    same = res["paired"]["audio (audio) - audio (audio2)"]      # a copy of the run differs by nothing
+    assert same["mean"] == same["low"] == same["high"] == 0.0
+    assert "mean r" in printed and res["provenance"]["command"].startswith("python")
