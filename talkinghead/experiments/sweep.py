@@ -82,7 +82,7 @@ JOB_FILES = ("model.npz", "history.json", "metrics.json")
 GRID_FIELDS = ("topology", "n_hidden", "seed")
 #: Fields a sweep does not offer: its data are the label matrices L of :func:`prepare`, so the
 #: network input is always ``labels``.
-NOT_IN_SWEEP = ("input", "audio_features", "audio_norm")
+NOT_IN_SWEEP = ("input", "audio_features", "audio_norm", "audio_order")
 
 
 # ----------------------------------------------------------------------------- the grid

@@ -85,6 +85,10 @@ class TrainSettings:
     audio_features: str = field(default="mfcc", metadata=option(
         "--audio-features", "acoustic features for --input audio/both: 13 MFCCs or 26 log-mel energies, + deltas "
         "(default mfcc)", choices=("mfcc", "logmel"), run_key=False))
+    audio_order: int = field(default=2, metadata=option(
+        "--audio-order", "acoustic features: 0 static only, 1 + deltas, 2 + delta-deltas (default 2); each order "
+        "makes a streamed frame wait 2 more frames (80 ms) for the audio after it", type=int, choices=(0, 1, 2),
+        run_key=False))
     audio_norm: str = field(default="none", metadata=option(
         "--audio-norm", "per-utterance normalisation of the acoustic features: none (default) or utterance "
         "(cepstral mean and variance normalisation: another microphone, level or voice reaches the network on "
@@ -158,7 +162,8 @@ class TrainSettings:
         from talkinghead.audio.features import AudioFeatureSettings
 
         return None if self.input == "labels" else AudioFeatureSettings(kind=self.audio_features,
-                                                                          normalise=self.audio_norm)
+                                                                          normalise=self.audio_norm,
+                                                                          order=self.audio_order)
 
     @property
     def aam_params(self) -> dict:

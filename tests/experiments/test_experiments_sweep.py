@@ -118,7 +118,7 @@ def test_train_options_are_the_fields_of_train_settings_but_the_grid_and_the_aam
     assert S._effective_train(legacy) == S._effective_train(opts)
     assert S._effective_train({**opts, "recipe": "paper"})["optimizer"] == "sgd"
     assert set(opts) == set(TrainSettings.field_names(aam=False)) - {"topology", "n_hidden", "seed", "input",
-                                                                     "audio_features", "audio_norm"}
+                                                                     "audio_features", "audio_norm", "audio_order"}
     s = S.job_settings(S.Job("FB", 6, 2), opts)
     assert (s.topology, s.n_hidden, s.seed, s.epochs) == ("FB", 6, 2, 3) and s.name == "FB-6"
     with pytest.raises(TypeError, match="nodes_per_layer"):

@@ -19,7 +19,7 @@ def _speechlike(sr: int, seconds: float, seed: int = 0) -> np.ndarray:
     return w + 1e-4 * rng.standard_normal(len(t))
 
 
-@pytest.mark.parametrize("sr,settings", [(16000, AudioFeatureSettings()),
+@pytest.mark.parametrize("sr,settings", [(16000, AudioFeatureSettings()), (16000, AudioFeatureSettings(order=0)),
                                          (44100, AudioFeatureSettings()),
                                          (8000, AudioFeatureSettings(kind="logmel", order=1, delta_window=3))])
 def test_rows_equal_the_whole_recording_and_leave_as_soon_as_final(sr, settings):

@@ -97,3 +97,15 @@ def test_a_new_field_reaches_the_parser_and_the_run_key_from_its_declaration_alo
     More.add_arguments(p)
     assert More.from_args(p.parse_args(["--warmup", "2"])).warmup == 2
     assert More().run_key()["warmup"] == 0 and More.from_dict(TrainSettings().to_dict()).warmup == 0
+
+
+def test_audio_options_reach_the_feature_settings():
+    p = argparse.ArgumentParser()
+    TrainSettings.add_arguments(p)
+    s = TrainSettings.from_args(p.parse_args(["--input", "audio", "--audio-order", "0", "--audio-norm", "utterance"]))
+    st = s.audio_feature_settings
+    assert (st.order, st.normalise, st.dim) == (0, "utterance", 13)
+    assert TrainSettings(input="audio").audio_feature_settings.dim == 39          # the default: + Δ + ΔΔ
+    assert TrainSettings().audio_feature_settings is None                          # labels read no audio
+    with pytest.raises(SystemExit):
+        p.parse_args(["--audio-order", "3"])
