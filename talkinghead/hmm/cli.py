@@ -26,7 +26,6 @@ def register(subparsers) -> None:
                        description="Writes aam.npz, hmm.npz, run.json and train/history.json into the run "
                        "directory (the shape of a network run).",
                        epilog=examples("talkinghead baseline train corpus/ -o hmm/ --like fbb128/",
-                                       "talkinghead baseline train corpus/ -o hmm-tri/ --like fbb128/ --context tri",
                                        "talkinghead baseline train corpus/ -o hmm-tree-mge/ --like fbb128/ --context tree "
                                        "--ml-from hmm-tree/"))
     t.add_argument("corpus", type=Path, help="corpus directory")

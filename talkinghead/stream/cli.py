@@ -21,7 +21,6 @@ def register(subparsers) -> None:
         "al. 2016's latency-controlled BLSTM): the video is written while the input still arrives. Prints the "
         "latency from each label frame in to its video frame out and the real-time factor of the compute.",
         epilog=examples('talkinghead stream run/ --text "Hello there." -o hello.mp4 --realtime',
-                        "talkinghead stream run/ --labels - --audio a0001.wav -o a0001.mp4",
                         "talkinghead stream run-audio/ --speech me.wav -o me.mp4 --realtime"))
     s.add_argument("run", type=Path, help="run directory (talkinghead train)")
     src = s.add_mutually_exclusive_group(required=True)

@@ -87,7 +87,7 @@ class TrainSettings:
         "(default mfcc)", choices=("mfcc", "logmel"), run_key=False))
     audio_order: int = field(default=2, metadata=option(
         "--audio-order", "acoustic features: 0 static only, 1 + deltas, 2 + delta-deltas (default 2); each order "
-        "makes a streamed frame wait 2 more frames (80 ms) for the audio after it", type=int, choices=(0, 1, 2),
+        "makes a streamed frame wait 2 more frames (80 ms) for the audio after it", type=int_range(0, 2),
         run_key=False))
     audio_norm: str = field(default="none", metadata=option(
         "--audio-norm", "per-utterance normalisation of the acoustic features: none (default) or utterance "

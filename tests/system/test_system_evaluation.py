@@ -122,9 +122,10 @@ def test_evaluate_streamed_runs_the_whole_utterance_network_latency_controlled(d
 
     want = evaluate_predictions(aam, [np.asarray(v, np.float64) for v in streamed], teV)
     assert rows["FBB-8 (chunk 1, lookahead 1)"]["appearance_rmse"] == pytest.approx(want["appearance_rmse"], rel=1e-6)
-    # one chunk as long as any utterance and no lookahead is the whole-utterance network
+    # one chunk as long as any utterance and no lookahead is the whole-utterance network (to rounding:
+    # the chunked kernel multiplies in other shapes, 2e-9 relative was seen on another machine)
     long = main(["evaluate", str(demo_dir / "run"), "--chunk", "100000", "--no-baselines", "--json"])
     assert long == 0
     plain = evaluate(model, aam, demo_dir / "corpus", "test", baselines=False, oracles=False, sync=False)
     assert json.loads(capsys.readouterr().out)["FBB-8 (chunk 100000, lookahead 0)"]["appearance_rmse"] == \
-        pytest.approx(plain["FBB-8"]["appearance_rmse"], rel=1e-9)
+        pytest.approx(plain["FBB-8"]["appearance_rmse"], rel=1e-7)
