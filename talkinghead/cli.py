@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import atexit
-import contextlib
 import importlib
 import logging
 import os
@@ -33,7 +32,7 @@ from pathlib import Path
 from talkinghead import __version__
 from talkinghead._cliutil import apply_formatter, examples
 from talkinghead.errors import TalkingHeadError
-from talkinghead.workers import TRACE_ENV, trace
+from talkinghead.workers import TRACE_ENV, replaced_signal_handlers, trace
 
 #: Modules that define ``register(subparsers)`` for one top-level subcommand each.
 COMMANDS: list[str] = [
@@ -124,28 +123,11 @@ def _raise_terminated(signum, frame):
     raise Terminated(signum)
 
 
-@contextlib.contextmanager
 def _stop_signals_as_interrupts():
-    """While the command runs, SIGTERM and SIGHUP raise :class:`Terminated` in the main thread;
-    the previous handlers come back afterwards (``main`` may run inside another program)."""
-    import threading
-
-    saved = {}
-    if threading.current_thread() is threading.main_thread():
-        for name in STOP_SIGNALS:
-            sig = getattr(signal, name, None)
-            if sig is None:
-                continue
-            old = signal.getsignal(sig)
-            if old is signal.SIG_IGN:
-                continue
-            saved[sig] = old
-            signal.signal(sig, _raise_terminated)
-    try:
-        yield
-    finally:
-        for sig, old in saved.items():
-            signal.signal(sig, old)
+    """While the command runs, SIGTERM and SIGHUP raise :class:`Terminated` in the main thread (a
+    signal ignored, e.g. by ``nohup``, stays ignored); the previous handlers come back afterwards
+    (``main`` may run inside another program)."""
+    return replaced_signal_handlers(STOP_SIGNALS, _raise_terminated, lambda old: old is not signal.SIG_IGN)
 
 
 def _trace_exception(exc: BaseException) -> None:

@@ -168,6 +168,29 @@ INTERRUPT_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
 
 
 @contextlib.contextmanager
+def replaced_signal_handlers(names, handler: Callable, replace: Callable = lambda old: True) -> Iterator[dict]:
+    """Install ``handler`` for each signal named in ``names`` whose current handler ``old`` passes
+    ``replace(old)``, for the ``with`` block; the old handlers come back on leaving it, whatever
+    happened inside.  Yields ``{signum: old handler}`` of the signals replaced.  Only the main
+    thread can change handlers: elsewhere nothing is replaced (and the dict is empty)."""
+    saved: dict = {}
+    if threading.current_thread() is threading.main_thread():
+        for name in names:
+            sig = getattr(signal, name, None)
+            if sig is None:
+                continue
+            old = signal.getsignal(sig)
+            if replace(old):
+                saved[sig] = old
+                signal.signal(sig, handler)
+    try:
+        yield saved
+    finally:
+        for sig, old in saved.items():
+            signal.signal(sig, old)
+
+
+@contextlib.contextmanager
 def deferred_interrupts() -> Iterator[None]:
     """Hold back Ctrl-C, SIGTERM and SIGHUP for the ``with`` block, then act on the first one.
 
@@ -179,28 +202,17 @@ def deferred_interrupts() -> Iterator[None]:
     :class:`KeyboardInterrupt` is raised where the caller already holds the process and can kill
     it).  Only the main thread can change handlers: elsewhere this does nothing.
     """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
     pending: list[tuple[int, object]] = []
-    saved = {}
 
     def record(signum, frame):
         pending.append((signum, frame))
 
-    for name in INTERRUPT_SIGNALS:
-        sig = getattr(signal, name, None)
-        if sig is None:
-            continue
-        old = signal.getsignal(sig)
-        if callable(old):  # a Python handler (default_int_handler, the CLI's): defer it
-            saved[sig] = old
-            signal.signal(sig, record)
+    saved: dict = {}
     try:
-        yield
+        # a Python handler (default_int_handler, the CLI's) is deferred; SIG_IGN / SIG_DFL are left alone
+        with replaced_signal_handlers(INTERRUPT_SIGNALS, record, callable) as saved:
+            yield
     finally:
-        for sig, old in saved.items():
-            signal.signal(sig, old)
         if pending:
             signum, frame = pending[0]
             saved[signum](signum, frame)
