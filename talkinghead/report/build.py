@@ -278,7 +278,8 @@ def make_page(run_dir, corpus=None, metrics=None, split: str = "test", utterance
         (f", {n_frames:,} frames" if isinstance(n_frames, int) else "")
     traj_note = (f"Utterance {u.id}. True V is the AAM projection of the recorded frames (the network's target); "
                  f"the first {min(dims, aam.n_appearance_)} of {aam.n_appearance_} appearance dimensions, then the "
-                 "inner-lip opening y66 \u2212 y62 of the shapes reconstructed from V by Eq. 7 (and of the recorded "
+                 "inner-lip opening (the mean gap of the three inner-lip pairs, as the lip-sync measure has it) of the "
+                 "shapes reconstructed from V by Eq. 7 (and of the recorded "
                  "landmarks, pose-normalised). Dotted vertical lines: the key frames below.")
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     return ReportPage(

@@ -7,10 +7,11 @@ or an RGB image); none reads or writes files:
   (``train/history.json`` of :class:`talkinghead.nn.train.Trainer`), the best epoch marked;
 * :func:`trajectory_plots` — predicted against true trajectories ``v_d(t)`` of the first
   appearance dimensions (the network's targets, Section 3.2) and of the inner-lip opening;
-* :func:`inner_lip_opening` — the vertical gap between the inner-lip midpoints (points 62 and 66,
-  0-based, of the iBUG 68-point scheme) of the shapes reconstructed from V by Eq. 7, in pixels of
-  the AAM's pose-normalised frame; :func:`landmark_lip_opening` is the same gap of the recorded
-  landmarks (no AAM truncation);
+* :func:`inner_lip_opening` — the mouth opening of the shapes reconstructed from V by Eq. 7: the
+  mean gap of the three inner-lip pairs of the iBUG 68-point scheme, in pixels of the AAM's
+  pose-normalised frame, the very measure of the lip-sync offset
+  (:func:`talkinghead.audio.sync.mouth_opening_from_appearance`); :func:`landmark_lip_opening` is the
+  same opening of the recorded landmarks (no AAM truncation);
 * :func:`key_frame_strip` — a few frames of the utterance, each as a row recorded | AAM
   resynthesis of the true V | network | baseline, rendered into the recording itself as
   ``demo.mp4`` is (:func:`talkinghead.system.render_comparison`) and cropped to the face.
@@ -22,14 +23,16 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from talkinghead.audio.sync import INNER_LIP_PAIRS, mouth_opening, mouth_opening_from_appearance
 from talkinghead.errors import AAMError, RenderError
 from talkinghead.report.plots import LinePlot, Series
 
 __all__ = ["LIP_POINTS", "TRUTH_COLOR", "history_plots", "inner_lip_opening", "key_frame_indices",
            "key_frame_strip", "landmark_lip_opening", "lip_positions", "trajectory_plots"]
 
-#: Inner-lip midpoints of the iBUG 68-point scheme, 0-based: upper (62) and lower (66).
-LIP_POINTS = (62, 66)
+#: The inner-lip points of the iBUG 68-point scheme, 0-based (60-67 but the corners 60 and 64 are
+#: not in a pair): those of :data:`talkinghead.audio.sync.INNER_LIP_PAIRS`.
+LIP_POINTS = tuple(sorted(p for pair in INNER_LIP_PAIRS for p in pair))
 #: The colour of the true trajectory in every plot.
 TRUTH_COLOR = "#000000"
 
@@ -68,11 +71,11 @@ def history_plots(history: Sequence[Mapping]) -> list[LinePlot]:
 
 # ----------------------------------------------------------------------------- lip opening
 
-def lip_positions(aam) -> tuple[int, int]:
+def lip_positions(aam) -> tuple[int, ...]:
     """Where :data:`LIP_POINTS` sit among the AAM's modelled points ``model_indices_``.
 
-    An AAM whose scheme is not the 68-point one, or that does not model both points, is an
-    :class:`AAMError` (the report then leaves the lip plot out)."""
+    An AAM whose scheme is not the 68-point one, or that does not model all the inner-lip points,
+    is an :class:`AAMError` (the report then leaves the lip plot out)."""
     scheme = aam.scheme_
     if scheme.n_points != 68:
         raise AAMError(f"the inner-lip opening needs the 68-point scheme; the AAM uses {scheme.name!r}")
@@ -80,24 +83,23 @@ def lip_positions(aam) -> tuple[int, int]:
     missing = [p for p in LIP_POINTS if p not in idx]
     if missing:
         raise AAMError(f"the AAM does not model landmark(s) {missing} of the inner lips")
-    return idx.index(LIP_POINTS[0]), idx.index(LIP_POINTS[1])
+    return tuple(idx.index(p) for p in LIP_POINTS)
 
 
 def inner_lip_opening(aam, V: np.ndarray) -> np.ndarray:
-    """``V (T, n_a)`` -> ``(T,)``: ``y_66 − y_62`` of the shapes ``s = s̄ + P_s W_s⁻¹ Q_s v``
-    (Eq. 7) in the AAM's normalised frame (pixels; positive = open, ~0 = closed lips)."""
-    up, lo = lip_positions(aam)
-    b_s, _ = aam.params_from_appearance(np.asarray(V, np.float64))
-    shapes = aam.reconstruct_shape(b_s)  # (T, N, 2)
-    return shapes[:, lo, 1] - shapes[:, up, 1]
+    """``V (T, n_a)`` -> ``(T,)``: the mouth opening of the shapes ``s = s̄ + P_s W_s⁻¹ Q_s v``
+    (Eq. 7) in the AAM's normalised frame (pixels; ~0 = closed lips), as the lip-sync measure
+    computes it (:func:`talkinghead.audio.sync.mouth_opening_from_appearance`)."""
+    lip_positions(aam)
+    return mouth_opening_from_appearance(aam, V)
 
 
 def landmark_lip_opening(aam, landmarks: np.ndarray) -> np.ndarray:
-    """Recorded landmarks ``(T, 68, 2)`` -> ``(T,)``: the same gap as :func:`inner_lip_opening`
+    """Recorded landmarks ``(T, 68, 2)`` -> ``(T,)``: the same opening as :func:`inner_lip_opening`
     after the AAM's pose normalisation (:meth:`talkinghead.aam.AAM.normalised_shape`)."""
-    up, lo = lip_positions(aam)
+    lip_positions(aam)
     shapes = np.stack([aam.normalised_shape(f) for f in np.asarray(landmarks, np.float64)])
-    return shapes[:, lo, 1] - shapes[:, up, 1]
+    return mouth_opening(shapes, aam.model_indices_)
 
 
 # ----------------------------------------------------------------------------- lip sync
@@ -154,9 +156,10 @@ def trajectory_plots(truth: np.ndarray, systems: Mapping[str, np.ndarray], fps: 
         if lip.get("landmarks") is not None:
             extra.append(Series(lip["landmarks"], t, "recorded landmarks", "#7f7f7f", "dotted", 1.4))
         per = {n: lip[n] for n in systems if n in lip}
-        plots.append(LinePlot(lines(lip["truth"], per, extra), "inner-lip opening (points 62-66, Eq. 7 shapes)",
+        plots.append(LinePlot(lines(lip["truth"], per, extra), "inner-lip opening (Eq. 7 shapes)",
                               "time (s)", "opening (px, normalised frame)", vlines,
-                              caption="inner-lip opening y66 - y62 of the shapes reconstructed from V by Eq. 7 "
+                              caption="inner-lip opening of the shapes reconstructed from V by Eq. 7: the mean gap "
+                                      "of the inner-lip pairs 61-67, 62-66, 63-65 (0-based), the lip-sync measure's "
                                       "(pixels of the AAM's pose-normalised frame; about 0 = closed lips)"))
     return plots
 

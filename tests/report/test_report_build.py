@@ -64,11 +64,11 @@ def test_lip_opening_of_the_aam_follows_the_landmarks(demo_dir):
     assert fit.shape == rec.shape == (u.n_frames,)
     assert rec.max() > 5 and rec.min() < 1                            # the mouth opens and closes
     assert np.corrcoef(fit, rec)[0, 1] > 0.95                         # Eq. 7 shapes follow the recording
-    # the mean appearance is the mean shape's gap
-    up, lo = content.lip_positions(aam)
+    # the mean appearance is the mean shape's opening: the mean gap of the three inner-lip pairs
+    pos = dict(zip(content.LIP_POINTS, content.lip_positions(aam)))
     mean = aam.reconstruct_shape(np.zeros(aam.n_shape_))
-    assert content.inner_lip_opening(aam, np.zeros((1, aam.n_appearance_)))[0] == pytest.approx(
-        mean[lo, 1] - mean[up, 1])
+    gaps = [np.linalg.norm(mean[pos[u]] - mean[pos[lo]]) for u, lo in ((61, 67), (62, 66), (63, 65))]
+    assert content.inner_lip_opening(aam, np.zeros((1, aam.n_appearance_)))[0] == pytest.approx(np.mean(gaps))
 
 
 def test_content_helpers_check_their_input(demo_dir):
