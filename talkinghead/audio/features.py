@@ -44,7 +44,7 @@ from talkinghead.errors import AudioError
 
 __all__ = ["AudioFeatureSettings", "hz_to_mel", "mel_to_hz", "mel_filterbank", "analysis_frames",
            "log_mel_spectrogram", "dct_matrix", "mfcc", "deltas", "audio_features", "normalise_utterance",
-           "frame_count", "NORMALISATIONS"]
+           "frame_count", "resample_ratio", "resampled_length", "NORMALISATIONS"]
 
 
 #: Per-utterance normalisations of :func:`audio_features`' columns.
@@ -171,11 +171,22 @@ def _check_wave(wave, sr) -> np.ndarray:
     return w
 
 
-def _resampled(wave: np.ndarray, sr: float, target: int) -> np.ndarray:
-    if int(sr) == int(target):
-        return wave
+def resample_ratio(sr: float, target: int) -> tuple[int, int]:
+    """``(up, down)`` of :func:`scipy.signal.resample_poly` from ``sr`` to ``target`` Hz, in lowest
+    terms (``(1, 1)``: no resampling)."""
     g = math.gcd(int(sr), int(target))
-    return resample_poly(wave, int(target) // g, int(sr) // g)
+    return int(target) // g, int(sr) // g
+
+
+def resampled_length(n: int, sr: float, target: int) -> int:
+    """Samples :func:`_resampled` gives for ``n`` samples: ceil(n · up / down)."""
+    up, down = resample_ratio(sr, target)
+    return -(-int(n) * up // down)
+
+
+def _resampled(wave: np.ndarray, sr: float, target: int) -> np.ndarray:
+    up, down = resample_ratio(sr, target)
+    return wave if up == down == 1 else resample_poly(wave, up, down)
 
 
 def log_mel_spectrogram(wave, sr: float, fps: float = 25.0, n_frames: int | None = None,

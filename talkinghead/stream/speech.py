@@ -27,15 +27,11 @@ from typing import Iterable, Iterator
 
 import numpy as np
 
-from talkinghead.audio.features import AudioFeatureSettings, audio_features, deltas
+from talkinghead.audio.features import (AudioFeatureSettings, audio_features, deltas, resample_ratio,
+                                        resampled_length)
 from talkinghead.errors import AudioError
 
 __all__ = ["final_after", "speech_feature_rows", "paced_audio"]
-
-
-def _ratio(sr: int, target: int) -> tuple[int, int]:
-    g = math.gcd(sr, target)
-    return target // g, sr // g
 
 
 def final_after(sr: int, fps: float, settings: AudioFeatureSettings) -> int:
@@ -44,14 +40,9 @@ def final_after(sr: int, fps: float, settings: AudioFeatureSettings) -> int:
     filter (10 · max(up, down) taps at the upsampled rate), in samples at ``sr``, rounded up."""
     st = settings
     window_end = (st.window_ms / 2000.0 - 0.5 / (st.sub_frames * fps)) * sr
-    up, down = _ratio(sr, st.sr)
+    up, down = resample_ratio(sr, st.sr)
     filt = 0 if up == down == 1 else 10 * max(up, down) / up
     return max(0, int(math.ceil(window_end + filt))) + 1
-
-
-def _resampled_length(n: int, sr: int, target: int) -> int:
-    up, down = _ratio(sr, target)
-    return n if up == down == 1 else -(-n * up // down)
 
 
 def speech_feature_rows(blocks: Iterable, sr: int, fps: float = 25.0, settings: AudioFeatureSettings | None = None,
@@ -124,7 +115,7 @@ def speech_feature_rows(blocks: Iterable, sr: int, fps: float = 25.0, settings: 
             done = t1
     if n_in == 0:
         raise AudioError("no audio arrived")
-    n_frames = int(round(_resampled_length(n_in, sr, st.sr) * fps / st.sr))
+    n_frames = int(round(resampled_length(n_in, sr, st.sr) * fps / st.sr))
     if n_frames < 1:
         raise AudioError(f"{n_in / sr:.3f} s of audio is less than one video frame at {fps} fps")
     if arrivals is not None:
