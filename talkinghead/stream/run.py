@@ -93,10 +93,8 @@ def stream(model, aam, background, out, text: str | None = None, lab_lines: Iter
     V: list = []
 
     def images():
-        for f in synth.frames(rows, stats):
+        for f in synth.frames(rows, stats, input_times=arrivals):   # speech: from the frame's audio, not its row
             V.append(f.v)
-            if arrivals is not None:          # from the frame's audio, not its feature row
-                stats.latencies[-1] = f.out_time - arrivals[f.index]
             yield f.image
 
     if out is None:

@@ -20,7 +20,7 @@ import logging
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Iterable, Iterator
+from typing import Iterable, Iterator, Sequence
 
 import numpy as np
 
@@ -143,10 +143,14 @@ class StreamingSynthesizer:
             Y = self.normaliser.inverse_y([Y])[0]
         return np.asarray(Y, dtype=np.float64), state
 
-    def frames(self, label_rows: Iterable, stats: StreamStats | None = None) -> Iterator[StreamFrame]:
+    def frames(self, label_rows: Iterable, stats: StreamStats | None = None,
+               input_times: Sequence[float] | None = None) -> Iterator[StreamFrame]:
         """Consume label rows ``(3K+3,)`` (or blocks ``(k, 3K+3)``) as they arrive and yield each
         :class:`StreamFrame` as soon as its chunk and lookahead are in.  ``stats``: a
-        :class:`StreamStats` filled as the stream goes."""
+        :class:`StreamStats` filled as the stream goes.  ``input_times``: when frame t's input was
+        in (``time.perf_counter``), filled by the source before it yields row t, for a source whose
+        rows come later than their input (speech: a row waits for the audio its deltas read); by
+        default a frame's input time is its row's arrival."""
         N, L = self.chunk, self.lookahead
         stats = stats if stats is not None else StreamStats(self.fps, N, L)
         buf: deque = deque()             # rows not yet output, with their arrival times
@@ -168,6 +172,8 @@ class StreamingSynthesizer:
                     stats.render_s += time.perf_counter() - t2
                 now = time.perf_counter()
                 label_time = arrived.popleft()
+                if input_times is not None:
+                    label_time = input_times[t_out]
                 buf.popleft()
                 stats.latencies.append(now - label_time)
                 stats.n_frames += 1

@@ -61,6 +61,24 @@ def test_first_frame_out_before_last_label_in():
         assert times[t + 2] <= when < times[t + 3]
 
 
+def test_input_times_given_by_the_source_start_each_latency():
+    """A source whose rows come later than their input (speech) says when each frame's input was in:
+    the frame's latency and the stats' run from that time, not from the row's arrival."""
+    model = _model(3)
+    L = _labels(12)
+    inputs: list = []
+
+    def late_rows():
+        for row in L:
+            inputs.append(time.perf_counter() - 0.5)           # the input was in half a second earlier
+            yield row
+
+    stats = StreamStats(25.0, 1, 2)
+    frames = list(StreamingSynthesizer(model).frames(late_rows(), stats, input_times=inputs))
+    assert [f.label_time for f in frames] == inputs
+    assert [f.latency_s for f in frames] == stats.latencies and min(stats.latencies) > 0.5
+
+
 @pytest.mark.parametrize("chunk,lookahead", [(1, 2), (3, 1), (2, 0)])
 def test_stream_equals_whole_utterance_synthesis(chunk, lookahead):
     model = _model(4, chunk, lookahead)
