@@ -75,8 +75,13 @@ def _stream(args) -> int:
     print(f"wrote {r.path}: {r.n_frames} frames")
     print(r.stats.summary())
     if not args.realtime and (args.text is not None or speech is not None):
+        wait = ""
+        if speech is not None:
+            from talkinghead.audio.inputs import input_settings
+
+            st = input_settings(model.meta)[1]
+            wait = (f"; speech also waits for the audio its features' deltas read, "
+                    f"{st.delta_window * st.order * 40} ms at 25 fps" if st.order else "")
         print("(input fed as fast as it was taken: the latency is compute only; --realtime adds the wait for "
-              f"the lookahead, {r.stats.lookahead * 40} ms at 25 fps"
-              + ("; speech also waits for the audio the features' deltas read, 160 ms with the defaults"
-                 if speech is not None else "") + ")")
+              f"the lookahead, {r.stats.lookahead * 40} ms at 25 fps{wait})")
     return 0
